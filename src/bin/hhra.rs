@@ -1,0 +1,206 @@
+//! The `hhra` command line: simulate the HHRA closed loop (and, later, its sensitivities).
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use hhra::condition::Condition;
+use hhra::io::{METRICS_HEADER, metrics_row, with_file, write_simulation_csv};
+use hhra::metrics::StepMetrics;
+use hhra::model::{Model, OrificeLaw};
+use hhra::params::Params;
+use hhra::solver::{Method, SolveOptions, solve};
+
+#[derive(Parser)]
+#[command(name = "hhra", version, about = "Valve-controlled helical hydraulic rotary actuator: model and sensitivities (Zhang et al.)")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Step response of one condition (or all nine of Table 2) to CSV, with its metrics.
+    Simulate(SimulateArgs),
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum MethodArg {
+    Rk4,
+    Dopri5,
+    Sdirk4,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum LawArg {
+    SignedRoot,
+    Regularized,
+}
+
+/// What every analysis command shares: parameters, conditions, method, grid.
+#[derive(Args)]
+struct Common {
+    /// Parameter file (TOML, Table 1's units) on top of the paper's set.
+    #[arg(long)]
+    params: Option<PathBuf>,
+    /// Table 2 condition 1..9, or `all`.
+    #[arg(long, conflicts_with_all = ["amplitude_deg", "load_nm"])]
+    condition: Option<String>,
+    /// Step amplitude in degrees (a user condition).
+    #[arg(long, requires = "load_nm", allow_negative_numbers = true)]
+    amplitude_deg: Option<f64>,
+    /// Load torque in N·m (a user condition).
+    #[arg(long, requires = "amplitude_deg", allow_negative_numbers = true)]
+    load_nm: Option<f64>,
+    /// Integration method.
+    #[arg(long, value_enum, default_value = "dopri5")]
+    method: MethodArg,
+    /// Relative tolerance of the adaptive methods.
+    #[arg(long, default_value_t = 1e-8)]
+    rtol: f64,
+    /// Fixed step of RK4 in s.
+    #[arg(long, default_value_t = Method::RK4_DEFAULT_STEP)]
+    rk4_step: f64,
+    /// Output interval in s (default 1 ms, the paper's 1 kHz encoder rate).
+    #[arg(long, default_value_t = Condition::OUTPUT_DT)]
+    dt: f64,
+    /// Horizon in s.
+    #[arg(long, default_value_t = Condition::HORIZON)]
+    horizon: f64,
+    /// Orifice law of the valve.
+    #[arg(long, value_enum, default_value = "signed-root")]
+    law: LawArg,
+}
+
+#[derive(Args)]
+struct SimulateArgs {
+    #[command(flatten)]
+    common: Common,
+    /// Output CSV (a directory with `--condition all`).
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+impl Common {
+    fn params(&self) -> Result<Params, hhra::Error> {
+        match &self.params {
+            Some(path) => Params::load(path),
+            None => Ok(Params::paper()),
+        }
+    }
+
+    /// The conditions asked for, and whether they are "all".
+    fn conditions(&self) -> Result<(Vec<Condition>, bool), String> {
+        let grid = |c: Condition| c.with_grid(self.horizon, self.dt).map_err(|e| e.to_string());
+        match (&self.condition, self.amplitude_deg, self.load_nm) {
+            (Some(s), _, _) if s == "all" => Ok((
+                Condition::all().into_iter().map(grid).collect::<Result<_, _>>()?,
+                true,
+            )),
+            (Some(s), _, _) => {
+                let n: usize = s
+                    .parse()
+                    .map_err(|_| format!("--condition takes 1..9 or `all`, not `{s}`"))?;
+                Ok((vec![grid(Condition::table2(n).map_err(|e| e.to_string())?)?], false))
+            }
+            (None, Some(a), Some(l)) => Ok((
+                vec![grid(Condition::new(a, l).map_err(|e| e.to_string())?)?],
+                false,
+            )),
+            _ => Err("give --condition N|all, or --amplitude-deg and --load-nm".into()),
+        }
+    }
+
+    fn method(&self) -> Method {
+        match self.method {
+            MethodArg::Rk4 => Method::Rk4 {
+                step: self.rk4_step,
+            },
+            MethodArg::Dopri5 => Method::Dopri5,
+            MethodArg::Sdirk4 => Method::Sdirk4,
+        }
+    }
+
+    fn law(&self) -> OrificeLaw {
+        match self.law {
+            LawArg::SignedRoot => OrificeLaw::SignedRoot,
+            LawArg::Regularized => OrificeLaw::Regularized,
+        }
+    }
+}
+
+fn condition_name(c: &Condition) -> String {
+    c.number.map_or("user".to_string(), |n| n.to_string())
+}
+
+fn simulate(args: &SimulateArgs) -> Result<(), String> {
+    let common = &args.common;
+    let params = common.params().map_err(|e| e.to_string())?;
+    let (conditions, all) = common.conditions()?;
+    let options = SolveOptions::with_rtol(common.rtol);
+    let models = conditions
+        .iter()
+        .map(|c| Model::new(&params, c, common.law()))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| e.to_string())?;
+    println!(
+        "{:>9} {:>9} {:>9} {:>11} {:>10} {:>11} {:>12} {:>8} {:>9}",
+        "condition", "u [deg]", "T_l [N·m]", "rise [ms]", "overshoot", "settle [ms]", "final err", "steps", "RHS evals"
+    );
+    let mut metrics_csv = vec![METRICS_HEADER.to_string()];
+    for (c, model) in conditions.iter().zip(&models) {
+        let sol = solve(model, &model.initial_state(), &c.output_times(), common.method(), &options)
+            .map_err(|e| format!("{}: {e}", c.label()))?;
+        let m = StepMetrics::new(&sol, c);
+        println!(
+            "{:>9} {:>9} {:>9} {:>11.2} {:>9.3}% {:>11.2} {:>8.2e} rad {:>8} {:>9}",
+            condition_name(c),
+            c.amplitude_deg,
+            c.load_nm,
+            m.rise_time_s * 1e3,
+            m.overshoot_pct,
+            m.settling_time_s * 1e3,
+            m.final_error_rad,
+            sol.stats.steps,
+            sol.stats.rhs_evals
+        );
+        metrics_csv.push(metrics_row(&condition_name(c), c.amplitude_deg, c.load_nm, &m));
+        if let Some(out) = &args.out {
+            let path = if all {
+                out.join(format!("sim_{}.csv", condition_name(c)))
+            } else {
+                out.clone()
+            };
+            with_file(&path, |w| write_simulation_csv(w, &sol)).map_err(|e| e.to_string())?;
+        }
+    }
+    if let (Some(out), true) = (&args.out, all) {
+        let path: &Path = out;
+        with_file(&path.join("metrics.csv"), |w| {
+            use std::io::Write;
+            for line in &metrics_csv {
+                writeln!(w, "{line}")?;
+            }
+            Ok(())
+        })
+        .map_err(|e| e.to_string())?;
+        println!("wrote {} (sim_1.csv … sim_9.csv, metrics.csv)", out.display());
+    } else if let Some(out) = &args.out {
+        println!("wrote {}", out.display());
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match &cli.command {
+        Command::Simulate(args) => simulate(args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,189 @@
+//! Operating conditions: Table 2's nine step-and-load cases, and users' own.
+
+use crate::error::ConditionError;
+use crate::params::{ParamId, Params};
+
+/// A step response to simulate: step command u, constant load T_l, horizon and output grid.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Condition {
+    /// Table 2's number (1..=9), or `None` for a user condition.
+    pub number: Option<usize>,
+    /// Step amplitude u in degrees (the model uses radians).
+    pub amplitude_deg: f64,
+    /// External load torque T_l in N·m.
+    pub load_nm: f64,
+    /// Horizon T in s (default 0.3, the paper's).
+    pub horizon_s: f64,
+    /// Output interval in s (default 1e-3, the paper's 1 kHz encoder rate).
+    pub output_dt_s: f64,
+}
+
+/// Table 2: (amplitude in degrees, load in N·m) for conditions 1..=9.
+pub const TABLE2: [(f64, f64); 9] = [
+    (45.0, 0.0),
+    (90.0, 0.0),
+    (135.0, 0.0),
+    (45.0, 100.0),
+    (90.0, 100.0),
+    (135.0, 100.0),
+    (45.0, 200.0),
+    (90.0, 200.0),
+    (135.0, 200.0),
+];
+
+impl Condition {
+    /// Default horizon (s).
+    pub const HORIZON: f64 = 0.3;
+    /// Default output interval (s).
+    pub const OUTPUT_DT: f64 = 1e-3;
+
+    /// Table 2's condition `n` (1..=9).
+    pub fn table2(n: usize) -> Result<Self, ConditionError> {
+        let &(amplitude_deg, load_nm) = n
+            .checked_sub(1)
+            .and_then(|i| TABLE2.get(i))
+            .ok_or(ConditionError::UnknownCondition(n))?;
+        Ok(Self {
+            number: Some(n),
+            amplitude_deg,
+            load_nm,
+            horizon_s: Self::HORIZON,
+            output_dt_s: Self::OUTPUT_DT,
+        })
+    }
+
+    /// All nine conditions of Table 2.
+    pub fn all() -> Vec<Self> {
+        (1..=9).map(|n| Self::table2(n).expect("1..=9 exist")).collect()
+    }
+
+    /// A user condition with the default horizon and output interval.
+    pub fn new(amplitude_deg: f64, load_nm: f64) -> Result<Self, ConditionError> {
+        let c = Self {
+            number: None,
+            amplitude_deg,
+            load_nm,
+            horizon_s: Self::HORIZON,
+            output_dt_s: Self::OUTPUT_DT,
+        };
+        c.validate()?;
+        Ok(c)
+    }
+
+    /// Same condition with another horizon and output interval.
+    pub fn with_grid(mut self, horizon_s: f64, output_dt_s: f64) -> Result<Self, ConditionError> {
+        self.horizon_s = horizon_s;
+        self.output_dt_s = output_dt_s;
+        self.validate()?;
+        Ok(self)
+    }
+
+    /// The step command u in radians.
+    pub fn amplitude_rad(&self) -> f64 {
+        self.amplitude_deg.to_radians()
+    }
+
+    /// A short label, e.g. `"condition 9 (135°, 200 N·m)"`.
+    pub fn label(&self) -> String {
+        match self.number {
+            Some(n) => format!(
+                "condition {n} ({}°, {} N·m)",
+                self.amplitude_deg, self.load_nm
+            ),
+            None => format!("{}°, {} N·m", self.amplitude_deg, self.load_nm),
+        }
+    }
+
+    /// The output grid t = 0, dt, 2dt, …, T (T included even if not a multiple of dt).
+    pub fn output_times(&self) -> Vec<f64> {
+        let n = (self.horizon_s / self.output_dt_s - 1e-9).ceil() as usize;
+        let mut t: Vec<f64> = (0..n).map(|k| k as f64 * self.output_dt_s).collect();
+        t.push(self.horizon_s);
+        t
+    }
+
+    /// Checks the fields on their own.
+    pub fn validate(&self) -> Result<(), ConditionError> {
+        let checks: [(&'static str, f64, bool, &str); 4] = [
+            (
+                "amplitude_deg",
+                self.amplitude_deg,
+                self.amplitude_deg.is_finite(),
+                "a finite angle in degrees",
+            ),
+            (
+                "load_nm",
+                self.load_nm,
+                self.load_nm.is_finite(),
+                "a finite torque in N·m",
+            ),
+            (
+                "horizon_s",
+                self.horizon_s,
+                self.horizon_s.is_finite() && self.horizon_s > 0.0,
+                "(0, ∞) s",
+            ),
+            (
+                "output_dt_s",
+                self.output_dt_s,
+                self.output_dt_s.is_finite()
+                    && self.output_dt_s > 0.0
+                    && self.output_dt_s <= self.horizon_s,
+                "(0, horizon_s] s",
+            ),
+        ];
+        for (field, value, ok, allowed) in checks {
+            if !ok {
+                return Err(ConditionError::OutOfRange {
+                    field,
+                    value,
+                    allowed: allowed.to_string(),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Checks the condition against an actuator: the commanded angle must lie inside the
+    /// stroke, −φ20 < u < φ2max − φ20.
+    pub fn validate_for(&self, params: &Params) -> Result<(), ConditionError> {
+        self.validate()?;
+        let phi20 = params.get(ParamId::Phi20);
+        let max = params.get(ParamId::Phi2Max);
+        if !(self.amplitude_deg > -phi20 && self.amplitude_deg < max - phi20) {
+            return Err(ConditionError::OutOfRange {
+                field: "amplitude_deg",
+                value: self.amplitude_deg,
+                allowed: format!(
+                    "(-phi20, phi2_max - phi20) = ({}, {}) deg, the actuator's stroke",
+                    -phi20,
+                    max - phi20
+                ),
+            });
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn grid_includes_horizon() {
+        let c = Condition::table2(1).unwrap();
+        let t = c.output_times();
+        assert_eq!(t.len(), 301);
+        assert_eq!(*t.last().unwrap(), 0.3);
+        assert!((t[150] - 0.15).abs() < 1e-15);
+    }
+
+    #[test]
+    fn unknown_condition() {
+        assert_eq!(
+            Condition::table2(10),
+            Err(ConditionError::UnknownCondition(10))
+        );
+        assert!(Condition::table2(0).is_err());
+    }
+}

@@ -1,0 +1,214 @@
+//! Typed errors. Every message names the field, the value and what was allowed.
+
+use std::fmt;
+use std::path::PathBuf;
+
+use thiserror::Error;
+
+/// Where in a parameter file: ` (line N)` or nothing.
+struct At(Option<usize>);
+
+impl fmt::Display for At {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.0 {
+            Some(line) => write!(f, "line {line}: "),
+            None => Ok(()),
+        }
+    }
+}
+
+fn did_you_mean(s: &Option<String>) -> String {
+    s.as_ref()
+        .map(|k| format!(" (did you mean `{k}`?)"))
+        .unwrap_or_default()
+}
+
+/// A parameter value or file that hhra refuses.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum ParamError {
+    /// The file is not valid TOML.
+    #[error("{}invalid TOML: {message}", At(*line))]
+    Syntax {
+        /// The parser's message.
+        message: String,
+        /// Line of the error.
+        line: Option<usize>,
+    },
+    /// A key that names no parameter.
+    #[error("{}unknown key `{key}`{}; keys are those of data/params/paper.toml", At(*line), did_you_mean(suggestion))]
+    UnknownKey {
+        /// The key as written.
+        key: String,
+        /// Line of the key.
+        line: Option<usize>,
+        /// The closest known key.
+        suggestion: Option<String>,
+    },
+    /// A value that is not a number.
+    #[error("{}`{key}` must be a number, found a {found}", At(*line))]
+    WrongType {
+        /// The key.
+        key: String,
+        /// TOML type found.
+        found: &'static str,
+        /// Line of the key.
+        line: Option<usize>,
+    },
+    /// NaN or ±∞.
+    #[error("{}`{key}` = {value} is not a finite number", At(*line))]
+    NotFinite {
+        /// The key.
+        key: String,
+        /// The value.
+        value: f64,
+        /// Line of the key.
+        line: Option<usize>,
+    },
+    /// A finite value outside the physical range.
+    #[error("{}`{key}` = {value} is out of range: allowed {allowed}", At(*line))]
+    OutOfRange {
+        /// The key.
+        key: String,
+        /// The value.
+        value: f64,
+        /// The allowed range with its unit.
+        allowed: String,
+        /// Line of the key.
+        line: Option<usize>,
+    },
+}
+
+impl ParamError {
+    /// The key the error is about, if any.
+    pub fn key(&self) -> Option<&str> {
+        match self {
+            ParamError::Syntax { .. } => None,
+            ParamError::UnknownKey { key, .. }
+            | ParamError::WrongType { key, .. }
+            | ParamError::NotFinite { key, .. }
+            | ParamError::OutOfRange { key, .. } => Some(key),
+        }
+    }
+
+    /// The file line the error is about, if known.
+    pub fn line(&self) -> Option<usize> {
+        match self {
+            ParamError::Syntax { line, .. }
+            | ParamError::UnknownKey { line, .. }
+            | ParamError::WrongType { line, .. }
+            | ParamError::NotFinite { line, .. }
+            | ParamError::OutOfRange { line, .. } => *line,
+        }
+    }
+}
+
+/// An operating condition that cannot be simulated.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum ConditionError {
+    /// Table 2 has conditions 1..=9 only.
+    #[error("condition {0} does not exist: Table 2 has conditions 1 to 9")]
+    UnknownCondition(usize),
+    /// A field outside its allowed range.
+    #[error("condition field `{field}` = {value} is out of range: allowed {allowed}")]
+    OutOfRange {
+        /// The field.
+        field: &'static str,
+        /// The value.
+        value: f64,
+        /// The allowed range with its unit.
+        allowed: String,
+    },
+}
+
+/// Why an integration stopped.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum SolveError {
+    /// The step size fell below the resolution of t.
+    #[error("step size underflow at t = {t:e} s (h = {h:e} s): the tolerance cannot be met")]
+    StepSizeUnderflow {
+        /// Time reached.
+        t: f64,
+        /// Last attempted step.
+        h: f64,
+    },
+    /// More steps than allowed.
+    #[error("more than {max_steps} steps needed; stopped at t = {t:e} s")]
+    TooManySteps {
+        /// Time reached.
+        t: f64,
+        /// The limit.
+        max_steps: usize,
+    },
+    /// The implicit method's Newton iteration failed repeatedly.
+    #[error("Newton iteration failed at t = {t:e} s even with h = {h:e} s")]
+    NewtonFailure {
+        /// Time reached.
+        t: f64,
+        /// Last attempted step.
+        h: f64,
+    },
+    /// The Newton matrix could not be factorized.
+    #[error("singular Newton matrix I − hγJ at t = {t:e} s")]
+    SingularMatrix {
+        /// Time reached.
+        t: f64,
+    },
+    /// NaN or ±∞ in the state.
+    #[error("state component {component} became non-finite at t = {t:e} s")]
+    NonFinite {
+        /// Time reached.
+        t: f64,
+        /// Index of the component.
+        component: usize,
+    },
+    /// The state left the physical domain (e.g. the piston reached an end stop).
+    #[error("non-physical state at t = {t:e} s: {what}")]
+    NonPhysical {
+        /// Time reached.
+        t: f64,
+        /// What went wrong.
+        what: String,
+    },
+    /// The options cannot be used.
+    #[error("invalid solver option `{field}` = {value}: allowed {allowed}")]
+    InvalidOption {
+        /// The option.
+        field: &'static str,
+        /// The value.
+        value: f64,
+        /// The allowed range.
+        allowed: &'static str,
+    },
+}
+
+/// Any error of hhra.
+#[derive(Debug, Error)]
+pub enum Error {
+    /// A parameter file was refused.
+    #[error("{}: {source}", path.display())]
+    ParamFile {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: ParamError,
+    },
+    /// A parameter value was refused.
+    #[error(transparent)]
+    Param(#[from] ParamError),
+    /// A condition was refused.
+    #[error(transparent)]
+    Condition(#[from] ConditionError),
+    /// An integration failed.
+    #[error(transparent)]
+    Solve(#[from] SolveError),
+    /// Reading or writing a file failed.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The OS error.
+        #[source]
+        source: std::io::Error,
+    },
+}

@@ -1,0 +1,64 @@
+//! Step-response metrics on the output grid (section 4.1: "the rise time was regarded as
+//! the evaluation index ... the time when the initial value reaches 90% of the
+//! steady-state value").
+//!
+//! The steady-state value is φ2 at the horizon. Crossing times are interpolated linearly
+//! between output points, so on the paper's 1 ms grid they resolve well below 1 ms.
+
+use crate::condition::Condition;
+use crate::solver::Solution;
+
+/// Metrics of one step response.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepMetrics {
+    /// Time from 0 to 90% of the final value (s); NaN if never reached.
+    pub rise_time_s: f64,
+    /// (max φ2 − φ2(T)) / |φ2(T)|, in percent (0 for a monotone response).
+    pub overshoot_pct: f64,
+    /// Last time φ2 is outside ±2% of φ2(T) (s).
+    pub settling_time_s: f64,
+    /// φ2(T) (rad).
+    pub final_phi2_rad: f64,
+    /// u − φ2(T) (rad).
+    pub final_error_rad: f64,
+    /// Largest p1 on the grid (Pa).
+    pub peak_p1_pa: f64,
+    /// Largest p2 on the grid (Pa).
+    pub peak_p2_pa: f64,
+}
+
+impl StepMetrics {
+    /// Metrics of a solution of the HHRA model under `condition`.
+    pub fn new(solution: &Solution, condition: &Condition) -> Self {
+        let t = &solution.t;
+        let phi = solution.component(0);
+        let last = *phi.last().expect("non-empty solution");
+        let target = 0.9 * last;
+        let rise_time_s = phi
+            .windows(2)
+            .zip(t.windows(2))
+            .find(|(p, _)| (p[0] - target) * last.signum() < 0.0 && (p[1] - target) * last.signum() >= 0.0)
+            .map(|(p, tt)| tt[0] + (target - p[0]) / (p[1] - p[0]) * (tt[1] - tt[0]))
+            .unwrap_or(f64::NAN);
+        let peak = phi.iter().fold(f64::NEG_INFINITY, |m, &v| m.max(v * last.signum()));
+        let overshoot_pct = ((peak - last.abs()) / last.abs() * 100.0).max(0.0);
+        let band = 0.02 * last.abs();
+        let settling_time_s = phi
+            .iter()
+            .zip(t)
+            .rev()
+            .find(|(p, _)| (**p - last).abs() > band)
+            .map(|(_, &tt)| tt)
+            .unwrap_or(0.0);
+        let max = |j: usize| solution.component(j).into_iter().fold(f64::NEG_INFINITY, f64::max);
+        Self {
+            rise_time_s,
+            overshoot_pct,
+            settling_time_s,
+            final_phi2_rad: last,
+            final_error_rad: condition.amplitude_rad() - last,
+            peak_p1_pa: max(4),
+            peak_p2_pa: max(5),
+        }
+    }
+}

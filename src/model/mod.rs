@@ -1,0 +1,457 @@
+//! The sixth-order state model of the valve-controlled HHRA, eq. (19), as fixed by
+//! MODEL.md.
+//!
+//! State $x = [φ_2, \dot φ_2, x_v, \dot x_v, p_1, p_2]$; inputs the step command u (rad) and
+//! the load torque T_l (N·m). The right-hand side is
+//! $$\begin{aligned}
+//! \dot x_1 &= x_2, \\\\
+//! \dot x_2 &= (−B x_2 − C x_1 + A_p x_5 − A_p x_6 − D)/A, \\\\
+//! \dot x_3 &= x_4, \\\\
+//! \dot x_4 &= ω^2 K_p K_{axv}(u − x_1) − 2ζω x_4 − ω^2 x_3, \\\\
+//! \dot x_5 &= \frac{β_e}{V_1}\left[q_1 − (C_{ip}+C_{ep})x_5 + C_{ip}x_6 − Γ x_2\right], \\\\
+//! \dot x_6 &= \frac{β_e}{V_2}\left[−q_2 − (C_{ip}+C_{ep})x_6 + C_{ip}x_5 + Γ x_2\right],
+//! \end{aligned}$$
+//! with Γ, A, B, C, D of eq. (12) ([`gamma`], [`helix_factor`], [`coefficient_a`] …), the
+//! chamber volumes of eqs. (15)-(16) ([`chamber_volumes`]) and the valve flows of
+//! eqs. (13)-(14) ([`pressure_drops`], [`valve_flows`]).
+//!
+//! Where the paper's print differs, MODEL.md stands: φ2 = 2π x_a1 (S1+S2)/(S1 S2) (eq. 3
+//! prints /S1), Q2 uses d2 (eq. 12 prints d1), λ_i ≡ Ψ_i, V2 uses φ2max − φ20 − x1 (eq. 19
+//! prints the V1 expression twice), and √Δ is the signed root ([`orifice`]).
+//!
+//! Everything is written once, generic over [`Scalar`] (any num-dual number with `f64`
+//! as primitive), so `f64`, `Dual64`, `DualSVec64<N>`, `HyperDual64` … all run the same
+//! physics. Work that depends only on the parameters and the condition (Γ, Q_i, A…D,
+//! ω², …) is done once in [`Coefficients::new`], not in every right-hand-side call.
+
+pub mod orifice;
+
+use num_dual::{DualNum, DualSVec64, Derivative};
+
+use crate::condition::Condition;
+use crate::error::{Error, SolveError};
+use crate::params::{AuxId, N_AUX, N_PARAMS, ParamId, Params};
+use crate::solver::OdeSystem;
+
+pub use orifice::OrificeLaw;
+
+/// The number types the model runs on: `f64` and every num-dual number over `f64`.
+pub trait Scalar: DualNum<Primitive = f64> + Copy {}
+impl<T: DualNum<Primitive = f64> + Copy> Scalar for T {}
+
+/// Dimension of the state.
+pub const N_STATES: usize = 6;
+
+/// Names of the states, as in CSV headers.
+pub const STATE_NAMES: [&str; N_STATES] = ["phi2", "dphi2", "xv", "dxv", "p1", "p2"];
+
+/// Units of the states.
+pub const STATE_UNITS: [&str; N_STATES] = ["rad", "rad/s", "m", "m/s", "Pa", "Pa"];
+
+/// Structurally non-zero entries (row, column) of ∂f/∂x, read off eq. (19).
+pub const JACOBIAN_PATTERN: [(usize, usize); 19] = [
+    (0, 1),
+    (1, 0),
+    (1, 1),
+    (1, 4),
+    (1, 5),
+    (2, 3),
+    (3, 0),
+    (3, 2),
+    (3, 3),
+    (4, 0),
+    (4, 1),
+    (4, 2),
+    (4, 4),
+    (4, 5),
+    (5, 0),
+    (5, 1),
+    (5, 2),
+    (5, 4),
+    (5, 5),
+];
+
+/// Γ = A_p S1 S2 / (2π (S1+S2)), the swept volume per radian of shaft rotation
+/// (eq. 19's Γ, with eq. 3 as corrected in MODEL.md), m³/rad.
+#[inline]
+pub fn gamma<D: Scalar>(a_p: D, s1: D, s2: D) -> D {
+    a_p * s1 * s2 / ((s1 + s2) * std::f64::consts::TAU)
+}
+
+/// Q_i = 2(cos Ψ_i + μ_i sin Ψ_i) / (d_i (sin Ψ_i − μ_i cos Ψ_i)) of eq. (12), 1/m, with
+/// the helix angle Ψ_i in radians and the pitch diameter d_i of *this* pair (MODEL.md).
+#[inline]
+pub fn helix_factor<D: Scalar>(psi: D, mu: D, d: D) -> D {
+    let (s, c) = psi.sin_cos();
+    (c + mu * s) * 2.0 / (d * (s - mu * c))
+}
+
+/// A of eq. (12): Q1 (J1 S2/(S1+S2) + J2) + Q2 J2 + m1 S1 S2 / (2π (S1+S2)), kg·m (the
+/// effective inertia, referred to the piston force).
+#[inline]
+pub fn coefficient_a<D: Scalar>(q1: D, q2: D, j1: D, j2: D, m1: D, s1: D, s2: D) -> D {
+    let sum = s1 + s2;
+    q1 * (j1 * s2 / sum + j2) + q2 * j2 + m1 * s1 * s2 / (sum * std::f64::consts::TAU)
+}
+
+/// B = (Q1 + Q2) B_l of eq. (12).
+#[inline]
+pub fn coefficient_b<D: Scalar>(q1: D, q2: D, b_l: f64) -> D {
+    (q1 + q2) * b_l
+}
+
+/// C = (Q1 + Q2) K_l of eq. (12).
+#[inline]
+pub fn coefficient_c<D: Scalar>(q1: D, q2: D, k_l: f64) -> D {
+    (q1 + q2) * k_l
+}
+
+/// D = Q1 (T_f13 + T_b1 + T_b2 + T_l) + Q2 (T_b1 + T_b2 + T_l) + f_13 of eq. (12), N.
+#[inline]
+pub fn coefficient_d<D: Scalar>(
+    q1: D,
+    q2: D,
+    t_f13: f64,
+    t_b1: f64,
+    t_b2: f64,
+    t_l: f64,
+    f_13: f64,
+) -> D {
+    q1 * (t_f13 + t_b1 + t_b2 + t_l) + q2 * (t_b1 + t_b2 + t_l) + f_13
+}
+
+/// Chamber volumes (V1, V2) of eqs. (15)-(16) in terms of the shaft angle (MODEL.md):
+/// V1 = V_g1 + Γ(φ20 + x1), V2 = V_g2 + Γ(φ2max − φ20 − x1), m³.
+#[inline]
+pub fn chamber_volumes<D: Scalar>(
+    v_g1: f64,
+    v_g2: f64,
+    gamma: D,
+    phi20: D,
+    phi2max: D,
+    x1: D,
+) -> (D, D) {
+    let v1 = gamma * (phi20 + x1) + v_g1;
+    let v2 = gamma * (phi2max - phi20 - x1) + v_g2;
+    (v1, v2)
+}
+
+/// Port pressure drops (Δ1, Δ2) of eqs. (13)-(14) and (19): for x_v ≥ 0,
+/// Δ1 = p_s − p1 and Δ2 = p2 − p0; for x_v < 0, Δ1 = p1 − p0 and Δ2 = p_s − p2.
+#[inline]
+pub fn pressure_drops<D: Scalar>(xv: D, p1: D, p2: D, p_s: D, p_0: D) -> (D, D) {
+    if xv.re() >= 0.0 {
+        (p_s - p1, p2 - p_0)
+    } else {
+        (p1 - p_0, p_s - p2)
+    }
+}
+
+/// Valve flows (q1, q2) = (K_d x_v √Δ1, K_d x_v √Δ2) of eqs. (13)-(14), m³/s, with √ the
+/// chosen [`OrificeLaw`].
+#[inline]
+pub fn valve_flows<D: Scalar>(
+    law: OrificeLaw,
+    delta_tr: f64,
+    k_d: D,
+    xv: D,
+    delta1: D,
+    delta2: D,
+) -> (D, D) {
+    let kx = k_d * xv;
+    (
+        kx * law.apply(delta1, delta_tr),
+        kx * law.apply(delta2, delta_tr),
+    )
+}
+
+/// Everything in eq. (19) that depends only on α, the auxiliary parameters and the
+/// condition, computed once per solve.
+#[derive(Debug, Clone, Copy)]
+#[allow(non_snake_case)]
+pub struct Coefficients<D> {
+    /// Γ (m³/rad).
+    pub gamma: D,
+    /// Q1 (1/m).
+    pub Q1: D,
+    /// Q2 (1/m).
+    pub Q2: D,
+    /// A (kg·m).
+    pub A: D,
+    /// B (N·s/rad).
+    pub B: D,
+    /// C (N/rad).
+    pub C: D,
+    /// D (N).
+    pub D: D,
+    /// A_p (m²).
+    pub a_p: D,
+    /// β_e (Pa).
+    pub beta_e: D,
+    /// C_ip (m³/(s·Pa)).
+    pub c_ip: D,
+    /// C_ip + C_ep.
+    pub c_total: D,
+    /// K_d.
+    pub k_d: D,
+    /// p_s (Pa).
+    pub p_s: D,
+    /// p_0 (Pa).
+    pub p_0: D,
+    /// ω² (1/s²).
+    pub omega2: D,
+    /// 2ζω (1/s).
+    pub two_zeta_omega: D,
+    /// ω² K_p K_axv (m/(rad·s²)).
+    pub loop_gain: D,
+    /// φ20 (rad).
+    pub phi20: D,
+    /// φ2max (rad).
+    pub phi2max: D,
+    /// V_g1 (m³).
+    pub v_g1: f64,
+    /// V_g2 (m³).
+    pub v_g2: f64,
+    /// Step command u (rad).
+    pub u: f64,
+    /// Δ_tr (Pa), used by the regularized law.
+    pub delta_tr: f64,
+    /// The orifice law.
+    pub law: OrificeLaw,
+}
+
+impl<D: Scalar> Coefficients<D> {
+    /// Coefficients from α (SI units, any number type), the auxiliary values, the step
+    /// command u (rad) and the load torque T_l (N·m).
+    pub fn new(
+        alpha: &[D; N_PARAMS],
+        aux: &[f64; N_AUX],
+        u: f64,
+        t_l: f64,
+        law: OrificeLaw,
+    ) -> Self {
+        let p = |id: ParamId| alpha[id.index()];
+        let x = |id: AuxId| aux[id as usize];
+        let (s1, s2, a_p) = (p(ParamId::S1), p(ParamId::S2), p(ParamId::Ap));
+        let q1 = helix_factor(p(ParamId::Psi1), p(ParamId::Mu1), p(ParamId::D1));
+        let q2 = helix_factor(p(ParamId::Psi2), p(ParamId::Mu2), p(ParamId::D2));
+        let omega = p(ParamId::Omega);
+        let omega2 = omega * omega;
+        Self {
+            gamma: gamma(a_p, s1, s2),
+            Q1: q1,
+            Q2: q2,
+            A: coefficient_a(q1, q2, p(ParamId::J1), p(ParamId::J2), p(ParamId::M1), s1, s2),
+            B: coefficient_b(q1, q2, x(AuxId::Bl)),
+            C: coefficient_c(q1, q2, x(AuxId::Kl)),
+            D: coefficient_d(
+                q1,
+                q2,
+                x(AuxId::Tf13),
+                x(AuxId::Tb1),
+                x(AuxId::Tb2),
+                t_l,
+                x(AuxId::F13),
+            ),
+            a_p,
+            beta_e: p(ParamId::BetaE),
+            c_ip: p(ParamId::Cip),
+            c_total: p(ParamId::Cip) + x(AuxId::Cep),
+            k_d: p(ParamId::Kd),
+            p_s: p(ParamId::Ps),
+            p_0: p(ParamId::P0),
+            omega2,
+            two_zeta_omega: p(ParamId::Zeta) * omega * 2.0,
+            loop_gain: omega2 * p(ParamId::Kp) * p(ParamId::Kaxv),
+            phi20: p(ParamId::Phi20),
+            phi2max: p(ParamId::Phi2Max),
+            v_g1: x(AuxId::Vg1),
+            v_g2: x(AuxId::Vg2),
+            u,
+            delta_tr: x(AuxId::DeltaTr),
+            law,
+        }
+    }
+
+    /// The right-hand side f(x) of eq. (19). Coefficients and state share the number
+    /// type; [`Coefficients::lift`] turns `f64` coefficients into constants of a dual type.
+    #[inline]
+    pub fn rhs(&self, x: &[D; N_STATES]) -> [D; N_STATES] {
+        let [x1, x2, x3, x4, x5, x6] = *x;
+        let dx2 = (self.a_p * (x5 - x6) - self.B * x2 - self.C * x1 - self.D) / self.A;
+        let dx4 = self.loop_gain * (-x1 + self.u) - self.two_zeta_omega * x4 - self.omega2 * x3;
+        let (d1, d2) = pressure_drops(x3, x5, x6, self.p_s, self.p_0);
+        let (q1, q2) = valve_flows(self.law, self.delta_tr, self.k_d, x3, d1, d2);
+        let (v1, v2) =
+            chamber_volumes(self.v_g1, self.v_g2, self.gamma, self.phi20, self.phi2max, x1);
+        let gx2 = self.gamma * x2;
+        let dx5 = self.beta_e / v1 * (q1 - self.c_total * x5 + self.c_ip * x6 - gx2);
+        let dx6 = self.beta_e / v2 * (-q2 - self.c_total * x6 + self.c_ip * x5 + gx2);
+        [x2, dx2, x4, dx4, dx5, dx6]
+    }
+}
+
+impl Coefficients<f64> {
+    /// The same coefficients as constants of another number type.
+    pub fn lift<S: Scalar>(&self) -> Coefficients<S> {
+        let l = S::from;
+        Coefficients {
+            gamma: l(self.gamma),
+            Q1: l(self.Q1),
+            Q2: l(self.Q2),
+            A: l(self.A),
+            B: l(self.B),
+            C: l(self.C),
+            D: l(self.D),
+            a_p: l(self.a_p),
+            beta_e: l(self.beta_e),
+            c_ip: l(self.c_ip),
+            c_total: l(self.c_total),
+            k_d: l(self.k_d),
+            p_s: l(self.p_s),
+            p_0: l(self.p_0),
+            omega2: l(self.omega2),
+            two_zeta_omega: l(self.two_zeta_omega),
+            loop_gain: l(self.loop_gain),
+            phi20: l(self.phi20),
+            phi2max: l(self.phi2max),
+            v_g1: self.v_g1,
+            v_g2: self.v_g2,
+            u: self.u,
+            delta_tr: self.delta_tr,
+            law: self.law,
+        }
+    }
+}
+
+/// The HHRA closed loop for one parameter set and one condition: an [`OdeSystem`].
+#[derive(Debug, Clone)]
+pub struct Model {
+    alpha: [f64; N_PARAMS],
+    aux: [f64; N_AUX],
+    condition: Condition,
+    coefficients: Coefficients<f64>,
+    jacobian_coefficients: Coefficients<DualSVec64<N_STATES>>,
+}
+
+impl Model {
+    /// The model of a validated parameter set under a condition.
+    pub fn new(params: &Params, condition: &Condition, law: OrificeLaw) -> Result<Self, Error> {
+        params.validate()?;
+        condition.validate_for(params)?;
+        Ok(Self::from_alpha(params.alpha_si(), params.aux_si(), condition, law))
+    }
+
+    /// The model of a raw SI parameter vector α (no validation: for perturbed copies).
+    pub fn from_alpha(
+        alpha: [f64; N_PARAMS],
+        aux: [f64; N_AUX],
+        condition: &Condition,
+        law: OrificeLaw,
+    ) -> Self {
+        let coefficients =
+            Coefficients::new(&alpha, &aux, condition.amplitude_rad(), condition.load_nm, law);
+        Self {
+            alpha,
+            aux,
+            condition: *condition,
+            jacobian_coefficients: coefficients.lift(),
+            coefficients,
+        }
+    }
+
+    /// α in SI units.
+    pub fn alpha(&self) -> &[f64; N_PARAMS] {
+        &self.alpha
+    }
+
+    /// The auxiliary values.
+    pub fn aux(&self) -> &[f64; N_AUX] {
+        &self.aux
+    }
+
+    /// The condition.
+    pub fn condition(&self) -> &Condition {
+        &self.condition
+    }
+
+    /// The orifice law.
+    pub fn law(&self) -> OrificeLaw {
+        self.coefficients.law
+    }
+
+    /// The precomputed coefficients.
+    pub fn coefficients(&self) -> &Coefficients<f64> {
+        &self.coefficients
+    }
+
+    /// The paper's initial state, eq. (21): x(0) = 0, pressures included.
+    pub fn initial_state(&self) -> [f64; N_STATES] {
+        [0.0; N_STATES]
+    }
+
+    /// f(x), eq. (19).
+    pub fn rhs(&self, x: &[f64; N_STATES]) -> [f64; N_STATES] {
+        self.coefficients.rhs(x)
+    }
+
+    /// ∂f/∂x by forward-mode dual numbers (one pass with six directions), row-major.
+    pub fn jacobian_x(&self, x: &[f64; N_STATES]) -> [[f64; N_STATES]; N_STATES] {
+        let seeded: [DualSVec64<N_STATES>; N_STATES] =
+            std::array::from_fn(|j| DualSVec64::from_re(x[j]).derivative(j));
+        let f = self.jacobian_coefficients.rhs(&seeded);
+        std::array::from_fn(|i| match &f[i].eps {
+            Derivative(Some(v)) => std::array::from_fn(|j| v[j]),
+            Derivative(None) => [0.0; N_STATES],
+        })
+    }
+}
+
+/// Characteristic magnitudes of the states, for absolute tolerances (atol = rtol·scale):
+/// 1 rad, 10 rad/s, 1e-4 m (the valve opening of a 45° step is 3.4e-4 m), 1e-2 m/s,
+/// and p_s for the pressures.
+pub fn state_scale(p_s: f64) -> [f64; N_STATES] {
+    [1.0, 10.0, 1e-4, 1e-2, p_s, p_s]
+}
+
+impl OdeSystem for Model {
+    fn dim(&self) -> usize {
+        N_STATES
+    }
+
+    fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) {
+        let x: [f64; N_STATES] = y.try_into().expect("state of dimension 6");
+        dy.copy_from_slice(&self.coefficients.rhs(&x));
+    }
+
+    fn scale(&self) -> Vec<f64> {
+        state_scale(self.coefficients.p_s).to_vec()
+    }
+
+    fn jacobian_pattern(&self) -> Vec<(usize, usize)> {
+        JACOBIAN_PATTERN.to_vec()
+    }
+
+    fn jacobian(&self, _t: f64, y: &[f64], values: &mut [f64]) {
+        let x: [f64; N_STATES] = y.try_into().expect("state of dimension 6");
+        let j = self.jacobian_x(&x);
+        for (v, &(r, c)) in values.iter_mut().zip(JACOBIAN_PATTERN.iter()) {
+            *v = j[r][c];
+        }
+    }
+
+    fn check_state(&self, t: f64, y: &[f64]) -> Result<(), SolveError> {
+        let c = &self.coefficients;
+        let (v1, v2) = chamber_volumes(c.v_g1, c.v_g2, c.gamma, c.phi20, c.phi2max, y[0]);
+        if v1 <= 0.0 || v2 <= 0.0 {
+            return Err(SolveError::NonPhysical {
+                t,
+                what: format!(
+                    "the piston reached an end stop (φ2 = {:.4} rad, V1 = {v1:e} m³, V2 = {v2:e} m³)",
+                    y[0]
+                ),
+            });
+        }
+        Ok(())
+    }
+}

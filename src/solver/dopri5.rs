@@ -1,0 +1,153 @@
+//! Dormand–Prince 5(4) with PI step control and fourth-order dense output
+//! (Hairer, Nørsett & Wanner, Solving ODEs I, II.5 and II.6; the coefficients are those of
+//! their code DOPRI5).
+
+use super::{
+    OdeSystem, Output, SolveOptions, Stats, absolute_tolerances, check_state, error_norm,
+    initial_step,
+};
+use crate::error::SolveError;
+
+const C: [f64; 7] = [0.0, 0.2, 0.3, 0.8, 8.0 / 9.0, 1.0, 1.0];
+const A: [[f64; 6]; 7] = [
+    [0.0; 6],
+    [0.2, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [3.0 / 40.0, 9.0 / 40.0, 0.0, 0.0, 0.0, 0.0],
+    [44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0, 0.0, 0.0, 0.0],
+    [19372.0 / 6561.0, -25360.0 / 2187.0, 64448.0 / 6561.0, -212.0 / 729.0, 0.0, 0.0],
+    [9017.0 / 3168.0, -355.0 / 33.0, 46732.0 / 5247.0, 49.0 / 176.0, -5103.0 / 18656.0, 0.0],
+    [35.0 / 384.0, 0.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0],
+];
+/// b − b̂: the error estimate's weights.
+const E: [f64; 7] = [
+    71.0 / 57600.0,
+    0.0,
+    -71.0 / 16695.0,
+    71.0 / 1920.0,
+    -17253.0 / 339200.0,
+    22.0 / 525.0,
+    -1.0 / 40.0,
+];
+/// Dense-output weights of DOPRI5.
+const D: [f64; 7] = [
+    -12715105075.0 / 11282082432.0,
+    0.0,
+    87487479700.0 / 32700410799.0,
+    -10690763975.0 / 1880347072.0,
+    701980252875.0 / 199316789632.0,
+    -1453857185.0 / 822651844.0,
+    69997945.0 / 29380423.0,
+];
+
+const SAFETY: f64 = 0.9;
+const BETA: f64 = 0.04;
+
+pub(super) fn integrate(
+    system: &impl OdeSystem,
+    y0: &[f64],
+    t_out: &[f64],
+    options: &SolveOptions,
+    out: &mut Output,
+) -> Result<Stats, SolveError> {
+    let n = system.dim();
+    let rtol = options.rtol;
+    let atol = absolute_tolerances(system, options);
+    let mut stats = Stats::default();
+    let t_end = *t_out.last().expect("checked non-empty");
+    let mut t = t_out[0];
+    let mut y = y0.to_vec();
+    let mut k: Vec<Vec<f64>> = vec![vec![0.0; n]; 7];
+    system.rhs(t, &y, &mut k[0]);
+    stats.rhs_evals += 1;
+    let h_max = options.max_step.unwrap_or(t_end - t);
+    let mut h = options
+        .initial_step
+        .unwrap_or_else(|| initial_step(system, t, &y, &k[0], 5, rtol, &atol, &mut stats))
+        .min(h_max);
+    let (mut y1, mut tmp, mut err) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    let mut fac_old = 1e-4_f64;
+    let mut next_out = 1;
+    let mut last_rejected = false;
+
+    while next_out < t_out.len() {
+        if stats.steps >= options.max_steps {
+            return Err(SolveError::TooManySteps {
+                t,
+                max_steps: options.max_steps,
+            });
+        }
+        if h < 16.0 * f64::EPSILON * t.abs().max(1e-300) {
+            return Err(SolveError::StepSizeUnderflow { t, h });
+        }
+        let last = t + h >= t_end;
+        if last {
+            h = t_end - t;
+        }
+        for s in 1..7 {
+            for i in 0..n {
+                let mut acc = y[i];
+                for (j, a) in A[s][..s].iter().enumerate() {
+                    acc += h * a * k[j][i];
+                }
+                tmp[i] = acc;
+            }
+            if s == 6 {
+                y1.copy_from_slice(&tmp);
+            }
+            system.rhs(t + C[s] * h, &tmp, &mut k[s]);
+        }
+        stats.rhs_evals += 6;
+        for i in 0..n {
+            err[i] = h * (0..7).map(|s| E[s] * k[s][i]).sum::<f64>();
+        }
+        let e = error_norm(&err, &y, &y1, rtol, &atol);
+        if !e.is_finite() {
+            stats.rejected_steps += 1;
+            h *= 0.1;
+            last_rejected = true;
+            continue;
+        }
+        let expo = 0.2 - BETA * 0.75;
+        let fac11 = e.max(1e-300).powf(expo);
+        if e <= 1.0 {
+            let fac = (fac11 / fac_old.powf(BETA) / SAFETY).clamp(0.2, 10.0);
+            fac_old = e.max(1e-4);
+            let t_new = if last { t_end } else { t + h };
+            check_state(system, t_new, &y1)?;
+            // dense output for every output time in (t, t_new]
+            while next_out < t_out.len() && t_out[next_out] <= t_new {
+                let to = t_out[next_out];
+                if to == t_new {
+                    out.push(to, &y1);
+                } else {
+                    let th = (to - t) / h;
+                    let th1 = 1.0 - th;
+                    for i in 0..n {
+                        let r2 = y1[i] - y[i];
+                        let r3 = h * k[0][i] - r2;
+                        let r4 = r2 - h * k[6][i] - r3;
+                        let r5 = h * (0..7).map(|s| D[s] * k[s][i]).sum::<f64>();
+                        tmp[i] = y[i] + th * (r2 + th1 * (r3 + th * (r4 + th1 * r5)));
+                    }
+                    out.push(to, &tmp);
+                }
+                next_out += 1;
+            }
+            y.copy_from_slice(&y1);
+            k.swap(0, 6); // FSAL
+            t = t_new;
+            stats.steps += 1;
+            let mut h_new = (h / fac).min(h_max);
+            if last_rejected {
+                h_new = h_new.min(h);
+            }
+            last_rejected = false;
+            h = h_new;
+        } else {
+            stats.rejected_steps += 1;
+            h /= (fac11 / SAFETY).min(5.0);
+            last_rejected = true;
+        }
+    }
+    Ok(stats)
+}

@@ -1,0 +1,57 @@
+//! Classical fourth-order Runge–Kutta with a fixed step (the paper's method, section 3.2).
+
+use super::{OdeSystem, Output, SolveOptions, Stats, check_state};
+use crate::error::SolveError;
+
+/// Integrates with at most `step` per step; each output interval is split evenly.
+pub(super) fn integrate(
+    system: &impl OdeSystem,
+    y0: &[f64],
+    t_out: &[f64],
+    step: f64,
+    options: &SolveOptions,
+    out: &mut Output,
+) -> Result<Stats, SolveError> {
+    let n = system.dim();
+    let mut stats = Stats::default();
+    let mut y = y0.to_vec();
+    let (mut k1, mut k2, mut k3, mut k4, mut tmp) =
+        (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    for w in t_out.windows(2) {
+        let (ta, tb) = (w[0], w[1]);
+        let m = ((tb - ta) / step * (1.0 - 1e-12)).ceil().max(1.0) as usize;
+        let h = (tb - ta) / m as f64;
+        for s in 0..m {
+            if stats.steps >= options.max_steps {
+                return Err(SolveError::TooManySteps {
+                    t: ta + s as f64 * h,
+                    max_steps: options.max_steps,
+                });
+            }
+            let t = ta + s as f64 * h;
+            system.rhs(t, &y, &mut k1);
+            axpy(&mut tmp, &y, 0.5 * h, &k1);
+            system.rhs(t + 0.5 * h, &tmp, &mut k2);
+            axpy(&mut tmp, &y, 0.5 * h, &k2);
+            system.rhs(t + 0.5 * h, &tmp, &mut k3);
+            axpy(&mut tmp, &y, h, &k3);
+            system.rhs(t + h, &tmp, &mut k4);
+            for i in 0..n {
+                y[i] += h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]);
+            }
+            stats.rhs_evals += 4;
+            stats.steps += 1;
+            let t_new = if s + 1 == m { tb } else { t + h };
+            check_state(system, t_new, &y)?;
+        }
+        out.push(tb, &y);
+    }
+    Ok(stats)
+}
+
+/// out = y + a·x.
+fn axpy(out: &mut [f64], y: &[f64], a: f64, x: &[f64]) {
+    for ((o, y), x) in out.iter_mut().zip(y).zip(x) {
+        *o = y + a * x;
+    }
+}

@@ -1,0 +1,260 @@
+//! L-stable SDIRK of order 4 with an embedded order-3 solution, five stages, γ = 1/4
+//! (Hairer & Wanner, Solving ODEs II, Table IV.6.5; the method of their code SDIRK4).
+//!
+//! Stage i solves $Y_i = s_i + hγ f(Y_i)$, $s_i = y_n + h\sum_{j<i} a_{ij} k_j$, by
+//! simplified Newton with the matrix $I − hγJ$ and $J = ∂f/∂y$ at $(t_n, y_n)$. The method
+//! is stiffly accurate ($y_{n+1} = Y_5$). The error estimate
+//! $(I − hγJ)^{-1} h\sum (b_i − \hat b_i) k_i$ is filtered through the Newton matrix, as in
+//! Hairer's codes, so stiff components do not spoil it. Steps end on output times.
+
+use super::{
+    NewtonMatrix, OdeSystem, Output, SolveOptions, Stats, absolute_tolerances, check_state,
+    error_norm, initial_step,
+};
+use crate::error::SolveError;
+
+/// γ, the diagonal of A.
+pub(crate) const GAMMA: f64 = 0.25;
+/// c.
+pub(crate) const C: [f64; 5] = [0.25, 0.75, 11.0 / 20.0, 0.5, 1.0];
+/// Strictly lower part of A.
+pub(crate) const A: [[f64; 4]; 5] = [
+    [0.0, 0.0, 0.0, 0.0],
+    [0.5, 0.0, 0.0, 0.0],
+    [17.0 / 50.0, -1.0 / 25.0, 0.0, 0.0],
+    [371.0 / 1360.0, -137.0 / 2720.0, 15.0 / 544.0, 0.0],
+    [25.0 / 24.0, -49.0 / 48.0, 125.0 / 16.0, -85.0 / 12.0],
+];
+/// b (= last row of A, with γ): order 4.
+pub(crate) const B: [f64; 5] = [25.0 / 24.0, -49.0 / 48.0, 125.0 / 16.0, -85.0 / 12.0, 0.25];
+/// b̂: the embedded order-3 weights.
+pub(crate) const B_HAT: [f64; 5] = [59.0 / 48.0, -17.0 / 96.0, 225.0 / 32.0, -85.0 / 12.0, 0.0];
+
+const MAX_NEWTON: usize = 8;
+const SAFETY: f64 = 0.9;
+
+pub(super) fn integrate(
+    system: &impl OdeSystem,
+    y0: &[f64],
+    t_out: &[f64],
+    options: &SolveOptions,
+    out: &mut Output,
+) -> Result<Stats, SolveError> {
+    let n = system.dim();
+    let rtol = options.rtol;
+    let atol = absolute_tolerances(system, options);
+    let kappa = (10.0 * f64::EPSILON / rtol).max(0.03_f64.min(rtol.sqrt()));
+    let pattern = system.jacobian_pattern();
+    let mut newton = NewtonMatrix::new(n, &pattern);
+    let mut jac = vec![0.0; pattern.len()];
+    let mut stats = Stats::default();
+
+    let t_end = *t_out.last().expect("checked non-empty");
+    let mut t = t_out[0];
+    let mut y = y0.to_vec();
+    let mut f0 = vec![0.0; n];
+    system.rhs(t, &y, &mut f0);
+    stats.rhs_evals += 1;
+    let h_max = options.max_step.unwrap_or(t_end - t);
+    let mut h_proposed = options
+        .initial_step
+        .unwrap_or_else(|| initial_step(system, t, &y, &f0, 4, rtol, &atol, &mut stats))
+        .min(h_max);
+
+    let mut k: Vec<Vec<f64>> = vec![vec![0.0; n]; 5];
+    let (mut s, mut yi, mut fy, mut delta, mut err) =
+        (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    let mut jac_current = false;
+    let mut factored_h = f64::NAN;
+    let mut next_out = 1;
+    let mut eta_old = 1.0_f64;
+
+    while next_out < t_out.len() {
+        if stats.steps >= options.max_steps {
+            return Err(SolveError::TooManySteps {
+                t,
+                max_steps: options.max_steps,
+            });
+        }
+        if h_proposed < 16.0 * f64::EPSILON * t.abs().max(1e-300) {
+            return Err(SolveError::StepSizeUnderflow { t, h: h_proposed });
+        }
+        let target = t_out[next_out];
+        let (h, hits_output) = if t + h_proposed >= target - 1e-12 * target.abs() {
+            (target - t, true)
+        } else {
+            (h_proposed, false)
+        };
+        if !jac_current {
+            system.jacobian(t, &y, &mut jac);
+            stats.jacobian_evals += 1;
+            jac_current = true;
+            factored_h = f64::NAN;
+        }
+        let hg = h * GAMMA;
+        if factored_h != h {
+            stats.lu_factorizations += 1;
+            if !newton.factorize(&jac, hg) {
+                if h < 1e-3 * h_proposed.max(f64::MIN_POSITIVE) {
+                    return Err(SolveError::SingularMatrix { t });
+                }
+                h_proposed = 0.5 * h;
+                stats.rejected_steps += 1;
+                continue;
+            }
+            factored_h = h;
+        }
+
+        // stages
+        let mut newton_ok = true;
+        for i in 0..5 {
+            for q in 0..n {
+                let mut acc = y[q];
+                for (j, a) in A[i][..i].iter().enumerate() {
+                    acc += h * a * k[j][q];
+                }
+                s[q] = acc;
+                let guess = if i == 0 { f0[q] } else { k[i - 1][q] };
+                yi[q] = acc + hg * guess;
+            }
+            let mut prev_norm = f64::INFINITY;
+            let mut converged = false;
+            for it in 0..MAX_NEWTON {
+                system.rhs(t + C[i] * h, &yi, &mut fy);
+                stats.rhs_evals += 1;
+                stats.newton_iterations += 1;
+                for q in 0..n {
+                    delta[q] = s[q] + hg * fy[q] - yi[q];
+                }
+                newton.solve_in_place(&mut delta);
+                stats.lu_solves += 1;
+                for q in 0..n {
+                    yi[q] += delta[q];
+                }
+                let norm = error_norm(&delta, &y, &yi, rtol, &atol);
+                if !norm.is_finite() {
+                    break;
+                }
+                let eta = if it == 0 {
+                    eta_old
+                } else {
+                    let theta = norm / prev_norm;
+                    if theta >= 0.99 {
+                        break;
+                    }
+                    theta / (1.0 - theta)
+                };
+                if eta * norm <= kappa || norm <= f64::EPSILON {
+                    eta_old = eta.max(f64::EPSILON).powf(0.8);
+                    converged = true;
+                    break;
+                }
+                if it > 0 {
+                    eta_old = eta;
+                }
+                prev_norm = norm;
+            }
+            if !converged {
+                newton_ok = false;
+                break;
+            }
+            for q in 0..n {
+                k[i][q] = (yi[q] - s[q]) / hg;
+            }
+        }
+        if !newton_ok {
+            stats.rejected_steps += 1;
+            eta_old = 1.0;
+            h_proposed = 0.25 * h;
+            if h_proposed < 16.0 * f64::EPSILON * t.abs().max(1e-300) {
+                return Err(SolveError::NewtonFailure { t, h });
+            }
+            continue;
+        }
+
+        for q in 0..n {
+            err[q] = h * (0..5).map(|i| (B[i] - B_HAT[i]) * k[i][q]).sum::<f64>();
+        }
+        newton.solve_in_place(&mut err);
+        stats.lu_solves += 1;
+        let e = error_norm(&err, &y, &yi, rtol, &atol);
+        let fac = if e.is_finite() {
+            (SAFETY * e.max(1e-10).powf(-0.25)).clamp(0.2, 5.0)
+        } else {
+            0.2
+        };
+        if e <= 1.0 {
+            let t_new = if hits_output { target } else { t + h };
+            check_state(system, t_new, &yi)?;
+            t = t_new;
+            y.copy_from_slice(&yi);
+            f0.copy_from_slice(&k[4]);
+            jac_current = false;
+            stats.steps += 1;
+            if hits_output {
+                out.push(t, &y);
+                next_out += 1;
+                // a step cut short to land on an output does not shrink the next one
+                h_proposed = (h_proposed.max(h * fac)).min(h_max);
+            } else {
+                h_proposed = (h * fac).min(h_max);
+            }
+        } else {
+            stats.rejected_steps += 1;
+            h_proposed = h * fac.min(1.0);
+        }
+    }
+    Ok(stats)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The order conditions up to order 4 for b, and up to order 3 for b̂.
+    #[test]
+    fn tableau_order_conditions() {
+        let a = |i: usize, j: usize| -> f64 {
+            if j < i {
+                A[i][j]
+            } else if i == j {
+                GAMMA
+            } else {
+                0.0
+            }
+        };
+        for i in 0..5 {
+            let row: f64 = (0..5).map(|j| a(i, j)).sum();
+            assert!((row - C[i]).abs() < 1e-14, "row sum {i}");
+        }
+        let ac: Vec<f64> = (0..5).map(|i| (0..5).map(|j| a(i, j) * C[j]).sum()).collect();
+        let aac: Vec<f64> = (0..5).map(|i| (0..5).map(|j| a(i, j) * ac[j]).sum()).collect();
+        let ac2: Vec<f64> = (0..5).map(|i| (0..5).map(|j| a(i, j) * C[j] * C[j]).sum()).collect();
+        let check = |b: &[f64; 5], order: usize| {
+            let dot = |v: &dyn Fn(usize) -> f64| (0..5).map(|i| b[i] * v(i)).sum::<f64>();
+            let mut conds = vec![(dot(&|_| 1.0), 1.0)];
+            if order >= 2 {
+                conds.push((dot(&|i| C[i]), 0.5));
+            }
+            if order >= 3 {
+                conds.push((dot(&|i| C[i] * C[i]), 1.0 / 3.0));
+                conds.push((dot(&|i| ac[i]), 1.0 / 6.0));
+            }
+            if order >= 4 {
+                conds.push((dot(&|i| C[i].powi(3)), 0.25));
+                conds.push((dot(&|i| C[i] * ac[i]), 1.0 / 8.0));
+                conds.push((dot(&|i| ac2[i]), 1.0 / 12.0));
+                conds.push((dot(&|i| aac[i]), 1.0 / 24.0));
+            }
+            for (k, (got, want)) in conds.into_iter().enumerate() {
+                assert!((got - want).abs() < 1e-13, "order {order} condition {k}: {got} vs {want}");
+            }
+        };
+        check(&B, 4);
+        check(&B_HAT, 3);
+        // stiffly accurate: b is the last row of A
+        for j in 0..4 {
+            assert_eq!(B[j], A[4][j]);
+        }
+    }
+}
