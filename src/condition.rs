@@ -54,7 +54,9 @@ impl Condition {
 
     /// All nine conditions of Table 2.
     pub fn all() -> Vec<Self> {
-        (1..=9).map(|n| Self::table2(n).expect("1..=9 exist")).collect()
+        (1..=9)
+            .map(|n| Self::table2(n).expect("1..=9 exist"))
+            .collect()
     }
 
     /// A user condition with the default horizon and output interval.

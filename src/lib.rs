@@ -1,4 +1,48 @@
-//! placeholder
+//! # hhra: the valve-controlled helical hydraulic rotary actuator
+//!
+//! A workbench for the model and the parameter sensitivities of Zhang et al., *Modeling and
+//! Parameter Sensitivity Analysis of Valve-Controlled Helical Hydraulic Rotary Actuator
+//! System*. Where the paper's print is ambiguous, the study's MODEL.md stands (see
+//! [`model`]).
+//!
+//! ## A step response in five lines
+//!
+//! ```
+//! use hhra::prelude::*;
+//! use hhra::metrics::StepMetrics;
+//!
+//! let condition = Condition::table2(9)?; // Table 2: 135° step against 200 N·m
+//! let model = Model::new(&Params::paper(), &condition, OrificeLaw::SignedRoot)?;
+//! let sol = solve(&model, &model.initial_state(), &condition.output_times(),
+//!                 Method::Dopri5, &SolveOptions::with_rtol(1e-8))?;
+//! let m = StepMetrics::new(&sol, &condition);
+//! assert!((m.rise_time_s - 0.1188).abs() < 1e-3);
+//! # Ok::<(), hhra::Error>(())
+//! ```
+//!
+//! ## Your own actuator
+//!
+//! A parameter file (TOML, Table 1's units, degrees for angles) gives only what differs
+//! from the paper; every value is checked and a refusal names the key, the value, the
+//! allowed range and the line:
+//!
+//! ```
+//! use hhra::params::{Params, ParamId};
+//! let p = Params::from_toml_str("S1 = 0.125\nd1 = 0.070\n")?;
+//! assert_eq!(p.get(ParamId::S1), 0.125);
+//! let err = Params::from_toml_str("S1 = 0.125\nd1 = -0.07\n").unwrap_err();
+//! assert_eq!(err.to_string(), "line 2: `d1` = -0.07 is out of range: allowed (0, ∞) m");
+//! # Ok::<(), hhra::error::ParamError>(())
+//! ```
+//!
+//! ## The pieces
+//! - [`params`]: α1..α23 of Table 1 and the auxiliary values, files, validation.
+//! - [`condition`]: Table 2's nine conditions and users' own.
+//! - [`model`]: eq. (19), written once, generic over num-dual numbers; the orifice laws.
+//! - [`solver`]: RK4 (fixed step), DOPRI5 (adaptive, dense output) and SDIRK4 (L-stable,
+//!   sparse Newton with `faer`), behind one [`solver::solve`].
+//! - [`metrics`]: rise time, overshoot, settling, final error, peak pressures.
+//! - [`io`]: CSV output.
 pub mod condition;
 pub mod error;
 pub mod io;
@@ -15,5 +59,5 @@ pub mod prelude {
     pub use crate::error::Error;
     pub use crate::model::{Model, OrificeLaw};
     pub use crate::params::{ParamId, Params};
-    pub use crate::solver::{Method, SolveOptions, Solution, solve};
+    pub use crate::solver::{Method, Solution, SolveOptions, solve};
 }

@@ -37,10 +37,14 @@ impl StepMetrics {
         let rise_time_s = phi
             .windows(2)
             .zip(t.windows(2))
-            .find(|(p, _)| (p[0] - target) * last.signum() < 0.0 && (p[1] - target) * last.signum() >= 0.0)
+            .find(|(p, _)| {
+                (p[0] - target) * last.signum() < 0.0 && (p[1] - target) * last.signum() >= 0.0
+            })
             .map(|(p, tt)| tt[0] + (target - p[0]) / (p[1] - p[0]) * (tt[1] - tt[0]))
             .unwrap_or(f64::NAN);
-        let peak = phi.iter().fold(f64::NEG_INFINITY, |m, &v| m.max(v * last.signum()));
+        let peak = phi
+            .iter()
+            .fold(f64::NEG_INFINITY, |m, &v| m.max(v * last.signum()));
         let overshoot_pct = ((peak - last.abs()) / last.abs() * 100.0).max(0.0);
         let band = 0.02 * last.abs();
         let settling_time_s = phi
@@ -50,7 +54,12 @@ impl StepMetrics {
             .find(|(p, _)| (**p - last).abs() > band)
             .map(|(_, &tt)| tt)
             .unwrap_or(0.0);
-        let max = |j: usize| solution.component(j).into_iter().fold(f64::NEG_INFINITY, f64::max);
+        let max = |j: usize| {
+            solution
+                .component(j)
+                .into_iter()
+                .fold(f64::NEG_INFINITY, f64::max)
+        };
         Self {
             rise_time_s,
             overshoot_pct,

@@ -12,7 +12,11 @@ use hhra::params::Params;
 use hhra::solver::{Method, SolveOptions, solve};
 
 #[derive(Parser)]
-#[command(name = "hhra", version, about = "Valve-controlled helical hydraulic rotary actuator: model and sensitivities (Zhang et al.)")]
+#[command(
+    name = "hhra",
+    version,
+    about = "Valve-controlled helical hydraulic rotary actuator: model and sensitivities (Zhang et al.)"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -22,6 +26,12 @@ struct Cli {
 enum Command {
     /// Step response of one condition (or all nine of Table 2) to CSV, with its metrics.
     Simulate(SimulateArgs),
+    /// Prints the full parameter set (the paper's, or a file's on top of it) as TOML.
+    Params {
+        /// Parameter file on top of the paper's set.
+        #[arg(long)]
+        params: Option<PathBuf>,
+    },
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -91,17 +101,26 @@ impl Common {
 
     /// The conditions asked for, and whether they are "all".
     fn conditions(&self) -> Result<(Vec<Condition>, bool), String> {
-        let grid = |c: Condition| c.with_grid(self.horizon, self.dt).map_err(|e| e.to_string());
+        let grid = |c: Condition| {
+            c.with_grid(self.horizon, self.dt)
+                .map_err(|e| e.to_string())
+        };
         match (&self.condition, self.amplitude_deg, self.load_nm) {
             (Some(s), _, _) if s == "all" => Ok((
-                Condition::all().into_iter().map(grid).collect::<Result<_, _>>()?,
+                Condition::all()
+                    .into_iter()
+                    .map(grid)
+                    .collect::<Result<_, _>>()?,
                 true,
             )),
             (Some(s), _, _) => {
                 let n: usize = s
                     .parse()
                     .map_err(|_| format!("--condition takes 1..9 or `all`, not `{s}`"))?;
-                Ok((vec![grid(Condition::table2(n).map_err(|e| e.to_string())?)?], false))
+                Ok((
+                    vec![grid(Condition::table2(n).map_err(|e| e.to_string())?)?],
+                    false,
+                ))
             }
             (None, Some(a), Some(l)) => Ok((
                 vec![grid(Condition::new(a, l).map_err(|e| e.to_string())?)?],
@@ -145,12 +164,26 @@ fn simulate(args: &SimulateArgs) -> Result<(), String> {
         .map_err(|e| e.to_string())?;
     println!(
         "{:>9} {:>9} {:>9} {:>11} {:>10} {:>11} {:>12} {:>8} {:>9}",
-        "condition", "u [deg]", "T_l [N·m]", "rise [ms]", "overshoot", "settle [ms]", "final err", "steps", "RHS evals"
+        "condition",
+        "u [deg]",
+        "T_l [N·m]",
+        "rise [ms]",
+        "overshoot",
+        "settle [ms]",
+        "final err",
+        "steps",
+        "RHS evals"
     );
     let mut metrics_csv = vec![METRICS_HEADER.to_string()];
     for (c, model) in conditions.iter().zip(&models) {
-        let sol = solve(model, &model.initial_state(), &c.output_times(), common.method(), &options)
-            .map_err(|e| format!("{}: {e}", c.label()))?;
+        let sol = solve(
+            model,
+            &model.initial_state(),
+            &c.output_times(),
+            common.method(),
+            &options,
+        )
+        .map_err(|e| format!("{}: {e}", c.label()))?;
         let m = StepMetrics::new(&sol, c);
         println!(
             "{:>9} {:>9} {:>9} {:>11.2} {:>9.3}% {:>11.2} {:>8.2e} rad {:>8} {:>9}",
@@ -164,7 +197,12 @@ fn simulate(args: &SimulateArgs) -> Result<(), String> {
             sol.stats.steps,
             sol.stats.rhs_evals
         );
-        metrics_csv.push(metrics_row(&condition_name(c), c.amplitude_deg, c.load_nm, &m));
+        metrics_csv.push(metrics_row(
+            &condition_name(c),
+            c.amplitude_deg,
+            c.load_nm,
+            &m,
+        ));
         if let Some(out) = &args.out {
             let path = if all {
                 out.join(format!("sim_{}.csv", condition_name(c)))
@@ -184,7 +222,10 @@ fn simulate(args: &SimulateArgs) -> Result<(), String> {
             Ok(())
         })
         .map_err(|e| e.to_string())?;
-        println!("wrote {} (sim_1.csv … sim_9.csv, metrics.csv)", out.display());
+        println!(
+            "wrote {} (sim_1.csv … sim_9.csv, metrics.csv)",
+            out.display()
+        );
     } else if let Some(out) = &args.out {
         println!("wrote {}", out.display());
     }
@@ -195,6 +236,11 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Simulate(args) => simulate(args),
+        Command::Params { params } => params
+            .as_ref()
+            .map_or(Ok(Params::paper()), Params::load)
+            .map(|p| print!("{}", p.to_toml_string()))
+            .map_err(|e| e.to_string()),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -26,7 +26,7 @@
 
 pub mod orifice;
 
-use num_dual::{DualNum, DualSVec64, Derivative};
+use num_dual::{Derivative, DualNum, DualSVec64};
 
 use crate::condition::Condition;
 use crate::error::{Error, SolveError};
@@ -70,6 +70,15 @@ pub const JACOBIAN_PATTERN: [(usize, usize); 19] = [
     (5, 4),
     (5, 5),
 ];
+
+/// Kinematics, eqs. (1)-(3): the shaft angle φ2 = φ1 + φ2¹ = 2π x_a1/S1 + 2π x_a1/S2
+/// produced by an axial piston displacement x_a1 (m), in rad.
+#[inline]
+pub fn shaft_angle<D: Scalar>(x_a1: D, s1: D, s2: D) -> D {
+    let phi1 = x_a1 * std::f64::consts::TAU / s1; // eq. (1)
+    let phi21 = x_a1 * std::f64::consts::TAU / s2; // eq. (2)
+    phi1 + phi21 // eq. (3), = 2π x_a1 (S1 + S2)/(S1 S2)
+}
 
 /// Γ = A_p S1 S2 / (2π (S1+S2)), the swept volume per radian of shaft rotation
 /// (eq. 19's Γ, with eq. 3 as corrected in MODEL.md), m³/rad.
@@ -241,7 +250,15 @@ impl<D: Scalar> Coefficients<D> {
             gamma: gamma(a_p, s1, s2),
             Q1: q1,
             Q2: q2,
-            A: coefficient_a(q1, q2, p(ParamId::J1), p(ParamId::J2), p(ParamId::M1), s1, s2),
+            A: coefficient_a(
+                q1,
+                q2,
+                p(ParamId::J1),
+                p(ParamId::J2),
+                p(ParamId::M1),
+                s1,
+                s2,
+            ),
             B: coefficient_b(q1, q2, x(AuxId::Bl)),
             C: coefficient_c(q1, q2, x(AuxId::Kl)),
             D: coefficient_d(
@@ -282,8 +299,14 @@ impl<D: Scalar> Coefficients<D> {
         let dx4 = self.loop_gain * (-x1 + self.u) - self.two_zeta_omega * x4 - self.omega2 * x3;
         let (d1, d2) = pressure_drops(x3, x5, x6, self.p_s, self.p_0);
         let (q1, q2) = valve_flows(self.law, self.delta_tr, self.k_d, x3, d1, d2);
-        let (v1, v2) =
-            chamber_volumes(self.v_g1, self.v_g2, self.gamma, self.phi20, self.phi2max, x1);
+        let (v1, v2) = chamber_volumes(
+            self.v_g1,
+            self.v_g2,
+            self.gamma,
+            self.phi20,
+            self.phi2max,
+            x1,
+        );
         let gx2 = self.gamma * x2;
         let dx5 = self.beta_e / v1 * (q1 - self.c_total * x5 + self.c_ip * x6 - gx2);
         let dx6 = self.beta_e / v2 * (-q2 - self.c_total * x6 + self.c_ip * x5 + gx2);
@@ -339,7 +362,12 @@ impl Model {
     pub fn new(params: &Params, condition: &Condition, law: OrificeLaw) -> Result<Self, Error> {
         params.validate()?;
         condition.validate_for(params)?;
-        Ok(Self::from_alpha(params.alpha_si(), params.aux_si(), condition, law))
+        Ok(Self::from_alpha(
+            params.alpha_si(),
+            params.aux_si(),
+            condition,
+            law,
+        ))
     }
 
     /// The model of a raw SI parameter vector α (no validation: for perturbed copies).
@@ -349,8 +377,13 @@ impl Model {
         condition: &Condition,
         law: OrificeLaw,
     ) -> Self {
-        let coefficients =
-            Coefficients::new(&alpha, &aux, condition.amplitude_rad(), condition.load_nm, law);
+        let coefficients = Coefficients::new(
+            &alpha,
+            &aux,
+            condition.amplitude_rad(),
+            condition.load_nm,
+            law,
+        );
         Self {
             alpha,
             aux,
@@ -440,15 +473,18 @@ impl OdeSystem for Model {
         }
     }
 
+    /// The piston's stroke ends where a chamber is empty: φ20 + φ2 must stay in [0, φ2max]
+    /// (V1 and V2 then keep at least their channel volumes V_g1, V_g2).
     fn check_state(&self, t: f64, y: &[f64]) -> Result<(), SolveError> {
         let c = &self.coefficients;
-        let (v1, v2) = chamber_volumes(c.v_g1, c.v_g2, c.gamma, c.phi20, c.phi2max, y[0]);
-        if v1 <= 0.0 || v2 <= 0.0 {
+        let angle = c.phi20 + y[0];
+        if !(0.0..=c.phi2max).contains(&angle) {
             return Err(SolveError::NonPhysical {
                 t,
                 what: format!(
-                    "the piston reached an end stop (φ2 = {:.4} rad, V1 = {v1:e} m³, V2 = {v2:e} m³)",
-                    y[0]
+                    "the piston reached an end stop: φ20 + φ2 = {:.2}° is outside [0, φ2max = {:.2}°]",
+                    angle.to_degrees(),
+                    c.phi2max.to_degrees()
                 ),
             });
         }

@@ -85,10 +85,7 @@ mod tests {
             assert!(d.re.is_finite() && d.eps.is_finite());
             let d2 = law.apply(Dual2_64::from_re(0.0).derivative(), 1e4);
             assert!(d2.re.is_finite() && d2.v1.is_finite() && d2.v2.is_finite());
-            let h = law.apply(
-                HyperDual64::from_re(0.0).derivative1().derivative2(),
-                1e4,
-            );
+            let h = law.apply(HyperDual64::from_re(0.0).derivative1().derivative2(), 1e4);
             assert!(h.re.is_finite() && h.eps1.is_finite() && h.eps1eps2.is_finite());
             assert_eq!(law.apply(0.0, 1e4), 0.0);
         }

@@ -23,8 +23,8 @@ impl Params {
     /// Parses a parameter file's text on top of `self`.
     pub fn overlay_toml_str(&self, text: &str) -> Result<Self, ParamError> {
         let line_at = |offset: usize| text[..offset.min(text.len())].matches('\n').count() + 1;
-        let table: BTreeMap<Spanned<String>, Spanned<toml::Value>> = toml::from_str(text)
-            .map_err(|e| ParamError::Syntax {
+        let table: BTreeMap<Spanned<String>, Spanned<toml::Value>> =
+            toml::from_str(text).map_err(|e| ParamError::Syntax {
                 message: e.message().trim().to_string(),
                 line: e.span().map(|s| line_at(s.start)),
             })?;
@@ -145,7 +145,10 @@ fn format_exact(v: f64) -> String {
 
 /// The known key closest to a misspelt one, if any is close.
 fn suggest(name: &str) -> Option<String> {
-    let keys = PARAMS.iter().map(|p| p.key).chain(AUX.iter().map(|a| a.key));
+    let keys = PARAMS
+        .iter()
+        .map(|p| p.key)
+        .chain(AUX.iter().map(|a| a.key));
     let lower = name.to_lowercase();
     keys.map(|k| (edit_distance(&lower, &k.to_lowercase()), k))
         .filter(|(d, _)| *d <= 2)
@@ -173,7 +176,17 @@ mod tests {
 
     #[test]
     fn format_exact_round_trips() {
-        for v in [0.0, 8.368e-4, 0.12, 29.324, 178.5, 6.85e8, 3e-14, 18e6, 1.0 / 3.0] {
+        for v in [
+            0.0,
+            8.368e-4,
+            0.12,
+            29.324,
+            178.5,
+            6.85e8,
+            3e-14,
+            18e6,
+            1.0 / 3.0,
+        ] {
             assert_eq!(format_exact(v).parse::<f64>().unwrap(), v);
         }
     }

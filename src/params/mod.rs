@@ -179,7 +179,11 @@ impl Rule {
             Rule::NonNegative => "[0, ∞)".to_string(),
             Rule::Open(lo, hi) => format!("({lo}, {hi})"),
         };
-        if unit == "-" { r } else { format!("{r} {unit}") }
+        if unit == "-" {
+            r
+        } else {
+            format!("{r} {unit}")
+        }
     }
 
     fn check(self, key: &str, v: f64, unit: &str, line: Option<usize>) -> Result<(), ParamError> {

@@ -2,10 +2,7 @@
 //! (Hairer, Nørsett & Wanner, Solving ODEs I, II.5 and II.6; the coefficients are those of
 //! their code DOPRI5).
 
-use super::{
-    OdeSystem, Output, SolveOptions, Stats, absolute_tolerances, check_state, error_norm,
-    initial_step,
-};
+use super::{OdeSystem, Output, SolveOptions, Stats, Tolerances, check_state, initial_step};
 use crate::error::SolveError;
 
 const C: [f64; 7] = [0.0, 0.2, 0.3, 0.8, 8.0 / 9.0, 1.0, 1.0];
@@ -14,9 +11,30 @@ const A: [[f64; 6]; 7] = [
     [0.2, 0.0, 0.0, 0.0, 0.0, 0.0],
     [3.0 / 40.0, 9.0 / 40.0, 0.0, 0.0, 0.0, 0.0],
     [44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0, 0.0, 0.0, 0.0],
-    [19372.0 / 6561.0, -25360.0 / 2187.0, 64448.0 / 6561.0, -212.0 / 729.0, 0.0, 0.0],
-    [9017.0 / 3168.0, -355.0 / 33.0, 46732.0 / 5247.0, 49.0 / 176.0, -5103.0 / 18656.0, 0.0],
-    [35.0 / 384.0, 0.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0],
+    [
+        19372.0 / 6561.0,
+        -25360.0 / 2187.0,
+        64448.0 / 6561.0,
+        -212.0 / 729.0,
+        0.0,
+        0.0,
+    ],
+    [
+        9017.0 / 3168.0,
+        -355.0 / 33.0,
+        46732.0 / 5247.0,
+        49.0 / 176.0,
+        -5103.0 / 18656.0,
+        0.0,
+    ],
+    [
+        35.0 / 384.0,
+        0.0,
+        500.0 / 1113.0,
+        125.0 / 192.0,
+        -2187.0 / 6784.0,
+        11.0 / 84.0,
+    ],
 ];
 /// b − b̂: the error estimate's weights.
 const E: [f64; 7] = [
@@ -50,8 +68,7 @@ pub(super) fn integrate(
     out: &mut Output,
 ) -> Result<Stats, SolveError> {
     let n = system.dim();
-    let rtol = options.rtol;
-    let atol = absolute_tolerances(system, options);
+    let tol = Tolerances::new(system, options);
     let mut stats = Stats::default();
     let t_end = *t_out.last().expect("checked non-empty");
     let mut t = t_out[0];
@@ -62,7 +79,7 @@ pub(super) fn integrate(
     let h_max = options.max_step.unwrap_or(t_end - t);
     let mut h = options
         .initial_step
-        .unwrap_or_else(|| initial_step(system, t, &y, &k[0], 5, rtol, &atol, &mut stats))
+        .unwrap_or_else(|| initial_step(system, t, &y, &k[0], 5, &tol, &mut stats))
         .min(h_max);
     let (mut y1, mut tmp, mut err) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
     let mut fac_old = 1e-4_f64;
@@ -100,7 +117,7 @@ pub(super) fn integrate(
         for i in 0..n {
             err[i] = h * (0..7).map(|s| E[s] * k[s][i]).sum::<f64>();
         }
-        let e = error_norm(&err, &y, &y1, rtol, &atol);
+        let e = tol.norm(&err, &y, &y1);
         if !e.is_finite() {
             stats.rejected_steps += 1;
             h *= 0.1;

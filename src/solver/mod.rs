@@ -228,7 +228,13 @@ fn check_inputs(
     method: Method,
     options: &SolveOptions,
 ) -> Result<(), SolveError> {
-    let bad = |field, value, allowed| Err(SolveError::InvalidOption { field, value, allowed });
+    let bad = |field, value, allowed| {
+        Err(SolveError::InvalidOption {
+            field,
+            value,
+            allowed,
+        })
+    };
     if y0.len() != system.dim() {
         return bad("y0.len", y0.len() as f64, "the system's dimension");
     }
@@ -241,10 +247,11 @@ fn check_inputs(
     if t_out.is_empty() {
         return bad("t_out.len", 0.0, "at least one output time");
     }
-    for w in t_out.windows(2) {
-        if !(w[1] > w[0]) || !w[1].is_finite() {
-            return bad("t_out", w[1], "finite and strictly increasing");
-        }
+    if let Some(&t) = t_out.iter().find(|t| !t.is_finite()) {
+        return bad("t_out", t, "finite and strictly increasing");
+    }
+    if let Some(w) = t_out.windows(2).find(|w| w[1] <= w[0]) {
+        return bad("t_out", w[1], "finite and strictly increasing");
     }
     if !(options.rtol > 0.0 && options.rtol < 1.0) {
         return bad("rtol", options.rtol, "(0, 1)");
@@ -257,7 +264,10 @@ fn check_inputs(
             return bad("atol", a, "(0, ∞) for every component");
         }
     }
-    for (field, v) in [("initial_step", options.initial_step), ("max_step", options.max_step)] {
+    for (field, v) in [
+        ("initial_step", options.initial_step),
+        ("max_step", options.max_step),
+    ] {
         if let Some(v) = v
             && !(v > 0.0 && v.is_finite())
         {
@@ -289,27 +299,38 @@ impl Output {
     }
 }
 
-/// Absolute tolerances: the user's, or rtol·scale.
-fn absolute_tolerances(system: &impl OdeSystem, options: &SolveOptions) -> Vec<f64> {
-    options
-        .atol
-        .clone()
-        .unwrap_or_else(|| system.scale().iter().map(|s| s * options.rtol).collect())
+/// Relative and absolute tolerances of one solve.
+struct Tolerances {
+    rtol: f64,
+    atol: Vec<f64>,
 }
 
-/// Weighted RMS norm of `e` against the tolerances at states `y0`, `y1`.
-fn error_norm(e: &[f64], y0: &[f64], y1: &[f64], rtol: f64, atol: &[f64]) -> f64 {
-    let n = e.len() as f64;
-    let sum: f64 = e
-        .iter()
-        .zip(y0.iter().zip(y1))
-        .zip(atol)
-        .map(|((e, (a, b)), at)| {
-            let w = at + rtol * a.abs().max(b.abs());
-            (e / w) * (e / w)
-        })
-        .sum();
-    (sum / n).sqrt()
+impl Tolerances {
+    /// The user's absolute tolerances, or rtol·scale.
+    fn new(system: &impl OdeSystem, options: &SolveOptions) -> Self {
+        let atol = options
+            .atol
+            .clone()
+            .unwrap_or_else(|| system.scale().iter().map(|s| s * options.rtol).collect());
+        Self {
+            rtol: options.rtol,
+            atol,
+        }
+    }
+
+    /// Weighted RMS norm of `e` against the tolerances at states `y0`, `y1`.
+    fn norm(&self, e: &[f64], y0: &[f64], y1: &[f64]) -> f64 {
+        let sum: f64 = e
+            .iter()
+            .zip(y0.iter().zip(y1))
+            .zip(&self.atol)
+            .map(|((e, (a, b)), at)| {
+                let w = at + self.rtol * a.abs().max(b.abs());
+                (e / w) * (e / w)
+            })
+            .sum();
+        (sum / e.len() as f64).sqrt()
+    }
 }
 
 /// Errors on a non-finite component, then asks the system about its domain.
@@ -327,15 +348,21 @@ fn initial_step(
     y0: &[f64],
     f0: &[f64],
     order: i32,
-    rtol: f64,
-    atol: &[f64],
+    tol: &Tolerances,
     stats: &mut Stats,
 ) -> f64 {
     let n = y0.len();
-    let w: Vec<f64> = (0..n).map(|i| atol[i] + rtol * y0[i].abs()).collect();
-    let rms = |v: &[f64]| (v.iter().zip(&w).map(|(v, w)| (v / w).powi(2)).sum::<f64>() / n as f64).sqrt();
+    let w: Vec<f64> = (0..n)
+        .map(|i| tol.atol[i] + tol.rtol * y0[i].abs())
+        .collect();
+    let rms =
+        |v: &[f64]| (v.iter().zip(&w).map(|(v, w)| (v / w).powi(2)).sum::<f64>() / n as f64).sqrt();
     let (d0, d1) = (rms(y0), rms(f0));
-    let h0 = if d0 < 1e-5 || d1 < 1e-5 { 1e-6 } else { 0.01 * d0 / d1 };
+    let h0 = if d0 < 1e-5 || d1 < 1e-5 {
+        1e-6
+    } else {
+        0.01 * d0 / d1
+    };
     let y1: Vec<f64> = (0..n).map(|i| y0[i] + h0 * f0[i]).collect();
     let mut f1 = vec![0.0; n];
     system.rhs(t0 + h0, &y1, &mut f1);
@@ -388,11 +415,23 @@ mod tests {
             Err(SolveError::InvalidOption { field: "rtol", .. })
         ));
         assert!(matches!(
-            solve(&Decay(-1.0), &[1.0], &[1.0, 0.5], Method::Dopri5, &SolveOptions::default()),
+            solve(
+                &Decay(-1.0),
+                &[1.0],
+                &[1.0, 0.5],
+                Method::Dopri5,
+                &SolveOptions::default()
+            ),
             Err(SolveError::InvalidOption { field: "t_out", .. })
         ));
         assert!(matches!(
-            solve(&Decay(-1.0), &[f64::NAN], &t, Method::Sdirk4, &SolveOptions::default()),
+            solve(
+                &Decay(-1.0),
+                &[f64::NAN],
+                &t,
+                Method::Sdirk4,
+                &SolveOptions::default()
+            ),
             Err(SolveError::NonFinite { .. })
         ));
     }
@@ -405,7 +444,10 @@ mod tests {
         };
         for m in [Method::Rk4 { step: 1e-3 }, Method::Dopri5, Method::Sdirk4] {
             let r = solve(&Decay(-1.0), &[1.0], &[0.0, 10.0], m, &o);
-            assert!(matches!(r, Err(SolveError::TooManySteps { .. })), "{m:?}: {r:?}");
+            assert!(
+                matches!(r, Err(SolveError::TooManySteps { .. })),
+                "{m:?}: {r:?}"
+            );
         }
     }
 }

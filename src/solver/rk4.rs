@@ -15,8 +15,13 @@ pub(super) fn integrate(
     let n = system.dim();
     let mut stats = Stats::default();
     let mut y = y0.to_vec();
-    let (mut k1, mut k2, mut k3, mut k4, mut tmp) =
-        (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    let (mut k1, mut k2, mut k3, mut k4, mut tmp) = (
+        vec![0.0; n],
+        vec![0.0; n],
+        vec![0.0; n],
+        vec![0.0; n],
+        vec![0.0; n],
+    );
     for w in t_out.windows(2) {
         let (ta, tb) = (w[0], w[1]);
         let m = ((tb - ta) / step * (1.0 - 1e-12)).ceil().max(1.0) as usize;

@@ -8,8 +8,7 @@
 //! Hairer's codes, so stiff components do not spoil it. Steps end on output times.
 
 use super::{
-    NewtonMatrix, OdeSystem, Output, SolveOptions, Stats, absolute_tolerances, check_state,
-    error_norm, initial_step,
+    NewtonMatrix, OdeSystem, Output, SolveOptions, Stats, Tolerances, check_state, initial_step,
 };
 use crate::error::SolveError;
 
@@ -41,8 +40,8 @@ pub(super) fn integrate(
     out: &mut Output,
 ) -> Result<Stats, SolveError> {
     let n = system.dim();
-    let rtol = options.rtol;
-    let atol = absolute_tolerances(system, options);
+    let tol = Tolerances::new(system, options);
+    let rtol = tol.rtol;
     let kappa = (10.0 * f64::EPSILON / rtol).max(0.03_f64.min(rtol.sqrt()));
     let pattern = system.jacobian_pattern();
     let mut newton = NewtonMatrix::new(n, &pattern);
@@ -58,12 +57,17 @@ pub(super) fn integrate(
     let h_max = options.max_step.unwrap_or(t_end - t);
     let mut h_proposed = options
         .initial_step
-        .unwrap_or_else(|| initial_step(system, t, &y, &f0, 4, rtol, &atol, &mut stats))
+        .unwrap_or_else(|| initial_step(system, t, &y, &f0, 4, &tol, &mut stats))
         .min(h_max);
 
     let mut k: Vec<Vec<f64>> = vec![vec![0.0; n]; 5];
-    let (mut s, mut yi, mut fy, mut delta, mut err) =
-        (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    let (mut s, mut yi, mut fy, mut delta, mut err) = (
+        vec![0.0; n],
+        vec![0.0; n],
+        vec![0.0; n],
+        vec![0.0; n],
+        vec![0.0; n],
+    );
     let mut jac_current = false;
     let mut factored_h = f64::NAN;
     let mut next_out = 1;
@@ -131,7 +135,7 @@ pub(super) fn integrate(
                 for q in 0..n {
                     yi[q] += delta[q];
                 }
-                let norm = error_norm(&delta, &y, &yi, rtol, &atol);
+                let norm = tol.norm(&delta, &y, &yi);
                 if !norm.is_finite() {
                     break;
                 }
@@ -177,7 +181,7 @@ pub(super) fn integrate(
         }
         newton.solve_in_place(&mut err);
         stats.lu_solves += 1;
-        let e = error_norm(&err, &y, &yi, rtol, &atol);
+        let e = tol.norm(&err, &y, &yi);
         let fac = if e.is_finite() {
             (SAFETY * e.max(1e-10).powf(-0.25)).clamp(0.2, 5.0)
         } else {
@@ -223,13 +227,19 @@ mod tests {
                 0.0
             }
         };
-        for i in 0..5 {
+        for (i, c) in C.iter().enumerate() {
             let row: f64 = (0..5).map(|j| a(i, j)).sum();
-            assert!((row - C[i]).abs() < 1e-14, "row sum {i}");
+            assert!((row - c).abs() < 1e-14, "row sum {i}");
         }
-        let ac: Vec<f64> = (0..5).map(|i| (0..5).map(|j| a(i, j) * C[j]).sum()).collect();
-        let aac: Vec<f64> = (0..5).map(|i| (0..5).map(|j| a(i, j) * ac[j]).sum()).collect();
-        let ac2: Vec<f64> = (0..5).map(|i| (0..5).map(|j| a(i, j) * C[j] * C[j]).sum()).collect();
+        let ac: Vec<f64> = (0..5)
+            .map(|i| (0..5).map(|j| a(i, j) * C[j]).sum())
+            .collect();
+        let aac: Vec<f64> = (0..5)
+            .map(|i| (0..5).map(|j| a(i, j) * ac[j]).sum())
+            .collect();
+        let ac2: Vec<f64> = (0..5)
+            .map(|i| (0..5).map(|j| a(i, j) * C[j] * C[j]).sum())
+            .collect();
         let check = |b: &[f64; 5], order: usize| {
             let dot = |v: &dyn Fn(usize) -> f64| (0..5).map(|i| b[i] * v(i)).sum::<f64>();
             let mut conds = vec![(dot(&|_| 1.0), 1.0)];
@@ -247,7 +257,10 @@ mod tests {
                 conds.push((dot(&|i| aac[i]), 1.0 / 24.0));
             }
             for (k, (got, want)) in conds.into_iter().enumerate() {
-                assert!((got - want).abs() < 1e-13, "order {order} condition {k}: {got} vs {want}");
+                assert!(
+                    (got - want).abs() < 1e-13,
+                    "order {order} condition {k}: {got} vs {want}"
+                );
             }
         };
         check(&B, 4);

@@ -64,8 +64,9 @@ impl NewtonMatrix {
         let structure = SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx);
         let symbolic = factorize_symbolic_lu(structure.as_ref(), Default::default())
             .expect("symbolic LU of a square pattern with its diagonal");
-        let factor_scratch =
-            MemBuffer::new(symbolic.factorize_numeric_lu_scratch::<f64>(Par::Seq, Default::default()));
+        let factor_scratch = MemBuffer::new(
+            symbolic.factorize_numeric_lu_scratch::<f64>(Par::Seq, Default::default()),
+        );
         let solve_scratch = MemBuffer::new(symbolic.solve_in_place_scratch::<f64>(1, Par::Seq));
         Self {
             values: vec![0.0; entries.len()],
