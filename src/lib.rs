@@ -49,6 +49,7 @@ pub mod io;
 pub mod metrics;
 pub mod model;
 pub mod params;
+pub mod sensitivity;
 pub mod solver;
 
 pub use error::Error;

@@ -5,7 +5,7 @@ use hhra::condition::Condition;
 use hhra::error::SolveError;
 use hhra::model::{Model, OrificeLaw};
 use hhra::params::Params;
-use hhra::solver::{Method, OdeSystem, SolveOptions, Stats, solve};
+use hhra::solver::{ImplicitSystem, Method, OdeSystem, SolveOptions, Stats, solve};
 
 fn model(n: usize) -> (Model, Vec<f64>) {
     let c = Condition::table2(n).unwrap();
@@ -169,7 +169,7 @@ fn work_is_pinned() {
     let dp = stats(Method::Dopri5);
     assert_eq!(
         (dp.steps, dp.rejected_steps, dp.rhs_evals),
-        (3209, 456, 21992),
+        (3208, 459, 22004),
         "{dp:?}"
     );
     let sd = stats(Method::Sdirk4);
@@ -222,6 +222,8 @@ impl OdeSystem for GoesNan {
     fn rhs(&self, t: f64, _y: &[f64], dy: &mut [f64]) {
         dy[0] = if t < 0.5 { 1.0 } else { f64::NAN };
     }
+}
+impl ImplicitSystem for GoesNan {
     fn jacobian(&self, _t: f64, _y: &[f64], v: &mut [f64]) {
         v[0] = 0.0;
     }

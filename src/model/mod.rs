@@ -31,7 +31,7 @@ use num_dual::{Derivative, DualNum, DualSVec64};
 use crate::condition::Condition;
 use crate::error::{Error, SolveError};
 use crate::params::{AuxId, N_AUX, N_PARAMS, ParamId, Params};
-use crate::solver::OdeSystem;
+use crate::solver::{ImplicitSystem, OdeSystem};
 
 pub use orifice::OrificeLaw;
 
@@ -461,6 +461,14 @@ impl OdeSystem for Model {
         state_scale(self.coefficients.p_s).to_vec()
     }
 
+    /// The piston's stroke ends where a chamber is empty: φ20 + φ2 must stay in [0, φ2max]
+    /// (V1 and V2 then keep at least their channel volumes V_g1, V_g2).
+    fn check_state(&self, t: f64, y: &[f64]) -> Result<(), SolveError> {
+        check_stroke(&self.coefficients, t, y[0])
+    }
+}
+
+impl ImplicitSystem for Model {
     fn jacobian_pattern(&self) -> Vec<(usize, usize)> {
         JACOBIAN_PATTERN.to_vec()
     }
@@ -472,22 +480,20 @@ impl OdeSystem for Model {
             *v = j[r][c];
         }
     }
+}
 
-    /// The piston's stroke ends where a chamber is empty: φ20 + φ2 must stay in [0, φ2max]
-    /// (V1 and V2 then keep at least their channel volumes V_g1, V_g2).
-    fn check_state(&self, t: f64, y: &[f64]) -> Result<(), SolveError> {
-        let c = &self.coefficients;
-        let angle = c.phi20 + y[0];
-        if !(0.0..=c.phi2max).contains(&angle) {
-            return Err(SolveError::NonPhysical {
-                t,
-                what: format!(
-                    "the piston reached an end stop: φ20 + φ2 = {:.2}° is outside [0, φ2max = {:.2}°]",
-                    angle.to_degrees(),
-                    c.phi2max.to_degrees()
-                ),
-            });
-        }
-        Ok(())
+/// The end-stop check of [`Model`]: φ20 + φ2 ∈ [0, φ2max].
+pub fn check_stroke(c: &Coefficients<f64>, t: f64, phi2: f64) -> Result<(), SolveError> {
+    let angle = c.phi20 + phi2;
+    if !(0.0..=c.phi2max).contains(&angle) {
+        return Err(SolveError::NonPhysical {
+            t,
+            what: format!(
+                "the piston reached an end stop: φ20 + φ2 = {:.2}° is outside [0, φ2max = {:.2}°]",
+                angle.to_degrees(),
+                c.phi2max.to_degrees()
+            ),
+        });
     }
+    Ok(())
 }

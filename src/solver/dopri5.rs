@@ -4,6 +4,7 @@
 
 use super::{OdeSystem, Output, SolveOptions, Stats, Tolerances, check_state, initial_step};
 use crate::error::SolveError;
+use crate::model::Scalar;
 
 const C: [f64; 7] = [0.0, 0.2, 0.3, 0.8, 8.0 / 9.0, 1.0, 1.0];
 const A: [[f64; 6]; 7] = [
@@ -60,12 +61,12 @@ const D: [f64; 7] = [
 const SAFETY: f64 = 0.9;
 const BETA: f64 = 0.04;
 
-pub(super) fn integrate(
-    system: &impl OdeSystem,
-    y0: &[f64],
+pub(super) fn integrate<T: Scalar>(
+    system: &impl OdeSystem<T>,
+    y0: &[T],
     t_out: &[f64],
     options: &SolveOptions,
-    out: &mut Output,
+    out: &mut Output<T>,
 ) -> Result<Stats, SolveError> {
     let n = system.dim();
     let tol = Tolerances::new(system, options);
@@ -73,7 +74,7 @@ pub(super) fn integrate(
     let t_end = *t_out.last().expect("checked non-empty");
     let mut t = t_out[0];
     let mut y = y0.to_vec();
-    let mut k: Vec<Vec<f64>> = vec![vec![0.0; n]; 7];
+    let mut k: Vec<Vec<T>> = vec![vec![T::zero(); n]; 7];
     system.rhs(t, &y, &mut k[0]);
     stats.rhs_evals += 1;
     let h_max = options.max_step.unwrap_or(t_end - t);
@@ -81,7 +82,7 @@ pub(super) fn integrate(
         .initial_step
         .unwrap_or_else(|| initial_step(system, t, &y, &k[0], 5, &tol, &mut stats))
         .min(h_max);
-    let (mut y1, mut tmp, mut err) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    let (mut y1, mut tmp, mut err) = (vec![T::zero(); n], vec![T::zero(); n], vec![T::zero(); n]);
     let mut fac_old = 1e-4_f64;
     let mut next_out = 1;
     let mut last_rejected = false;
@@ -101,12 +102,9 @@ pub(super) fn integrate(
             h = t_end - t;
         }
         for s in 1..7 {
-            for i in 0..n {
-                let mut acc = y[i];
-                for (j, a) in A[s][..s].iter().enumerate() {
-                    acc += h * a * k[j][i];
-                }
-                tmp[i] = acc;
+            tmp.copy_from_slice(&y);
+            for (j, a) in A[s][..s].iter().enumerate() {
+                axpy(&mut tmp, h * a, &k[j]);
             }
             if s == 6 {
                 y1.copy_from_slice(&tmp);
@@ -114,8 +112,9 @@ pub(super) fn integrate(
             system.rhs(t + C[s] * h, &tmp, &mut k[s]);
         }
         stats.rhs_evals += 6;
-        for i in 0..n {
-            err[i] = h * (0..7).map(|s| E[s] * k[s][i]).sum::<f64>();
+        err.fill(T::zero());
+        for (s, e) in E.iter().enumerate() {
+            axpy(&mut err, h * e, &k[s]);
         }
         let e = tol.norm(&err, &y, &y1);
         if !e.is_finite() {
@@ -135,18 +134,19 @@ pub(super) fn integrate(
             while next_out < t_out.len() && t_out[next_out] <= t_new {
                 let to = t_out[next_out];
                 if to == t_new {
-                    out.push(to, &y1);
+                    out.push(&y1);
                 } else {
                     let th = (to - t) / h;
                     let th1 = 1.0 - th;
                     for i in 0..n {
                         let r2 = y1[i] - y[i];
-                        let r3 = h * k[0][i] - r2;
-                        let r4 = r2 - h * k[6][i] - r3;
-                        let r5 = h * (0..7).map(|s| D[s] * k[s][i]).sum::<f64>();
-                        tmp[i] = y[i] + th * (r2 + th1 * (r3 + th * (r4 + th1 * r5)));
+                        let r3 = k[0][i] * h - r2;
+                        let r4 = r2 - k[6][i] * h - r3;
+                        let r5 =
+                            (1..7).fold(k[0][i] * (h * D[0]), |acc, s| acc + k[s][i] * (h * D[s]));
+                        tmp[i] = y[i] + (r2 + (r3 + (r4 + r5 * th1) * th) * th1) * th;
                     }
-                    out.push(to, &tmp);
+                    out.push(&tmp);
                 }
                 next_out += 1;
             }
@@ -167,4 +167,14 @@ pub(super) fn integrate(
         }
     }
     Ok(stats)
+}
+
+/// y += a·x, skipping zero weights.
+#[inline]
+fn axpy<T: Scalar>(y: &mut [T], a: f64, x: &[T]) {
+    if a != 0.0 {
+        for (y, x) in y.iter_mut().zip(x) {
+            *y += *x * a;
+        }
+    }
 }

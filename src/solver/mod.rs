@@ -32,20 +32,22 @@
 
 mod dopri5;
 mod rk4;
-mod sdirk4;
+pub(crate) mod sdirk4;
 mod sparse_lu;
 
 pub use sparse_lu::NewtonMatrix;
 
 use crate::error::SolveError;
+use crate::model::Scalar;
 
-/// A first-order system y' = f(t, y) of fixed dimension.
-pub trait OdeSystem {
+/// A first-order system y' = f(t, y) of fixed dimension, over numbers of type `T`
+/// (`f64`, or a dual number for discretize-then-differentiate).
+pub trait OdeSystem<T: Scalar = f64> {
     /// Dimension n.
     fn dim(&self) -> usize;
 
     /// f(t, y) into `dy` (both of length n).
-    fn rhs(&self, t: f64, y: &[f64], dy: &mut [f64]);
+    fn rhs(&self, t: f64, y: &[T], dy: &mut [T]);
 
     /// Typical magnitude of each component: the default absolute tolerance is
     /// `rtol · scale_i`. Default: all ones.
@@ -53,20 +55,29 @@ pub trait OdeSystem {
         vec![1.0; self.dim()]
     }
 
+    /// How many leading components the step-size control looks at (default: all). The
+    /// rest (e.g. quadratures) are integrated with the same steps but do not steer them.
+    fn controlled_dim(&self) -> usize {
+        self.dim()
+    }
+
+    /// Rejects a state outside the physical domain. Called after every accepted step.
+    fn check_state(&self, _t: f64, _y: &[T]) -> Result<(), SolveError> {
+        Ok(())
+    }
+}
+
+/// A system the implicit method can solve: it also supplies ∂f/∂y.
+pub trait ImplicitSystem: OdeSystem<f64> {
     /// Structurally non-zero entries (row, col) of ∂f/∂y. Default: dense.
     fn jacobian_pattern(&self) -> Vec<(usize, usize)> {
         let n = self.dim();
         (0..n).flat_map(|r| (0..n).map(move |c| (r, c))).collect()
     }
 
-    /// ∂f/∂y at (t, y), one value per entry of [`OdeSystem::jacobian_pattern`], in its
-    /// order. Only the implicit method calls it.
+    /// ∂f/∂y at (t, y), one value per entry of [`ImplicitSystem::jacobian_pattern`], in
+    /// its order.
     fn jacobian(&self, t: f64, y: &[f64], values: &mut [f64]);
-
-    /// Rejects a state outside the physical domain. Called after every accepted step.
-    fn check_state(&self, _t: f64, _y: &[f64]) -> Result<(), SolveError> {
-        Ok(())
-    }
 }
 
 /// The integration method.
@@ -167,30 +178,30 @@ pub struct Stats {
 
 /// States on the output grid, and the work it took.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Solution {
+pub struct Solution<T = f64> {
     /// Output times.
     pub t: Vec<f64>,
     /// States, row-major: `y[k * dim .. (k + 1) * dim]` is the state at `t[k]`.
-    pub y: Vec<f64>,
+    pub y: Vec<T>,
     /// Dimension of the state.
     pub dim: usize,
     /// Work done.
     pub stats: Stats,
 }
 
-impl Solution {
+impl<T: Copy> Solution<T> {
     /// State at output index k.
-    pub fn state(&self, k: usize) -> &[f64] {
+    pub fn state(&self, k: usize) -> &[T] {
         &self.y[k * self.dim..(k + 1) * self.dim]
     }
 
     /// Component j at every output time.
-    pub fn component(&self, j: usize) -> Vec<f64> {
+    pub fn component(&self, j: usize) -> Vec<T> {
         self.y.iter().skip(j).step_by(self.dim).copied().collect()
     }
 
     /// The last state.
-    pub fn final_state(&self) -> &[f64] {
+    pub fn final_state(&self) -> &[T] {
         self.state(self.t.len() - 1)
     }
 }
@@ -199,19 +210,52 @@ impl Solution {
 ///
 /// `t_out` must be finite and strictly increasing with at least one entry.
 pub fn solve(
-    system: &impl OdeSystem,
+    system: &impl ImplicitSystem,
     y0: &[f64],
     t_out: &[f64],
     method: Method,
     options: &SolveOptions,
 ) -> Result<Solution, SolveError> {
+    match method {
+        Method::Sdirk4 => {
+            check_inputs(system, y0, t_out, method, options)?;
+            let mut out = Output::new(system.dim(), t_out.len());
+            out.push(y0);
+            let stats = sdirk4::integrate(system, y0, t_out, options, &mut out)?;
+            Ok(Solution {
+                t: t_out.to_vec(),
+                y: out.y,
+                dim: system.dim(),
+                stats,
+            })
+        }
+        _ => solve_explicit(system, y0, t_out, method, options),
+    }
+}
+
+/// [`solve`] with an explicit method, over any number type: with dual numbers this is
+/// discretize-then-differentiate (the step-size control looks at real parts only).
+/// [`Method::Sdirk4`] is refused here, as it needs [`ImplicitSystem`].
+pub fn solve_explicit<T: Scalar>(
+    system: &impl OdeSystem<T>,
+    y0: &[T],
+    t_out: &[f64],
+    method: Method,
+    options: &SolveOptions,
+) -> Result<Solution<T>, SolveError> {
     check_inputs(system, y0, t_out, method, options)?;
     let mut out = Output::new(system.dim(), t_out.len());
-    out.push(t_out[0], y0);
+    out.push(y0);
     let stats = match method {
         Method::Rk4 { step } => rk4::integrate(system, y0, t_out, step, options, &mut out)?,
         Method::Dopri5 => dopri5::integrate(system, y0, t_out, options, &mut out)?,
-        Method::Sdirk4 => sdirk4::integrate(system, y0, t_out, options, &mut out)?,
+        Method::Sdirk4 => {
+            return Err(SolveError::InvalidOption {
+                field: "method",
+                value: f64::NAN,
+                allowed: "rk4 or dopri5 (sdirk4 needs an ImplicitSystem)",
+            });
+        }
     };
     Ok(Solution {
         t: t_out.to_vec(),
@@ -221,9 +265,9 @@ pub fn solve(
     })
 }
 
-fn check_inputs(
-    system: &impl OdeSystem,
-    y0: &[f64],
+pub(crate) fn check_inputs<T: Scalar>(
+    system: &impl OdeSystem<T>,
+    y0: &[T],
     t_out: &[f64],
     method: Method,
     options: &SolveOptions,
@@ -238,7 +282,7 @@ fn check_inputs(
     if y0.len() != system.dim() {
         return bad("y0.len", y0.len() as f64, "the system's dimension");
     }
-    if let Some(k) = y0.iter().position(|v| !v.is_finite()) {
+    if let Some(k) = y0.iter().position(|v| !v.re().is_finite()) {
         return Err(SolveError::NonFinite {
             t: t_out.first().copied().unwrap_or(0.0),
             component: k,
@@ -283,91 +327,99 @@ fn check_inputs(
 }
 
 /// Output buffer shared by the methods.
-struct Output {
-    y: Vec<f64>,
+pub(crate) struct Output<T> {
+    pub(crate) y: Vec<T>,
 }
 
-impl Output {
-    fn new(dim: usize, n: usize) -> Self {
+impl<T: Copy> Output<T> {
+    pub(crate) fn new(dim: usize, n: usize) -> Self {
         Self {
             y: Vec::with_capacity(dim * n),
         }
     }
 
-    fn push(&mut self, _t: f64, y: &[f64]) {
+    pub(crate) fn push(&mut self, y: &[T]) {
         self.y.extend_from_slice(y);
     }
 }
 
 /// Relative and absolute tolerances of one solve.
-struct Tolerances {
-    rtol: f64,
-    atol: Vec<f64>,
+pub(crate) struct Tolerances {
+    pub(crate) rtol: f64,
+    pub(crate) atol: Vec<f64>,
 }
 
 impl Tolerances {
     /// The user's absolute tolerances, or rtol·scale.
-    fn new(system: &impl OdeSystem, options: &SolveOptions) -> Self {
-        let atol = options
-            .atol
-            .clone()
-            .unwrap_or_else(|| system.scale().iter().map(|s| s * options.rtol).collect());
+    pub(crate) fn new<T: Scalar>(system: &impl OdeSystem<T>, options: &SolveOptions) -> Self {
+        let m = system.controlled_dim();
+        let atol = options.atol.clone().unwrap_or_else(|| {
+            system.scale()[..m]
+                .iter()
+                .map(|s| s * options.rtol)
+                .collect()
+        });
         Self {
             rtol: options.rtol,
             atol,
         }
     }
 
-    /// Weighted RMS norm of `e` against the tolerances at states `y0`, `y1`.
-    fn norm(&self, e: &[f64], y0: &[f64], y1: &[f64]) -> f64 {
+    /// Weighted RMS norm of the real parts of `e` against the tolerances at states `y0`,
+    /// `y1`, over the first `atol.len()` components (the controlled ones).
+    pub(crate) fn norm<T: Scalar>(&self, e: &[T], y0: &[T], y1: &[T]) -> f64 {
         let sum: f64 = e
             .iter()
             .zip(y0.iter().zip(y1))
             .zip(&self.atol)
             .map(|((e, (a, b)), at)| {
-                let w = at + self.rtol * a.abs().max(b.abs());
-                (e / w) * (e / w)
+                let w = at + self.rtol * a.re().abs().max(b.re().abs());
+                let r = e.re() / w;
+                r * r
             })
             .sum();
-        (sum / e.len() as f64).sqrt()
+        (sum / self.atol.len() as f64).sqrt()
     }
 }
 
 /// Errors on a non-finite component, then asks the system about its domain.
-fn check_state(system: &impl OdeSystem, t: f64, y: &[f64]) -> Result<(), SolveError> {
-    if let Some(component) = y.iter().position(|v| !v.is_finite()) {
+fn check_state<T: Scalar>(system: &impl OdeSystem<T>, t: f64, y: &[T]) -> Result<(), SolveError> {
+    if let Some(component) = y.iter().position(|v| !v.re().is_finite()) {
         return Err(SolveError::NonFinite { t, component });
     }
     system.check_state(t, y)
 }
 
-/// Hairer's initial step estimate (Solving ODEs I, II.4) for a method of order `order`.
-fn initial_step(
-    system: &impl OdeSystem,
+/// Hairer's initial step estimate (Solving ODEs I, II.4) for a method of order `order`,
+/// from the real parts of the controlled components.
+#[allow(clippy::too_many_arguments)]
+fn initial_step<T: Scalar>(
+    system: &impl OdeSystem<T>,
     t0: f64,
-    y0: &[f64],
-    f0: &[f64],
+    y0: &[T],
+    f0: &[T],
     order: i32,
     tol: &Tolerances,
     stats: &mut Stats,
 ) -> f64 {
-    let n = y0.len();
+    let n = tol.atol.len();
     let w: Vec<f64> = (0..n)
-        .map(|i| tol.atol[i] + tol.rtol * y0[i].abs())
+        .map(|i| tol.atol[i] + tol.rtol * y0[i].re().abs())
         .collect();
     let rms =
         |v: &[f64]| (v.iter().zip(&w).map(|(v, w)| (v / w).powi(2)).sum::<f64>() / n as f64).sqrt();
-    let (d0, d1) = (rms(y0), rms(f0));
+    let re = |v: &[T]| v[..n].iter().map(|x| x.re()).collect::<Vec<f64>>();
+    let (d0, d1) = (rms(&re(y0)), rms(&re(f0)));
     let h0 = if d0 < 1e-5 || d1 < 1e-5 {
         1e-6
     } else {
         0.01 * d0 / d1
     };
-    let y1: Vec<f64> = (0..n).map(|i| y0[i] + h0 * f0[i]).collect();
-    let mut f1 = vec![0.0; n];
+    let y1: Vec<T> = y0.iter().zip(f0).map(|(y, f)| *y + *f * h0).collect();
+    let mut f1 = vec![T::zero(); y0.len()];
     system.rhs(t0 + h0, &y1, &mut f1);
     stats.rhs_evals += 1;
-    let df: Vec<f64> = (0..n).map(|i| (f1[i] - f0[i]) / h0).collect();
+    let df: Vec<f64> = (0..n).map(|i| (f1[i].re() - f0[i].re()) / h0).collect();
     let d2 = rms(&df);
     let h1 = if d1.max(d2) <= 1e-15 {
         (h0 * 1e-3).max(1e-6)
@@ -390,6 +442,8 @@ mod tests {
         fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) {
             dy[0] = self.0 * y[0];
         }
+    }
+    impl ImplicitSystem for Decay {
         fn jacobian(&self, _t: f64, _y: &[f64], v: &mut [f64]) {
             v[0] = self.0;
         }

@@ -2,26 +2,22 @@
 
 use super::{OdeSystem, Output, SolveOptions, Stats, check_state};
 use crate::error::SolveError;
+use crate::model::Scalar;
 
 /// Integrates with at most `step` per step; each output interval is split evenly.
-pub(super) fn integrate(
-    system: &impl OdeSystem,
-    y0: &[f64],
+pub(super) fn integrate<T: Scalar>(
+    system: &impl OdeSystem<T>,
+    y0: &[T],
     t_out: &[f64],
     step: f64,
     options: &SolveOptions,
-    out: &mut Output,
+    out: &mut Output<T>,
 ) -> Result<Stats, SolveError> {
     let n = system.dim();
     let mut stats = Stats::default();
     let mut y = y0.to_vec();
-    let (mut k1, mut k2, mut k3, mut k4, mut tmp) = (
-        vec![0.0; n],
-        vec![0.0; n],
-        vec![0.0; n],
-        vec![0.0; n],
-        vec![0.0; n],
-    );
+    let z = vec![T::zero(); n];
+    let (mut k1, mut k2, mut k3, mut k4, mut tmp) = (z.clone(), z.clone(), z.clone(), z.clone(), z);
     for w in t_out.windows(2) {
         let (ta, tb) = (w[0], w[1]);
         let m = ((tb - ta) / step * (1.0 - 1e-12)).ceil().max(1.0) as usize;
@@ -42,21 +38,21 @@ pub(super) fn integrate(
             axpy(&mut tmp, &y, h, &k3);
             system.rhs(t + h, &tmp, &mut k4);
             for i in 0..n {
-                y[i] += h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]);
+                y[i] += (k1[i] + (k2[i] + k3[i]) * 2.0 + k4[i]) * (h / 6.0);
             }
             stats.rhs_evals += 4;
             stats.steps += 1;
             let t_new = if s + 1 == m { tb } else { t + h };
             check_state(system, t_new, &y)?;
         }
-        out.push(tb, &y);
+        out.push(&y);
     }
     Ok(stats)
 }
 
 /// out = y + a·x.
-fn axpy(out: &mut [f64], y: &[f64], a: f64, x: &[f64]) {
+fn axpy<T: Scalar>(out: &mut [T], y: &[T], a: f64, x: &[T]) {
     for ((o, y), x) in out.iter_mut().zip(y).zip(x) {
-        *o = y + a * x;
+        *o = *y + *x * a;
     }
 }

@@ -8,7 +8,8 @@
 //! Hairer's codes, so stiff components do not spoil it. Steps end on output times.
 
 use super::{
-    NewtonMatrix, OdeSystem, Output, SolveOptions, Stats, Tolerances, check_state, initial_step,
+    ImplicitSystem, NewtonMatrix, Output, SolveOptions, Stats, Tolerances, check_state,
+    initial_step,
 };
 use crate::error::SolveError;
 
@@ -32,12 +33,67 @@ pub(crate) const B_HAT: [f64; 5] = [59.0 / 48.0, -17.0 / 96.0, 225.0 / 32.0, -85
 const MAX_NEWTON: usize = 8;
 const SAFETY: f64 = 0.9;
 
+/// Extra equations solved stage by stage after the state's Newton iteration, with the same
+/// LU factors (e.g. the staggered sensitivity equations). `()` is no extension.
+pub(crate) trait StageExtension {
+    /// Called before the stages of each step attempt, with the state y_n.
+    fn begin_step(&mut self) {}
+    /// Solves the extension's stage `i` at time `t_stage` given the converged state stage
+    /// value `y_stage`; `false` if it failed to converge (the step is retried smaller).
+    fn stage(
+        &mut self,
+        i: usize,
+        t_stage: f64,
+        h: f64,
+        y_stage: &[f64],
+        newton: &mut NewtonMatrix,
+        stats: &mut Stats,
+    ) -> bool;
+    /// The extension's error norm for the step (0 if it does not steer the step size).
+    fn error(&mut self, h: f64, newton: &mut NewtonMatrix, stats: &mut Stats) -> f64;
+    /// The step was accepted.
+    fn accept(&mut self, h: f64);
+    /// The accepted state was written to the output: write the extension's part too.
+    fn output(&mut self);
+}
+
+impl StageExtension for () {
+    fn stage(
+        &mut self,
+        _: usize,
+        _: f64,
+        _: f64,
+        _: &[f64],
+        _: &mut NewtonMatrix,
+        _: &mut Stats,
+    ) -> bool {
+        true
+    }
+    fn error(&mut self, _: f64, _: &mut NewtonMatrix, _: &mut Stats) -> f64 {
+        0.0
+    }
+    fn accept(&mut self, _: f64) {}
+    fn output(&mut self) {}
+}
+
 pub(super) fn integrate(
-    system: &impl OdeSystem,
+    system: &impl ImplicitSystem,
     y0: &[f64],
     t_out: &[f64],
     options: &SolveOptions,
-    out: &mut Output,
+    out: &mut Output<f64>,
+) -> Result<Stats, SolveError> {
+    integrate_with(system, y0, t_out, options, out, &mut ())
+}
+
+/// SDIRK4 with an extension solved after each state stage.
+pub(crate) fn integrate_with(
+    system: &impl ImplicitSystem,
+    y0: &[f64],
+    t_out: &[f64],
+    options: &SolveOptions,
+    out: &mut Output<f64>,
+    ext: &mut impl StageExtension,
 ) -> Result<Stats, SolveError> {
     let n = system.dim();
     let tol = Tolerances::new(system, options);
@@ -111,6 +167,7 @@ pub(super) fn integrate(
 
         // stages
         let mut newton_ok = true;
+        ext.begin_step();
         for i in 0..5 {
             for q in 0..n {
                 let mut acc = y[q];
@@ -165,6 +222,10 @@ pub(super) fn integrate(
             for q in 0..n {
                 k[i][q] = (yi[q] - s[q]) / hg;
             }
+            if !ext.stage(i, t + C[i] * h, h, &yi, &mut newton, &mut stats) {
+                newton_ok = false;
+                break;
+            }
         }
         if !newton_ok {
             stats.rejected_steps += 1;
@@ -181,7 +242,9 @@ pub(super) fn integrate(
         }
         newton.solve_in_place(&mut err);
         stats.lu_solves += 1;
-        let e = tol.norm(&err, &y, &yi);
+        let e = tol
+            .norm(&err, &y, &yi)
+            .max(ext.error(h, &mut newton, &mut stats));
         let fac = if e.is_finite() {
             (SAFETY * e.max(1e-10).powf(-0.25)).clamp(0.2, 5.0)
         } else {
@@ -195,8 +258,10 @@ pub(super) fn integrate(
             f0.copy_from_slice(&k[4]);
             jac_current = false;
             stats.steps += 1;
+            ext.accept(h);
             if hits_output {
-                out.push(t, &y);
+                out.push(&y);
+                ext.output();
                 next_out += 1;
                 // a step cut short to land on an output does not shrink the next one
                 h_proposed = (h_proposed.max(h * fac)).min(h_max);

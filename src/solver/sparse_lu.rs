@@ -22,6 +22,7 @@ pub struct NewtonMatrix {
     numeric: NumericLu<usize, f64>,
     factor_scratch: MemBuffer,
     solve_scratch: MemBuffer,
+    solve_cols: usize,
     factorized: bool,
 }
 
@@ -77,6 +78,7 @@ impl NewtonMatrix {
             numeric: NumericLu::new(),
             factor_scratch,
             solve_scratch,
+            solve_cols: 1,
             factorized: false,
         }
     }
@@ -113,13 +115,23 @@ impl NewtonMatrix {
 
     /// Solves (I − hγJ) x = b in place.
     pub fn solve_in_place(&mut self, b: &mut [f64]) {
+        self.solve_columns_in_place(b, 1);
+    }
+
+    /// Solves (I − hγJ) X = B in place for `ncols` right-hand sides stored column-major.
+    pub fn solve_columns_in_place(&mut self, b: &mut [f64], ncols: usize) {
         assert!(self.factorized, "solve before a successful factorization");
-        let n = b.len();
+        let n = self.diag_pos.len();
+        if ncols > self.solve_cols {
+            self.solve_scratch =
+                MemBuffer::new(self.symbolic.solve_in_place_scratch::<f64>(ncols, Par::Seq));
+            self.solve_cols = ncols;
+        }
         // `numeric` is the output of `factorize_numeric_lu` with `symbolic` (checked above).
         let lu = faer::sparse::linalg::lu::LuRef::new_unchecked(&self.symbolic, &self.numeric);
         lu.solve_in_place_with_conj(
             Conj::No,
-            MatMut::from_column_major_slice_mut(b, n, 1),
+            MatMut::from_column_major_slice_mut(b, n, ncols),
             Par::Seq,
             MemStack::new(&mut self.solve_scratch),
         );

@@ -1,0 +1,295 @@
+//! First-order trajectory sensitivities (section 3, eqs. 20-23) and the sensitivity index.
+//!
+//! For each chosen parameter α_j the sensitivity function λ_j = ∂x/∂α_j solves
+//! $$\dot λ_j = \frac{∂f}{∂x} λ_j + \frac{∂f}{∂α_j},\qquad λ_j(0) = 0 \qquad\text{(eqs. 20b, 21)},$$
+//! integrated together with the state. A relative perturbation δα_j = ε α_j (ε = 10% by
+//! default) changes the state by δx ≈ λ_j δα_j (eq. 22), and the index
+//! $$I_{E,j} = \int_0^T |λ_{1,j}(t)\\,δα_j|\\,dt \qquad\text{(eq. 23, rad·s)}$$
+//! is integrated as a quadrature on the integrator's own steps, so it is a property of the
+//! solution, not of the output grid.
+//!
+//! The Jacobians ∂f/∂x and ∂f/∂α come from dual numbers over the one right-hand side
+//! ([`jacobian`]); how they enter is a choice ([`RhsEvaluation`]):
+//! - with the explicit methods, the state and the 6P sensitivities form one augmented system
+//!   ([`forward::ForwardSystem`]);
+//! - with SDIRK4, the staggered direct method of CVODES: after each stage's state Newton
+//!   iteration converges, the (linear) sensitivity stage equations are solved by iterating
+//!   with the *same* LU factors of I − hγJ ([`staggered`]);
+//! - discretize-then-differentiate ([`Approach::DiscreteDual`]): the explicit integrator runs
+//!   on dual numbers, its steps chosen from the real parts. For explicit Runge–Kutta methods
+//!   this equals the sensitivity equations integrated with the same steps (internal
+//!   differentiation), which the tests check.
+//!
+//! **Error control.** [`ErrorControl::Full`] (the default, as CVODES' `errconS`) lets the
+//! sensitivities steer the step size, with absolute tolerance rtol·scale_i/|α_j| on λ_ij
+//! (the response to a 100% change weighed like the state). [`ErrorControl::StatesOnly`]
+//! takes the state's steps. Measured at condition 9 with DOPRI5 at rtol 1e-8 against central
+//! differences: see the tests `error_control_*` and the benchmark `sensitivity`.
+
+pub mod finite_difference;
+pub mod forward;
+pub mod jacobian;
+mod staggered;
+
+use crate::error::SolveError;
+use crate::model::{Model, N_STATES};
+use crate::params::ParamId;
+use crate::solver::{Method, SolveOptions, Stats, solve_explicit};
+
+pub use forward::{DualSystem, ForwardSystem};
+pub use jacobian::{ModelJacobians, Seeding};
+
+/// Which components steer the step size.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ErrorControl {
+    /// State and sensitivities (default).
+    #[default]
+    Full,
+    /// The state only; sensitivities follow its steps.
+    StatesOnly,
+}
+
+/// How the sensitivity right-hand side of the explicit methods is evaluated. (SDIRK4's
+/// staggered method always uses the coloured sparse Jacobians: its iteration needs J.)
+///
+/// Measured with DOPRI5 at condition 9, rtol 1e-8, all 23 parameters (`cargo bench --bench
+/// sensitivity`): directional is fastest, coloured Jacobians take about 1.15× as long and
+/// uncoloured ones 1.4×, so colouring pays where matrices are needed, and the explicit
+/// methods do without them by default.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum RhsEvaluation {
+    /// No matrices: one dual pass with x seeded by λ_j and α by e_j gives each λ̇_j
+    /// directly (23 directions). The default.
+    #[default]
+    Directional,
+    /// ∂f/∂x and ∂f/∂α as `faer` sparse matrices, parameters seeded by column colouring
+    /// (18 dual directions for 23 parameters), then λ̇ = (∂f/∂x)λ + ∂f/∂α.
+    ColouredJacobians,
+    /// The same without colouring (29 directions).
+    Jacobians,
+}
+
+/// Sensitivity equations or discretize-then-differentiate.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Approach {
+    /// Integrate the sensitivity equations (default).
+    #[default]
+    SensitivityEquations,
+    /// Dual numbers through an explicit integrator (RK4 or DOPRI5 only).
+    DiscreteDual,
+}
+
+/// Options of a sensitivity solve.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SensitivityOptions {
+    /// Integration method (default: DOPRI5).
+    pub method: Method,
+    /// Solver options (default: rtol 1e-8).
+    pub solve: SolveOptions,
+    /// Relative perturbation ε of δα_j = ε α_j (default 0.1, the paper's 10%).
+    pub perturbation: f64,
+    /// Error control (default: [`ErrorControl::Full`]).
+    pub error_control: ErrorControl,
+    /// Right-hand-side evaluation of the explicit methods (default: directional).
+    pub evaluation: RhsEvaluation,
+    /// Approach (default: sensitivity equations).
+    pub approach: Approach,
+}
+
+impl Default for SensitivityOptions {
+    fn default() -> Self {
+        Self {
+            method: Method::Dopri5,
+            solve: SolveOptions::default(),
+            perturbation: 0.1,
+            error_control: ErrorControl::Full,
+            evaluation: RhsEvaluation::Directional,
+            approach: Approach::SensitivityEquations,
+        }
+    }
+}
+
+/// States, sensitivity functions and indices of one condition.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sensitivities {
+    /// The parameters, in the order of `lambda` and `ie`.
+    pub params: Vec<ParamId>,
+    /// Output times (s).
+    pub t: Vec<f64>,
+    /// States x(t_k).
+    pub x: Vec<[f64; N_STATES]>,
+    /// λ_j(t_k) = ∂x/∂α_j in SI units (per radian for angles): `lambda[j][k]`.
+    pub lambda: Vec<Vec<[f64; N_STATES]>>,
+    /// δα_j = ε α_j (SI units).
+    pub delta: Vec<f64>,
+    /// I_E,j = ∫|λ_{1,j} δα_j| dt over [0, T] (rad·s), eq. (23).
+    pub ie: Vec<f64>,
+    /// Work done.
+    pub stats: Stats,
+}
+
+/// One row of a ranking (eqs. 24-29).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Ranked {
+    /// The parameter.
+    pub param: ParamId,
+    /// Its index I_E (rad·s).
+    pub ie: f64,
+    /// 1 for the most sensitive.
+    pub rank: usize,
+    /// I_E of the top parameter divided by this one's, as in eq. (25).
+    pub ratio_to_top: f64,
+}
+
+impl Sensitivities {
+    /// δx_j(t_k) = λ_j δα_j (eq. 22) for parameter position `j`.
+    pub fn delta_x(&self, j: usize) -> Vec<[f64; N_STATES]> {
+        self.lambda[j]
+            .iter()
+            .map(|l| l.map(|v| v * self.delta[j]))
+            .collect()
+    }
+
+    /// δφ2(t_k) = λ_{1,j} δα_j for parameter position `j` (rad).
+    pub fn delta_phi2(&self, j: usize) -> Vec<f64> {
+        self.lambda[j]
+            .iter()
+            .map(|l| l[0] * self.delta[j])
+            .collect()
+    }
+
+    /// Position of a parameter in `params`.
+    pub fn position(&self, id: ParamId) -> Option<usize> {
+        self.params.iter().position(|p| *p == id)
+    }
+
+    /// I_E of one parameter.
+    pub fn index_of(&self, id: ParamId) -> Option<f64> {
+        self.position(id).map(|j| self.ie[j])
+    }
+
+    /// The parameters from most to least sensitive, with the ratios of eq. (25).
+    pub fn ranking(&self) -> Vec<Ranked> {
+        let mut order: Vec<usize> = (0..self.params.len()).collect();
+        order.sort_by(|&a, &b| self.ie[b].total_cmp(&self.ie[a]));
+        let top = order.first().map_or(0.0, |&j| self.ie[j]);
+        order
+            .iter()
+            .enumerate()
+            .map(|(r, &j)| Ranked {
+                param: self.params[j],
+                ie: self.ie[j],
+                rank: r + 1,
+                ratio_to_top: top / self.ie[j],
+            })
+            .collect()
+    }
+}
+
+/// Solves the state and the sensitivities of `params` for `model` on `t_out`.
+pub fn first_order(
+    model: &Model,
+    params: &[ParamId],
+    t_out: &[f64],
+    options: &SensitivityOptions,
+) -> Result<Sensitivities, SolveError> {
+    if !(options.perturbation.is_finite() && options.perturbation != 0.0) {
+        return Err(SolveError::InvalidOption {
+            field: "perturbation",
+            value: options.perturbation,
+            allowed: "a finite non-zero fraction, e.g. 0.1 for 10%",
+        });
+    }
+    let delta: Vec<f64> = params
+        .iter()
+        .map(|p| options.perturbation * model.alpha()[p.index()])
+        .collect();
+    let abs_delta: Vec<f64> = delta.iter().map(|d| d.abs()).collect();
+    let p = params.len();
+    let (x, lambda, ie, stats) = match (options.approach, options.method) {
+        (Approach::DiscreteDual, Method::Sdirk4) => {
+            return Err(SolveError::InvalidOption {
+                field: "method",
+                value: f64::NAN,
+                allowed: "rk4 or dopri5 for discretize-then-differentiate",
+            });
+        }
+        (Approach::DiscreteDual, method) => {
+            let sys = DualSystem::new(model, params, abs_delta);
+            let sol = solve_explicit(&sys, &sys.initial_state(), t_out, method, &options.solve)?;
+            let n = sol.dim;
+            let x = (0..t_out.len())
+                .map(|k| std::array::from_fn(|r| sol.y[k * n + r].re))
+                .collect();
+            let lambda = (0..p)
+                .map(|j| {
+                    (0..t_out.len())
+                        .map(|k| {
+                            std::array::from_fn(|r| match &sol.y[k * n + r].eps {
+                                num_dual::Derivative(Some(e)) => e[j],
+                                num_dual::Derivative(None) => 0.0,
+                            })
+                        })
+                        .collect()
+                })
+                .collect();
+            let last = sol.final_state();
+            let ie = (0..p).map(|j| last[N_STATES + j].re).collect();
+            (x, lambda, ie, sol.stats)
+        }
+        (Approach::SensitivityEquations, Method::Sdirk4) => {
+            staggered::solve(model, params, &abs_delta, t_out, options)?
+        }
+        (Approach::SensitivityEquations, method) => {
+            let sys = ForwardSystem::new(
+                model,
+                params,
+                abs_delta,
+                options.error_control,
+                options.evaluation,
+            );
+            let sol = solve_explicit(&sys, &sys.initial_state(), t_out, method, &options.solve)?;
+            unpack(&sol.y, sol.dim, p, t_out.len(), sol.stats)
+        }
+    };
+    let result = Sensitivities {
+        params: params.to_vec(),
+        t: t_out.to_vec(),
+        x,
+        lambda,
+        delta,
+        ie,
+        stats,
+    };
+    if let Some(j) = result.ie.iter().position(|v| !v.is_finite()) {
+        return Err(SolveError::NonFinite {
+            t: *t_out.last().unwrap_or(&0.0),
+            component: N_STATES * (1 + p) + j,
+        });
+    }
+    Ok(result)
+}
+
+type Unpacked = (
+    Vec<[f64; N_STATES]>,
+    Vec<Vec<[f64; N_STATES]>>,
+    Vec<f64>,
+    Stats,
+);
+
+/// Splits augmented states `[x, λ_1..λ_P, q_1..q_P]` on the grid.
+fn unpack(y: &[f64], n: usize, p: usize, nt: usize, stats: Stats) -> Unpacked {
+    let x = (0..nt)
+        .map(|k| std::array::from_fn(|r| y[k * n + r]))
+        .collect();
+    let lambda = (0..p)
+        .map(|j| {
+            (0..nt)
+                .map(|k| std::array::from_fn(|r| y[k * n + N_STATES * (1 + j) + r]))
+                .collect()
+        })
+        .collect();
+    let last = &y[(nt - 1) * n..];
+    let ie = (0..p).map(|j| last[N_STATES * (1 + p) + j]).collect();
+    (x, lambda, ie, stats)
+}

@@ -1,0 +1,209 @@
+//! Sensitivities with SDIRK4 by the staggered direct method (CVODES).
+//!
+//! Stage i of the state gives Y_i; the sensitivity stage equation is linear,
+//! $$Λ_i = S_i + hγ\\,(J(Y_i) Λ_i + F(Y_i)),\qquad S_i = Λ_n + h\sum_{j<i} a_{ij} K_j,$$
+//! with J = ∂f/∂x and F = ∂f/∂α at Y_i (one coloured dual evaluation, [`ModelJacobians`]).
+//! It is solved by the iteration Λ ← Λ + M⁻¹(S_i + hγ(JΛ + F) − Λ) with the step's Newton
+//! matrix M = I − hγJ(y_n) and its LU factors: no new factorization, one multi-column solve
+//! per iteration; it converges fast because J(Y_i) ≈ J(y_n). Then K_i = (Λ_i − S_i)/(hγ),
+//! Λ_{n+1} = Λ_5 (stiffly accurate), and the index quadratures advance with the weights b
+//! on the stage values.
+
+use super::forward::augmented_scale;
+use super::jacobian::{ModelJacobians, Seeding};
+use super::{ErrorControl, SensitivityOptions, Unpacked, unpack};
+use crate::error::SolveError;
+use crate::model::{Model, N_STATES};
+use crate::params::ParamId;
+use crate::solver::sdirk4::{A, B, B_HAT, GAMMA, StageExtension, integrate_with};
+use crate::solver::{NewtonMatrix, Output, Stats, check_inputs};
+
+const MAX_ITERATIONS: usize = 10;
+
+struct Staggered {
+    jac: ModelJacobians,
+    p: usize,
+    delta: Vec<f64>,
+    rtol: f64,
+    /// atol of each λ entry (column-major 6×P).
+    atol: Vec<f64>,
+    kappa: f64,
+    controlled: bool,
+    /// Λ_n, column-major 6×P, and the index quadratures q_n.
+    lambda: Vec<f64>,
+    q: Vec<f64>,
+    /// Stage derivatives K_i and stage values Λ_i.
+    k: Vec<Vec<f64>>,
+    stage: Vec<Vec<f64>>,
+    s: Vec<f64>,
+    r: Vec<f64>,
+    out: Vec<f64>,
+}
+
+impl Staggered {
+    fn weighted_norm(&self, e: &[f64], reference: &[f64]) -> f64 {
+        let sum: f64 = e
+            .iter()
+            .zip(reference)
+            .zip(&self.atol)
+            .map(|((e, y), a)| {
+                let w = a + self.rtol * y.abs();
+                (e / w) * (e / w)
+            })
+            .sum();
+        (sum / e.len().max(1) as f64).sqrt()
+    }
+
+    /// r = S + hγ(JΛ + F) − Λ for the current Jacobians.
+    fn residual(&mut self, hg: f64, lambda: &[f64]) {
+        self.jac.sensitivity_rhs_scaled(hg, lambda, &mut self.r);
+        for (i, v) in self.r.iter_mut().enumerate() {
+            *v += self.s[i] - lambda[i];
+        }
+    }
+}
+
+impl StageExtension for Staggered {
+    fn stage(
+        &mut self,
+        i: usize,
+        _t_stage: f64,
+        h: f64,
+        y_stage: &[f64],
+        newton: &mut NewtonMatrix,
+        stats: &mut Stats,
+    ) -> bool {
+        let hg = h * GAMMA;
+        let m = self.lambda.len();
+        for q in 0..m {
+            let mut acc = self.lambda[q];
+            for (j, a) in A[i][..i].iter().enumerate() {
+                acc += h * a * self.k[j][q];
+            }
+            self.s[q] = acc;
+        }
+        self.jac.evaluate(&y_stage[..N_STATES]);
+        stats.jacobian_evals += 1;
+        stats.rhs_evals += 1;
+        let mut lam = std::mem::take(&mut self.stage[i]);
+        let guess = if i == 0 { 4 } else { i - 1 };
+        for ((l, s), k) in lam.iter_mut().zip(&self.s).zip(&self.k[guess]) {
+            *l = s + hg * k;
+        }
+        let mut converged = false;
+        let mut prev = f64::INFINITY;
+        for _ in 0..MAX_ITERATIONS {
+            self.residual(hg, &lam);
+            newton.solve_columns_in_place(&mut self.r, self.p);
+            stats.lu_solves += 1;
+            for (l, r) in lam.iter_mut().zip(&self.r) {
+                *l += r;
+            }
+            let norm = self.weighted_norm(&self.r, &lam);
+            if !norm.is_finite() || norm > 0.9 * prev {
+                break;
+            }
+            if norm <= self.kappa {
+                converged = true;
+                break;
+            }
+            prev = norm;
+        }
+        if converged {
+            for ((k, l), s) in self.k[i].iter_mut().zip(&lam).zip(&self.s) {
+                *k = (l - s) / hg;
+            }
+        }
+        self.stage[i] = lam;
+        converged
+    }
+
+    fn error(&mut self, h: f64, newton: &mut NewtonMatrix, stats: &mut Stats) -> f64 {
+        if !self.controlled {
+            return 0.0;
+        }
+        for q in 0..self.lambda.len() {
+            self.r[q] = h
+                * (0..5)
+                    .map(|i| (B[i] - B_HAT[i]) * self.k[i][q])
+                    .sum::<f64>();
+        }
+        newton.solve_columns_in_place(&mut self.r, self.p);
+        stats.lu_solves += 1;
+        self.weighted_norm(&self.r, &self.stage[4])
+    }
+
+    fn accept(&mut self, h: f64) {
+        for j in 0..self.p {
+            let quad: f64 = (0..5)
+                .map(|i| B[i] * self.stage[i][j * N_STATES].abs())
+                .sum();
+            self.q[j] += h * quad * self.delta[j];
+        }
+        self.lambda.copy_from_slice(&self.stage[4]);
+    }
+
+    fn output(&mut self) {
+        self.out.extend_from_slice(&self.lambda);
+        self.out.extend_from_slice(&self.q);
+    }
+}
+
+/// State and sensitivities of `params` with SDIRK4 and the staggered direct method.
+pub(super) fn solve(
+    model: &Model,
+    params: &[ParamId],
+    delta: &[f64],
+    t_out: &[f64],
+    options: &SensitivityOptions,
+) -> Result<Unpacked, SolveError> {
+    let p = params.len();
+    let m = N_STATES * p;
+    check_inputs(
+        model,
+        &model.initial_state(),
+        t_out,
+        options.method,
+        &options.solve,
+    )?;
+    let rtol = options.solve.rtol;
+    let scale = augmented_scale(model, params);
+    let mut ext = Staggered {
+        jac: ModelJacobians::new(model, params, Seeding::Coloured),
+        p,
+        delta: delta.to_vec(),
+        rtol,
+        atol: scale[N_STATES..N_STATES + m]
+            .iter()
+            .map(|s| s * rtol)
+            .collect(),
+        kappa: (10.0 * f64::EPSILON / rtol).max(0.03_f64.min(rtol.sqrt())),
+        controlled: options.error_control == ErrorControl::Full,
+        lambda: vec![0.0; m],
+        q: vec![0.0; p],
+        k: vec![vec![0.0; m]; 5],
+        stage: vec![vec![0.0; m]; 5],
+        s: vec![0.0; m],
+        r: vec![0.0; m],
+        out: Vec::with_capacity((m + p) * t_out.len()),
+    };
+    ext.output();
+    let mut out = Output::new(N_STATES, t_out.len());
+    out.push(&model.initial_state());
+    let stats = integrate_with(
+        model,
+        &model.initial_state(),
+        t_out,
+        &options.solve,
+        &mut out,
+        &mut ext,
+    )?;
+    // interleave into the augmented layout [x, λ, q] per output time
+    let n = N_STATES + m + p;
+    let mut y = Vec::with_capacity(n * t_out.len());
+    for k in 0..t_out.len() {
+        y.extend_from_slice(&out.y[k * N_STATES..(k + 1) * N_STATES]);
+        y.extend_from_slice(&ext.out[k * (m + p)..(k + 1) * (m + p)]);
+    }
+    Ok(unpack(&y, n, p, t_out.len(), stats))
+}
