@@ -175,7 +175,7 @@ fn work_is_pinned() {
     let sd = stats(Method::Sdirk4);
     assert_eq!(sd.jacobian_evals, sd.steps, "one Jacobian per step: {sd:?}");
     assert_eq!(sd.lu_factorizations, sd.steps + sd.rejected_steps, "{sd:?}");
-    assert_eq!((sd.steps, sd.rejected_steps), (4068, 93), "{sd:?}");
+    assert_eq!((sd.steps, sd.rejected_steps), (3907, 103), "{sd:?}");
     let rk = stats(Method::Rk4 {
         step: Method::RK4_DEFAULT_STEP,
     });

@@ -15,7 +15,7 @@ use super::{ErrorControl, SensitivityOptions, Unpacked, unpack};
 use crate::error::SolveError;
 use crate::model::{Model, N_STATES};
 use crate::params::ParamId;
-use crate::solver::sdirk4::{A, B, B_HAT, GAMMA, StageExtension, integrate_with};
+use crate::solver::sdirk4::{A, B, B_HAT, GAMMA, StageExtension, hermite, integrate_with};
 use crate::solver::{NewtonMatrix, Output, Stats, check_inputs};
 
 const MAX_ITERATIONS: usize = 10;
@@ -29,9 +29,12 @@ struct Staggered {
     atol: Vec<f64>,
     kappa: f64,
     controlled: bool,
-    /// Λ_n, column-major 6×P, and the index quadratures q_n.
+    /// Λ_n, column-major 6×P, its derivative Λ̇_n, and the index quadratures q_n.
     lambda: Vec<f64>,
+    dlambda: Vec<f64>,
     q: Vec<f64>,
+    /// q_{n+1} of the step being accepted.
+    q_next: Vec<f64>,
     /// Stage derivatives K_i and stage values Λ_i.
     k: Vec<Vec<f64>>,
     stage: Vec<Vec<f64>>,
@@ -115,6 +118,15 @@ impl StageExtension for Staggered {
             }
         }
         self.stage[i] = lam;
+        if converged && i == 4 {
+            // the step's index quadrature with the weights b on the stage values
+            for j in 0..self.p {
+                let quad: f64 = (0..5)
+                    .map(|s| B[s] * self.stage[s][j * N_STATES].abs())
+                    .sum();
+                self.q_next[j] = self.q[j] + h * quad * self.delta[j];
+            }
+        }
         converged
     }
 
@@ -133,19 +145,30 @@ impl StageExtension for Staggered {
         self.weighted_norm(&self.r, &self.stage[4])
     }
 
-    fn accept(&mut self, h: f64) {
-        for j in 0..self.p {
-            let quad: f64 = (0..5)
-                .map(|i| B[i] * self.stage[i][j * N_STATES].abs())
-                .sum();
-            self.q[j] += h * quad * self.delta[j];
-        }
+    fn accept(&mut self, _h: f64) {
+        self.q.copy_from_slice(&self.q_next);
         self.lambda.copy_from_slice(&self.stage[4]);
+        self.dlambda.copy_from_slice(&self.k[4]);
     }
 
-    fn output(&mut self) {
-        self.out.extend_from_slice(&self.lambda);
-        self.out.extend_from_slice(&self.q);
+    fn output(&mut self, theta: f64, h: f64) {
+        if theta == 1.0 {
+            self.out.extend_from_slice(&self.stage[4]);
+            self.out.extend_from_slice(&self.q_next);
+            return;
+        }
+        let w = hermite(theta);
+        for q in 0..self.lambda.len() {
+            let v = self.lambda[q]
+                + w[2] * (self.stage[4][q] - self.lambda[q])
+                + h * (w[1] * self.dlambda[q] + w[3] * self.k[4][q]);
+            self.out.push(v);
+        }
+        // q is monotone: linear between steps
+        for j in 0..self.p {
+            self.out
+                .push(self.q[j] + theta * (self.q_next[j] - self.q[j]));
+        }
     }
 }
 
@@ -180,14 +203,19 @@ pub(super) fn solve(
         kappa: (10.0 * f64::EPSILON / rtol).max(0.03_f64.min(rtol.sqrt())),
         controlled: options.error_control == ErrorControl::Full,
         lambda: vec![0.0; m],
+        dlambda: vec![0.0; m],
         q: vec![0.0; p],
+        q_next: vec![0.0; p],
         k: vec![vec![0.0; m]; 5],
         stage: vec![vec![0.0; m]; 5],
         s: vec![0.0; m],
         r: vec![0.0; m],
         out: Vec::with_capacity((m + p) * t_out.len()),
     };
-    ext.output();
+    // t = 0: λ = 0, q = 0, and λ̇(0) = ∂f/∂α at x(0) for the first interpolant
+    ext.out.extend(std::iter::repeat_n(0.0, m + p));
+    ext.jac.evaluate(&model.initial_state());
+    ext.jac.sensitivity_rhs(&vec![0.0; m], &mut ext.dlambda);
     let mut out = Output::new(N_STATES, t_out.len());
     out.push(&model.initial_state());
     let stats = integrate_with(

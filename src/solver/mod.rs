@@ -21,7 +21,7 @@
 //!   Y = s + hγ f(Y) by simplified Newton with the matrix I − hγJ, J = ∂f/∂y from the
 //!   system (dual numbers for the HHRA model), assembled as a `faer` sparse matrix whose
 //!   symbolic LU is computed once per solve; the numeric LU is redone when J or h
-//!   changes. Steps end on output times, so no interpolation error is added.
+//!   changes. Outputs between steps are cubic Hermite interpolants.
 //!
 //! Error control (both adaptive methods) uses the weighted RMS norm
 //! $\|e\| = \sqrt{\tfrac1n\sum_i (e_i / (a_i + r\max(|y_i|, |\hat y_i|)))^2}$ with r = `rtol`

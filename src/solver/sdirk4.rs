@@ -5,7 +5,8 @@
 //! simplified Newton with the matrix $I − hγJ$ and $J = ∂f/∂y$ at $(t_n, y_n)$. The method
 //! is stiffly accurate ($y_{n+1} = Y_5$). The error estimate
 //! $(I − hγJ)^{-1} h\sum (b_i − \hat b_i) k_i$ is filtered through the Newton matrix, as in
-//! Hairer's codes, so stiff components do not spoil it. Steps end on output times.
+//! Hairer's codes, so stiff components do not spoil it. Outputs between steps come from
+//! cubic Hermite interpolation (order 3), so the steps do not depend on the output grid.
 
 use super::{
     ImplicitSystem, NewtonMatrix, Output, SolveOptions, Stats, Tolerances, check_state,
@@ -51,10 +52,23 @@ pub(crate) trait StageExtension {
     ) -> bool;
     /// The extension's error norm for the step (0 if it does not steer the step size).
     fn error(&mut self, h: f64, newton: &mut NewtonMatrix, stats: &mut Stats) -> f64;
-    /// The step was accepted.
+    /// The step was accepted (called after the outputs inside it).
     fn accept(&mut self, h: f64);
-    /// The accepted state was written to the output: write the extension's part too.
-    fn output(&mut self);
+    /// The state at t_n + θh was written to the output (θ ∈ (0, 1], before
+    /// [`StageExtension::accept`]): write the extension's part too.
+    fn output(&mut self, theta: f64, h: f64);
+}
+
+/// Cubic Hermite weights for (y_n, h f_n, y_{n+1}, h f_{n+1}) at θ. Since w0 + w2 = 1,
+/// callers evaluate y_n + w2 (y_{n+1} − y_n) + h (w1 f_n + w3 f_{n+1}), exact for constants.
+pub(crate) fn hermite(th: f64) -> [f64; 4] {
+    let (t2, t3) = (th * th, th * th * th);
+    [
+        2.0 * t3 - 3.0 * t2 + 1.0,
+        t3 - 2.0 * t2 + th,
+        -2.0 * t3 + 3.0 * t2,
+        t3 - t2,
+    ]
 }
 
 impl StageExtension for () {
@@ -73,7 +87,7 @@ impl StageExtension for () {
         0.0
     }
     fn accept(&mut self, _: f64) {}
-    fn output(&mut self) {}
+    fn output(&mut self, _: f64, _: f64) {}
 }
 
 pub(super) fn integrate(
@@ -139,9 +153,8 @@ pub(crate) fn integrate_with(
         if h_proposed < 16.0 * f64::EPSILON * t.abs().max(1e-300) {
             return Err(SolveError::StepSizeUnderflow { t, h: h_proposed });
         }
-        let target = t_out[next_out];
-        let (h, hits_output) = if t + h_proposed >= target - 1e-12 * target.abs() {
-            (target - t, true)
+        let (h, last) = if t + h_proposed >= t_end - 1e-12 * t_end.abs() {
+            (t_end - t, true)
         } else {
             (h_proposed, false)
         };
@@ -251,23 +264,33 @@ pub(crate) fn integrate_with(
             0.2
         };
         if e <= 1.0 {
-            let t_new = if hits_output { target } else { t + h };
+            let t_new = if last { t_end } else { t + h };
             check_state(system, t_new, &yi)?;
+            // dense output: cubic Hermite on (y_n, f_n, y_{n+1}, f_{n+1}), order 3
+            while next_out < t_out.len() && t_out[next_out] <= t_new {
+                let to = t_out[next_out];
+                if to == t_new {
+                    out.push(&yi);
+                    ext.output(1.0, h);
+                } else {
+                    let th = (to - t) / h;
+                    let w = hermite(th);
+                    for q in 0..n {
+                        delta[q] =
+                            y[q] + w[2] * (yi[q] - y[q]) + h * (w[1] * f0[q] + w[3] * k[4][q]);
+                    }
+                    out.push(&delta);
+                    ext.output(th, h);
+                }
+                next_out += 1;
+            }
             t = t_new;
             y.copy_from_slice(&yi);
             f0.copy_from_slice(&k[4]);
             jac_current = false;
             stats.steps += 1;
             ext.accept(h);
-            if hits_output {
-                out.push(&y);
-                ext.output();
-                next_out += 1;
-                // a step cut short to land on an output does not shrink the next one
-                h_proposed = (h_proposed.max(h * fac)).min(h_max);
-            } else {
-                h_proposed = (h * fac).min(h_max);
-            }
+            h_proposed = (h * fac).min(h_max);
         } else {
             stats.rejected_steps += 1;
             h_proposed = h * fac.min(1.0);

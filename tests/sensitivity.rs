@@ -1,0 +1,457 @@
+//! First-order sensitivities against re-simulation, identities and the paper's numbers.
+
+use ParamId::*;
+use hhra::condition::Condition;
+use hhra::model::{Coefficients, Model, N_STATES, OrificeLaw};
+use hhra::params::{N_PARAMS, ParamId, Params};
+use hhra::sensitivity::finite_difference::central_difference;
+use hhra::sensitivity::{
+    Approach, ErrorControl, ModelJacobians, RhsEvaluation, Seeding, Sensitivities,
+    SensitivityOptions, first_order,
+};
+use hhra::solver::{Method, SolveOptions};
+use proptest::prelude::*;
+
+fn model(n: usize) -> (Model, Vec<f64>) {
+    let c = Condition::table2(n).unwrap();
+    (
+        Model::new(&Params::paper(), &c, OrificeLaw::SignedRoot).unwrap(),
+        c.output_times(),
+    )
+}
+
+fn options(method: Method, rtol: f64) -> SensitivityOptions {
+    SensitivityOptions {
+        method,
+        solve: SolveOptions::with_rtol(rtol),
+        ..SensitivityOptions::default()
+    }
+}
+
+fn all(n: usize) -> Sensitivities {
+    let (m, t) = model(n);
+    first_order(&m, &ParamId::ALL, &t, &options(Method::Dopri5, 1e-10)).unwrap()
+}
+
+/// Largest relative I_E deviation over the parameters whose I_E is ≥ `floor` of the top.
+fn worst_index_error(s: &Sensitivities, reference: &Sensitivities, floor: f64) -> (f64, ParamId) {
+    let top = reference.ie.iter().cloned().fold(0.0, f64::max);
+    s.ie.iter()
+        .zip(&reference.ie)
+        .zip(&s.params)
+        .filter(|((_, r), _)| **r >= floor * top)
+        .map(|((a, r), p)| (((a - r) / r).abs(), *p))
+        .fold((0.0, J1), |acc, x| if x.0 > acc.0 { x } else { acc })
+}
+
+#[test]
+fn indices_match_central_difference_resimulation() {
+    // Reference: central differences with relative step 1e-6 at rtol 1e-11 (the pair of
+    // perturbed runs is integrated in difference coordinates, see finite_difference.rs;
+    // steps 1e-6 and 1e-4 agree to 1e-6). Sensitivities: DOPRI5 at rtol 1e-10.
+    for n in [1, 5, 9] {
+        let (m, t) = model(n);
+        let reference =
+            central_difference(&m, &ParamId::ALL, 1e-6, &t, &options(Method::Dopri5, 1e-11))
+                .unwrap();
+        let s = first_order(&m, &ParamId::ALL, &t, &options(Method::Dopri5, 1e-10)).unwrap();
+        let (worst, p) = worst_index_error(&s, &reference, 1e-6);
+        assert!(
+            worst <= 1e-4,
+            "condition {n}: I_E of {p:?} off by {worst:e}"
+        );
+        // the λ trajectories too, relative to each one's largest value
+        for j in 0..N_PARAMS {
+            let peak = reference.lambda[j]
+                .iter()
+                .map(|l| l[0].abs())
+                .fold(0.0, f64::max);
+            let dev = s.lambda[j]
+                .iter()
+                .zip(&reference.lambda[j])
+                .map(|(a, b)| (a[0] - b[0]).abs())
+                .fold(0.0, f64::max);
+            if reference.ie[j] >= 1e-6 * reference.ie.iter().cloned().fold(0.0, f64::max) {
+                assert!(
+                    dev <= 1e-3 * peak,
+                    "condition {n} {:?}: λ1 off by {dev:e} of {peak:e}",
+                    ParamId::ALL[j]
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn every_method_and_approach_agrees_with_resimulation() {
+    let (m, t) = model(9);
+    let reference =
+        central_difference(&m, &ParamId::ALL, 1e-6, &t, &options(Method::Dopri5, 1e-11)).unwrap();
+    let cases = [
+        ("dopri5, directional", options(Method::Dopri5, 1e-9), 1e-4),
+        (
+            "dopri5, coloured Jacobians",
+            SensitivityOptions {
+                evaluation: RhsEvaluation::ColouredJacobians,
+                ..options(Method::Dopri5, 1e-9)
+            },
+            1e-4,
+        ),
+        (
+            "dopri5, uncoloured Jacobians",
+            SensitivityOptions {
+                evaluation: RhsEvaluation::Jacobians,
+                ..options(Method::Dopri5, 1e-9)
+            },
+            1e-4,
+        ),
+        (
+            "sdirk4, staggered direct",
+            options(Method::Sdirk4, 1e-9),
+            1e-4,
+        ),
+        // RK4's fixed step cannot shrink at the Δ = 0 crossings, where ∂f/∂x ~ 1/√|Δ|, and
+        // its sensitivities converge erratically there: for the indices at least 0.1 of the
+        // top one the error is ≤ 1.2e-4 at steps of 4, 2 and 1 µs, but for the small ones
+        // driven by the initial transient (J1, J2, m1, φ20, β_e) it stays at 1e-3..7e-3 and
+        // does not fall with the step. Use an adaptive method for those.
+        ("rk4, 2 µs", options(Method::Rk4 { step: 2e-6 }, 1e-9), 3e-4),
+    ];
+    for (name, o, tol) in cases {
+        let s = first_order(&m, &ParamId::ALL, &t, &o).unwrap();
+        let floor = if name.starts_with("rk4") { 0.1 } else { 1e-6 };
+        let (worst, p) = worst_index_error(&s, &reference, floor);
+        assert!(worst <= tol, "{name}: I_E of {p:?} off by {worst:e}");
+    }
+}
+
+#[test]
+fn discretize_then_differentiate_equals_the_sensitivity_equations() {
+    // For explicit Runge–Kutta methods, differentiating the discrete scheme gives the same
+    // scheme applied to the sensitivity equations (internal differentiation), provided both
+    // take the same steps: true here because both control the error on the state only.
+    for method in [Method::Dopri5, Method::Rk4 { step: 1e-5 }] {
+        let (m, t) = model(9);
+        let base = SensitivityOptions {
+            error_control: ErrorControl::StatesOnly,
+            ..options(method, 1e-8)
+        };
+        let eq = first_order(&m, &ParamId::ALL, &t, &base).unwrap();
+        let dtd = first_order(
+            &m,
+            &ParamId::ALL,
+            &t,
+            &SensitivityOptions {
+                approach: Approach::DiscreteDual,
+                ..base
+            },
+        )
+        .unwrap();
+        assert_eq!(eq.stats.steps, dtd.stats.steps);
+        for j in 0..N_PARAMS {
+            let peak = eq.lambda[j]
+                .iter()
+                .flatten()
+                .map(|v| v.abs())
+                .fold(0.0, f64::max);
+            for (a, b) in eq.lambda[j].iter().zip(&dtd.lambda[j]) {
+                for r in 0..N_STATES {
+                    assert!(
+                        (a[r] - b[r]).abs() <= 1e-10 * peak,
+                        "{method:?} {:?}",
+                        ParamId::ALL[j]
+                    );
+                }
+            }
+            assert!(((eq.ie[j] - dtd.ie[j]) / eq.ie[j]).abs() < 1e-10);
+        }
+    }
+}
+
+#[test]
+fn products_have_equal_relative_sensitivities() {
+    // φ2 depends on K_d, K_axv and K_p only through their product (x_v K_d obeys the valve
+    // equation with gain K_d K_axv K_p), so α_i λ_{1,i} is the same function for all three.
+    for n in [1, 9] {
+        let (m, t) = model(n);
+        let s = first_order(&m, &[Kd, Kaxv, Kp], &t, &options(Method::Dopri5, 1e-12)).unwrap();
+        let rel = |j: usize| -> Vec<f64> {
+            let a = m.alpha()[s.params[j].index()];
+            s.lambda[j].iter().map(|l| a * l[0]).collect()
+        };
+        let (kd, kaxv, kp) = (rel(0), rel(1), rel(2));
+        let peak = kd.iter().map(|v| v.abs()).fold(0.0, f64::max);
+        for k in 0..t.len() {
+            for other in [&kaxv, &kp] {
+                assert!(
+                    (kd[k] - other[k]).abs() <= 1e-10 * peak,
+                    "condition {n} t = {}: {} vs {}",
+                    t[k],
+                    kd[k],
+                    other[k]
+                );
+            }
+        }
+        assert!(((s.ie[0] - s.ie[2]) / s.ie[0]).abs() < 1e-10);
+    }
+}
+
+#[test]
+fn indices_do_not_depend_on_the_output_grid() {
+    // The indices are quadratures on the integrators' own steps, and no method's steps
+    // depend on the output grid (DOPRI5 and SDIRK4 interpolate between steps; RK4 splits
+    // 1 ms and 0.1 ms alike into 5 µs steps), so the grid changes them only by rounding.
+    for (method, tol) in [
+        (Method::Dopri5, 1e-12),
+        (Method::Sdirk4, 1e-12),
+        (Method::Rk4 { step: 5e-6 }, 1e-12),
+    ] {
+        let c = Condition::table2(9).unwrap();
+        let m = Model::new(&Params::paper(), &c, OrificeLaw::SignedRoot).unwrap();
+        let o = options(method, 1e-8);
+        let coarse = first_order(&m, &ParamId::ALL, &c.output_times(), &o).unwrap();
+        let fine_grid = c.with_grid(0.3, 1e-4).unwrap().output_times();
+        let fine = first_order(&m, &ParamId::ALL, &fine_grid, &o).unwrap();
+        for j in 0..N_PARAMS {
+            let d = ((coarse.ie[j] - fine.ie[j]) / coarse.ie[j]).abs();
+            assert!(
+                d <= tol,
+                "{method:?} {:?}: 1 ms vs 0.1 ms grids differ by {d:e}",
+                ParamId::ALL[j]
+            );
+        }
+    }
+}
+
+/// The paper's ratios I_E(top)/I_E(α_i), eqs. (25), (27), (29).
+const EQ25: [(ParamId, f64); 5] = [
+    (S2, 1.75),
+    (Ps, 1.95),
+    (S1, 2.33),
+    (Omega, 3.06),
+    (Zeta, 3.11),
+];
+const EQ27: [(ParamId, f64); 12] = [
+    (Ap, 1.12),
+    (Ps, 1.62),
+    (S2, 1.75),
+    (S1, 2.33),
+    (Omega, 3.45),
+    (Zeta, 3.5),
+    (Psi2, 11.2),
+    (D2, 16.1),
+    (Psi1, 17.5),
+    (D1, 21.2),
+    (Kaxv, 1.0),
+    (Kp, 1.0),
+];
+const EQ29: [(ParamId, f64); 12] = [
+    (Ps, 1.28),
+    (Ap, 1.37),
+    (S2, 1.75),
+    (S1, 2.33),
+    (Omega, 4.0),
+    (Zeta, 4.06),
+    (Psi2, 4.42),
+    (D2, 6.39),
+    (Psi1, 7.0),
+    (D1, 8.43),
+    (Kaxv, 1.0),
+    (Kp, 1.0),
+];
+
+#[test]
+fn paper_ratios_at_the_90_degree_conditions() {
+    // Eqs. (25), (27), (29) give I_E(K_d)/I_E(α_i) (K_d = K_axv = K_p is the top group; at
+    // no load A_p ties with it, ratio 1). Tolerance: 2%.
+    let mut table = String::from("cond  param     paper    hhra   deviation\n");
+    let mut worst: f64 = 0.0;
+    for (n, eq) in [(2, &EQ25[..]), (5, &EQ27[..]), (8, &EQ29[..])] {
+        let s = all(n);
+        let top = s.index_of(Kd).unwrap();
+        let mut rows: Vec<(ParamId, f64)> = eq.to_vec();
+        if n == 2 {
+            rows.extend([(Ap, 1.0), (Kaxv, 1.0), (Kp, 1.0)]);
+        }
+        for (p, paper) in rows {
+            let hhra = top / s.index_of(p).unwrap();
+            let dev = (hhra - paper) / paper;
+            worst = worst.max(dev.abs());
+            table += &format!(
+                "{n:>4}  {:<8} {paper:>6.3}  {hhra:>6.3}  {:>+7.2}%\n",
+                p.info().key,
+                100.0 * dev
+            );
+        }
+    }
+    println!("{table}");
+    assert!(
+        worst <= 0.02,
+        "a ratio deviates by {:.2}% from the paper:\n{table}",
+        100.0 * worst
+    );
+}
+
+/// Orders of eqs. (24), (26), (28): groups from most to least sensitive ("=" inside a
+/// group, ">" between groups), then every other parameter below the last group.
+fn check_order(n: usize, groups: &[&[ParamId]]) {
+    let s = all(n);
+    let ie = |p: ParamId| s.index_of(p).unwrap();
+    for g in groups {
+        let (lo, hi) = g
+            .iter()
+            .map(|p| ie(*p))
+            .fold((f64::INFINITY, 0.0_f64), |(l, h), v| (l.min(v), h.max(v)));
+        assert!(
+            hi / lo <= 1.02,
+            "condition {n}: {g:?} should tie, spread {}",
+            hi / lo
+        );
+    }
+    for w in groups.windows(2) {
+        let lower_of_upper = w[0].iter().map(|p| ie(*p)).fold(f64::INFINITY, f64::min);
+        let upper_of_lower = w[1].iter().map(|p| ie(*p)).fold(0.0, f64::max);
+        assert!(
+            lower_of_upper > upper_of_lower,
+            "condition {n}: {:?} should exceed {:?}",
+            w[0],
+            w[1]
+        );
+    }
+    let listed: Vec<ParamId> = groups.iter().flat_map(|g| g.iter().copied()).collect();
+    let last = groups
+        .last()
+        .unwrap()
+        .iter()
+        .map(|p| ie(*p))
+        .fold(f64::INFINITY, f64::min);
+    for p in ParamId::ALL.into_iter().filter(|p| !listed.contains(p)) {
+        assert!(
+            ie(p) < last,
+            "condition {n}: {p:?} should be below the listed ones"
+        );
+    }
+}
+
+#[test]
+fn paper_orders_hold_at_all_nine_conditions() {
+    // eq. (24), no load
+    for n in 1..=3 {
+        check_order(
+            n,
+            &[&[Ap, Kd, Kaxv, Kp], &[S2], &[Ps], &[S1], &[Omega], &[Zeta]],
+        );
+    }
+    // eq. (26), 100 N·m
+    for n in 4..=6 {
+        check_order(
+            n,
+            &[
+                &[Kd, Kaxv, Kp],
+                &[Ap],
+                &[Ps],
+                &[S2],
+                &[S1],
+                &[Omega],
+                &[Zeta],
+                &[Psi2],
+                &[D2],
+                &[Psi1],
+                &[D1],
+            ],
+        );
+    }
+    // eq. (28), 200 N·m
+    for n in 7..=9 {
+        check_order(
+            n,
+            &[
+                &[Kd, Kaxv, Kp],
+                &[Ps],
+                &[Ap],
+                &[S2],
+                &[S1],
+                &[Omega],
+                &[Zeta],
+                &[Psi2],
+                &[D2],
+                &[Psi1],
+                &[D1],
+            ],
+        );
+    }
+}
+
+#[test]
+fn section_4_3_claims() {
+    let runs: Vec<Sensitivities> = (1..=9).map(all).collect();
+    // Ψ1, Ψ2, d1, d2: below 1e-6 rad·s at no load, ≥ 1000× larger at 200 N·m
+    for p in [Psi1, Psi2, D1, D2] {
+        for a in 0..3 {
+            let free = runs[a].index_of(p).unwrap();
+            let loaded = runs[a + 6].index_of(p).unwrap();
+            assert!(free < 1e-6, "{p:?} at condition {}: {free:e}", a + 1);
+            assert!(loaded >= 1000.0 * free, "{p:?}: {loaded:e} vs {free:e}");
+        }
+    }
+    // I_E grows with the step amplitude for the parameters of eqs. (24)-(28)
+    let listed = [
+        Ap, Kd, Kaxv, Kp, S2, Ps, S1, Omega, Zeta, Psi2, D2, Psi1, D1,
+    ];
+    for load in 0..3 {
+        for p in listed {
+            let v: Vec<f64> = (0..3)
+                .map(|a| runs[3 * load + a].index_of(p).unwrap())
+                .collect();
+            assert!(v[0] < v[1] && v[1] < v[2], "{p:?} at load {load}: {v:?}");
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(100))]
+    /// ∂f/∂α from duals (coloured and uncoloured) equals central differences in α, over
+    /// random parameter sets within ±30% of nominal and random states.
+    #[test]
+    fn jacobian_alpha_matches_central_differences(
+        scale in proptest::collection::vec(0.7f64..1.3, 23),
+        condition in 1usize..=9,
+        coloured in any::<bool>(),
+        x1 in -0.2f64..2.3, x2 in -30.0f64..30.0,
+        xv in prop_oneof![-5e-4f64..-1e-6, 1e-6f64..5e-4], dxv in -0.05f64..0.05,
+        p1 in -1e6f64..1.7e7, p2 in -1e6f64..1.7e7,
+    ) {
+        let mut p = Params::paper();
+        for (id, s) in ParamId::ALL.into_iter().zip(&scale) {
+            p.set(id, p.get(id) * s).unwrap();
+        }
+        let c = Condition::table2(condition).unwrap();
+        let m = Model::from_alpha(p.alpha_si(), p.aux_si(), &c, OrificeLaw::SignedRoot);
+        let x = [x1, x2, xv, dxv, p1, p2];
+        let alpha = *m.alpha();
+        let (ps, p0) = (alpha[Ps.index()], alpha[P0.index()]);
+        let (d1, d2) = if xv >= 0.0 { (ps - p1, p2 - p0) } else { (p1 - p0, ps - p2) };
+        prop_assume!(d1.abs() > 1e5 && d2.abs() > 1e5);
+        let seeding = if coloured { Seeding::Coloured } else { Seeding::Uncoloured };
+        let mut jac = ModelJacobians::new(&m, &ParamId::ALL, seeding);
+        jac.evaluate(&x);
+        let fa = jac.fa.to_dense();
+        for (j, id) in ParamId::ALL.into_iter().enumerate() {
+            let h = 1e-6 * alpha[j].abs();
+            let f = |sign: f64| {
+                let mut a = alpha;
+                a[j] += sign * h;
+                let co = Coefficients::new(&a, m.aux(), c.amplitude_rad(), c.load_nm, OrificeLaw::SignedRoot);
+                co.rhs(&x)
+            };
+            let (fp, fm) = (f(1.0), f(-1.0));
+            for r in 0..N_STATES {
+                let fd = (fp[r] - fm[r]) / (2.0 * h);
+                let roundoff = 64.0 * f64::EPSILON * (fp[r].abs() + fm[r].abs()) / (2.0 * h);
+                let ad = fa[(r, j)];
+                prop_assert!((ad - fd).abs() <= 1e-6 * ad.abs() + roundoff,
+                    "∂f{r}/∂{id:?}: AD {ad} vs FD {fd}");
+            }
+        }
+    }
+}
