@@ -3,8 +3,10 @@
 use std::io::Write;
 use std::path::Path;
 
+use crate::condition::Condition;
 use crate::error::Error;
 use crate::metrics::StepMetrics;
+use crate::sensitivity::Sensitivities;
 use crate::solver::Solution;
 
 /// Header of a simulation CSV.
@@ -54,4 +56,61 @@ pub fn with_file(
     }
     let mut w = std::io::BufWriter::new(std::fs::File::create(path).map_err(io)?);
     f(&mut w).and_then(|_| w.flush()).map_err(io)
+}
+
+/// Header of `indices.csv`.
+pub const INDICES_HEADER: &str =
+    "condition,amplitude_deg,load_nm,index,name,symbol,ie_rad_s,rank,ratio_to_top";
+
+/// Rows of `indices.csv` for one condition: one per parameter, in Table 1's order.
+pub fn indices_rows(condition: &Condition, s: &Sensitivities) -> Vec<String> {
+    let ranking = s.ranking();
+    s.params
+        .iter()
+        .map(|p| {
+            let r = ranking.iter().find(|r| r.param == *p).expect("ranked");
+            format!(
+                "{},{},{},{},{},{},{:e},{},{:e}",
+                condition
+                    .number
+                    .map_or("user".to_string(), |n| n.to_string()),
+                condition.amplitude_deg,
+                condition.load_nm,
+                p.number(),
+                p.info().key,
+                p.info().symbol,
+                r.ie,
+                r.rank,
+                r.ratio_to_top
+            )
+        })
+        .collect()
+}
+
+/// Writes δφ2 = λ_{1,j} δα_j for every parameter: `t_s` then one column per parameter.
+pub fn write_dphi2_csv(mut w: impl Write, s: &Sensitivities) -> std::io::Result<()> {
+    write!(w, "t_s")?;
+    for p in &s.params {
+        write!(w, ",{}", p.info().key)?;
+    }
+    writeln!(w)?;
+    let columns: Vec<Vec<f64>> = (0..s.params.len()).map(|j| s.delta_phi2(j)).collect();
+    for (k, t) in s.t.iter().enumerate() {
+        write!(w, "{t:e}")?;
+        for c in &columns {
+            write!(w, ",{:e}", c[k])?;
+        }
+        writeln!(w)?;
+    }
+    Ok(())
+}
+
+/// Writes lines to a file.
+pub fn write_lines(path: &Path, lines: &[String]) -> Result<(), Error> {
+    with_file(path, |w| {
+        for line in lines {
+            writeln!(w, "{line}")?;
+        }
+        Ok(())
+    })
 }

@@ -26,6 +26,9 @@ struct Cli {
 enum Command {
     /// Step response of one condition (or all nine of Table 2) to CSV, with its metrics.
     Simulate(SimulateArgs),
+    /// First-order sensitivities of all 23 parameters (eqs. 20-23): indices.csv, dphi2_N.csv
+    /// and the ranking per condition.
+    Sensitivity(SensitivityArgs),
     /// Prints the full parameter set (the paper's, or a file's on top of it) as TOML.
     Params {
         /// Parameter file on top of the paper's set.
@@ -89,6 +92,21 @@ struct SimulateArgs {
     /// Output CSV (a directory with `--condition all`).
     #[arg(long)]
     out: Option<PathBuf>,
+}
+
+#[derive(Args)]
+struct SensitivityArgs {
+    #[command(flatten)]
+    common: Common,
+    /// Relative perturbation δα/α for δx and I_E (eq. 22).
+    #[arg(long, default_value_t = 0.1)]
+    perturbation: f64,
+    /// Let only the state steer the step size (default: state and sensitivities).
+    #[arg(long)]
+    states_only_error_control: bool,
+    /// Output directory.
+    #[arg(long)]
+    out: PathBuf,
 }
 
 impl Common {
@@ -232,10 +250,70 @@ fn simulate(args: &SimulateArgs) -> Result<(), String> {
     Ok(())
 }
 
+fn sensitivity(args: &SensitivityArgs) -> Result<(), String> {
+    use hhra::io::{INDICES_HEADER, indices_rows, write_dphi2_csv, write_lines};
+    use hhra::params::ParamId;
+    use hhra::sensitivity::{ErrorControl, SensitivityOptions, first_order};
+    let common = &args.common;
+    let params = common.params().map_err(|e| e.to_string())?;
+    let (conditions, _) = common.conditions()?;
+    let options = SensitivityOptions {
+        method: common.method(),
+        solve: SolveOptions::with_rtol(common.rtol),
+        perturbation: args.perturbation,
+        error_control: if args.states_only_error_control {
+            ErrorControl::StatesOnly
+        } else {
+            ErrorControl::Full
+        },
+        ..SensitivityOptions::default()
+    };
+    let models = conditions
+        .iter()
+        .map(|c| Model::new(&params, c, common.law()))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| e.to_string())?;
+    let mut rows = vec![INDICES_HEADER.to_string()];
+    for (i, (c, model)) in conditions.iter().zip(&models).enumerate() {
+        eprintln!("[{}/{}] {} …", i + 1, conditions.len(), c.label());
+        let s = first_order(model, &ParamId::ALL, &c.output_times(), &options)
+            .map_err(|e| format!("{}: {e}", c.label()))?;
+        println!(
+            "\n{} — I_E for a {}% change ({} steps, {} RHS evaluations)",
+            c.label(),
+            100.0 * args.perturbation,
+            s.stats.steps,
+            s.stats.rhs_evals
+        );
+        println!(
+            "{:>4}  {:<4} {:<9} {:>12}  {:>12}",
+            "rank", "α", "name", "I_E [rad·s]", "top / this"
+        );
+        for r in s.ranking() {
+            println!(
+                "{:>4}  α{:<3} {:<9} {:>12.4e}  {:>12.3}",
+                r.rank,
+                r.param.number(),
+                r.param.info().key,
+                r.ie,
+                r.ratio_to_top
+            );
+        }
+        rows.extend(indices_rows(c, &s));
+        let path = args.out.join(format!("dphi2_{}.csv", condition_name(c)));
+        with_file(&path, |w| write_dphi2_csv(w, &s)).map_err(|e| e.to_string())?;
+    }
+    let path = args.out.join("indices.csv");
+    write_lines(&path, &rows).map_err(|e| e.to_string())?;
+    println!("\nwrote {} and dphi2_*.csv", path.display());
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Simulate(args) => simulate(args),
+        Command::Sensitivity(args) => sensitivity(args),
         Command::Params { params } => params
             .as_ref()
             .map_or(Ok(Params::paper()), Params::load)

@@ -1,8 +1,8 @@
 //! Project tasks, run as `cargo xtask <task>` (matklad's cargo-xtask pattern).
 //!
 //! - `reproduce`: the main job. Builds hhra in release and regenerates everything under
-//!   `data/generated/` for the paper's parameters (the nine step responses and their
-//!   metrics).
+//!   `data/generated/` for the paper's parameters: the nine step responses and their
+//!   metrics, and the first-order sensitivity indices and δφ2 curves of all 23 parameters.
 //! - `ci`: every check, as CI runs it: `cargo fmt --check`, `cargo clippy -D warnings`,
 //!   `cargo test`.
 //!
@@ -105,7 +105,8 @@ fn ci() -> Result<(), String> {
 const USAGE: &str = "usage: cargo xtask <task>
 
 tasks:
-  reproduce [--params FILE]   regenerate data/generated/ (step responses and metrics)
+  reproduce [--params FILE]   regenerate data/generated/ (step responses, metrics,
+                              sensitivity indices and δφ2 curves)
   ci                          fmt check, clippy -D warnings, all tests";
 
 fn main() -> ExitCode {
