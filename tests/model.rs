@@ -109,9 +109,15 @@ fn f64_and_dual_evaluations_agree() {
     }
 }
 
-/// Central-difference ∂f/∂x, column j, with a bound on its round-off error per row.
-fn fd_column(m: &Model, x: &[f64; N_STATES], j: usize) -> ([f64; N_STATES], [f64; N_STATES]) {
-    let h = 1e-6 * x[j].abs().max(1e-3 * [1.0, 10.0, 1e-4, 1e-2, 1e7, 1e7][j]);
+/// Central-difference ∂f/∂x, column j, relative step `rel`, with a bound on its round-off
+/// error per row.
+fn fd_column(
+    m: &Model,
+    x: &[f64; N_STATES],
+    j: usize,
+    rel: f64,
+) -> ([f64; N_STATES], [f64; N_STATES]) {
+    let h = rel * x[j].abs().max(1e-3 * [1.0, 10.0, 1e-4, 1e-2, 1e7, 1e7][j]);
     let (mut xp, mut xm) = (*x, *x);
     xp[j] += h;
     xm[j] -= h;
@@ -137,7 +143,7 @@ fn random_model(scale: &[f64], law: OrificeLaw, condition: usize) -> Model {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(200))]
+    #![proptest_config(ProptestConfig::with_cases(5000))]
     /// ∂f/∂x from dual numbers equals central differences, over random parameter sets
     /// within ±30% of nominal and random states (away from the valve's x_v = 0 switch and
     /// the root's Δ = 0 kink, where f is not differentiable).
@@ -146,12 +152,15 @@ proptest! {
         scale in proptest::collection::vec(0.7f64..1.3, 23),
         condition in 1usize..=9,
         regularized in any::<bool>(),
-        x1 in -0.2f64..2.3, x2 in -30.0f64..30.0,
+        stroke in 0.05f64..0.95, x2 in -30.0f64..30.0,
         xv in prop_oneof![-5e-4f64..-1e-6, 1e-6f64..5e-4], dxv in -0.05f64..0.05,
         p1 in -1e6f64..1.7e7, p2 in -1e6f64..1.7e7,
     ) {
         let law = if regularized { OrificeLaw::Regularized } else { OrificeLaw::SignedRoot };
         let m = random_model(&scale, law, condition);
+        // φ2 inside the stroke, where both chambers have volume
+        let (phi20, max) = (m.alpha()[ParamId::Phi20.index()], m.alpha()[ParamId::Phi2Max.index()]);
+        let x1 = -phi20 + stroke * max;
         let x = [x1, x2, xv, dxv, p1, p2];
         let ps = m.alpha()[ParamId::Ps.index()];
         let p0 = m.alpha()[ParamId::P0.index()];
@@ -159,13 +168,16 @@ proptest! {
         let (d1, d2) = if xv >= 0.0 { (ps - p1, p2 - p0) } else { (p1 - p0, ps - p2) };
         prop_assume!(d1.abs() > 1e5 && d2.abs() > 1e5);
         let j = m.jacobian_x(&x);
+        // two steps: 1e-6 (no truncation, round-off where terms cancel) and 1e-4 (no
+        // round-off, O(h²) truncation near the root's kink); a correct entry matches one
         for col in 0..N_STATES {
-            let (fd, roundoff) = fd_column(&m, &x, col);
+            let (fine, fine_ro) = fd_column(&m, &x, col, 1e-6);
+            let (coarse, coarse_ro) = fd_column(&m, &x, col, 1e-4);
             for (row, j_row) in j.iter().enumerate() {
                 let ad = j_row[col];
-                let tol = 1e-6 * ad.abs() + roundoff[row];
-                prop_assert!((ad - fd[row]).abs() <= tol,
-                    "∂f{row}/∂x{col}: AD {} vs FD {} (tolerance {tol:e})", ad, fd[row]);
+                let ok = |v: f64, ro: f64| (ad - v).abs() <= 1e-5 * ad.abs() + ro;
+                prop_assert!(ok(fine[row], fine_ro[row]) || ok(coarse[row], coarse_ro[row]),
+                    "∂f{row}/∂x{col}: AD {} vs FD {} (h 1e-6) and {} (h 1e-4)", ad, fine[row], coarse[row]);
             }
         }
     }

@@ -409,7 +409,7 @@ fn section_4_3_claims() {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(100))]
+    #![proptest_config(ProptestConfig::with_cases(5000))]
     /// ∂f/∂α from duals (coloured and uncoloured) equals central differences in α, over
     /// random parameter sets within ±30% of nominal and random states.
     #[test]
@@ -417,7 +417,7 @@ proptest! {
         scale in proptest::collection::vec(0.7f64..1.3, 23),
         condition in 1usize..=9,
         coloured in any::<bool>(),
-        x1 in -0.2f64..2.3, x2 in -30.0f64..30.0,
+        stroke in 0.05f64..0.95, x2 in -30.0f64..30.0,
         xv in prop_oneof![-5e-4f64..-1e-6, 1e-6f64..5e-4], dxv in -0.05f64..0.05,
         p1 in -1e6f64..1.7e7, p2 in -1e6f64..1.7e7,
     ) {
@@ -427,6 +427,9 @@ proptest! {
         }
         let c = Condition::table2(condition).unwrap();
         let m = Model::from_alpha(p.alpha_si(), p.aux_si(), &c, OrificeLaw::SignedRoot);
+        // φ2 inside the stroke, where both chambers have volume
+        let (phi20, max) = (m.alpha()[Phi20.index()], m.alpha()[Phi2Max.index()]);
+        let x1 = -phi20 + stroke * max;
         let x = [x1, x2, xv, dxv, p1, p2];
         let alpha = *m.alpha();
         let (ps, p0) = (alpha[Ps.index()], alpha[P0.index()]);
@@ -436,8 +439,11 @@ proptest! {
         let mut jac = ModelJacobians::new(&m, &ParamId::ALL, seeding);
         jac.evaluate(&x);
         let fa = jac.fa.to_dense();
-        for (j, id) in ParamId::ALL.into_iter().enumerate() {
-            let h = 1e-6 * alpha[j].abs();
+        // Central differences at two relative steps: 1e-6 (truncation-free, but round-off
+        // where terms of eq. 19 cancel) and 1e-4 (round-off-free, but O(h²) truncation near
+        // the root's kink). A correct derivative matches at least one of them to 1e-5.
+        let fd = |j: usize, rel: f64| {
+            let h = rel * alpha[j].abs();
             let f = |sign: f64| {
                 let mut a = alpha;
                 a[j] += sign * h;
@@ -445,12 +451,19 @@ proptest! {
                 co.rhs(&x)
             };
             let (fp, fm) = (f(1.0), f(-1.0));
+            let d: [f64; N_STATES] = std::array::from_fn(|r| (fp[r] - fm[r]) / (2.0 * h));
+            let roundoff: [f64; N_STATES] =
+                std::array::from_fn(|r| 64.0 * f64::EPSILON * (fp[r].abs() + fm[r].abs()) / (2.0 * h));
+            (d, roundoff)
+        };
+        for (j, id) in ParamId::ALL.into_iter().enumerate() {
+            let (fine, fine_roundoff) = fd(j, 1e-6);
+            let (coarse, coarse_roundoff) = fd(j, 1e-4);
             for r in 0..N_STATES {
-                let fd = (fp[r] - fm[r]) / (2.0 * h);
-                let roundoff = 64.0 * f64::EPSILON * (fp[r].abs() + fm[r].abs()) / (2.0 * h);
                 let ad = fa[(r, j)];
-                prop_assert!((ad - fd).abs() <= 1e-6 * ad.abs() + roundoff,
-                    "∂f{r}/∂{id:?}: AD {ad} vs FD {fd}");
+                let ok = |v: f64, ro: f64| (ad - v).abs() <= 1e-5 * ad.abs() + ro;
+                prop_assert!(ok(fine[r], fine_roundoff[r]) || ok(coarse[r], coarse_roundoff[r]),
+                    "∂f{r}/∂{id:?}: AD {ad} vs FD {} (h 1e-6) and {} (h 1e-4)", fine[r], coarse[r]);
             }
         }
     }
