@@ -49,8 +49,11 @@ pub mod io;
 pub mod metrics;
 pub mod model;
 pub mod params;
+#[cfg(feature = "plot")]
+pub mod plot;
 pub mod sensitivity;
 pub mod solver;
+pub mod study;
 
 pub use error::Error;
 

@@ -27,6 +27,22 @@ pub struct StepMetrics {
     pub peak_p2_pa: f64,
 }
 
+/// Time at which φ2 first reaches 90% of its final value, interpolated linearly between
+/// samples (s); NaN if it never does. Works on any sampled response, e.g. a measured one.
+pub fn rise_time(t: &[f64], phi: &[f64]) -> f64 {
+    let Some(&last) = phi.last() else {
+        return f64::NAN;
+    };
+    let target = 0.9 * last;
+    phi.windows(2)
+        .zip(t.windows(2))
+        .find(|(p, _)| {
+            (p[0] - target) * last.signum() < 0.0 && (p[1] - target) * last.signum() >= 0.0
+        })
+        .map(|(p, tt)| tt[0] + (target - p[0]) / (p[1] - p[0]) * (tt[1] - tt[0]))
+        .unwrap_or(f64::NAN)
+}
+
 impl StepMetrics {
     /// Metrics of a solution of the HHRA model under `condition`.
     pub fn new(solution: &Solution, condition: &Condition) -> Self {

@@ -29,6 +29,19 @@ enum Command {
     /// First-order sensitivities of all 23 parameters (eqs. 20-23): indices.csv, dphi2_N.csv
     /// and the ranking per condition.
     Sensitivity(SensitivityArgs),
+    /// Every figure of the paper (SVG and PNG) for a parameter set, over Table 2.
+    Figures {
+        /// Parameter file on top of the paper's set.
+        #[arg(long)]
+        params: Option<PathBuf>,
+        /// Output directory.
+        #[arg(long, default_value = "report/figures")]
+        out: PathBuf,
+        /// Measured step response to overlay on Fig. 10b, as N=FILE.csv (`t_s,phi2_rad`);
+        /// repeatable.
+        #[arg(long, value_name = "N=FILE")]
+        measured: Vec<String>,
+    },
     /// Prints the full parameter set (the paper's, or a file's on top of it) as TOML.
     Params {
         /// Parameter file on top of the paper's set.
@@ -309,11 +322,57 @@ fn sensitivity(args: &SensitivityArgs) -> Result<(), String> {
     Ok(())
 }
 
+fn figures(params: Option<&Path>, out: &Path, measured: &[String]) -> Result<(), String> {
+    use hhra::plot::{MeasuredResponse, render_all};
+    use hhra::sensitivity::SensitivityOptions;
+    use hhra::study::Study;
+    let params = params
+        .map_or(Ok(Params::paper()), Params::load)
+        .map_err(|e| e.to_string())?;
+    let measured = measured
+        .iter()
+        .map(|m| {
+            let (n, file) = m
+                .split_once('=')
+                .ok_or_else(|| format!("--measured takes N=FILE, not `{m}`"))?;
+            let n: usize = n
+                .parse()
+                .map_err(|_| format!("--measured: `{n}` is not a condition number"))?;
+            MeasuredResponse::load(n, Path::new(file)).map_err(|e| e.to_string())
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let start = std::time::Instant::now();
+    let study = Study::run(
+        &params,
+        &Condition::all(),
+        &SensitivityOptions::default(),
+        |i, c| eprintln!("[{}/9] {} …", i + 1, c.label()),
+    )
+    .map_err(|e| e.to_string())?;
+    eprintln!(
+        "study done in {:.2} s; drawing …",
+        start.elapsed().as_secs_f64()
+    );
+    let stems = render_all(&study, out, &measured).map_err(|e| e.to_string())?;
+    println!(
+        "wrote {} figures (SVG and PNG) to {} in {:.2} s",
+        stems.len(),
+        out.display(),
+        start.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Simulate(args) => simulate(args),
         Command::Sensitivity(args) => sensitivity(args),
+        Command::Figures {
+            params,
+            out,
+            measured,
+        } => figures(params.as_deref(), out, measured),
         Command::Params { params } => params
             .as_ref()
             .map_or(Ok(Params::paper()), Params::load)

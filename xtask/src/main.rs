@@ -3,6 +3,7 @@
 //! - `reproduce`: the main job. Builds hhra in release and regenerates everything under
 //!   `data/generated/` for the paper's parameters: the nine step responses and their
 //!   metrics, and the first-order sensitivity indices and δφ2 curves of all 23 parameters.
+//! - `figures`: every figure of the paper (SVG and PNG) into `report/figures/`.
 //! - `ci`: every check, as CI runs it: `cargo fmt --check`, `cargo clippy -D warnings`,
 //!   `cargo test`.
 //!
@@ -81,6 +82,33 @@ fn reproduce(args: &[String]) -> Result<(), String> {
     Ok(())
 }
 
+fn figures(args: &[String]) -> Result<(), String> {
+    let mut fig: Vec<String> = vec!["figures".into()];
+    let mut out = false;
+    let mut it = args.iter();
+    while let Some(a) = it.next() {
+        match a.as_str() {
+            "--params" | "--out" | "--measured" => {
+                out |= a == "--out";
+                fig.push(a.clone());
+                fig.push(it.next().ok_or(format!("{a} needs a value"))?.clone());
+            }
+            other => return Err(format!("figures: unknown argument `{other}`")),
+        }
+    }
+    if !out {
+        fig.push("--out".into());
+        fig.push(
+            project_root()
+                .join("report/figures")
+                .to_string_lossy()
+                .to_string(),
+        );
+    }
+    let refs: Vec<&str> = fig.iter().map(String::as_str).collect();
+    run("figures of the paper", hhra(&refs))
+}
+
 fn ci() -> Result<(), String> {
     let mut fmt = cargo();
     fmt.args(["fmt", "--all", "--check"]);
@@ -107,6 +135,9 @@ const USAGE: &str = "usage: cargo xtask <task>
 tasks:
   reproduce [--params FILE]   regenerate data/generated/ (step responses, metrics,
                               sensitivity indices and δφ2 curves)
+  figures [--params FILE] [--out DIR] [--measured N=FILE.csv]
+                              every figure of the paper, SVG and PNG (default
+                              report/figures/)
   ci                          fmt check, clippy -D warnings, all tests";
 
 fn main() -> ExitCode {
@@ -114,6 +145,7 @@ fn main() -> ExitCode {
     let result = match args.first().map(String::as_str) {
         Some("reproduce") => reproduce(&args[1..]),
         Some("ci") => ci(),
+        Some("figures") => figures(&args[1..]),
         Some("help" | "--help" | "-h") | None => {
             println!("{USAGE}");
             Ok(())

@@ -1,0 +1,389 @@
+//! Figures of the paper, drawn with `plotters` from the library's own results.
+//!
+//! One function per figure kind; each takes a drawing area and the result types, draws,
+//! and returns a [`Figure`]: the data behind the plot (panels, series, point counts, axis
+//! ranges), so that tests can check what was drawn without comparing pixels.
+//!
+//! | figure | helper |
+//! | --- | --- |
+//! | Fig. 10a, step responses with the 90% rise time | [`step_responses`] |
+//! | Fig. 10b, rise times per condition, measured overlay | [`rise_times`] |
+//! | Fig. 7, sensitivity functions λ (small multiples) | [`sensitivity_functions`] |
+//! | Fig. 8, δφ2 for a 10% change, a panel per condition | [`delta_phi2`] |
+//! | Figs. 12-14, re-simulated δφ2 vs first order | [`verification`] |
+//! | Figs. 15-17, I_E per load on a log axis | [`index_bars`] |
+//! | Fig. 18, the nine-condition summary | [`index_summary`] |
+//!
+//! [`save_svg`] and [`save_png`] write a figure to a file; every text uses the font
+//! shipped in `assets/fonts/` ([`style::FONT`]).
+
+mod index;
+mod response;
+mod sensitivity;
+pub mod style;
+
+use std::path::Path;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use thiserror::Error;
+
+pub use index::{index_bars, index_summary};
+pub use response::{MeasuredResponse, rise_times, step_responses};
+pub use sensitivity::{delta_phi2, sensitivity_functions, verification};
+
+/// Why a figure could not be drawn.
+#[derive(Debug, Error)]
+pub enum PlotError {
+    /// The drawing backend failed (e.g. the file could not be written).
+    #[error("drawing backend failed: {0}")]
+    Backend(String),
+    /// The figure had nothing to draw.
+    #[error("nothing to draw: {0}")]
+    Empty(&'static str),
+    /// A value to plot is NaN or infinite.
+    #[error("non-finite value in series `{series}` at point {index}")]
+    NonFinite {
+        /// The series.
+        series: String,
+        /// The point.
+        index: usize,
+    },
+}
+
+impl<E: std::error::Error + Send + Sync> From<DrawingAreaErrorKind<E>> for PlotError {
+    fn from(e: DrawingAreaErrorKind<E>) -> Self {
+        PlotError::Backend(e.to_string())
+    }
+}
+
+/// One series as drawn.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Series {
+    /// Legend label.
+    pub label: String,
+    /// Number of points (bars count as points).
+    pub points: usize,
+    /// Smallest and largest x.
+    pub x: (f64, f64),
+    /// Smallest and largest y.
+    pub y: (f64, f64),
+}
+
+/// One panel as drawn.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Panel {
+    /// Title.
+    pub title: String,
+    /// Axis ranges (x, y).
+    pub x_range: (f64, f64),
+    /// y range.
+    pub y_range: (f64, f64),
+    /// The series.
+    pub series: Vec<Series>,
+}
+
+/// The data behind a figure.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Figure {
+    /// Panels in drawing order.
+    pub panels: Vec<Panel>,
+}
+
+impl Figure {
+    /// Every series of every panel.
+    pub fn series(&self) -> impl Iterator<Item = &Series> {
+        self.panels.iter().flat_map(|p| p.series.iter())
+    }
+}
+
+/// Builds a [`Series`] record from points, rejecting NaN and ∞.
+pub(crate) fn record(label: &str, pts: &[(f64, f64)]) -> Result<Series, PlotError> {
+    if let Some(i) = pts
+        .iter()
+        .position(|(x, y)| !x.is_finite() || !y.is_finite())
+    {
+        return Err(PlotError::NonFinite {
+            series: label.to_string(),
+            index: i,
+        });
+    }
+    let fold = |f: fn(&(f64, f64)) -> f64| {
+        pts.iter()
+            .map(f)
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+                (a.min(v), b.max(v))
+            })
+    };
+    Ok(Series {
+        label: label.to_string(),
+        points: pts.len(),
+        x: fold(|p| p.0),
+        y: fold(|p| p.1),
+    })
+}
+
+/// A y range that contains `lo..hi` with a margin (and is not empty).
+pub(crate) fn padded(lo: f64, hi: f64) -> (f64, f64) {
+    let span = (hi - lo)
+        .abs()
+        .max(1e-300)
+        .max(1e-9 * hi.abs().max(lo.abs()));
+    (lo - 0.06 * span, hi + 0.06 * span)
+}
+
+/// Renders a figure to an SVG file of `size` pixels.
+pub fn save_svg<F>(path: &Path, size: (u32, u32), draw: F) -> Result<Figure, PlotError>
+where
+    F: FnOnce(&DrawingArea<SVGBackend<'_>, Shift>) -> Result<Figure, PlotError>,
+{
+    style::register_fonts();
+    let root = SVGBackend::new(path, size).into_drawing_area();
+    root.fill(&WHITE)?;
+    let fig = draw(&root)?;
+    root.present()?;
+    Ok(fig)
+}
+
+/// Renders a figure to a PNG file of `size` pixels.
+pub fn save_png<F>(path: &Path, size: (u32, u32), draw: F) -> Result<Figure, PlotError>
+where
+    F: FnOnce(&DrawingArea<BitMapBackend<'_>, Shift>) -> Result<Figure, PlotError>,
+{
+    style::register_fonts();
+    let root = BitMapBackend::new(path, size).into_drawing_area();
+    root.fill(&WHITE)?;
+    let fig = draw(&root)?;
+    root.present()?;
+    Ok(fig)
+}
+
+/// Renders a figure into an in-memory RGB buffer (for tests and notebooks).
+pub fn render_rgb<F>(size: (u32, u32), draw: F) -> Result<(Vec<u8>, Figure), PlotError>
+where
+    F: FnOnce(&DrawingArea<BitMapBackend<'_>, Shift>) -> Result<Figure, PlotError>,
+{
+    style::register_fonts();
+    let mut buf = vec![0u8; (size.0 * size.1 * 3) as usize];
+    let fig = {
+        let root = BitMapBackend::with_buffer(&mut buf, size).into_drawing_area();
+        root.fill(&WHITE)?;
+        let fig = draw(&root)?;
+        root.present()?;
+        fig
+    };
+    Ok((buf, fig))
+}
+
+/// Renders a figure to an SVG string (for notebooks: evcxr displays SVG inline).
+pub fn render_svg<F>(size: (u32, u32), draw: F) -> Result<(String, Figure), PlotError>
+where
+    F: FnOnce(&DrawingArea<SVGBackend<'_>, Shift>) -> Result<Figure, PlotError>,
+{
+    style::register_fonts();
+    let mut s = String::new();
+    let fig = {
+        let root = SVGBackend::with_string(&mut s, size).into_drawing_area();
+        root.fill(&WHITE)?;
+        let fig = draw(&root)?;
+        root.present()?;
+        fig
+    };
+    Ok((s, fig))
+}
+
+/// A curve to draw in a line panel.
+#[derive(Debug, Clone)]
+pub(crate) struct Curve {
+    pub label: String,
+    pub pts: Vec<(f64, f64)>,
+    pub colour: RGBColor,
+    pub dashed: bool,
+    pub width: u32,
+    /// Whether the curve gets a legend entry.
+    pub legend: bool,
+}
+
+/// Scientific tick labels for small magnitudes, plain ones otherwise; values within
+/// `1e-9·span` of zero (round-off in the tick positions) print as 0.
+pub(crate) fn tick_in(span: f64) -> impl Fn(&f64) -> String {
+    move |v: &f64| {
+        if v.abs() <= 1e-9 * span {
+            "0".into()
+        } else {
+            tick(v)
+        }
+    }
+}
+
+/// Scientific tick labels for small magnitudes, plain ones otherwise.
+pub(crate) fn tick(v: &f64) -> String {
+    let a = v.abs();
+    if *v == 0.0 {
+        "0".into()
+    } else if !(1e-2..1e4).contains(&a) {
+        format!("{v:.1e}")
+    } else {
+        let s = format!("{v:.3}");
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    }
+}
+
+/// Draws one line panel with axis descriptions and an optional legend.
+pub(crate) fn line_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    title: &str,
+    x_desc: &str,
+    y_desc: &str,
+    curves: &[Curve],
+    legend: Option<SeriesLabelPosition>,
+    font: (u32, u32, u32),
+) -> Result<Panel, PlotError> {
+    let mut series = Vec::with_capacity(curves.len());
+    for c in curves {
+        series.push(record(&c.label, &c.pts)?);
+    }
+    if series.is_empty() {
+        return Err(PlotError::Empty("a panel without curves"));
+    }
+    let x = series
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), s| {
+            (a.min(s.x.0), b.max(s.x.1))
+        });
+    let y = series
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), s| {
+            (a.min(s.y.0), b.max(s.y.1))
+        });
+    let y_range = padded(y.0, y.1);
+    let x_range = if x.1 > x.0 { x } else { padded(x.0, x.1) };
+    let (title_px, label_px, tick_px) = font;
+    let y_tick = tick_in(y_range.1 - y_range.0);
+    let x_tick = tick_in(x_range.1 - x_range.0);
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, (style::FONT, title_px))
+        .margin(8)
+        .margin_right(20)
+        .x_label_area_size(if x_desc.is_empty() { 22 } else { 40 })
+        .y_label_area_size(if y_desc.is_empty() { 58 } else { 72 })
+        .build_cartesian_2d(x_range.0..x_range.1, y_range.0..y_range.1)?;
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .x_labels(5)
+        .y_labels(5)
+        .y_label_formatter(&y_tick)
+        .x_label_formatter(&x_tick)
+        .axis_desc_style((style::FONT, label_px))
+        .label_style((style::FONT, tick_px))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()?;
+    for c in curves {
+        let st = c.colour.stroke_width(c.width);
+        let col = c.colour;
+        let w = c.width;
+        if c.dashed {
+            let s = chart.draw_series(DashedLineSeries::new(c.pts.clone(), 6, 4, st))?;
+            if c.legend {
+                s.label(&c.label).legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 8, y)], col.stroke_width(w))
+                });
+            }
+        } else {
+            let s = chart.draw_series(LineSeries::new(c.pts.clone(), st))?;
+            if c.legend {
+                s.label(&c.label).legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 22, y)], col.stroke_width(w))
+                });
+            }
+        }
+    }
+    if let Some(pos) = legend {
+        chart
+            .configure_series_labels()
+            .position(pos)
+            .label_font((style::FONT, tick_px))
+            .background_style(WHITE.mix(0.9))
+            .border_style(style::GREY)
+            .draw()?;
+    }
+    Ok(Panel {
+        title: title.to_string(),
+        x_range,
+        y_range,
+        series,
+    })
+}
+
+/// Every figure of the paper for a study, as SVG and PNG files in `dir`; returns the
+/// file stems written. Fig. 7 uses no load (as the paper), Figs. 12-17 one file per load.
+pub fn render_all(
+    study: &crate::study::Study,
+    dir: &Path,
+    measured: &[MeasuredResponse],
+) -> Result<Vec<String>, PlotError> {
+    std::fs::create_dir_all(dir)
+        .map_err(|e| PlotError::Backend(format!("{}: {e}", dir.display())))?;
+    type Draw<'a> =
+        Box<dyn Fn(&DrawingArea<SVGBackend<'_>, Shift>) -> Result<Figure, PlotError> + 'a>;
+    type DrawPng<'a> =
+        Box<dyn Fn(&DrawingArea<BitMapBackend<'_>, Shift>) -> Result<Figure, PlotError> + 'a>;
+    let mut jobs: Vec<(String, (u32, u32), Draw, DrawPng)> = vec![
+        (
+            "fig10a_step_responses".into(),
+            (1500, 520),
+            Box::new(|a| step_responses(a, study)),
+            Box::new(|a| step_responses(a, study)),
+        ),
+        (
+            "fig10b_rise_times".into(),
+            (1200, 560),
+            Box::new(|a| rise_times(a, study, measured)),
+            Box::new(|a| rise_times(a, study, measured)),
+        ),
+        (
+            "fig08_delta_phi2".into(),
+            (1800, 1250),
+            Box::new(|a| delta_phi2(a, study)),
+            Box::new(|a| delta_phi2(a, study)),
+        ),
+        (
+            "fig18_index_summary".into(),
+            (1400, 1000),
+            Box::new(|a| index_summary(a, study)),
+            Box::new(|a| index_summary(a, study)),
+        ),
+    ];
+    let loads = study.loads();
+    if let Some(&l0) = loads.first() {
+        jobs.push((
+            format!("fig07_sensitivity_functions_{l0}Nm"),
+            (1600, 1750),
+            Box::new(move |a| sensitivity_functions(a, study, l0)),
+            Box::new(move |a| sensitivity_functions(a, study, l0)),
+        ));
+    }
+    for (k, &l) in loads.iter().enumerate() {
+        jobs.push((
+            format!("fig{}_verification_{l}Nm", 12 + k),
+            (1400, 900),
+            Box::new(move |a| verification(a, study, l)),
+            Box::new(move |a| verification(a, study, l)),
+        ));
+        jobs.push((
+            format!("fig{}_index_{l}Nm", 15 + k),
+            (1300, 600),
+            Box::new(move |a| index_bars(a, study, l)),
+            Box::new(move |a| index_bars(a, study, l)),
+        ));
+    }
+    let mut written = Vec::new();
+    for (stem, size, svg, png) in jobs {
+        save_svg(&dir.join(format!("{stem}.svg")), size, |a| svg(a))?;
+        save_png(&dir.join(format!("{stem}.png")), size, |a| png(a))?;
+        written.push(stem);
+    }
+    Ok(written)
+}

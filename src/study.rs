@@ -1,0 +1,164 @@
+//! The paper's whole study for one parameter set: the step responses of every condition,
+//! their metrics, the first-order sensitivities of all 23 parameters, and the verification
+//! re-simulations of section 4.2. Figures, notebooks and the report all start here.
+
+use crate::condition::Condition;
+use crate::error::Error;
+use crate::metrics::StepMetrics;
+use crate::model::{Model, OrificeLaw};
+use crate::params::{ParamId, Params};
+use crate::sensitivity::{Sensitivities, SensitivityOptions, first_order};
+use crate::solver::{Solution, solve};
+
+/// The parameters the paper verifies by re-simulation (section 4.2: α18, α20, α21, α23).
+pub const VERIFIED: [ParamId; 4] = [ParamId::Ps, ParamId::Omega, ParamId::Zeta, ParamId::Kp];
+
+/// One re-simulation with a parameter changed by `fraction` of its value.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Verification {
+    /// The parameter.
+    pub param: ParamId,
+    /// The relative change (0.1 for +10%).
+    pub fraction: f64,
+    /// δφ2 = φ2(α + δα) − φ2(α) from the re-simulation (rad), on the output grid.
+    pub direct: Vec<f64>,
+    /// The first-order prediction λ_1 δα (eq. 22).
+    pub first_order: Vec<f64>,
+}
+
+/// Everything computed for one condition.
+#[derive(Debug, Clone)]
+pub struct ConditionRun {
+    /// The condition.
+    pub condition: Condition,
+    /// The nominal step response.
+    pub solution: Solution,
+    /// Its metrics.
+    pub metrics: StepMetrics,
+    /// First-order sensitivities of all 23 parameters.
+    pub sensitivities: Sensitivities,
+    /// Re-simulations of [`VERIFIED`] at +10%.
+    pub verification: Vec<Verification>,
+}
+
+/// The study of a parameter set over a list of conditions.
+#[derive(Debug, Clone)]
+pub struct Study {
+    /// The parameters.
+    pub params: Params,
+    /// One run per condition, in order.
+    pub runs: Vec<ConditionRun>,
+}
+
+/// Re-simulates with α_param scaled by (1 + fraction) and returns δφ2 on the grid.
+pub fn resimulate_delta_phi2(
+    model: &Model,
+    nominal: &Solution,
+    param: ParamId,
+    fraction: f64,
+    options: &SensitivityOptions,
+) -> Result<Vec<f64>, Error> {
+    let mut alpha = *model.alpha();
+    alpha[param.index()] *= 1.0 + fraction;
+    let perturbed = Model::from_alpha(alpha, *model.aux(), model.condition(), model.law());
+    let s = solve(
+        &perturbed,
+        &perturbed.initial_state(),
+        &nominal.t,
+        options.method,
+        &options.solve,
+    )?;
+    Ok(s.component(0)
+        .iter()
+        .zip(nominal.component(0))
+        .map(|(a, b)| a - b)
+        .collect())
+}
+
+impl Study {
+    /// Runs the study; `progress` is told each condition as it starts.
+    pub fn run(
+        params: &Params,
+        conditions: &[Condition],
+        options: &SensitivityOptions,
+        mut progress: impl FnMut(usize, &Condition),
+    ) -> Result<Self, Error> {
+        let mut runs = Vec::with_capacity(conditions.len());
+        for (i, c) in conditions.iter().enumerate() {
+            progress(i, c);
+            let model = Model::new(params, c, OrificeLaw::SignedRoot)?;
+            let t = c.output_times();
+            let solution = solve(
+                &model,
+                &model.initial_state(),
+                &t,
+                options.method,
+                &options.solve,
+            )?;
+            let metrics = StepMetrics::new(&solution, c);
+            let sensitivities = first_order(&model, &ParamId::ALL, &t, options)?;
+            let verification = VERIFIED
+                .iter()
+                .map(|&p| {
+                    let j = sensitivities.position(p).expect("all 23 are computed");
+                    Ok(Verification {
+                        param: p,
+                        fraction: options.perturbation,
+                        direct: resimulate_delta_phi2(
+                            &model,
+                            &solution,
+                            p,
+                            options.perturbation,
+                            options,
+                        )?,
+                        first_order: sensitivities.delta_phi2(j),
+                    })
+                })
+                .collect::<Result<_, Error>>()?;
+            runs.push(ConditionRun {
+                condition: *c,
+                solution,
+                metrics,
+                sensitivities,
+                verification,
+            });
+        }
+        Ok(Self {
+            params: params.clone(),
+            runs,
+        })
+    }
+
+    /// The paper's study: Table 2's nine conditions, default options.
+    pub fn paper(params: &Params) -> Result<Self, Error> {
+        Self::run(
+            params,
+            &Condition::all(),
+            &SensitivityOptions::default(),
+            |_, _| {},
+        )
+    }
+
+    /// The runs at one load torque (N·m), by increasing amplitude.
+    pub fn at_load(&self, load_nm: f64) -> Vec<&ConditionRun> {
+        let mut v: Vec<&ConditionRun> = self
+            .runs
+            .iter()
+            .filter(|r| r.condition.load_nm == load_nm)
+            .collect();
+        v.sort_by(|a, b| {
+            a.condition
+                .amplitude_deg
+                .total_cmp(&b.condition.amplitude_deg)
+        });
+        v
+    }
+
+    /// The distinct load torques, ascending.
+    pub fn loads(&self) -> Vec<f64> {
+        let mut l: Vec<f64> = self.runs.iter().map(|r| r.condition.load_nm).collect();
+        l.sort_by(f64::total_cmp);
+        l.dedup();
+        l
+    }
+}

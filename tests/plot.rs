@@ -1,0 +1,174 @@
+//! Every figure helper renders, for all nine conditions, into an in-memory backend, and
+//! the data behind each plot is what the library computed: series counts, axis ranges
+//! that contain the data, no NaN. (Pixels are not compared; look at the PNGs.)
+
+#![cfg(feature = "plot")]
+
+use std::sync::OnceLock;
+
+use hhra::params::Params;
+use hhra::plot::*;
+use hhra::study::Study;
+
+fn study() -> &'static Study {
+    static S: OnceLock<Study> = OnceLock::new();
+    S.get_or_init(|| Study::paper(&Params::paper()).unwrap())
+}
+
+/// Ranges contain their data and every series has points.
+fn check(fig: &Figure, panels: usize, series_per_panel: &[usize]) {
+    assert_eq!(fig.panels.len(), panels);
+    for (p, want) in fig.panels.iter().zip(series_per_panel.iter().cycle()) {
+        assert_eq!(p.series.len(), *want, "panel `{}`", p.title);
+        for s in &p.series {
+            assert!(s.points > 0, "{}: empty series {}", p.title, s.label);
+            for v in [s.x.0, s.x.1, s.y.0, s.y.1] {
+                assert!(v.is_finite(), "{}: {}", p.title, s.label);
+            }
+            assert!(
+                p.x_range.0 <= s.x.0 && s.x.1 <= p.x_range.1,
+                "{}: x of {} outside the axis",
+                p.title,
+                s.label
+            );
+            assert!(
+                p.y_range.0 <= s.y.0 && s.y.1 <= p.y_range.1,
+                "{}: y of {} outside the axis",
+                p.title,
+                s.label
+            );
+        }
+    }
+}
+
+fn draw(
+    f: impl FnOnce(
+        &plotters::drawing::DrawingArea<
+            plotters::backend::BitMapBackend<'_>,
+            plotters::coord::Shift,
+        >,
+    ) -> Result<Figure, PlotError>,
+) -> Figure {
+    render_rgb((1200, 900), f).unwrap().1
+}
+
+#[test]
+fn step_responses_and_rise_times() {
+    let s = study();
+    let fig = draw(|a| step_responses(a, s));
+    check(&fig, 3, &[3]);
+    for (p, load) in fig.panels.iter().zip([0.0, 100.0, 200.0]) {
+        assert!(p.title.contains(&format!("{load}")));
+        // every response ends near its command (degrees on the axis)
+        for (series, u) in p.series.iter().zip([45.0, 90.0, 135.0]) {
+            assert!(
+                series.y.1 > 0.98 * u && series.y.1 < 1.01 * u,
+                "{}: {:?}",
+                series.label,
+                series.y
+            );
+            assert_eq!(series.points, 301);
+        }
+    }
+    let fig = draw(|a| rise_times(a, s, &[]));
+    check(&fig, 1, &[1]);
+    assert_eq!(fig.panels[0].series[0].points, 9);
+    let model_max = fig.panels[0].series[0].y.1;
+    assert!(
+        (model_max
+            - s.runs
+                .iter()
+                .map(|r| r.metrics.rise_time_s * 1e3)
+                .fold(0.0, f64::max))
+        .abs()
+            < 1e-9
+    );
+}
+
+#[test]
+fn rise_times_overlay_a_measured_response() {
+    let s = study();
+    let run = &s.runs[4];
+    let csv: String = std::iter::once("t_s,phi2_rad".to_string())
+        .chain(
+            run.solution
+                .t
+                .iter()
+                .zip(run.solution.component(0))
+                .map(|(t, p)| format!("{},{}", t * 1.1, p)),
+        )
+        .collect::<Vec<_>>()
+        .join("\n");
+    let m = MeasuredResponse::from_csv(5, &csv).unwrap();
+    let fig = draw(|a| rise_times(a, s, &[m]));
+    check(&fig, 1, &[2]);
+    let measured = &fig.panels[0].series[1];
+    assert_eq!(measured.points, 1);
+    assert!((measured.y.0 - 1.1 * run.metrics.rise_time_s * 1e3).abs() < 0.2);
+    assert!(MeasuredResponse::from_csv(5, "t,phi\n0,0\n1,1").is_err());
+    assert!(MeasuredResponse::from_csv(5, "t_s,phi2_rad\n0,0\n1,nan").is_err());
+}
+
+#[test]
+fn sensitivity_functions_at_every_load() {
+    for load in [0.0, 100.0, 200.0] {
+        let fig = draw(|a| sensitivity_functions(a, study(), load));
+        check(&fig, 23, &[3]);
+    }
+}
+
+#[test]
+fn delta_phi2_of_all_nine_conditions() {
+    let fig = draw(|a| delta_phi2(a, study()));
+    check(&fig, 9, &[23 - 2]); // K_d, K_axv, K_p drawn as one curve
+    // the product group's curve is the library's δφ2 of K_d, and it has the largest peak
+    let s = &study().runs[8].sensitivities;
+    let j = s.position(hhra::params::ParamId::Kd).unwrap();
+    let peak = s.delta_phi2(j).iter().cloned().fold(0.0, f64::max);
+    let drawn = fig.panels[8]
+        .series
+        .iter()
+        .find(|c| c.label.contains("K_d"))
+        .unwrap();
+    assert_eq!(drawn.y.1, peak);
+    assert!(fig.panels[8].series.iter().all(|c| c.y.1 <= peak));
+}
+
+#[test]
+fn verification_at_every_load() {
+    for load in [0.0, 100.0, 200.0] {
+        let fig = draw(|a| verification(a, study(), load));
+        check(&fig, 4, &[6]);
+    }
+}
+
+#[test]
+fn index_bars_and_summary() {
+    for load in [0.0, 100.0, 200.0] {
+        let fig = draw(|a| index_bars(a, study(), load));
+        check(&fig, 1, &[3]);
+    }
+    let fig = draw(|a| index_summary(a, study()));
+    check(&fig, 1, &[1]);
+    assert_eq!(fig.panels[0].series[0].points, 9 * 23);
+}
+
+#[test]
+fn files_are_written() {
+    let dir = std::env::temp_dir().join(format!("hhra-figures-{}", std::process::id()));
+    let stems = render_all(study(), &dir, &[]).unwrap();
+    assert_eq!(stems.len(), 11);
+    for s in &stems {
+        for ext in ["svg", "png"] {
+            let len = std::fs::metadata(dir.join(format!("{s}.{ext}")))
+                .unwrap()
+                .len();
+            assert!(len > 1000, "{s}.{ext} is {len} bytes");
+        }
+    }
+    let svg = std::fs::read_to_string(dir.join("fig10a_step_responses.svg")).unwrap();
+    assert!(
+        svg.contains("DejaVu Sans"),
+        "text must use the shipped font"
+    );
+}
