@@ -7,11 +7,36 @@ use crate::error::Error;
 use crate::metrics::StepMetrics;
 use crate::model::{Model, OrificeLaw};
 use crate::params::{ParamId, Params};
+use crate::sensitivity::second_order::{
+    Check, SecondOrder, SecondOrderOptions, second_order, verify,
+};
 use crate::sensitivity::{Sensitivities, SensitivityOptions, first_order};
 use crate::solver::{Solution, solve};
 
 /// The parameters the paper verifies by re-simulation (section 4.2: α18, α20, α21, α23).
 pub const VERIFIED: [ParamId; 4] = [ParamId::Ps, ParamId::Omega, ParamId::Zeta, ParamId::Kp];
+
+/// The parameters verified with both orders: the paper's four and the top two (α12, α17).
+pub const VERIFIED_SECOND_ORDER: [ParamId; 6] = [
+    ParamId::Ap,
+    ParamId::Kd,
+    ParamId::Ps,
+    ParamId::Omega,
+    ParamId::Zeta,
+    ParamId::Kp,
+];
+
+/// The relative changes of the second-order verification.
+pub const FRACTIONS: [f64; 4] = [0.1, -0.1, 0.2, -0.2];
+
+/// Second-order results of one condition.
+#[derive(Debug, Clone)]
+pub struct SecondOrderRun {
+    /// The Hessian of all 276 pairs, with the interaction and second-order indices.
+    pub hessian: SecondOrder,
+    /// Re-simulations of [`VERIFIED_SECOND_ORDER`] at [`FRACTIONS`] against both orders.
+    pub checks: Vec<Check>,
+}
 
 /// One re-simulation with a parameter changed by `fraction` of its value.
 #[derive(Debug, Clone, PartialEq)]
@@ -39,6 +64,8 @@ pub struct ConditionRun {
     pub sensitivities: Sensitivities,
     /// Re-simulations of [`VERIFIED`] at +10%.
     pub verification: Vec<Verification>,
+    /// Second-order results, if they were asked for.
+    pub second: Option<SecondOrderRun>,
 }
 
 /// The study of a parameter set over a list of conditions.
@@ -81,6 +108,18 @@ impl Study {
         params: &Params,
         conditions: &[Condition],
         options: &SensitivityOptions,
+        progress: impl FnMut(usize, &Condition),
+    ) -> Result<Self, Error> {
+        Self::run_with(params, conditions, options, None, progress)
+    }
+
+    /// [`Study::run`], with second-order sensitivities and their verification when
+    /// `second` is given.
+    pub fn run_with(
+        params: &Params,
+        conditions: &[Condition],
+        options: &SensitivityOptions,
+        second: Option<&SecondOrderOptions>,
         mut progress: impl FnMut(usize, &Condition),
     ) -> Result<Self, Error> {
         let mut runs = Vec::with_capacity(conditions.len());
@@ -115,12 +154,27 @@ impl Study {
                     })
                 })
                 .collect::<Result<_, Error>>()?;
+            let second = match second {
+                Some(o) => {
+                    let hessian = second_order(&model, &ParamId::ALL, &t, o)?;
+                    let checks = verify(
+                        &model,
+                        &hessian,
+                        &VERIFIED_SECOND_ORDER,
+                        &FRACTIONS,
+                        &o.first,
+                    )?;
+                    Some(SecondOrderRun { hessian, checks })
+                }
+                None => None,
+            };
             runs.push(ConditionRun {
                 condition: *c,
                 solution,
                 metrics,
                 sensitivities,
                 verification,
+                second,
             });
         }
         Ok(Self {

@@ -172,3 +172,43 @@ fn files_are_written() {
         "text must use the shipped font"
     );
 }
+
+fn second_order_study() -> &'static Study {
+    static S: OnceLock<Study> = OnceLock::new();
+    S.get_or_init(|| {
+        let conditions = [1, 9].map(|n| hhra::condition::Condition::table2(n).unwrap());
+        Study::run_with(
+            &Params::paper(),
+            &conditions,
+            &hhra::sensitivity::SensitivityOptions::default(),
+            Some(&hhra::sensitivity::second_order::SecondOrderOptions::default()),
+            |_, _| {},
+        )
+        .unwrap()
+    })
+}
+
+#[test]
+fn second_order_figures() {
+    let s = second_order_study();
+    for run in &s.runs {
+        let fig = draw(|a| interaction_map(a, run));
+        check(&fig, 1, &[1]);
+        assert_eq!(fig.panels[0].series[0].points, 23 * 23);
+        let so = &run.second.as_ref().unwrap().hessian;
+        let strongest = so.interaction.iter().cloned().fold(0.0, f64::max);
+        assert_eq!(fig.panels[0].series[0].y.1, strongest);
+        let fig = draw(|a| order_comparison(a, run));
+        check(&fig, 6, &[6]); // ±20%: re-simulated, first and second order each
+    }
+    let fig = draw(|a| order_errors(a, s));
+    check(&fig, 1, &[6]);
+    // 2 conditions × 4 fractions per parameter
+    assert!(fig.panels[0].series.iter().all(|p| p.points == 8));
+    // without second-order results the helpers refuse, they do not draw garbage
+    let first_only = &study().runs[0];
+    assert!(matches!(
+        render_rgb((400, 300), |a| interaction_map(a, first_only)),
+        Err(PlotError::Empty(_))
+    ));
+}

@@ -41,7 +41,13 @@ enum Command {
         /// repeatable.
         #[arg(long, value_name = "N=FILE")]
         measured: Vec<String>,
+        /// Skip the second-order figures (their Hessians take about 2 s per condition).
+        #[arg(long)]
+        first_order_only: bool,
     },
+    /// Second-order sensitivities of all 276 parameter pairs: interactions_N.csv,
+    /// indices2.csv and verify_N.csv (re-simulations at ±10% and ±20%).
+    SecondOrder(SensitivityArgs),
     /// Prints the full parameter set (the paper's, or a file's on top of it) as TOML.
     Params {
         /// Parameter file on top of the paper's set.
@@ -81,9 +87,9 @@ struct Common {
     /// Integration method.
     #[arg(long, value_enum, default_value = "dopri5")]
     method: MethodArg,
-    /// Relative tolerance of the adaptive methods.
-    #[arg(long, default_value_t = 1e-8)]
-    rtol: f64,
+    /// Relative tolerance of the adaptive methods [default: 1e-8; 1e-10 for second-order].
+    #[arg(long)]
+    rtol: Option<f64>,
     /// Fixed step of RK4 in s.
     #[arg(long, default_value_t = Method::RK4_DEFAULT_STEP)]
     rk4_step: f64,
@@ -187,7 +193,7 @@ fn simulate(args: &SimulateArgs) -> Result<(), String> {
     let common = &args.common;
     let params = common.params().map_err(|e| e.to_string())?;
     let (conditions, all) = common.conditions()?;
-    let options = SolveOptions::with_rtol(common.rtol);
+    let options = SolveOptions::with_rtol(common.rtol.unwrap_or(1e-8));
     let models = conditions
         .iter()
         .map(|c| Model::new(&params, c, common.law()))
@@ -272,7 +278,7 @@ fn sensitivity(args: &SensitivityArgs) -> Result<(), String> {
     let (conditions, _) = common.conditions()?;
     let options = SensitivityOptions {
         method: common.method(),
-        solve: SolveOptions::with_rtol(common.rtol),
+        solve: SolveOptions::with_rtol(common.rtol.unwrap_or(1e-8)),
         perturbation: args.perturbation,
         error_control: if args.states_only_error_control {
             ErrorControl::StatesOnly
@@ -322,9 +328,15 @@ fn sensitivity(args: &SensitivityArgs) -> Result<(), String> {
     Ok(())
 }
 
-fn figures(params: Option<&Path>, out: &Path, measured: &[String]) -> Result<(), String> {
+fn figures(
+    params: Option<&Path>,
+    out: &Path,
+    measured: &[String],
+    with_second_order: bool,
+) -> Result<(), String> {
     use hhra::plot::{MeasuredResponse, render_all};
     use hhra::sensitivity::SensitivityOptions;
+    use hhra::sensitivity::second_order::SecondOrderOptions;
     use hhra::study::Study;
     let params = params
         .map_or(Ok(Params::paper()), Params::load)
@@ -342,10 +354,12 @@ fn figures(params: Option<&Path>, out: &Path, measured: &[String]) -> Result<(),
         })
         .collect::<Result<Vec<_>, _>>()?;
     let start = std::time::Instant::now();
-    let study = Study::run(
+    let second = SecondOrderOptions::default();
+    let study = Study::run_with(
         &params,
         &Condition::all(),
         &SensitivityOptions::default(),
+        with_second_order.then_some(&second),
         |i, c| eprintln!("[{}/9] {} …", i + 1, c.label()),
     )
     .map_err(|e| e.to_string())?;
@@ -363,16 +377,135 @@ fn figures(params: Option<&Path>, out: &Path, measured: &[String]) -> Result<(),
     Ok(())
 }
 
+fn second_order(args: &SensitivityArgs) -> Result<(), String> {
+    use hhra::io::{INDICES_HEADER, indices_rows, write_lines};
+    use hhra::params::ParamId;
+    use hhra::sensitivity::second_order::{SecondOrderOptions, pair_index, second_order, verify};
+    use hhra::sensitivity::{ErrorControl, SensitivityOptions};
+    let common = &args.common;
+    let params = common.params().map_err(|e| e.to_string())?;
+    let (conditions, _) = common.conditions()?;
+    let first = SensitivityOptions {
+        method: common.method(),
+        solve: SolveOptions::with_rtol(common.rtol.unwrap_or(1e-10)),
+        perturbation: args.perturbation,
+        error_control: if args.states_only_error_control {
+            ErrorControl::StatesOnly
+        } else {
+            ErrorControl::Full
+        },
+        ..SensitivityOptions::default()
+    };
+    let options = SecondOrderOptions {
+        first: first.clone(),
+        ..SecondOrderOptions::default()
+    };
+    let models = conditions
+        .iter()
+        .map(|c| Model::new(&params, c, common.law()))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| e.to_string())?;
+    let verified = [
+        ParamId::Ap,
+        ParamId::Kd,
+        ParamId::Ps,
+        ParamId::Omega,
+        ParamId::Zeta,
+        ParamId::Kp,
+    ];
+    let mut indices = vec![format!("{INDICES_HEADER},ie_second_order_rad_s")];
+    for (n, (c, model)) in conditions.iter().zip(&models).enumerate() {
+        eprintln!(
+            "[{}/{}] {}: 23 Hessian columns …",
+            n + 1,
+            conditions.len(),
+            c.label()
+        );
+        let so = second_order(model, &ParamId::ALL, &c.output_times(), &options)
+            .map_err(|e| format!("{}: {e}", c.label()))?;
+        let name = condition_name(c);
+        let p = so.p();
+        let mut rows = vec!["i,j,name_i,name_j,ie2_rad_s".to_string()];
+        for i in 0..p {
+            for j in i..p {
+                rows.push(format!(
+                    "{},{},{},{},{:e}",
+                    i + 1,
+                    j + 1,
+                    ParamId::ALL[i].info().key,
+                    ParamId::ALL[j].info().key,
+                    so.interaction[pair_index(i, j, p)]
+                ));
+            }
+        }
+        write_lines(&args.out.join(format!("interactions_{name}.csv")), &rows)
+            .map_err(|e| e.to_string())?;
+        for (row, ie2) in indices_rows(c, &so.first).into_iter().zip(&so.ie2) {
+            indices.push(format!("{row},{ie2:e}"));
+        }
+        let checks = verify(model, &so, &verified, &[0.1, -0.1, 0.2, -0.2], &first)
+            .map_err(|e| format!("{}: {e}", c.label()))?;
+        let mut vrows =
+            vec!["param,fraction,t_s,direct_rad,first_order_rad,second_order_rad".to_string()];
+        for ch in &checks {
+            for (k, t) in so.first.t.iter().enumerate() {
+                vrows.push(format!(
+                    "{},{},{t:e},{:e},{:e},{:e}",
+                    ch.param.info().key,
+                    ch.fraction,
+                    ch.direct[k],
+                    ch.first_order[k],
+                    ch.second_order[k]
+                ));
+            }
+        }
+        write_lines(&args.out.join(format!("verify_{name}.csv")), &vrows)
+            .map_err(|e| e.to_string())?;
+        println!(
+            "\n{} — strongest interactions I_ij = ∫|μ₁ δαᵢ δαⱼ| dt ({} Hessian steps; columns agree to {:.1e})",
+            c.label(),
+            so.stats.steps,
+            so.asymmetry
+        );
+        for ((i, j), v) in so.ranked_interactions().into_iter().take(8) {
+            println!(
+                "  {:<9} × {:<9} {v:.3e} rad·s",
+                ParamId::ALL[i].info().key,
+                ParamId::ALL[j].info().key
+            );
+        }
+        println!("  re-simulation vs prediction, ∫|error| dt [rad·s] (first → second order):");
+        for ch in &checks {
+            println!(
+                "  {:<6} {:+4.0}%  {:.3e} → {:.3e}  (×{:.1})",
+                ch.param.info().key,
+                100.0 * ch.fraction,
+                ch.integrated_error_first,
+                ch.integrated_error_second,
+                ch.integrated_error_first / ch.integrated_error_second
+            );
+        }
+    }
+    write_lines(&args.out.join("indices2.csv"), &indices).map_err(|e| e.to_string())?;
+    println!(
+        "\nwrote interactions_*.csv, indices2.csv and verify_*.csv to {}",
+        args.out.display()
+    );
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Simulate(args) => simulate(args),
         Command::Sensitivity(args) => sensitivity(args),
+        Command::SecondOrder(args) => second_order(args),
         Command::Figures {
             params,
             out,
             measured,
-        } => figures(params.as_deref(), out, measured),
+            first_order_only,
+        } => figures(params.as_deref(), out, measured, !first_order_only),
         Command::Params { params } => params
             .as_ref()
             .map_or(Ok(Params::paper()), Params::load)

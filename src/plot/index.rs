@@ -111,7 +111,7 @@ pub fn index_bars<DB: DrawingBackend>(
 
 /// Viridis, sampled at nine points and interpolated linearly (perceptually uniform and
 /// colour-blind safe).
-fn viridis(s: f64) -> RGBColor {
+pub(crate) fn viridis(s: f64) -> RGBColor {
     const V: [(u8, u8, u8); 9] = [
         (68, 1, 84),
         (71, 44, 122),

@@ -13,12 +13,16 @@
 //! | Figs. 12-14, re-simulated δφ2 vs first order | [`verification`] |
 //! | Figs. 15-17, I_E per load on a log axis | [`index_bars`] |
 //! | Fig. 18, the nine-condition summary | [`index_summary`] |
+//! | second order: 23×23 interaction heat map | [`interaction_map`] |
+//! | second order: re-simulation vs first and second order at ±20% | [`order_comparison`] |
+//! | second order: integrated errors of both orders, every check | [`order_errors`] |
 //!
 //! [`save_svg`] and [`save_png`] write a figure to a file; every text uses the font
 //! shipped in `assets/fonts/` ([`style::FONT`]).
 
 mod index;
 mod response;
+mod second;
 mod sensitivity;
 pub mod style;
 
@@ -30,6 +34,7 @@ use thiserror::Error;
 
 pub use index::{index_bars, index_summary};
 pub use response::{MeasuredResponse, rise_times, step_responses};
+pub use second::{interaction_map, order_comparison, order_errors};
 pub use sensitivity::{delta_phi2, sensitivity_functions, verification};
 
 /// Why a figure could not be drawn.
@@ -199,6 +204,8 @@ pub(crate) struct Curve {
     pub pts: Vec<(f64, f64)>,
     pub colour: RGBColor,
     pub dashed: bool,
+    /// Short dashes (dots); overrides `dashed`.
+    pub dotted: bool,
     pub width: u32,
     /// Whether the curve gets a legend entry.
     pub legend: bool,
@@ -284,7 +291,14 @@ pub(crate) fn line_panel<DB: DrawingBackend>(
         let st = c.colour.stroke_width(c.width);
         let col = c.colour;
         let w = c.width;
-        if c.dashed {
+        if c.dotted {
+            let s = chart.draw_series(DashedLineSeries::new(c.pts.clone(), 2, 3, st))?;
+            if c.legend {
+                s.label(&c.label).legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 3, y)], col.stroke_width(w))
+                });
+            }
+        } else if c.dashed {
             let s = chart.draw_series(DashedLineSeries::new(c.pts.clone(), 6, 4, st))?;
             if c.legend {
                 s.label(&c.label).legend(move |(x, y)| {
@@ -318,7 +332,9 @@ pub(crate) fn line_panel<DB: DrawingBackend>(
 }
 
 /// Every figure of the paper for a study, as SVG and PNG files in `dir`; returns the
-/// file stems written. Fig. 7 uses no load (as the paper), Figs. 12-17 one file per load.
+/// file stems written. Fig. 7 uses no load (as the paper), Figs. 12-17 one file per load;
+/// when the study has second-order results, the interaction map and the ±20% comparison
+/// of each condition and the error plot are added.
 pub fn render_all(
     study: &crate::study::Study,
     dir: &Path,
@@ -378,6 +394,32 @@ pub fn render_all(
             Box::new(move |a| index_bars(a, study, l)),
             Box::new(move |a| index_bars(a, study, l)),
         ));
+    }
+    if study.runs.iter().all(|r| r.second.is_some()) {
+        jobs.push((
+            "so_errors".into(),
+            (1100, 850),
+            Box::new(|a| order_errors(a, study)),
+            Box::new(|a| order_errors(a, study)),
+        ));
+        for (i, r) in study.runs.iter().enumerate() {
+            let name = r
+                .condition
+                .number
+                .map_or(format!("user{i}"), |n| n.to_string());
+            jobs.push((
+                format!("so_interactions_{name}"),
+                (1250, 1100),
+                Box::new(move |a| interaction_map(a, &study.runs[i])),
+                Box::new(move |a| interaction_map(a, &study.runs[i])),
+            ));
+            jobs.push((
+                format!("so_verification_{name}"),
+                (1400, 1150),
+                Box::new(move |a| order_comparison(a, &study.runs[i])),
+                Box::new(move |a| order_comparison(a, &study.runs[i])),
+            ));
+        }
     }
     let mut written = Vec::new();
     for (stem, size, svg, png) in jobs {

@@ -67,6 +67,7 @@ pub fn sensitivity_functions<DB: DrawingBackend>(
                     .collect(),
                 colour: colour(i),
                 dashed: false,
+                dotted: false,
                 width: 2,
                 legend: false,
             })
@@ -155,6 +156,7 @@ pub fn delta_phi2<DB: DrawingBackend>(
                     pts,
                     colour: colour(*c),
                     dashed: *dashed,
+                    dotted: false,
                     width: 2,
                     legend: false,
                 },
@@ -163,6 +165,7 @@ pub fn delta_phi2<DB: DrawingBackend>(
                     pts,
                     colour: GREY,
                     dashed: false,
+                    dotted: false,
                     width: 1,
                     legend: false,
                 },
@@ -281,6 +284,7 @@ pub fn verification<DB: DrawingBackend>(
                 pts: t.iter().zip(&v.direct).map(|(t, d)| (*t, *d)).collect(),
                 colour: colour(i),
                 dashed: false,
+                dotted: false,
                 width: 2,
                 legend: false,
             });
@@ -293,6 +297,7 @@ pub fn verification<DB: DrawingBackend>(
                     .collect(),
                 colour: colour(i),
                 dashed: true,
+                dotted: false,
                 width: 2,
                 legend: false,
             });

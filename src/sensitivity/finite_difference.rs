@@ -13,7 +13,7 @@ use super::{Sensitivities, SensitivityOptions};
 use crate::error::SolveError;
 use crate::model::{Model, N_STATES, check_stroke, state_scale};
 use crate::params::ParamId;
-use crate::solver::{ImplicitSystem, OdeSystem, Stats, solve, solve_explicit};
+use crate::solver::{ImplicitSystem, OdeSystem, solve, solve_explicit};
 
 /// The pair (α + h e_j, α − h e_j) in difference coordinates, and the index quadrature.
 struct Pair {
@@ -126,7 +126,7 @@ pub fn central_difference(
             }
         };
         let sol = solve_any(&make)?;
-        add(&mut stats, &sol.stats);
+        stats += sol.stats;
         let n = sol.dim;
         lambda.push(
             (0..t_out.len())
@@ -147,14 +147,4 @@ pub fn central_difference(
         ie,
         stats,
     })
-}
-
-fn add(total: &mut Stats, s: &Stats) {
-    total.steps += s.steps;
-    total.rejected_steps += s.rejected_steps;
-    total.rhs_evals += s.rhs_evals;
-    total.jacobian_evals += s.jacobian_evals;
-    total.lu_factorizations += s.lu_factorizations;
-    total.lu_solves += s.lu_solves;
-    total.newton_iterations += s.newton_iterations;
 }

@@ -29,6 +29,7 @@
 pub mod finite_difference;
 pub mod forward;
 pub mod jacobian;
+pub mod second_order;
 mod staggered;
 
 use crate::error::SolveError;

@@ -176,6 +176,18 @@ pub struct Stats {
     pub newton_iterations: usize,
 }
 
+impl std::ops::AddAssign for Stats {
+    fn add_assign(&mut self, s: Stats) {
+        self.steps += s.steps;
+        self.rejected_steps += s.rejected_steps;
+        self.rhs_evals += s.rhs_evals;
+        self.jacobian_evals += s.jacobian_evals;
+        self.lu_factorizations += s.lu_factorizations;
+        self.lu_solves += s.lu_solves;
+        self.newton_iterations += s.newton_iterations;
+    }
+}
+
 /// States on the output grid, and the work it took.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Solution<T = f64> {

@@ -2,7 +2,8 @@
 //!
 //! - `reproduce`: the main job. Builds hhra in release and regenerates everything under
 //!   `data/generated/` for the paper's parameters: the nine step responses and their
-//!   metrics, and the first-order sensitivity indices and δφ2 curves of all 23 parameters.
+//!   metrics, the first-order sensitivity indices and δφ2 curves of all 23 parameters, the
+//!   second-order interactions and ±10%/±20% checks, and every figure in `report/figures/`.
 //! - `figures`: every figure of the paper (SVG and PNG) into `report/figures/`.
 //! - `ci`: every check, as CI runs it: `cargo fmt --check`, `cargo clippy -D warnings`,
 //!   `cargo test`.
@@ -72,13 +73,36 @@ fn reproduce(args: &[String]) -> Result<(), String> {
     }
     let out = project_root().join("data/generated");
     let out_s = out.to_string_lossy().to_string();
-    let mut sim: Vec<&str> = vec!["simulate", "--condition", "all", "--out", &out_s];
-    sim.extend(params.iter().map(String::as_str));
-    run(
-        "1/1 step responses of Table 2's nine conditions",
-        hhra(&sim),
-    )?;
-    eprintln!("\nreproduce: done; results in {}", out.display());
+    let figs = project_root().join("report/figures");
+    let figs_s = figs.to_string_lossy().to_string();
+    let all = ["--condition", "all", "--out", &out_s];
+    let steps: [(&str, Vec<&str>); 4] = [
+        (
+            "1/4 step responses of Table 2's nine conditions",
+            [&["simulate"][..], &all].concat(),
+        ),
+        (
+            "2/4 first-order sensitivities of the 23 parameters",
+            [&["sensitivity"][..], &all].concat(),
+        ),
+        (
+            "3/4 second-order sensitivities of the 276 pairs, ±10% and ±20% checks",
+            [&["second-order"][..], &all].concat(),
+        ),
+        (
+            "4/4 figures of the paper and of the second order",
+            vec!["figures", "--out", &figs_s],
+        ),
+    ];
+    for (label, mut args) in steps {
+        args.extend(params.iter().map(String::as_str));
+        run(label, hhra(&args))?;
+    }
+    eprintln!(
+        "\nreproduce: done; tables in {}, figures in {}",
+        out.display(),
+        figs.display()
+    );
     Ok(())
 }
 
@@ -134,7 +158,8 @@ const USAGE: &str = "usage: cargo xtask <task>
 
 tasks:
   reproduce [--params FILE]   regenerate data/generated/ (step responses, metrics,
-                              sensitivity indices and δφ2 curves)
+                              first- and second-order sensitivities, checks) and
+                              report/figures/
   figures [--params FILE] [--out DIR] [--measured N=FILE.csv]
                               every figure of the paper, SVG and PNG (default
                               report/figures/)

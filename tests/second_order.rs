@@ -1,0 +1,318 @@
+//! Second-order sensitivities against two independent references, the documented failure
+//! of naive second-order AD, and the verification of section 4.2 with both orders.
+
+use ParamId::*;
+use hhra::condition::Condition;
+use hhra::model::{Coefficients, Model, N_STATES, OrificeLaw};
+use hhra::params::{N_PARAMS, ParamId, Params};
+use hhra::sensitivity::second_order::{SecondOrder, SecondOrderOptions, second_order, verify};
+use hhra::sensitivity::{SensitivityOptions, first_order};
+use hhra::solver::{Method, OdeSystem, SolveOptions, solve, solve_explicit};
+use num_dual::HyperDual64;
+
+/// The parameters of the test pairs: A_p–A_p, K_d–K_d, ω–ω, A_p–K_d, p_s–ω, and the rest of
+/// the 4×4 block.
+const PARAMS: [ParamId; 4] = [Ap, Kd, Ps, Omega];
+
+fn model(n: usize) -> (Model, Vec<f64>) {
+    let c = Condition::table2(n).unwrap();
+    (
+        Model::new(&Params::paper(), &c, OrificeLaw::SignedRoot).unwrap(),
+        c.output_times(),
+    )
+}
+
+fn opts(rtol: f64) -> SensitivityOptions {
+    SensitivityOptions {
+        solve: SolveOptions::with_rtol(rtol),
+        ..SensitivityOptions::default()
+    }
+}
+
+/// Reference 1: central differences of first-order sensitivities from *separate* solves,
+/// μ_{·j} ≈ (λ(α + h e_j) − λ(α − h e_j)) / 2h, h = rel·|α_j|: `mu[j][i][k]` (φ2 only).
+fn fd_of_first_order(m: &Model, t: &[f64], rel: f64) -> Vec<Vec<Vec<f64>>> {
+    PARAMS
+        .iter()
+        .map(|pj| {
+            let h = rel * m.alpha()[pj.index()].abs();
+            let lam = |sign: f64| {
+                let mut a = *m.alpha();
+                a[pj.index()] += sign * h;
+                let mm = Model::from_alpha(a, *m.aux(), m.condition(), m.law());
+                first_order(&mm, &PARAMS, t, &opts(1e-11)).unwrap()
+            };
+            let (p, q) = (lam(1.0), lam(-1.0));
+            (0..PARAMS.len())
+                .map(|i| {
+                    p.lambda[i]
+                        .iter()
+                        .zip(&q.lambda[i])
+                        .map(|(a, b)| (a[0] - b[0]) / (2.0 * h))
+                        .collect()
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// Reference 2: second differences of direct re-simulations of the state, φ2 only.
+fn second_difference(m: &Model, t: &[f64], i: ParamId, j: ParamId, rel: f64) -> Vec<f64> {
+    let (hi, hj) = (
+        rel * m.alpha()[i.index()].abs(),
+        rel * m.alpha()[j.index()].abs(),
+    );
+    let run = |di: f64, dj: f64| -> Vec<f64> {
+        let mut a = *m.alpha();
+        a[i.index()] += di;
+        a[j.index()] += dj;
+        let mm = Model::from_alpha(a, *m.aux(), m.condition(), m.law());
+        solve(
+            &mm,
+            &mm.initial_state(),
+            t,
+            Method::Dopri5,
+            &SolveOptions::with_rtol(1e-13),
+        )
+        .unwrap()
+        .component(0)
+    };
+    if i == j {
+        let (p, z, q) = (run(hi, 0.0), run(0.0, 0.0), run(-hi, 0.0));
+        (0..t.len())
+            .map(|k| (p[k] - 2.0 * z[k] + q[k]) / (hi * hi))
+            .collect()
+    } else {
+        let (pp, pm, mp, mm) = (run(hi, hj), run(hi, -hj), run(-hi, hj), run(-hi, -hj));
+        (0..t.len())
+            .map(|k| (pp[k] - pm[k] - mp[k] + mm[k]) / (4.0 * hi * hj))
+            .collect()
+    }
+}
+
+/// max_t |a − b| / max_t |b|.
+fn rel_error(a: &[f64], b: &[f64]) -> f64 {
+    let peak = b.iter().map(|v| v.abs()).fold(0.0, f64::max);
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
+        / peak
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn hessian(n: usize) -> (Model, Vec<f64>, SecondOrder) {
+    let (m, t) = model(n);
+    let so = second_order(&m, &PARAMS, &t, &SecondOrderOptions::default()).unwrap();
+    (m, t, so)
+}
+
+fn phi2(v: &[[f64; N_STATES]]) -> Vec<f64> {
+    v.iter().map(|x| x[0]).collect()
+}
+
+#[test]
+fn hessian_matches_central_differences_of_first_order_sensitivities() {
+    let (m, t, so) = hessian(9);
+    let r3 = fd_of_first_order(&m, &t, 1e-3);
+    let r4 = fd_of_first_order(&m, &t, 1e-4);
+    let n = PARAMS.len();
+    // the pairs that matter: max |μ α_i α_j| at least 1e-3 of the largest
+    let scaled = |i: usize, j: usize| {
+        let a = m.alpha()[PARAMS[i].index()] * m.alpha()[PARAMS[j].index()];
+        r4[j][i].iter().map(|v| (v * a).abs()).fold(0.0, f64::max)
+    };
+    let largest = (0..n)
+        .flat_map(|i| (0..n).map(move |j| (i, j)))
+        .map(|(i, j)| scaled(i, j))
+        .fold(0.0, f64::max);
+    let (mut refs_agree, mut errs) = (Vec::new(), Vec::new());
+    let mut table = String::from("pair          | rel. err vs FD(1e-4) | FD(1e-3) vs FD(1e-4)\n");
+    for i in 0..n {
+        for j in i..n {
+            if scaled(i, j) < 1e-3 * largest {
+                continue;
+            }
+            let agree = rel_error(&r3[j][i], &r4[j][i]);
+            let e = rel_error(&phi2(so.mu(i, j)), &r4[j][i]);
+            table += &format!(
+                "{:>5}–{:<7} | {e:>20.2e} | {agree:>20.2e}\n",
+                PARAMS[i].info().key,
+                PARAMS[j].info().key
+            );
+            refs_agree.push(agree);
+            errs.push(e);
+        }
+    }
+    println!("{table}");
+    // the two references agree with each other first
+    assert!(
+        median(refs_agree.clone()) <= 1e-3
+            && refs_agree.iter().cloned().fold(0.0, f64::max) <= 1e-2,
+        "{table}"
+    );
+    assert!(median(errs.clone()) <= 1e-3, "{table}");
+    assert!(errs.iter().cloned().fold(0.0, f64::max) <= 1e-2, "{table}");
+}
+
+#[test]
+fn hessian_matches_second_differences_of_resimulations() {
+    let (m, t, so) = hessian(9);
+    let pos = |p: ParamId| PARAMS.iter().position(|q| *q == p).unwrap();
+    let mut table = String::from("pair        | rel. err\n");
+    let mut errs = Vec::new();
+    for (a, b) in [
+        (Ap, Ap),
+        (Kd, Kd),
+        (Omega, Omega),
+        (Ap, Kd),
+        (Ps, Omega),
+        (Ps, Ps),
+        (Kd, Ps),
+    ] {
+        let reference = second_difference(&m, &t, a, b, 1e-3);
+        let e = rel_error(&phi2(so.mu(pos(a), pos(b))), &reference);
+        table += &format!("{:>5}–{:<5} | {e:.2e}\n", a.info().key, b.info().key);
+        errs.push(e);
+    }
+    println!("{table}");
+    assert!(median(errs.clone()) <= 1e-3, "{table}");
+    assert!(errs.iter().cloned().fold(0.0, f64::max) <= 1e-2, "{table}");
+}
+
+#[test]
+fn hessian_columns_agree_before_symmetrization() {
+    // μ_ij comes from column j and from column i, two independent difference estimates;
+    // they agree to about rtol/η = 1e-10/1e-4 = 1e-6 of max|μ| (measured: 5e-6 at
+    // condition 9), the accuracy of the columns themselves. The stored Hessian is their
+    // mean, so it is exactly symmetric.
+    for n in [1, 9] {
+        let (_, _, so) = hessian(n);
+        assert!(
+            so.asymmetry <= 2e-5,
+            "condition {n}: asymmetry {:e}",
+            so.asymmetry
+        );
+        for i in 0..PARAMS.len() {
+            for j in 0..PARAMS.len() {
+                assert_eq!(so.mu(i, j), so.mu(j, i));
+            }
+        }
+    }
+}
+
+/// The naive approach: second-order duals (α_i in ε1, α_j in ε2) through DOPRI5 on the
+/// signed root, steps chosen on the real parts.
+struct Naive {
+    coeffs: Coefficients<HyperDual64>,
+}
+
+impl OdeSystem<HyperDual64> for Naive {
+    fn dim(&self) -> usize {
+        N_STATES
+    }
+    fn scale(&self) -> Vec<f64> {
+        hhra::model::state_scale(18e6).to_vec()
+    }
+    fn rhs(&self, _t: f64, y: &[HyperDual64], dy: &mut [HyperDual64]) {
+        let x: [HyperDual64; N_STATES] = std::array::from_fn(|r| y[r]);
+        dy.copy_from_slice(&self.coeffs.rhs(&x));
+    }
+}
+
+fn naive(m: &Model, t: &[f64], i: ParamId, j: ParamId, rtol: f64) -> Vec<f64> {
+    let alpha: [HyperDual64; N_PARAMS] = std::array::from_fn(|k| {
+        let mut v = HyperDual64::from_re(m.alpha()[k]);
+        if k == i.index() {
+            v = v.derivative1();
+        }
+        if k == j.index() {
+            v = v.derivative2();
+        }
+        v
+    });
+    let c = m.coefficients();
+    let sys = Naive {
+        coeffs: Coefficients::new(&alpha, m.aux(), c.u, m.condition().load_nm, c.law),
+    };
+    let y0 = vec![HyperDual64::from_re(0.0); N_STATES];
+    let s = solve_explicit(&sys, &y0, t, Method::Dopri5, &SolveOptions::with_rtol(rtol)).unwrap();
+    s.component(0).iter().map(|v| v.eps1eps2).collect()
+}
+
+#[test]
+fn naive_second_order_duals_are_wrong() {
+    // Documented failure mode (MODEL.md): the pointwise second-order equations have a
+    // forcing ~|Δ|^(-3/2) at the Δ = 0 crossings, and hyper-dual numbers pushed through the
+    // integrator sample it wherever the steps land. The result is finite and wrong.
+    let (m, t, so) = hessian(9);
+    let pos = |p: ParamId| PARAMS.iter().position(|q| *q == p).unwrap();
+    let mut errs = Vec::new();
+    let mut table = String::from("pair        | naive rel. err | hhra rel. err\n");
+    for (a, b) in [
+        (Ap, Ap),
+        (Kd, Kd),
+        (Omega, Omega),
+        (Ap, Kd),
+        (Ps, Omega),
+        (Ps, Ps),
+    ] {
+        let reference = second_difference(&m, &t, a, b, 1e-3);
+        let nv = naive(&m, &t, a, b, 1e-8);
+        assert!(nv.iter().all(|v| v.is_finite()));
+        let e = rel_error(&nv, &reference);
+        let ours = rel_error(&phi2(so.mu(pos(a), pos(b))), &reference);
+        table += &format!(
+            "{:>5}–{:<5} | {e:>14.2e} | {ours:>12.2e}\n",
+            a.info().key,
+            b.info().key
+        );
+        errs.push(e);
+    }
+    println!("{table}");
+    assert!(
+        median(errs) > 0.1,
+        "the naive Hessian is no longer wrong?\n{table}"
+    );
+}
+
+#[test]
+fn second_order_beats_first_order_at_twenty_percent() {
+    // Section 4.2 with both orders, condition 9, ±20%: the second-order prediction's
+    // integrated error is at least 3× smaller than the first-order one.
+    let (m, t) = model(9);
+    let params = [Ap, Kd, Ps, Omega, Zeta, Kp];
+    let so = second_order(&m, &params, &t, &SecondOrderOptions::default()).unwrap();
+    let checks = verify(
+        &m,
+        &so,
+        &[Kd, Ps, Omega, Zeta, Kp],
+        &[0.2, -0.2],
+        &opts(1e-10),
+    )
+    .unwrap();
+    let mut table = String::from("param  frac  | ∫err 1st  | ∫err 2nd  | ratio\n");
+    for c in &checks {
+        let ratio = c.integrated_error_first / c.integrated_error_second;
+        table += &format!(
+            "{:<6} {:+.1} | {:.3e} | {:.3e} | {ratio:.1}\n",
+            c.param.info().key,
+            c.fraction,
+            c.integrated_error_first,
+            c.integrated_error_second
+        );
+    }
+    println!("{table}");
+    for c in &checks {
+        assert!(
+            c.integrated_error_second * 3.0 <= c.integrated_error_first,
+            "{:?} {:+}: second order does not help enough\n{table}",
+            c.param,
+            c.fraction
+        );
+    }
+}
