@@ -128,6 +128,24 @@ struct SensitivityArgs {
     out: PathBuf,
 }
 
+impl SensitivityArgs {
+    /// The sensitivity options asked for, with `rtol` unless --rtol was given.
+    fn options(&self, rtol: f64) -> hhra::sensitivity::SensitivityOptions {
+        use hhra::sensitivity::{ErrorControl, SensitivityOptions};
+        SensitivityOptions {
+            method: self.common.method(),
+            solve: SolveOptions::with_rtol(self.common.rtol.unwrap_or(rtol)),
+            perturbation: self.perturbation,
+            error_control: if self.states_only_error_control {
+                ErrorControl::StatesOnly
+            } else {
+                ErrorControl::Full
+            },
+            ..SensitivityOptions::default()
+        }
+    }
+}
+
 impl Common {
     fn params(&self) -> Result<Params, hhra::Error> {
         match &self.params {
@@ -272,21 +290,11 @@ fn simulate(args: &SimulateArgs) -> Result<(), String> {
 fn sensitivity(args: &SensitivityArgs) -> Result<(), String> {
     use hhra::io::{INDICES_HEADER, indices_rows, write_dphi2_csv, write_lines};
     use hhra::params::ParamId;
-    use hhra::sensitivity::{ErrorControl, SensitivityOptions, first_order};
+    use hhra::sensitivity::first_order;
     let common = &args.common;
     let params = common.params().map_err(|e| e.to_string())?;
     let (conditions, _) = common.conditions()?;
-    let options = SensitivityOptions {
-        method: common.method(),
-        solve: SolveOptions::with_rtol(common.rtol.unwrap_or(1e-8)),
-        perturbation: args.perturbation,
-        error_control: if args.states_only_error_control {
-            ErrorControl::StatesOnly
-        } else {
-            ErrorControl::Full
-        },
-        ..SensitivityOptions::default()
-    };
+    let options = args.options(1e-8);
     let models = conditions
         .iter()
         .map(|c| Model::new(&params, c, common.law()))
@@ -381,21 +389,10 @@ fn second_order(args: &SensitivityArgs) -> Result<(), String> {
     use hhra::io::{INDICES_HEADER, indices_rows, write_lines};
     use hhra::params::ParamId;
     use hhra::sensitivity::second_order::{SecondOrderOptions, pair_index, second_order, verify};
-    use hhra::sensitivity::{ErrorControl, SensitivityOptions};
     let common = &args.common;
     let params = common.params().map_err(|e| e.to_string())?;
     let (conditions, _) = common.conditions()?;
-    let first = SensitivityOptions {
-        method: common.method(),
-        solve: SolveOptions::with_rtol(common.rtol.unwrap_or(1e-10)),
-        perturbation: args.perturbation,
-        error_control: if args.states_only_error_control {
-            ErrorControl::StatesOnly
-        } else {
-            ErrorControl::Full
-        },
-        ..SensitivityOptions::default()
-    };
+    let first = args.options(1e-10);
     let options = SecondOrderOptions {
         first: first.clone(),
         ..SecondOrderOptions::default()

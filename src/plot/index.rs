@@ -4,7 +4,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::style::{FONT, GREY, LABEL, TICK, TITLE, colour};
-use super::{Figure, Panel, PlotError, record};
+use super::{Figure, Panel, PlotError, category_labels, colour_bar, record};
 use crate::params::ParamId;
 use crate::study::Study;
 
@@ -51,14 +51,7 @@ pub fn index_bars<DB: DrawingBackend>(
         .y_label_area_size(80)
         .build_cartesian_2d(-0.5..(n as f64 - 0.5), (y_range.0..y_range.1).log_scale())?;
     let labels: Vec<String> = shown.iter().map(|p| p.label()).collect();
-    let fmt = |x: &f64| {
-        let i = x.round();
-        if (x - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < labels.len() {
-            labels[i as usize].clone()
-        } else {
-            String::new()
-        }
-    };
+    let fmt = category_labels(&labels);
     chart
         .configure_mesh()
         .x_labels(n)
@@ -227,43 +220,7 @@ pub fn index_summary<DB: DrawingBackend>(
             pts.push((i as f64, *v));
         }
     }
-    // colour bar
-    let mut cb = ChartBuilder::on(&bar)
-        .margin_top(50)
-        .margin_bottom(57)
-        .margin_right(70)
-        .y_label_area_size(10)
-        .build_cartesian_2d(0.0..1.0, lmin..lmax)?;
-    cb.configure_mesh()
-        .disable_mesh()
-        .disable_x_axis()
-        .disable_y_axis()
-        .draw()?;
-    let steps = 100;
-    for s in 0..steps {
-        let a = lmin + (lmax - lmin) * s as f64 / steps as f64;
-        let b = lmin + (lmax - lmin) * (s + 1) as f64 / steps as f64;
-        cb.draw_series(std::iter::once(Rectangle::new(
-            [(0.0, a), (1.0, b)],
-            viridis(s as f64 / steps as f64).filled(),
-        )))?;
-    }
-    // decade labels to the right of the bar
-    let mut e = lmin.ceil() as i32;
-    while e as f64 <= lmax {
-        cb.draw_series(std::iter::once(Text::new(
-            format!("  1e{e}"),
-            (1.0, e as f64),
-            (FONT, TICK)
-                .into_font()
-                .color(&BLACK)
-                .pos(plotters::style::text_anchor::Pos::new(
-                    plotters::style::text_anchor::HPos::Left,
-                    plotters::style::text_anchor::VPos::Center,
-                )),
-        )))?;
-        e += 1;
-    }
+    colour_bar(&bar, lmin, lmax, 57)?;
     Ok(Figure {
         panels: vec![Panel {
             title: title.to_string(),

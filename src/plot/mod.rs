@@ -128,6 +128,62 @@ pub(crate) fn record(label: &str, pts: &[(f64, f64)]) -> Result<Series, PlotErro
     })
 }
 
+/// Tick labels for categories drawn at x = 0, 1, …: the label at integer positions, nothing
+/// elsewhere.
+pub(crate) fn category_labels(labels: &[String]) -> impl Fn(&f64) -> String + '_ {
+    move |x: &f64| {
+        let i = x.round();
+        if (x - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < labels.len() {
+            labels[i as usize].clone()
+        } else {
+            String::new()
+        }
+    }
+}
+
+/// A vertical viridis colour bar for log10 values in [lmin, lmax], labelled by decades.
+pub(crate) fn colour_bar<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    lmin: f64,
+    lmax: f64,
+    margin_bottom: u32,
+) -> Result<(), PlotError> {
+    use plotters::style::text_anchor::{HPos, Pos, VPos};
+    let mut cb = ChartBuilder::on(area)
+        .margin_top(50)
+        .margin_bottom(margin_bottom)
+        .margin_right(70)
+        .y_label_area_size(10)
+        .build_cartesian_2d(0.0..1.0, lmin..lmax)?;
+    cb.configure_mesh()
+        .disable_mesh()
+        .disable_x_axis()
+        .disable_y_axis()
+        .draw()?;
+    let steps = 100;
+    for s in 0..steps {
+        let a = lmin + (lmax - lmin) * s as f64 / steps as f64;
+        let b = lmin + (lmax - lmin) * (s + 1) as f64 / steps as f64;
+        cb.draw_series(std::iter::once(Rectangle::new(
+            [(0.0, a), (1.0, b)],
+            index::viridis(s as f64 / steps as f64).filled(),
+        )))?;
+    }
+    let mut e = lmin.ceil() as i32;
+    while e as f64 <= lmax {
+        cb.draw_series(std::iter::once(Text::new(
+            format!("  1e{e}"),
+            (1.0, e as f64),
+            (style::FONT, style::TICK)
+                .into_font()
+                .color(&BLACK)
+                .pos(Pos::new(HPos::Left, VPos::Center)),
+        )))?;
+        e += 1;
+    }
+    Ok(())
+}
+
 /// A y range that contains `lo..hi` with a margin (and is not empty).
 pub(crate) fn padded(lo: f64, hi: f64) -> (f64, f64) {
     let span = (hi - lo)

@@ -4,7 +4,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::style::{FONT, GREY, LABEL, TICK, TITLE, colour};
-use super::{Figure, Panel, PlotError, padded, record};
+use super::{Figure, Panel, PlotError, category_labels, padded, record};
 use crate::error::Error;
 use crate::metrics::rise_time;
 use crate::study::Study;
@@ -208,14 +208,7 @@ pub fn rise_times<DB: DrawingBackend>(
         .x_label_area_size(55)
         .y_label_area_size(65)
         .build_cartesian_2d(-0.5..(n as f64 - 0.5), y_range.0..y_range.1)?;
-    let fmt = |x: &f64| {
-        let i = x.round();
-        if (x - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < labels.len() {
-            labels[i as usize].clone()
-        } else {
-            String::new()
-        }
-    };
+    let fmt = category_labels(&labels);
     chart
         .configure_mesh()
         .x_labels(n)

@@ -3,11 +3,10 @@
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
-use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::index::viridis;
 use super::style::{FONT, GREY, LABEL, TICK, TITLE, colour};
-use super::{Curve, Figure, Panel, PlotError, line_panel, record};
+use super::{Curve, Figure, Panel, PlotError, colour_bar, line_panel, record};
 use crate::params::ParamId;
 use crate::sensitivity::second_order::pair_index;
 use crate::study::{ConditionRun, Study};
@@ -81,36 +80,7 @@ pub fn interaction_map<DB: DrawingBackend>(
             pts.push((i as f64, v));
         }
     }
-    let mut cb = ChartBuilder::on(&bar)
-        .margin_top(50)
-        .margin_bottom(52)
-        .margin_right(70)
-        .build_cartesian_2d(0.0..1.0, lmin..lmax)?;
-    cb.configure_mesh()
-        .disable_mesh()
-        .disable_x_axis()
-        .disable_y_axis()
-        .draw()?;
-    for s in 0..100 {
-        let a = lmin + (lmax - lmin) * s as f64 / 100.0;
-        let b = lmin + (lmax - lmin) * (s + 1) as f64 / 100.0;
-        cb.draw_series(std::iter::once(Rectangle::new(
-            [(0.0, a), (1.0, b)],
-            viridis(s as f64 / 100.0).filled(),
-        )))?;
-    }
-    let mut e = lmin.ceil() as i32;
-    while e as f64 <= lmax {
-        cb.draw_series(std::iter::once(Text::new(
-            format!("  1e{e}"),
-            (1.0, e as f64),
-            (FONT, TICK)
-                .into_font()
-                .color(&BLACK)
-                .pos(Pos::new(HPos::Left, VPos::Center)),
-        )))?;
-        e += 1;
-    }
+    colour_bar(&bar, lmin, lmax, 52)?;
     Ok(Figure {
         panels: vec![Panel {
             title,

@@ -9,11 +9,12 @@
 //! Table 1's order reaches it, and all 23 parameters cost 6 + 12 = 18 directions instead
 //! of 6 + 23 = 29.
 
-use faer::sparse::{SparseColMat, SymbolicSparseColMat};
+use faer::sparse::SparseColMat;
 use num_dual::{Derivative, DualSVec64};
 
 use crate::model::{Coefficients, JACOBIAN_PATTERN, Model, N_STATES};
 use crate::params::{N_PARAMS, ParamId};
+use crate::solver::csc_pattern;
 
 use ParamId::*;
 
@@ -122,30 +123,6 @@ pub struct ModelJacobians {
     fx_entries: Vec<(usize, usize)>,
     /// For each stored entry of `fa`: (row, direction).
     fa_entries: Vec<(usize, usize)>,
-}
-
-/// A CSC pattern from (row, col) entries, and the entries in storage order.
-fn csc_pattern(
-    nrows: usize,
-    ncols: usize,
-    entries: &[(usize, usize)],
-) -> (SymbolicSparseColMat<usize>, Vec<(usize, usize)>) {
-    let mut by_col: Vec<(usize, usize)> = entries.iter().map(|&(r, c)| (c, r)).collect();
-    by_col.sort_unstable();
-    by_col.dedup();
-    let mut col_ptr = vec![0usize; ncols + 1];
-    for &(c, _) in &by_col {
-        col_ptr[c + 1] += 1;
-    }
-    for c in 0..ncols {
-        col_ptr[c + 1] += col_ptr[c];
-    }
-    let row_idx = by_col.iter().map(|&(_, r)| r).collect();
-    let ordered = by_col.iter().map(|&(c, r)| (r, c)).collect();
-    (
-        SymbolicSparseColMat::new_checked(nrows, ncols, col_ptr, None, row_idx),
-        ordered,
-    )
 }
 
 impl ModelJacobians {

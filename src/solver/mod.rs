@@ -36,6 +36,7 @@ pub(crate) mod sdirk4;
 mod sparse_lu;
 
 pub use sparse_lu::NewtonMatrix;
+pub(crate) use sparse_lu::csc_pattern;
 
 use crate::error::SolveError;
 use crate::model::Scalar;

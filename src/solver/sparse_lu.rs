@@ -36,33 +36,48 @@ impl std::fmt::Debug for NewtonMatrix {
     }
 }
 
+/// The CSC pattern of (row, col) entries (duplicates merged), and the entries in storage
+/// order, so that `values[k]` belongs to `entries[k]`.
+pub(crate) fn csc_pattern(
+    nrows: usize,
+    ncols: usize,
+    entries: &[(usize, usize)],
+) -> (SymbolicSparseColMat<usize>, Vec<(usize, usize)>) {
+    let mut by_col: Vec<(usize, usize)> = entries.iter().map(|&(r, c)| (c, r)).collect();
+    by_col.sort_unstable();
+    by_col.dedup();
+    let mut col_ptr = vec![0usize; ncols + 1];
+    for &(c, _) in &by_col {
+        col_ptr[c + 1] += 1;
+    }
+    for c in 0..ncols {
+        col_ptr[c + 1] += col_ptr[c];
+    }
+    let row_idx = by_col.iter().map(|&(_, r)| r).collect();
+    let ordered = by_col.iter().map(|&(c, r)| (r, c)).collect();
+    (
+        SymbolicSparseColMat::new_checked(nrows, ncols, col_ptr, None, row_idx),
+        ordered,
+    )
+}
+
 impl NewtonMatrix {
     /// Builds the pattern of I − hγJ from J's pattern and computes its symbolic LU.
     pub fn new(n: usize, jacobian_pattern: &[(usize, usize)]) -> Self {
-        let mut entries: Vec<(usize, usize)> = jacobian_pattern
+        let with_diagonal: Vec<(usize, usize)> = jacobian_pattern
             .iter()
             .copied()
             .chain((0..n).map(|i| (i, i)))
-            .map(|(r, c)| (c, r))
             .collect();
-        entries.sort_unstable();
-        entries.dedup();
-        let mut col_ptr = vec![0usize; n + 1];
-        for &(c, _) in &entries {
-            col_ptr[c + 1] += 1;
-        }
-        for c in 0..n {
-            col_ptr[c + 1] += col_ptr[c];
-        }
-        let row_idx: Vec<usize> = entries.iter().map(|&(_, r)| r).collect();
+        let (structure, entries) = csc_pattern(n, n, &with_diagonal);
         let pos = |r: usize, c: usize| {
             entries
-                .binary_search(&(c, r))
+                .iter()
+                .position(|e| *e == (r, c))
                 .expect("entry is in the pattern")
         };
         let jac_pos = jacobian_pattern.iter().map(|&(r, c)| pos(r, c)).collect();
         let diag_pos = (0..n).map(|i| pos(i, i)).collect();
-        let structure = SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx);
         let symbolic = factorize_symbolic_lu(structure.as_ref(), Default::default())
             .expect("symbolic LU of a square pattern with its diagonal");
         let factor_scratch = MemBuffer::new(

@@ -117,6 +117,7 @@ fn figures(args: &[String]) -> Result<(), String> {
                 fig.push(a.clone());
                 fig.push(it.next().ok_or(format!("{a} needs a value"))?.clone());
             }
+            "--first-order-only" => fig.push(a.clone()),
             other => return Err(format!("figures: unknown argument `{other}`")),
         }
     }
@@ -160,7 +161,7 @@ tasks:
   reproduce [--params FILE]   regenerate data/generated/ (step responses, metrics,
                               first- and second-order sensitivities, checks) and
                               report/figures/
-  figures [--params FILE] [--out DIR] [--measured N=FILE.csv]
+  figures [--params FILE] [--out DIR] [--measured N=FILE.csv] [--first-order-only]
                               every figure of the paper, SVG and PNG (default
                               report/figures/)
   ci                          fmt check, clippy -D warnings, all tests";
