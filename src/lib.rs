@@ -57,6 +57,9 @@ pub mod study;
 
 pub use error::Error;
 
+/// hhra's version.
+pub const VERSION: &str = env!("CARGO_PKG_VERSION");
+
 /// The names most programs need.
 pub mod prelude {
     pub use crate::condition::Condition;

@@ -53,6 +53,9 @@ enum Command {
         /// Parameter file on top of the paper's set.
         #[arg(long)]
         params: Option<PathBuf>,
+        /// Print a CSV table (with the paper's values beside) instead of TOML.
+        #[arg(long)]
+        csv: bool,
     },
 }
 
@@ -301,6 +304,7 @@ fn sensitivity(args: &SensitivityArgs) -> Result<(), String> {
         .collect::<Result<Vec<_>, _>>()
         .map_err(|e| e.to_string())?;
     let mut rows = vec![INDICES_HEADER.to_string()];
+    let mut rise = vec!["condition,index,name,delta_rise_time_ms".to_string()];
     for (i, (c, model)) in conditions.iter().zip(&models).enumerate() {
         eprintln!("[{}/{}] {} …", i + 1, conditions.len(), c.label());
         let s = first_order(model, &ParamId::ALL, &c.output_times(), &options)
@@ -327,11 +331,30 @@ fn sensitivity(args: &SensitivityArgs) -> Result<(), String> {
             );
         }
         rows.extend(indices_rows(c, &s));
+        // first-order change of the 90% rise time for +δα: the crossing moves by
+        // −δφ2(t_r)/φ̇2(t_r)
+        let phi: Vec<f64> = s.x.iter().map(|x| x[0]).collect();
+        let tr = hhra::metrics::rise_time(&s.t, &phi);
+        let k = s.t.partition_point(|t| *t < tr).clamp(1, s.t.len() - 1);
+        let w = (tr - s.t[k - 1]) / (s.t[k] - s.t[k - 1]);
+        let lerp = |a: f64, b: f64| a + w * (b - a);
+        let rate = lerp(s.x[k - 1][1], s.x[k][1]);
+        for (j, p) in s.params.iter().enumerate() {
+            let dphi = lerp(s.lambda[j][k - 1][0], s.lambda[j][k][0]) * s.delta[j];
+            rise.push(format!(
+                "{},{},{},{:e}",
+                condition_name(c),
+                p.number(),
+                p.info().key,
+                -dphi / rate * 1e3
+            ));
+        }
         let path = args.out.join(format!("dphi2_{}.csv", condition_name(c)));
         with_file(&path, |w| write_dphi2_csv(w, &s)).map_err(|e| e.to_string())?;
     }
     let path = args.out.join("indices.csv");
     write_lines(&path, &rows).map_err(|e| e.to_string())?;
+    write_lines(&args.out.join("rise_time_sensitivity.csv"), &rise).map_err(|e| e.to_string())?;
     println!("\nwrote {} and dphi2_*.csv", path.display());
     Ok(())
 }
@@ -411,6 +434,10 @@ fn second_order(args: &SensitivityArgs) -> Result<(), String> {
         ParamId::Kp,
     ];
     let mut indices = vec![format!("{INDICES_HEADER},ie_second_order_rad_s")];
+    let mut summary = vec![
+        "condition,param,fraction,max_error_first_rad,max_error_second_rad,int_error_first_rad_s,int_error_second_rad_s,int_abs_direct_rad_s"
+            .to_string(),
+    ];
     for (n, (c, model)) in conditions.iter().zip(&models).enumerate() {
         eprintln!(
             "[{}/{}] {}: 23 Hessian columns …",
@@ -458,6 +485,23 @@ fn second_order(args: &SensitivityArgs) -> Result<(), String> {
         }
         write_lines(&args.out.join(format!("verify_{name}.csv")), &vrows)
             .map_err(|e| e.to_string())?;
+        for ch in &checks {
+            let t = &so.first.t;
+            let magnitude: f64 = t
+                .windows(2)
+                .zip(ch.direct.windows(2))
+                .map(|(t, d)| 0.5 * (t[1] - t[0]) * (d[0].abs() + d[1].abs()))
+                .sum();
+            summary.push(format!(
+                "{name},{},{},{:e},{:e},{:e},{:e},{magnitude:e}",
+                ch.param.info().key,
+                ch.fraction,
+                ch.max_error_first,
+                ch.max_error_second,
+                ch.integrated_error_first,
+                ch.integrated_error_second
+            ));
+        }
         println!(
             "\n{} — strongest interactions I_ij = ∫|μ₁ δαᵢ δαⱼ| dt ({} Hessian steps; columns agree to {:.1e})",
             c.label(),
@@ -484,11 +528,46 @@ fn second_order(args: &SensitivityArgs) -> Result<(), String> {
         }
     }
     write_lines(&args.out.join("indices2.csv"), &indices).map_err(|e| e.to_string())?;
+    write_lines(&args.out.join("verify_summary.csv"), &summary).map_err(|e| e.to_string())?;
     println!(
         "\nwrote interactions_*.csv, indices2.csv and verify_*.csv to {}",
         args.out.display()
     );
     Ok(())
+}
+
+/// Table 1 and the auxiliary parameters with the paper's values beside, as CSV.
+fn params_csv(p: &Params) -> String {
+    use hhra::params::{AuxId, ParamId};
+    let paper = Params::paper();
+    let mut s = String::from("kind,index,name,symbol,unit,group,value,paper_value,description\n");
+    for id in ParamId::ALL {
+        let i = id.info();
+        s += &format!(
+            "alpha,{},{},{},{},{},{:e},{:e},\"{}\"\n",
+            id.number(),
+            i.key,
+            i.symbol,
+            i.unit,
+            i.group.name(),
+            p.get(id),
+            paper.get(id),
+            i.description
+        );
+    }
+    for id in AuxId::ALL {
+        let i = id.info();
+        s += &format!(
+            "aux,,{},{},{},auxiliary,{:e},{:e},\"{}\"\n",
+            i.key,
+            i.symbol,
+            i.unit,
+            p.aux(id),
+            paper.aux(id),
+            i.description
+        );
+    }
+    s
 }
 
 fn main() -> ExitCode {
@@ -503,10 +582,16 @@ fn main() -> ExitCode {
             measured,
             first_order_only,
         } => figures(params.as_deref(), out, measured, !first_order_only),
-        Command::Params { params } => params
+        Command::Params { params, csv } => params
             .as_ref()
             .map_or(Ok(Params::paper()), Params::load)
-            .map(|p| print!("{}", p.to_toml_string()))
+            .map(|p| {
+                if *csv {
+                    print!("{}", params_csv(&p))
+                } else {
+                    print!("{}", p.to_toml_string())
+                }
+            })
             .map_err(|e| e.to_string()),
     };
     match result {

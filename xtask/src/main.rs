@@ -1,34 +1,38 @@
 //! Project tasks, run as `cargo xtask <task>` (matklad's cargo-xtask pattern).
 //!
-//! - `reproduce`: the main job. Builds hhra in release and regenerates everything under
-//!   `data/generated/` for the paper's parameters: the nine step responses and their
-//!   metrics, the first-order sensitivity indices and δφ2 curves of all 23 parameters, the
-//!   second-order interactions and ±10%/±20% checks, and every figure in `report/figures/`.
+//! - `reproduce`: the main job, [`report::report`] for the paper's parameters: the nine step
+//!   responses and their metrics, the first-order sensitivity indices and δφ2 curves of all
+//!   23 parameters, the second-order interactions and ±10%/±20% checks (all in
+//!   `data/generated/`), every figure (`report/figures/`) and the design-review PDF
+//!   (`report/hhra-report.pdf`).
+//! - `report`: the same for any parameter file, to any PDF path.
 //! - `figures`: every figure of the paper (SVG and PNG) into `report/figures/`.
 //! - `ci`: every check, as CI runs it: `cargo fmt --check`, `cargo clippy -D warnings`,
-//!   `cargo test`.
+//!   `cargo test -p hhra`, and the report's checks ([`report::check`]).
 //!
-//! This crate has no dependencies so that it builds in seconds on a fresh machine.
+//! polars lives here (for the report's tables), never in the library.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
 use std::time::Instant;
 
-fn project_root() -> PathBuf {
+mod report;
+
+pub(crate) fn project_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
         .parent()
         .expect("xtask lives one level below the root")
         .to_path_buf()
 }
 
-fn cargo() -> Command {
+pub(crate) fn cargo() -> Command {
     let mut c = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
     c.current_dir(project_root());
     c
 }
 
 /// Runs a command, echoing it, and fails with its exit status.
-fn run(step: &str, mut cmd: Command) -> Result<(), String> {
+pub(crate) fn run(step: &str, mut cmd: Command) -> Result<(), String> {
     let shown = format!(
         "{} {}",
         cmd.get_program().to_string_lossy(),
@@ -50,7 +54,7 @@ fn run(step: &str, mut cmd: Command) -> Result<(), String> {
     }
 }
 
-fn hhra(args: &[&str]) -> Command {
+pub(crate) fn hhra(args: &[&str]) -> Command {
     let mut c = cargo();
     c.args(["run", "--quiet", "--release", "--bin", "hhra", "--"])
         .args(args);
@@ -71,37 +75,10 @@ fn reproduce(args: &[String]) -> Result<(), String> {
             other => return Err(format!("reproduce: unknown argument `{other}`")),
         }
     }
-    let out = project_root().join("data/generated");
-    let out_s = out.to_string_lossy().to_string();
-    let figs = project_root().join("report/figures");
-    let figs_s = figs.to_string_lossy().to_string();
-    let all = ["--condition", "all", "--out", &out_s];
-    let steps: [(&str, Vec<&str>); 4] = [
-        (
-            "1/4 step responses of Table 2's nine conditions",
-            [&["simulate"][..], &all].concat(),
-        ),
-        (
-            "2/4 first-order sensitivities of the 23 parameters",
-            [&["sensitivity"][..], &all].concat(),
-        ),
-        (
-            "3/4 second-order sensitivities of the 276 pairs, ±10% and ±20% checks",
-            [&["second-order"][..], &all].concat(),
-        ),
-        (
-            "4/4 figures of the paper and of the second order",
-            vec!["figures", "--out", &figs_s],
-        ),
-    ];
-    for (label, mut args) in steps {
-        args.extend(params.iter().map(String::as_str));
-        run(label, hhra(&args))?;
-    }
+    // the whole analysis, the tables, the figures and the PDF
+    report::report(&params)?;
     eprintln!(
-        "\nreproduce: done; tables in {}, figures in {}",
-        out.display(),
-        figs.display()
+        "\nreproduce: done; tables in data/generated/, figures in report/figures/, PDF in report/hhra-report.pdf"
     );
     Ok(())
 }
@@ -137,7 +114,7 @@ fn figures(args: &[String]) -> Result<(), String> {
 fn ci() -> Result<(), String> {
     let mut fmt = cargo();
     fmt.args(["fmt", "--all", "--check"]);
-    run("1/3 format", fmt)?;
+    run("1/4 format", fmt)?;
     let mut clippy = cargo();
     clippy.args([
         "clippy",
@@ -147,10 +124,15 @@ fn ci() -> Result<(), String> {
         "-D",
         "warnings",
     ]);
-    run("2/3 clippy", clippy)?;
+    run("2/4 clippy", clippy)?;
+    // the library's tests (xtask has none: its checks need the release binary, below)
     let mut test = cargo();
-    test.args(["test", "--workspace"]);
-    run("3/3 tests", test)?;
+    test.args(["test", "-p", "hhra"]);
+    run("3/4 tests", test)?;
+    let mut build = cargo();
+    build.args(["build", "--release", "--bin", "hhra"]);
+    run("4/4 report: build", build)?;
+    report::check()?;
     eprintln!("\nci: all checks passed");
     Ok(())
 }
@@ -158,12 +140,14 @@ fn ci() -> Result<(), String> {
 const USAGE: &str = "usage: cargo xtask <task>
 
 tasks:
-  reproduce [--params FILE]   regenerate data/generated/ (step responses, metrics,
-                              first- and second-order sensitivities, checks) and
-                              report/figures/
+  reproduce [--params FILE]   everything: data/generated/ (step responses, metrics,
+                              first- and second-order sensitivities, checks, report
+                              tables), report/figures/ and report/hhra-report.pdf
   figures [--params FILE] [--out DIR] [--measured N=FILE.csv] [--first-order-only]
                               every figure of the paper, SVG and PNG (default
                               report/figures/)
+  report [--params FILE] [--out PDF]
+                              the design-review PDF (default report/hhra-report.pdf)
   ci                          fmt check, clippy -D warnings, all tests";
 
 fn main() -> ExitCode {
@@ -172,6 +156,8 @@ fn main() -> ExitCode {
         Some("reproduce") => reproduce(&args[1..]),
         Some("ci") => ci(),
         Some("figures") => figures(&args[1..]),
+        Some("report") => report::report(&args[1..]),
+        Some("report-check") => report::check(),
         Some("help" | "--help" | "-h") | None => {
             println!("{USAGE}");
             Ok(())

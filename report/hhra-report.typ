@@ -1,0 +1,145 @@
+// hhra design-review report. Rendered by `cargo xtask report`, which builds the tables
+// (CSV, from the library's results, with polars) and the figures, then runs
+//   typst compile --root / --ignore-system-fonts --font-path assets/fonts ...
+// Inputs (typst --input): tables, figures (directories), params, hash, version, date, paper.
+
+#let inp = sys.inputs
+#let tables = inp.at("tables", default: "/tmp/hhra-tables")
+#let figures = inp.at("figures", default: "/tmp/hhra-figures")
+#let is-paper = inp.at("paper", default: "true") == "true"
+
+#set document(title: "hhra design review", author: "hhra " + inp.at("version", default: "?"))
+#set page(paper: "a4", margin: (x: 1.7cm, y: 1.8cm), numbering: "1",
+  footer: context [
+    #set text(size: 7.5pt, fill: luma(110))
+    hhra #inp.at("version", default: "?") · #inp.at("params", default: "?") · #h(1fr) #counter(page).display()
+  ])
+#set text(font: "DejaVu Sans", size: 9pt, lang: "en")
+#set par(justify: true, leading: 0.6em)
+#set heading(numbering: "1.1")
+#show heading: set text(weight: "bold")
+#show heading.where(level: 1): it => { pagebreak(weak: true); v(0.3em); text(size: 14pt, it) ; v(0.3em) }
+
+// A table from a CSV file written by the xtask: the first row is the header.
+#let csv-table(name, size: 7.5pt, widths: auto, left: (0,)) = {
+  let rows = csv(tables + "/" + name + ".csv")
+  let header = rows.at(0)
+  let body = rows.slice(1)
+  set text(size: size)
+  table(
+    columns: if widths == auto { header.len() } else { widths },
+    stroke: (x, y) => if y == 0 { (bottom: 0.7pt) } else { (bottom: 0.2pt + luma(200)) },
+    fill: (x, y) => if y == 0 { luma(235) } else if calc.odd(y) { luma(250) } else { none },
+    align: (x, y) => if x in left { start } else { end },
+    inset: (x: 4pt, y: 2.6pt),
+    table.header(..header.map(h => strong(h))),
+    ..body.flatten(),
+  )
+}
+
+#let fig(name, caption, width: 100%) = figure(
+  image(figures + "/" + name + ".svg", width: width),
+  caption: caption,
+)
+
+// ---------------------------------------------------------------- title page
+#align(center)[
+  #v(3.5cm)
+  #text(size: 22pt, weight: "bold")[Design review:\ valve-controlled helical hydraulic rotary actuator]
+  #v(0.8cm)
+  #text(size: 12pt)[Step response, parameter sensitivities (first and second order)\ and their verification under the nine operating conditions of Zhang et al.]
+  #v(2cm)
+  #table(columns: 2, stroke: none, align: (right, left), inset: 4pt,
+    [parameter file:], [#raw(inp.at("params", default: "?"))],
+    [content hash (FNV-1a 64):], [#raw(inp.at("hash", default: "?"))],
+    [hhra version:], [#inp.at("version", default: "?")],
+    [date:], [#inp.at("date", default: "?")],
+  )
+  #v(1fr)
+  #text(size: 8pt, fill: luma(90))[Model: eqs. (1)-(19) of Zhang et al., "Modeling and Parameter Sensitivity Analysis of Valve-Controlled Helical Hydraulic Rotary Actuator System", as fixed by hhra's MODEL.md. Every number in this report is computed by hhra from the parameter file above.]
+]
+#pagebreak()
+
+// ---------------------------------------------------------------- summary
+= Design-review summary
+
+*Most sensitive parameters per load* (90° step, index $I_E = integral_0^T |lambda_1 delta alpha| d t$ for a 10% change, eq. 23), and the first-order change of the 90% rise time if each parameter is 10% higher than nominal:
+
+#csv-table("summary_sensitive", size: 8pt, left: (0, 2))
+
+K#sub[d], K#sub[axv] and K#sub[p] enter only as a product: their effects are identical, and a 10% error in any of them (the valve's flow gain, its current gain, the controller gain) is the largest single influence on the response. Structural parameters of the helical pairs (Ψ#sub[i], d#sub[i]) matter only under load.
+
+*Where first order is not enough.* Each verified parameter was changed by ±10% and ±20% under all nine conditions and the model re-simulated. The table gives the worst integrated error of each prediction, $integral |delta phi_2 - "prediction"| d t$, in percent of $integral |delta phi_2| d t$. Above about 10%, use the second-order prediction (or re-simulate).
+
+#csv-table("summary_first_order_limits", size: 7.5pt)
+
+// ---------------------------------------------------------------- model
+= Model and parameters
+
+The closed loop is the sixth-order state model of eq. (19): shaft angle and speed, valve spool position and speed, and the two chamber pressures, with a P controller on the shaft angle. Table 1 lists the 23 parameters α#sub[1]…α#sub[23]#if not is-paper [, with their deviation from the paper's nominal values]; the auxiliary values are those the paper leaves unstated (MODEL.md).
+
+#csv-table("parameters", size: 7pt, left: (0, 1, 2, 3, 4))
+
+#csv-table("auxiliary", size: 7pt, left: (0, 1, 2))
+
+*Operating conditions* (Table 2): steps of 45°, 90° and 135° against 0, 100 and 200 N·m.
+
+#csv-table("conditions", size: 7.5pt)
+
+// ---------------------------------------------------------------- responses
+= Step responses
+
+#fig("fig10a_step_responses", [Step responses of the nine conditions; the dot marks the 90% rise time (Fig. 10a).])
+
+#csv-table("step_metrics", size: 7.5pt)
+
+#fig("fig10b_rise_times", [Rise time per condition (Fig. 10b).], width: 85%)
+
+// ---------------------------------------------------------------- first order
+= First-order sensitivities
+
+The sensitivity functions $lambda_i = partial x \/ partial alpha_i$ solve $dot(lambda)_i = (partial f \/ partial x) lambda_i + partial f \/ partial alpha_i$, $lambda_i (0) = 0$ (eqs. 20-21), with the Jacobians from dual numbers; $delta x = lambda_i delta alpha_i$ (eq. 22).
+
+#fig("fig07_sensitivity_functions_0Nm", [Sensitivity functions $lambda_1 = partial phi_2 \/ partial alpha_i$ at no load (Fig. 7).])
+
+#fig("fig08_delta_phi2", [$delta phi_2$ for a 10% change of each parameter under the nine conditions (Fig. 8).])
+
+// ---------------------------------------------------------------- index
+= Sensitivity index and rankings
+
+$I_E$ of every parameter and condition, with its rank in parentheses (eq. 23):
+
+#csv-table("indices_wide", size: 6pt)
+
+#fig("fig15_index_0Nm", [$I_E$ at no load (Fig. 15).], width: 92%)
+#fig("fig16_index_100Nm", [$I_E$ at 100 N·m (Fig. 16).], width: 92%)
+#fig("fig17_index_200Nm", [$I_E$ at 200 N·m (Fig. 17).], width: 92%)
+#fig("fig18_index_summary", [$I_E$ under the nine conditions (Fig. 18).])
+
+*Ratios* $I_E (K_d) \/ I_E (alpha_i)$ in the form of eqs. (25), (27), (29)#if is-paper [, beside the paper's values] else [ (the paper's values apply to its own parameters only)]:
+
+#csv-table("ratios", size: 7.5pt, left: (0, 1, 2))
+
+// ---------------------------------------------------------------- verification
+= Verification by re-simulation
+
+As in section 4.2 of the paper, each verified parameter is changed and the model re-simulated; the difference is compared with the first-order prediction (Figs. 12-14), and with the second-order one (section 7).
+
+#fig("fig12_verification_0Nm", [Re-simulated $delta phi_2$ against first order, +10%, no load (Fig. 12).])
+#fig("fig13_verification_100Nm", [The same at 100 N·m (Fig. 13).])
+#fig("fig14_verification_200Nm", [The same at 200 N·m (Fig. 14).])
+
+// ---------------------------------------------------------------- second order
+= Second order
+
+$mu_(i j) = partial^2 x \/ partial alpha_i partial alpha_j$ for all 276 pairs, from central differences of the dual-number first-order sensitivities (the pointwise second-order equations are ill-posed where a port pressure drop crosses zero). The interaction index is $I_(i j) = integral |mu_(1,i j) delta alpha_i delta alpha_j| d t$.
+
+#csv-table("interactions", size: 7.5pt, left: (0, 1))
+
+#fig("so_interactions_8", [Interaction indices, 90° against 200 N·m.], width: 85%)
+
+#fig("so_verification_9", [Re-simulation against first- and second-order predictions at ±20%, condition 9.])
+
+#fig("so_errors", [Integrated errors of both predictions, every condition and check.], width: 80%)
+
+#csv-table("verification", size: 6.5pt, left: (0, 1, 2))
