@@ -54,6 +54,7 @@ pub mod plot;
 pub mod sensitivity;
 pub mod solver;
 pub mod study;
+pub mod tables;
 
 pub use error::Error;
 

@@ -176,10 +176,9 @@ fn files_are_written() {
 fn second_order_study() -> &'static Study {
     static S: OnceLock<Study> = OnceLock::new();
     S.get_or_init(|| {
-        let conditions = [1, 9].map(|n| hhra::condition::Condition::table2(n).unwrap());
         Study::run_with(
             &Params::paper(),
-            &conditions,
+            &hhra::condition::Condition::all(),
             &hhra::sensitivity::SensitivityOptions::default(),
             Some(&hhra::sensitivity::second_order::SecondOrderOptions::default()),
             |_, _| {},
@@ -203,8 +202,8 @@ fn second_order_figures() {
     }
     let fig = draw(|a| order_errors(a, s));
     check(&fig, 1, &[6]);
-    // 2 conditions × 4 fractions per parameter
-    assert!(fig.panels[0].series.iter().all(|p| p.points == 8));
+    // 9 conditions × 4 fractions per parameter
+    assert!(fig.panels[0].series.iter().all(|p| p.points == 36));
     // without second-order results the helpers refuse, they do not draw garbage
     let first_only = &study().runs[0];
     assert!(matches!(

@@ -485,3 +485,26 @@ pub fn render_all(
     }
     Ok(written)
 }
+
+/// An SVG figure that evcxr (the Rust Jupyter kernel) displays inline: evaluate it as the
+/// last expression of a cell.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Svg(pub String);
+
+impl Svg {
+    /// Draws a figure of `size` pixels into an SVG string.
+    pub fn draw<F>(size: (u32, u32), draw: F) -> Result<Svg, PlotError>
+    where
+        F: FnOnce(&DrawingArea<SVGBackend<'_>, Shift>) -> Result<Figure, PlotError>,
+    {
+        render_svg(size, draw).map(|(s, _)| Svg(s))
+    }
+
+    /// evcxr's display hook.
+    pub fn evcxr_display(&self) {
+        println!(
+            "EVCXR_BEGIN_CONTENT image/svg+xml\n{}\nEVCXR_END_CONTENT",
+            self.0
+        );
+    }
+}

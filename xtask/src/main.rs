@@ -8,7 +8,9 @@
 //! - `report`: the same for any parameter file, to any PDF path.
 //! - `figures`: every figure of the paper (SVG and PNG) into `report/figures/`.
 //! - `ci`: every check, as CI runs it: `cargo fmt --check`, `cargo clippy -D warnings`,
-//!   `cargo test -p hhra`, and the report's checks ([`report::check`]).
+//!   `cargo test -p hhra`, the report's checks ([`report::check`]) and the notebooks
+//!   (executed headless; stale stored outputs fail).
+//! - `notebooks [--write]`: execute the evcxr notebooks, installing what is missing.
 //!
 //! polars lives here (for the report's tables), never in the library.
 
@@ -114,7 +116,7 @@ fn figures(args: &[String]) -> Result<(), String> {
 fn ci() -> Result<(), String> {
     let mut fmt = cargo();
     fmt.args(["fmt", "--all", "--check"]);
-    run("1/4 format", fmt)?;
+    run("1/5 format", fmt)?;
     let mut clippy = cargo();
     clippy.args([
         "clippy",
@@ -124,15 +126,17 @@ fn ci() -> Result<(), String> {
         "-D",
         "warnings",
     ]);
-    run("2/4 clippy", clippy)?;
+    run("2/5 clippy", clippy)?;
     // the library's tests (xtask has none: its checks need the release binary, below)
     let mut test = cargo();
     test.args(["test", "-p", "hhra"]);
-    run("3/4 tests", test)?;
+    run("3/5 tests", test)?;
     let mut build = cargo();
     build.args(["build", "--release", "--bin", "hhra"]);
-    run("4/4 report: build", build)?;
+    run("4/5 report: build", build)?;
     report::check()?;
+    eprintln!("\n==> [5/5 notebooks] executed headless, outputs compared with the stored ones");
+    notebooks(&[])?;
     eprintln!("\nci: all checks passed");
     Ok(())
 }
@@ -148,6 +152,8 @@ tasks:
                               report/figures/)
   report [--params FILE] [--out PDF]
                               the design-review PDF (default report/hhra-report.pdf)
+  notebooks [--write]         execute the notebooks headless (installs nbclient and
+                              evcxr_jupyter if missing); fails on errors or stale outputs
   ci                          fmt check, clippy -D warnings, all tests";
 
 fn main() -> ExitCode {
@@ -158,6 +164,7 @@ fn main() -> ExitCode {
         Some("figures") => figures(&args[1..]),
         Some("report") => report::report(&args[1..]),
         Some("report-check") => report::check(),
+        Some("notebooks") => notebooks(&args[1..]),
         Some("help" | "--help" | "-h") | None => {
             println!("{USAGE}");
             Ok(())
@@ -171,4 +178,91 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+/// `cargo xtask notebooks [--write]`: installs what is missing (nbclient in a project-local
+/// virtual environment, evcxr_jupyter with cargo, the kernel registration), executes every
+/// notebook headless, and fails with the notebook, cell and error if one fails, or (without
+/// `--write`) if a notebook's stored outputs are stale.
+fn notebooks(args: &[String]) -> Result<(), String> {
+    const EVCXR_VERSION: &str = "0.22.0";
+    let write = match args {
+        [] => false,
+        [w] if w == "--write" => true,
+        _ => return Err("notebooks takes only --write".into()),
+    };
+    let root = project_root();
+    let venv = root.join(".venv-notebooks");
+    let python = venv.join("bin/python");
+    if !python.exists() {
+        eprintln!(
+            "notebooks: creating {} with nbclient (from PyPI)",
+            venv.display()
+        );
+        let mut c = Command::new("python3");
+        c.args(["-m", "venv"]).arg(&venv);
+        run("python venv", c)?;
+    }
+    let has_nbclient = Command::new(&python)
+        .args(["-c", "import nbclient, nbformat"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !has_nbclient {
+        let mut c = Command::new(&python);
+        c.args([
+            "-m",
+            "pip",
+            "install",
+            "--quiet",
+            "nbclient==0.11.0",
+            "nbformat==5.11.1",
+        ]);
+        run("pip install nbclient", c)?;
+    }
+    let cargo_bin = std::env::var_os("CARGO_HOME")
+        .map(PathBuf::from)
+        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cargo")))
+        .ok_or("neither CARGO_HOME nor HOME is set")?
+        .join("bin");
+    let evcxr = cargo_bin.join("evcxr_jupyter");
+    let runs = |p: &Path| {
+        Command::new(p)
+            .arg("--help")
+            .output()
+            .is_ok_and(|o| o.status.success())
+    };
+    if !runs(&evcxr) {
+        eprintln!(
+            "notebooks: installing evcxr_jupyter {EVCXR_VERSION} with cargo (about 10 minutes, once)"
+        );
+        let mut c = cargo();
+        c.args([
+            "install",
+            "--locked",
+            "evcxr_jupyter",
+            "--version",
+            EVCXR_VERSION,
+        ]);
+        run("install evcxr_jupyter", c)?;
+    }
+    let mut reg = Command::new(&evcxr);
+    reg.arg("--install");
+    run("register the Rust kernel", reg)?;
+    let mut books: Vec<PathBuf> = std::fs::read_dir(root.join("notebooks"))
+        .map_err(|e| e.to_string())?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "ipynb"))
+        .collect();
+    books.sort();
+    let mut c = Command::new(&python);
+    c.arg(root.join("xtask/run_notebooks.py"))
+        .arg(if write { "write" } else { "check" })
+        .args(&books)
+        .env("PATH", {
+            let mut p = std::ffi::OsString::from(cargo_bin.as_os_str());
+            p.push(":");
+            p.push(std::env::var_os("PATH").unwrap_or_default());
+            p
+        });
+    run("execute the notebooks", c)
 }
