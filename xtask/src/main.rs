@@ -162,7 +162,7 @@ fn main() -> ExitCode {
         Some("reproduce") => reproduce(&args[1..]),
         Some("ci") => ci(),
         Some("figures") => figures(&args[1..]),
-        Some("report") => report::report(&args[1..]),
+        Some("report") => report::report(&args[1..]).map(|_| ()),
         Some("report-check") => report::check(),
         Some("notebooks") => notebooks(&args[1..]),
         Some("help" | "--help" | "-h") | None => {

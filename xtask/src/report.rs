@@ -450,7 +450,8 @@ fn report_date() -> String {
     format!("{y:04}-{m:02}-{d:02}")
 }
 
-pub fn report(args: &[String]) -> R<()> {
+/// Runs the analysis, builds the tables and renders the PDF; returns the typst inputs used.
+pub fn report(args: &[String]) -> R<Inputs> {
     let root = project_root();
     let (mut params, mut out): (Option<PathBuf>, Option<PathBuf>) = (None, None);
     let mut it = args.iter();
@@ -535,8 +536,27 @@ pub fn report(args: &[String]) -> R<()> {
             content_hash(&std::fs::read(root.join("data/params/paper.toml")).map_err(err)?),
         ),
     };
-    let typst = typst()?;
-    let mut c = std::process::Command::new(typst);
+    let inputs: Inputs = vec![
+        ("tables".into(), tables.to_string_lossy().into()),
+        ("figures".into(), figures_s.clone()),
+        ("params".into(), name),
+        ("hash".into(), hash),
+        ("version".into(), hhra::VERSION.into()),
+        ("date".into(), report_date()),
+        ("paper".into(), is_paper.to_string()),
+    ];
+    render(&inputs, &pdf, "typst compile")?;
+    println!("report: {}", pdf.display());
+    Ok(inputs)
+}
+
+/// The `--input key=value` pairs of one rendering.
+type Inputs = Vec<(String, String)>;
+
+/// Renders `report/hhra-report.typ` to `pdf` with the repository's fonts only.
+fn render(inputs: &Inputs, pdf: &Path, step: &str) -> R<()> {
+    let root = project_root();
+    let mut c = std::process::Command::new(typst()?);
     c.current_dir(&root)
         .args([
             "compile",
@@ -545,19 +565,12 @@ pub fn report(args: &[String]) -> R<()> {
             "--ignore-system-fonts",
             "--font-path",
         ])
-        .arg(root.join("assets/fonts"))
-        .args(["--input", &format!("tables={}", tables.to_string_lossy())])
-        .args(["--input", &format!("figures={figures_s}")])
-        .args(["--input", &format!("params={name}")])
-        .args(["--input", &format!("hash={hash}")])
-        .args(["--input", &format!("version={}", hhra::VERSION)])
-        .args(["--input", &format!("date={}", report_date())])
-        .args(["--input", &format!("paper={is_paper}")])
-        .arg(root.join("report/hhra-report.typ"))
-        .arg(&pdf);
-    run("typst compile", c)?;
-    println!("report: {}", pdf.display());
-    Ok(())
+        .arg(root.join("assets/fonts"));
+    for (k, v) in inputs {
+        c.args(["--input", &format!("{k}={v}")]);
+    }
+    c.arg(root.join("report/hhra-report.typ")).arg(pdf);
+    run(step, c)
 }
 
 /// CI's checks of the report: a malformed parameter file fails with the library's error
@@ -591,7 +604,7 @@ pub fn check() -> R<()> {
     let pdf = dir.join("hhra-report.pdf");
     // SAFETY of the environment: single-threaded here; fixes the date for reproducibility
     unsafe { std::env::set_var("SOURCE_DATE_EPOCH", "1765584000") };
-    report(&["--out".into(), pdf.to_string_lossy().into()])?;
+    let inputs = report(&["--out".into(), pdf.to_string_lossy().into()])?;
     let tables = pdf.with_extension("data").join("report");
     // the library's own I_E of K_d at condition 9, computed here
     let c = hhra::condition::Condition::table2(9).map_err(err)?;
@@ -651,38 +664,7 @@ pub fn check() -> R<()> {
     }
     // 3. byte-identical: render the same tables again
     let again = dir.join("again.pdf");
-    let mut c = std::process::Command::new(typst()?);
-    c.current_dir(&root)
-        .args([
-            "compile",
-            "--root",
-            "/",
-            "--ignore-system-fonts",
-            "--font-path",
-        ])
-        .arg(root.join("assets/fonts"))
-        .args(["--input", &format!("tables={}", tables.to_string_lossy())])
-        .args([
-            "--input",
-            &format!(
-                "figures={}",
-                pdf.with_extension("data").join("figures").to_string_lossy()
-            ),
-        ])
-        .args(["--input", "params=data/params/paper.toml (the paper's set)"])
-        .args([
-            "--input",
-            &format!(
-                "hash={}",
-                content_hash(&std::fs::read(root.join("data/params/paper.toml")).map_err(err)?)
-            ),
-        ])
-        .args(["--input", &format!("version={}", hhra::VERSION)])
-        .args(["--input", &format!("date={}", report_date())])
-        .args(["--input", "paper=true"])
-        .arg(root.join("report/hhra-report.typ"))
-        .arg(&again);
-    run("typst compile (again)", c)?;
+    render(&inputs, &again, "typst compile (again)")?;
     if std::fs::read(&pdf).map_err(err)? != std::fs::read(&again).map_err(err)? {
         return Err("report-check: the same inputs gave different PDFs".into());
     }
