@@ -153,7 +153,9 @@ fn all_three_methods_agree_on_all_nine_conditions() {
 #[test]
 fn work_is_pinned() {
     // Snapshot of the work done at condition 9, rtol 1e-8 (diffsol-style): a change here
-    // is a change in the solvers or the model and must be explained in review.
+    // is a change in the solvers or the model and must be explained in review. (Dividing
+    // eq. 19 through by A once per solve instead of per call moved DOPRI5 from 3208 to
+    // 3210 steps and SDIRK4 from 3907 to 3905: round-off only.)
     let (m, t) = model(9);
     let stats = |method| {
         solve(
@@ -169,13 +171,13 @@ fn work_is_pinned() {
     let dp = stats(Method::Dopri5);
     assert_eq!(
         (dp.steps, dp.rejected_steps, dp.rhs_evals),
-        (3208, 459, 22004),
+        (3210, 450, 21962),
         "{dp:?}"
     );
     let sd = stats(Method::Sdirk4);
     assert_eq!(sd.jacobian_evals, sd.steps, "one Jacobian per step: {sd:?}");
     assert_eq!(sd.lu_factorizations, sd.steps + sd.rejected_steps, "{sd:?}");
-    assert_eq!((sd.steps, sd.rejected_steps), (3907, 103), "{sd:?}");
+    assert_eq!((sd.steps, sd.rejected_steps), (3905, 97), "{sd:?}");
     let rk = stats(Method::Rk4 {
         step: Method::RK4_DEFAULT_STEP,
     });

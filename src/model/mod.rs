@@ -174,33 +174,37 @@ pub fn valve_flows<D: Scalar>(
     )
 }
 
+/// Number of [`Coefficients`] through which α enters f: the coordinates of the
+/// parameter space as the right-hand side sees it (see [`Coefficients::active`]).
+pub const N_ACTIVE: usize = 15;
+
 /// Everything in eq. (19) that depends only on α, the auxiliary parameters and the
 /// condition, computed once per solve.
+///
+/// The right-hand side reads α only through the fifteen *active* coordinates below, the
+/// mechanics of eq. (19) divided through by A:
+/// $$c = \left[Γ, \tfrac{A_p}{A}, \tfrac{B}{A}, \tfrac{C}{A}, \tfrac{D}{A}, β_e, C_{ip}, K_d,
+/// p_s, p_0, ω^2, 2ζω, ω^2K_pK_{axv}, φ_{20}, φ_{2max}\right].$$
+/// Since x(0) = 0 does not depend on α, the chain rule gives ∂x/∂α = (∂x/∂c)(∂c/∂α) with
+/// ∂c/∂α (15×23, constant along a trajectory) from one dual evaluation of
+/// [`Coefficients::new`]; the sensitivity solvers use this to integrate 15 sensitivity
+/// functions instead of 23 ([`crate::sensitivity`]).
 #[derive(Debug, Clone, Copy)]
-#[allow(non_snake_case)]
 pub struct Coefficients<D> {
-    /// Γ (m³/rad).
+    /// Γ (m³/rad), eq. (19).
     pub gamma: D,
-    /// Q1 (1/m).
-    pub Q1: D,
-    /// Q2 (1/m).
-    pub Q2: D,
-    /// A (kg·m).
-    pub A: D,
-    /// B (N·s/rad).
-    pub B: D,
-    /// C (N/rad).
-    pub C: D,
-    /// D (N).
-    pub D: D,
-    /// A_p (m²).
-    pub a_p: D,
+    /// A_p/A (m/kg), from eq. (12).
+    pub ap_over_a: D,
+    /// B/A (1/s).
+    pub b_over_a: D,
+    /// C/A (1/s²).
+    pub c_over_a: D,
+    /// D/A (rad/s²).
+    pub d_over_a: D,
     /// β_e (Pa).
     pub beta_e: D,
     /// C_ip (m³/(s·Pa)).
     pub c_ip: D,
-    /// C_ip + C_ep.
-    pub c_total: D,
     /// K_d.
     pub k_d: D,
     /// p_s (Pa).
@@ -217,6 +221,8 @@ pub struct Coefficients<D> {
     pub phi20: D,
     /// φ2max (rad).
     pub phi2max: D,
+    /// C_ep (m³/(s·Pa)), an auxiliary constant.
+    pub c_ep: f64,
     /// V_g1 (m³).
     pub v_g1: f64,
     /// V_g2 (m³).
@@ -232,6 +238,7 @@ pub struct Coefficients<D> {
 impl<D: Scalar> Coefficients<D> {
     /// Coefficients from α (SI units, any number type), the auxiliary values, the step
     /// command u (rad) and the load torque T_l (N·m).
+    #[allow(non_snake_case)]
     pub fn new(
         alpha: &[D; N_PARAMS],
         aux: &[f64; N_AUX],
@@ -244,36 +251,36 @@ impl<D: Scalar> Coefficients<D> {
         let (s1, s2, a_p) = (p(ParamId::S1), p(ParamId::S2), p(ParamId::Ap));
         let q1 = helix_factor(p(ParamId::Psi1), p(ParamId::Mu1), p(ParamId::D1));
         let q2 = helix_factor(p(ParamId::Psi2), p(ParamId::Mu2), p(ParamId::D2));
+        let A = coefficient_a(
+            q1,
+            q2,
+            p(ParamId::J1),
+            p(ParamId::J2),
+            p(ParamId::M1),
+            s1,
+            s2,
+        );
+        let B = coefficient_b(q1, q2, x(AuxId::Bl));
+        let C = coefficient_c(q1, q2, x(AuxId::Kl));
+        let D = coefficient_d(
+            q1,
+            q2,
+            x(AuxId::Tf13),
+            x(AuxId::Tb1),
+            x(AuxId::Tb2),
+            t_l,
+            x(AuxId::F13),
+        );
         let omega = p(ParamId::Omega);
         let omega2 = omega * omega;
         Self {
             gamma: gamma(a_p, s1, s2),
-            Q1: q1,
-            Q2: q2,
-            A: coefficient_a(
-                q1,
-                q2,
-                p(ParamId::J1),
-                p(ParamId::J2),
-                p(ParamId::M1),
-                s1,
-                s2,
-            ),
-            B: coefficient_b(q1, q2, x(AuxId::Bl)),
-            C: coefficient_c(q1, q2, x(AuxId::Kl)),
-            D: coefficient_d(
-                q1,
-                q2,
-                x(AuxId::Tf13),
-                x(AuxId::Tb1),
-                x(AuxId::Tb2),
-                t_l,
-                x(AuxId::F13),
-            ),
-            a_p,
+            ap_over_a: a_p / A,
+            b_over_a: B / A,
+            c_over_a: C / A,
+            d_over_a: D / A,
             beta_e: p(ParamId::BetaE),
             c_ip: p(ParamId::Cip),
-            c_total: p(ParamId::Cip) + x(AuxId::Cep),
             k_d: p(ParamId::Kd),
             p_s: p(ParamId::Ps),
             p_0: p(ParamId::P0),
@@ -282,6 +289,7 @@ impl<D: Scalar> Coefficients<D> {
             loop_gain: omega2 * p(ParamId::Kp) * p(ParamId::Kaxv),
             phi20: p(ParamId::Phi20),
             phi2max: p(ParamId::Phi2Max),
+            c_ep: x(AuxId::Cep),
             v_g1: x(AuxId::Vg1),
             v_g2: x(AuxId::Vg2),
             u,
@@ -290,12 +298,62 @@ impl<D: Scalar> Coefficients<D> {
         }
     }
 
+    /// The active coordinates c, in the order of the type's docs.
+    pub fn active(&self) -> [D; N_ACTIVE] {
+        [
+            self.gamma,
+            self.ap_over_a,
+            self.b_over_a,
+            self.c_over_a,
+            self.d_over_a,
+            self.beta_e,
+            self.c_ip,
+            self.k_d,
+            self.p_s,
+            self.p_0,
+            self.omega2,
+            self.two_zeta_omega,
+            self.loop_gain,
+            self.phi20,
+            self.phi2max,
+        ]
+    }
+
+    /// The same constants with other active coordinates, of any number type.
+    pub fn with_active<S: Scalar>(&self, c: &[S; N_ACTIVE]) -> Coefficients<S> {
+        Coefficients {
+            gamma: c[0],
+            ap_over_a: c[1],
+            b_over_a: c[2],
+            c_over_a: c[3],
+            d_over_a: c[4],
+            beta_e: c[5],
+            c_ip: c[6],
+            k_d: c[7],
+            p_s: c[8],
+            p_0: c[9],
+            omega2: c[10],
+            two_zeta_omega: c[11],
+            loop_gain: c[12],
+            phi20: c[13],
+            phi2max: c[14],
+            c_ep: self.c_ep,
+            v_g1: self.v_g1,
+            v_g2: self.v_g2,
+            u: self.u,
+            delta_tr: self.delta_tr,
+            law: self.law,
+        }
+    }
+
     /// The right-hand side f(x) of eq. (19). Coefficients and state share the number
     /// type; [`Coefficients::lift`] turns `f64` coefficients into constants of a dual type.
     #[inline]
     pub fn rhs(&self, x: &[D; N_STATES]) -> [D; N_STATES] {
         let [x1, x2, x3, x4, x5, x6] = *x;
-        let dx2 = (self.a_p * (x5 - x6) - self.B * x2 - self.C * x1 - self.D) / self.A;
+        // (A_p(x5 − x6) − B x2 − C x1 − D)/A
+        let dx2 =
+            self.ap_over_a * (x5 - x6) - self.b_over_a * x2 - self.c_over_a * x1 - self.d_over_a;
         let dx4 = self.loop_gain * (-x1 + self.u) - self.two_zeta_omega * x4 - self.omega2 * x3;
         let (d1, d2) = pressure_drops(x3, x5, x6, self.p_s, self.p_0);
         let (q1, q2) = valve_flows(self.law, self.delta_tr, self.k_d, x3, d1, d2);
@@ -308,8 +366,10 @@ impl<D: Scalar> Coefficients<D> {
             x1,
         );
         let gx2 = self.gamma * x2;
-        let dx5 = self.beta_e / v1 * (q1 - self.c_total * x5 + self.c_ip * x6 - gx2);
-        let dx6 = self.beta_e / v2 * (-q2 - self.c_total * x6 + self.c_ip * x5 + gx2);
+        // internal leakage C_ip(p2 − p1), external C_ep p_i
+        let leak = self.c_ip * (x6 - x5);
+        let dx5 = self.beta_e / v1 * (q1 + leak - x5 * self.c_ep - gx2);
+        let dx6 = self.beta_e / v2 * (-q2 - leak - x6 * self.c_ep + gx2);
         [x2, dx2, x4, dx4, dx5, dx6]
     }
 }
@@ -317,33 +377,7 @@ impl<D: Scalar> Coefficients<D> {
 impl Coefficients<f64> {
     /// The same coefficients as constants of another number type.
     pub fn lift<S: Scalar>(&self) -> Coefficients<S> {
-        let l = S::from;
-        Coefficients {
-            gamma: l(self.gamma),
-            Q1: l(self.Q1),
-            Q2: l(self.Q2),
-            A: l(self.A),
-            B: l(self.B),
-            C: l(self.C),
-            D: l(self.D),
-            a_p: l(self.a_p),
-            beta_e: l(self.beta_e),
-            c_ip: l(self.c_ip),
-            c_total: l(self.c_total),
-            k_d: l(self.k_d),
-            p_s: l(self.p_s),
-            p_0: l(self.p_0),
-            omega2: l(self.omega2),
-            two_zeta_omega: l(self.two_zeta_omega),
-            loop_gain: l(self.loop_gain),
-            phi20: l(self.phi20),
-            phi2max: l(self.phi2max),
-            v_g1: self.v_g1,
-            v_g2: self.v_g2,
-            u: self.u,
-            delta_tr: self.delta_tr,
-            law: self.law,
-        }
+        self.with_active(&self.active().map(S::from))
     }
 }
 
