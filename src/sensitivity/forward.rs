@@ -1,9 +1,23 @@
 //! The forward sensitivity equations (eq. 20b) integrated with the state, as one augmented
 //! [`OdeSystem`] for the explicit methods, and the discretize-then-differentiate system.
 //!
-//! Layout of the augmented state: `[x (6), λ_1 (6), …, λ_P (6), q_1, …, q_P]`, where λ_j
-//! is ∂x/∂α_j and q_j the running sensitivity index ∫|λ_{1,j}| |δα_j| dt (eq. 23), a
-//! quadrature on the integrator's own steps (it does not steer them).
+//! **Directions.** f reads α only through the fifteen active coefficients c of
+//! [`Coefficients`] and x(0) = 0 does not depend on α, so
+//! $$\frac{∂x}{∂α_j} = \sum_d \frac{∂x}{∂c_d}\frac{∂c_d}{∂α_j},\qquad
+//! \dot σ_d = \frac{∂f}{∂x}σ_d + \frac{∂f}{∂c_d},\quad σ_d(0) = 0,$$
+//! with the constant ∂c/∂α taken once per solve from a dual evaluation of
+//! [`Coefficients::new`]. With [`RhsEvaluation::Directional`] the system integrates the
+//! σ_d of the active coefficients that the chosen parameters move (15 for all 23
+//! parameters, the smaller of the two counts in general) and maps them to λ_j = Σ_d σ_d
+//! ∂c_d/∂α_j wherever λ is read: at the stages for the index quadratures, on the output
+//! grid for the results. This is eq. (20b) in coordinates where f is cheapest to
+//! differentiate; the Jacobian evaluations integrate the λ_j themselves.
+//!
+//! Layout of the augmented state: `[x (6), S (6 × K, state-major: row r holds the K
+//! directions' ∂x_r), q_1, …, q_P]`, where q_j is the running sensitivity index
+//! ∫|λ_{1,j}| |δα_j| dt (eq. 23), a quadrature on the integrator's own steps (it does not
+//! steer them). State-major rows are the dual parts of the six dual states, so packing and
+//! unpacking them are contiguous copies.
 
 use std::cell::RefCell;
 
@@ -12,12 +26,14 @@ use num_dual::{Derivative, DualSVec64};
 
 use super::jacobian::{ModelJacobians, Seeding};
 use super::{ErrorControl, RhsEvaluation};
-use crate::model::{Coefficients, Model, N_STATES, check_stroke, state_scale};
+use crate::model::{Coefficients, Model, N_ACTIVE, N_STATES, check_stroke, state_scale};
 use crate::params::{N_PARAMS, ParamId};
 use crate::solver::OdeSystem;
 
-/// Directions of the directional (Jacobian-free) evaluation: one per parameter.
+/// Directions of the directional evaluation in α: one per parameter.
 pub(crate) type Dual23 = DualSVec64<N_PARAMS>;
+/// Directions of the directional evaluation in the active coefficients.
+type Dual15 = DualSVec64<N_ACTIVE>;
 
 /// Coefficients with α_j seeded in direction j for the chosen parameters.
 pub(crate) fn seed_alpha(model: &Model, params: &[ParamId]) -> Coefficients<Dual23> {
@@ -32,8 +48,17 @@ pub(crate) fn seed_alpha(model: &Model, params: &[ParamId]) -> Coefficients<Dual
     Coefficients::new(&alpha, model.aux(), c.u, model.condition().load_nm, c.law)
 }
 
-/// Absolute-tolerance scales of the augmented state: the states', then scale_i/|α_j| for
-/// λ_ij (so that α_j λ_ij, the response to a 100% change, is weighed like x_i).
+/// ∂c/∂α for the chosen parameters: `dc[d][j]` = ∂c_d/∂α_j (one dual evaluation).
+pub fn active_jacobian(model: &Model, params: &[ParamId]) -> [[f64; N_PARAMS]; N_ACTIVE] {
+    seed_alpha(model, params).active().map(|c| match c.eps {
+        Derivative(Some(e)) => std::array::from_fn(|j| e[j]),
+        Derivative(None) => [0.0; N_PARAMS],
+    })
+}
+
+/// Absolute-tolerance scales of the augmented state in the layout of the staggered solver
+/// (`[x, λ_1, …, λ_P, q]`): the states', then scale_i/|α_j| for λ_ij (so that α_j λ_ij, the
+/// response to a 100% change, is weighed like x_i).
 pub(crate) fn augmented_scale(model: &Model, params: &[ParamId]) -> Vec<f64> {
     let xs = state_scale(model.coefficients().p_s);
     let mut s = xs.to_vec();
@@ -47,13 +72,75 @@ pub(crate) fn augmented_scale(model: &Model, params: &[ParamId]) -> Vec<f64> {
 
 enum Evaluator {
     Jacobians(Box<RefCell<ModelJacobians>>),
-    Directional(Box<Coefficients<Dual23>>),
+    Alpha(Box<Coefficients<Dual23>>),
+    Active(Box<Coefficients<Dual15>>),
+}
+
+/// The integrated sensitivity directions, how λ is read from them, and each direction's
+/// nominal coordinate (for its tolerance scale).
+struct Directions {
+    evaluator: Evaluator,
+    /// λ_j = Σ (d, w) in `map[j]` of w·S[·, d].
+    map: Vec<Vec<(usize, f64)>>,
+    nominal: Vec<f64>,
+}
+
+impl Directions {
+    /// One direction per parameter.
+    fn alpha(model: &Model, params: &[ParamId], evaluator: Evaluator) -> Self {
+        Self {
+            evaluator,
+            map: (0..params.len()).map(|j| vec![(j, 1.0)]).collect(),
+            nominal: params.iter().map(|q| model.alpha()[q.index()]).collect(),
+        }
+    }
+
+    /// One direction per active coefficient that the parameters move, if that is fewer
+    /// directions than parameters.
+    fn active(model: &Model, params: &[ParamId]) -> Option<Self> {
+        let p = params.len();
+        let dc = active_jacobian(model, params);
+        let moved: Vec<usize> = (0..N_ACTIVE)
+            .filter(|&d| dc[d][..p].iter().any(|v| *v != 0.0))
+            .collect();
+        if moved.len() >= p {
+            return None;
+        }
+        let c = model.coefficients();
+        let nominal = c.active();
+        let seeded: [Dual15; N_ACTIVE] = std::array::from_fn(|d| {
+            let v = Dual15::from_re(nominal[d]);
+            match moved.iter().position(|&m| m == d) {
+                Some(k) => v.derivative(k),
+                None => v,
+            }
+        });
+        let map = (0..p)
+            .map(|j| {
+                moved
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, d)| dc[**d][j] != 0.0)
+                    .map(|(k, d)| (k, dc[*d][j]))
+                    .collect()
+            })
+            .collect();
+        Some(Self {
+            evaluator: Evaluator::Active(Box::new(c.with_active(&seeded))),
+            map,
+            nominal: moved.iter().map(|&d| nominal[d]).collect(),
+        })
+    }
 }
 
 /// The augmented system of state, sensitivities and index quadratures.
 pub struct ForwardSystem<'a> {
     model: &'a Model,
     p: usize,
+    /// Number K of integrated sensitivity directions.
+    k: usize,
+    /// λ_j = Σ (d, w) in `map[j]` of w·S[·, d].
+    map: Vec<Vec<(usize, f64)>>,
     delta: Vec<f64>,
     scale: Vec<f64>,
     controlled: usize,
@@ -71,27 +158,44 @@ impl<'a> ForwardSystem<'a> {
     ) -> Self {
         let p = params.len();
         let jacobians = |seeding| {
-            Evaluator::Jacobians(Box::new(RefCell::new(ModelJacobians::new(
-                model, params, seeding,
-            ))))
+            let j = ModelJacobians::new(model, params, seeding);
+            Directions::alpha(
+                model,
+                params,
+                Evaluator::Jacobians(Box::new(RefCell::new(j))),
+            )
         };
-        let evaluator = match evaluation {
+        let directions = match evaluation {
             RhsEvaluation::ColouredJacobians => jacobians(Seeding::Coloured),
             RhsEvaluation::Jacobians => jacobians(Seeding::Uncoloured),
-            RhsEvaluation::Directional => {
-                Evaluator::Directional(Box::new(seed_alpha(model, params)))
-            }
+            RhsEvaluation::Directional => Directions::active(model, params).unwrap_or_else(|| {
+                let seeded = Evaluator::Alpha(Box::new(seed_alpha(model, params)));
+                Directions::alpha(model, params, seeded)
+            }),
         };
+        let k = directions.nominal.len();
+        // λ_rd weighed as in augmented_scale: scale_r/|v| for a direction of nominal v
+        let xs = state_scale(model.coefficients().p_s);
+        let mut scale = xs.to_vec();
+        for s in xs {
+            scale.extend(directions.nominal.iter().map(|v| {
+                let a = v.abs();
+                if a > 0.0 { s / a } else { s }
+            }));
+        }
+        scale.extend(std::iter::repeat_n(1.0, p));
         Self {
             model,
             p,
+            k,
+            map: directions.map,
             delta,
-            scale: augmented_scale(model, params),
+            scale,
             controlled: match error_control {
                 ErrorControl::StatesOnly => N_STATES,
-                ErrorControl::Full => N_STATES * (1 + p),
+                ErrorControl::Full => N_STATES * (1 + k),
             },
-            evaluator,
+            evaluator: directions.evaluator,
         }
     }
 
@@ -101,11 +205,29 @@ impl<'a> ForwardSystem<'a> {
         y[..N_STATES].copy_from_slice(&self.model.initial_state());
         y
     }
+
+    /// Number of integrated sensitivity directions (15 or fewer in the active
+    /// coefficients, else one per parameter).
+    pub fn directions(&self) -> usize {
+        self.k
+    }
+
+    /// Length of the state and sensitivity part, 6(1 + K), before the quadratures.
+    pub fn sensitivity_len(&self) -> usize {
+        N_STATES * (1 + self.k)
+    }
+
+    /// λ_{r,j} = ∂x_r/∂α_j from an augmented state `y`.
+    #[inline]
+    pub fn lambda(&self, y: &[f64], r: usize, j: usize) -> f64 {
+        let o = N_STATES + r * self.k;
+        self.map[j].iter().map(|&(d, w)| w * y[o + d]).sum()
+    }
 }
 
 impl OdeSystem for ForwardSystem<'_> {
     fn dim(&self) -> usize {
-        N_STATES * (1 + self.p) + self.p
+        N_STATES * (1 + self.k) + self.p
     }
 
     fn controlled_dim(&self) -> usize {
@@ -117,48 +239,56 @@ impl OdeSystem for ForwardSystem<'_> {
     }
 
     fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) {
-        let p = self.p;
+        let k = self.k;
         let (x, rest) = y.split_at(N_STATES);
-        let lambda = &rest[..N_STATES * p];
+        let sens = &rest[..N_STATES * k];
         let (dx, drest) = dy.split_at_mut(N_STATES);
-        let (dlambda, dq) = drest.split_at_mut(N_STATES * p);
+        let (dsens, dq) = drest.split_at_mut(N_STATES * k);
         match &self.evaluator {
             Evaluator::Jacobians(cell) => {
                 let mut jac = cell.borrow_mut();
                 dx.copy_from_slice(&jac.evaluate(x));
                 // λ̇ = (∂f/∂x) λ + ∂f/∂α  (eq. 20b)
-                jac.sensitivity_rhs(lambda, dlambda);
+                jac.sensitivity_rhs_state_major(sens, dsens);
             }
-            Evaluator::Directional(c) => {
-                // f(x + Σ ε_j λ_j, α + Σ ε_j e_j): the ε_j part is (∂f/∂x) λ_j + ∂f/∂α_j.
-                let xs: [Dual23; N_STATES] = std::array::from_fn(|r| {
-                    let eps = SVector::<f64, N_PARAMS>::from_fn(|j, _| {
-                        if j < p { lambda[j * N_STATES + r] } else { 0.0 }
-                    });
-                    Dual23::new(x[r], Derivative::some(eps))
-                });
-                let f = c.rhs(&xs);
-                for r in 0..N_STATES {
-                    dx[r] = f[r].re;
-                    if let Derivative(Some(e)) = &f[r].eps {
-                        for j in 0..p {
-                            dlambda[j * N_STATES + r] = e[j];
-                        }
-                    } else {
-                        for j in 0..p {
-                            dlambda[j * N_STATES + r] = 0.0;
-                        }
-                    }
-                }
-            }
+            Evaluator::Alpha(c) => directional(c, x, sens, k, dx, dsens),
+            Evaluator::Active(c) => directional(c, x, sens, k, dx, dsens),
         }
-        for j in 0..p {
-            dq[j] = lambda[j * N_STATES].abs() * self.delta[j];
+        for (j, (q, d)) in dq.iter_mut().zip(&self.delta).enumerate() {
+            *q = self.lambda(y, 0, j).abs() * d;
         }
     }
 
     fn check_state(&self, t: f64, y: &[f64]) -> Result<(), crate::error::SolveError> {
         check_stroke(self.model.coefficients(), t, y[0])
+    }
+}
+
+/// f(x + Σ_d ε_d s_d) with the coefficients seeded in the directions d: the ε_d part is
+/// (∂f/∂x) s_d + ∂f/∂c_d, eq. (20b) in direction d. `sens` and `dsens` are state-major
+/// 6×K (row r holds the K directions of x_r).
+#[inline]
+fn directional<const N: usize>(
+    c: &Coefficients<DualSVec64<N>>,
+    x: &[f64],
+    sens: &[f64],
+    k: usize,
+    dx: &mut [f64],
+    dsens: &mut [f64],
+) {
+    let xs: [DualSVec64<N>; N_STATES] = std::array::from_fn(|r| {
+        let mut eps = SVector::<f64, N>::zeros();
+        eps.as_mut_slice()[..k].copy_from_slice(&sens[r * k..(r + 1) * k]);
+        DualSVec64::new(x[r], Derivative::some(eps))
+    });
+    let f = c.rhs(&xs);
+    for r in 0..N_STATES {
+        dx[r] = f[r].re;
+        let out = &mut dsens[r * k..(r + 1) * k];
+        match &f[r].eps {
+            Derivative(Some(e)) => out.copy_from_slice(&e.as_slice()[..k]),
+            Derivative(None) => out.fill(0.0),
+        }
     }
 }
 

@@ -178,26 +178,39 @@ impl ModelJacobians {
     }
 
     /// out = a·(∂f/∂x)Λ + a·∂f/∂α for Λ (6×P, column-major) with the last evaluated
-    /// Jacobians: the right-hand side of eq. (20b) for a = 1. The product runs over the
-    /// CSC arrays directly; `faer`'s general sparse×dense kernel costs 3× more at 6×6.
+    /// Jacobians: the right-hand side of eq. (20b) for a = 1.
     pub fn sensitivity_rhs_scaled(&self, a: f64, lambda: &[f64], out: &mut [f64]) {
+        self.product(a, lambda, out, |r, j| j * N_STATES + r);
+    }
+
+    /// (∂f/∂x)Λ + ∂f/∂α for Λ stored state-major (row r holds ∂x_r/∂α_j for all j), the
+    /// layout of [`super::ForwardSystem`].
+    pub fn sensitivity_rhs_state_major(&self, lambda: &[f64], out: &mut [f64]) {
+        let p = self.params.len();
+        self.product(1.0, lambda, out, |r, j| r * p + j);
+    }
+
+    /// The product of eq. (20b) over the CSC arrays directly (`faer`'s general
+    /// sparse×dense kernel costs 3× more at 6×6), `at(r, j)` locating Λ_rj.
+    #[inline]
+    fn product(&self, a: f64, lambda: &[f64], out: &mut [f64], at: impl Fn(usize, usize) -> usize) {
         let p = self.params.len();
         let fx = self.fx.as_ref();
         let (col_ptr, rows, vals) = (fx.col_ptr(), fx.row_idx(), fx.val());
         let fa = self.fa.as_ref();
         let (fa_ptr, fa_rows, fa_vals) = (fa.col_ptr(), fa.row_idx(), fa.val());
         for j in 0..p {
-            let l = &lambda[j * N_STATES..(j + 1) * N_STATES];
-            let o = &mut out[j * N_STATES..(j + 1) * N_STATES];
-            o.fill(0.0);
+            for r in 0..N_STATES {
+                out[at(r, j)] = 0.0;
+            }
             for c in 0..N_STATES {
-                let lc = a * l[c];
+                let lc = a * lambda[at(c, j)];
                 for k in col_ptr[c]..col_ptr[c + 1] {
-                    o[rows[k]] += vals[k] * lc;
+                    out[at(rows[k], j)] += vals[k] * lc;
                 }
             }
             for k in fa_ptr[j]..fa_ptr[j + 1] {
-                o[fa_rows[k]] += a * fa_vals[k];
+                out[at(fa_rows[k], j)] += a * fa_vals[k];
             }
         }
     }

@@ -250,7 +250,20 @@ pub fn first_order(
                 options.evaluation,
             );
             let sol = solve_explicit(&sys, &sys.initial_state(), t_out, method, &options.solve)?;
-            unpack(&sol.y, sol.dim, p, t_out.len(), sol.stats)
+            let n = sol.dim;
+            let at = |k: usize| &sol.y[k * n..(k + 1) * n];
+            let x = (0..t_out.len())
+                .map(|k| std::array::from_fn(|r| at(k)[r]))
+                .collect();
+            let lambda = (0..p)
+                .map(|j| {
+                    (0..t_out.len())
+                        .map(|k| std::array::from_fn(|r| sys.lambda(at(k), r, j)))
+                        .collect()
+                })
+                .collect();
+            let q = &sol.final_state()[sys.sensitivity_len()..];
+            (x, lambda, q.to_vec(), sol.stats)
         }
     };
     let result = Sensitivities {

@@ -32,7 +32,7 @@
 
 use std::cell::RefCell;
 
-use super::forward::{ForwardSystem, augmented_scale};
+use super::forward::ForwardSystem;
 use super::{Sensitivities, SensitivityOptions, first_order};
 use crate::error::SolveError;
 use crate::model::{Model, N_STATES, check_stroke};
@@ -147,7 +147,7 @@ struct HessianColumn<'a> {
     plus: ForwardSystem<'a>,
     minus: ForwardSystem<'a>,
     model: &'a Model,
-    /// Dimension of the first-order state without its quadratures (6 + 6P).
+    /// Length of a copy's state and sensitivities without its quadratures, 6(1 + K).
     c: usize,
     p: usize,
     j: usize,
@@ -191,15 +191,16 @@ impl OdeSystem for HessianColumn<'_> {
         dy[c..2 * c].copy_from_slice(&fm[..c]);
         dy[2 * c..2 * c + p].fill(0.0);
         let q0 = 2 * c + p;
-        let l1 = |y: &[f64], i: usize| y[N_STATES * (1 + i)];
         let (yp, ym) = (&y[..c], &y[c..2 * c]);
+        let lp = |i| self.plus.lambda(yp, 0, i);
+        let lm = |i| self.minus.lambda(ym, 0, i);
         for i in 0..p {
-            let mu = (l1(yp, i) - l1(ym, i)) * self.inv_2h;
+            let mu = (lp(i) - lm(i)) * self.inv_2h;
             dy[q0 + i] = (mu * self.delta[i] * self.delta[self.j]).abs();
         }
         // λ_1j at the nominal α is the mean of the two copies (to O(h²))
-        let lj = 0.5 * (l1(yp, self.j) + l1(ym, self.j));
-        let mujj = (l1(yp, self.j) - l1(ym, self.j)) * self.inv_2h;
+        let lj = 0.5 * (lp(self.j) + lm(self.j));
+        let mujj = (lp(self.j) - lm(self.j)) * self.inv_2h;
         dy[q0 + p] = (lj * self.delta_j + 0.5 * mujj * self.delta_j * self.delta_j).abs();
     }
 
@@ -231,7 +232,6 @@ pub fn second_order(
     }
     let first = first_order(model, params, t_out, &options.first)?;
     let p = params.len();
-    let c = N_STATES * (1 + p);
     let nt = t_out.len();
     let alpha: Vec<f64> = params.iter().map(|q| model.alpha()[q.index()]).collect();
     let abs_delta: Vec<f64> = first.delta.iter().map(|d| d.abs()).collect();
@@ -257,13 +257,16 @@ pub fn second_order(
                 options.first.evaluation,
             )
         };
-        let first_scale = augmented_scale(model, params);
+        let (plus, minus) = (mk(&mp), mk(&mm));
+        let c = plus.sensitivity_len();
+        debug_assert_eq!(c, minus.sensitivity_len());
+        let first_scale = plus.scale();
         let mut scale: Vec<f64> = first_scale[..c].to_vec();
         scale.extend_from_slice(&first_scale[..c]);
         scale.extend(std::iter::repeat_n(1.0, 2 * p + 1));
         let sys = HessianColumn {
-            plus: mk(&mp),
-            minus: mk(&mm),
+            plus,
+            minus,
             model,
             c,
             p,
@@ -289,8 +292,10 @@ pub fn second_order(
                     (0..nt)
                         .map(|k| {
                             let y = &sol.y[k * n..(k + 1) * n];
-                            let o = N_STATES * (1 + i);
-                            std::array::from_fn(|r| (y[o + r] - y[c + o + r]) * 0.5 / h)
+                            let (yp, ym) = (&y[..c], &y[c..2 * c]);
+                            std::array::from_fn(|r| {
+                                (sys.plus.lambda(yp, r, i) - sys.minus.lambda(ym, r, i)) * 0.5 / h
+                            })
                         })
                         .collect()
                 })
