@@ -155,7 +155,8 @@ fn work_is_pinned() {
     // Snapshot of the work done at condition 9, rtol 1e-8 (diffsol-style): a change here
     // is a change in the solvers or the model and must be explained in review. (Dividing
     // eq. 19 through by A once per solve instead of per call moved DOPRI5 from 3208 to
-    // 3210 steps and SDIRK4 from 3907 to 3905: round-off only.)
+    // 3210 steps and SDIRK4 from 3907 to 3905, and fusing DOPRI5's stage sums moved its
+    // rejections from 450 to 459: round-off only.)
     let (m, t) = model(9);
     let stats = |method| {
         solve(
@@ -171,7 +172,7 @@ fn work_is_pinned() {
     let dp = stats(Method::Dopri5);
     assert_eq!(
         (dp.steps, dp.rejected_steps, dp.rhs_evals),
-        (3210, 450, 21962),
+        (3210, 459, 22016),
         "{dp:?}"
     );
     let sd = stats(Method::Sdirk4);

@@ -83,6 +83,7 @@ pub(super) fn integrate<T: Scalar>(
         .unwrap_or_else(|| initial_step(system, t, &y, &k[0], 5, &tol, &mut stats))
         .min(h_max);
     let (mut y1, mut tmp, mut err) = (vec![T::zero(); n], vec![T::zero(); n], vec![T::zero(); n]);
+    let zeros = vec![T::zero(); n];
     let mut fac_old = 1e-4_f64;
     let mut next_out = 1;
     let mut last_rejected = false;
@@ -102,21 +103,17 @@ pub(super) fn integrate<T: Scalar>(
             h = t_end - t;
         }
         for s in 1..7 {
-            tmp.copy_from_slice(&y);
-            for (j, a) in A[s][..s].iter().enumerate() {
-                axpy(&mut tmp, h * a, &k[j]);
-            }
+            let (done, rest) = k.split_at_mut(s);
+            combine(&mut tmp, &y, done, &A[s][..s], h);
             if s == 6 {
                 y1.copy_from_slice(&tmp);
             }
-            system.rhs(t + C[s] * h, &tmp, &mut k[s]);
+            system.rhs(t + C[s] * h, &tmp, &mut rest[0]);
         }
         stats.rhs_evals += 6;
-        err.fill(T::zero());
-        for (s, e) in E.iter().enumerate() {
-            axpy(&mut err, h * e, &k[s]);
-        }
-        let e = tol.norm(&err, &y, &y1);
+        let m = tol.atol.len();
+        combine(&mut err[..m], &zeros[..m], &k, &E, h);
+        let e = tol.norm(&err[..m], &y, &y1);
         if !e.is_finite() {
             stats.rejected_steps += 1;
             h *= 0.1;
@@ -169,12 +166,33 @@ pub(super) fn integrate<T: Scalar>(
     Ok(stats)
 }
 
-/// y += a·x, skipping zero weights.
+/// out = y + h Σ_j w_j k_j over the stages with non-zero weight, in one pass.
 #[inline]
-fn axpy<T: Scalar>(y: &mut [T], a: f64, x: &[T]) {
-    if a != 0.0 {
-        for (y, x) in y.iter_mut().zip(x) {
-            *y += *x * a;
+fn combine<T: Scalar>(out: &mut [T], y: &[T], k: &[Vec<T>], w: &[f64], h: f64) {
+    let mut terms: [(&[T], f64); 7] = [(&[], 0.0); 7];
+    let mut n = 0;
+    for (kj, wj) in k.iter().zip(w) {
+        if *wj != 0.0 {
+            terms[n] = (&kj[..out.len()], h * wj);
+            n += 1;
+        }
+    }
+    let terms = &terms[..n];
+    out.copy_from_slice(&y[..out.len()]);
+    // pairs of terms per pass: half the passes over `out`
+    for pair in terms.chunks(2) {
+        match pair {
+            [(a, wa), (b, wb)] => {
+                for ((o, a), b) in out.iter_mut().zip(*a).zip(*b) {
+                    *o += *a * *wa + *b * *wb;
+                }
+            }
+            [(a, wa)] => {
+                for (o, a) in out.iter_mut().zip(*a) {
+                    *o += *a * *wa;
+                }
+            }
+            _ => unreachable!("chunks of two"),
         }
     }
 }
