@@ -10,7 +10,9 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use hhra::prelude::*;
 use hhra::sensitivity::finite_difference::central_difference;
-use hhra::sensitivity::{RhsEvaluation, Sensitivities, SensitivityOptions, first_order};
+use hhra::sensitivity::{
+    ErrorControl, RhsEvaluation, Sensitivities, SensitivityOptions, first_order,
+};
 use std::hint::black_box;
 
 struct Case {
@@ -21,6 +23,19 @@ struct Case {
 
 fn cases() -> Vec<Case> {
     let base = SensitivityOptions::default(); // DOPRI5, rtol 1e-8, directional
+    let at = |rtol: f64| SensitivityOptions {
+        solve: SolveOptions::with_rtol(rtol),
+        ..base.clone()
+    };
+    let fd = |rtol: f64| Case {
+        name: match rtol {
+            1e-8 => "central_differences_rtol1e-8",
+            1e-9 => "central_differences_rtol1e-9",
+            _ => "central_differences_rtol1e-10",
+        },
+        options: at(rtol),
+        brute_force: true,
+    };
     let with = |method, evaluation| SensitivityOptions {
         method,
         evaluation,
@@ -52,15 +67,29 @@ fn cases() -> Vec<Case> {
             options: with(Method::Rk4 { step: 5e-6 }, RhsEvaluation::Directional),
             brute_force: false,
         },
-        // Central differences (relative step 1e-4) of DOPRI5 re-simulations at rtol 1e-10:
-        // the tolerance at which they reach the sensitivity solvers' rtol-1e-8 accuracy.
         Case {
-            name: "central_differences_dopri5",
+            name: "dopri5_directional_states_only",
             options: SensitivityOptions {
-                solve: SolveOptions::with_rtol(1e-10),
+                error_control: ErrorControl::StatesOnly,
                 ..base.clone()
             },
-            brute_force: true,
+            brute_force: false,
+        },
+        // Central differences (relative step 1e-4) of DOPRI5 re-simulations (47 solves
+        // per condition) at rtol 1e-8, 1e-9 and 1e-10; the sensitivity solver again at
+        // 1e-9 and 1e-10, so that equal accuracies can be compared (the printed errors).
+        fd(1e-8),
+        fd(1e-9),
+        fd(1e-10),
+        Case {
+            name: "dopri5_directional_rtol1e-9",
+            options: at(1e-9),
+            brute_force: false,
+        },
+        Case {
+            name: "dopri5_directional_rtol1e-10",
+            options: at(1e-10),
+            brute_force: false,
         },
     ]
 }

@@ -31,8 +31,8 @@ fn opts(rtol: f64) -> SensitivityOptions {
 
 /// Reference 1: central differences of first-order sensitivities from *separate* solves,
 /// μ_{·j} ≈ (λ(α + h e_j) − λ(α − h e_j)) / 2h, h = rel·|α_j|: `mu[j][i][k]` (φ2 only).
-fn fd_of_first_order(m: &Model, t: &[f64], rel: f64) -> Vec<Vec<Vec<f64>>> {
-    PARAMS
+fn fd_of_first_order(m: &Model, params: &[ParamId], t: &[f64], rel: f64) -> Vec<Vec<Vec<f64>>> {
+    params
         .iter()
         .map(|pj| {
             let h = rel * m.alpha()[pj.index()].abs();
@@ -40,10 +40,10 @@ fn fd_of_first_order(m: &Model, t: &[f64], rel: f64) -> Vec<Vec<Vec<f64>>> {
                 let mut a = *m.alpha();
                 a[pj.index()] += sign * h;
                 let mm = Model::from_alpha(a, *m.aux(), m.condition(), m.law());
-                first_order(&mm, &PARAMS, t, &opts(1e-11)).unwrap()
+                first_order(&mm, params, t, &opts(1e-11)).unwrap()
             };
             let (p, q) = (lam(1.0), lam(-1.0));
-            (0..PARAMS.len())
+            (0..params.len())
                 .map(|i| {
                     p.lambda[i]
                         .iter()
@@ -117,13 +117,17 @@ fn phi2(v: &[[f64; N_STATES]]) -> Vec<f64> {
 
 #[test]
 fn hessian_matches_central_differences_of_first_order_sensitivities() {
-    let (m, t, so) = hessian(9);
-    let r3 = fd_of_first_order(&m, &t, 1e-3);
-    let r4 = fd_of_first_order(&m, &t, 1e-4);
-    let n = PARAMS.len();
+    // All 276 pairs at condition 9, the criterion over every pair whose
+    // max|μ α_i α_j| is at least 1e-3 of the largest (217 pairs here).
+    let (m, t) = model(9);
+    let all = ParamId::ALL;
+    let so = second_order(&m, &all, &t, &SecondOrderOptions::default()).unwrap();
+    let r3 = fd_of_first_order(&m, &all, &t, 1e-3);
+    let r4 = fd_of_first_order(&m, &all, &t, 1e-4);
+    let n = all.len();
     // the pairs that matter: max |μ α_i α_j| at least 1e-3 of the largest
     let scaled = |i: usize, j: usize| {
-        let a = m.alpha()[PARAMS[i].index()] * m.alpha()[PARAMS[j].index()];
+        let a = m.alpha()[all[i].index()] * m.alpha()[all[j].index()];
         r4[j][i].iter().map(|v| (v * a).abs()).fold(0.0, f64::max)
     };
     let largest = (0..n)
@@ -141,13 +145,22 @@ fn hessian_matches_central_differences_of_first_order_sensitivities() {
             let e = rel_error(&phi2(so.mu(i, j)), &r4[j][i]);
             table += &format!(
                 "{:>5}–{:<7} | {e:>20.2e} | {agree:>20.2e}\n",
-                PARAMS[i].info().key,
-                PARAMS[j].info().key
+                all[i].info().key,
+                all[j].info().key
             );
             refs_agree.push(agree);
             errs.push(e);
         }
     }
+    let worst = |v: &[f64]| v.iter().cloned().fold(0.0, f64::max);
+    table += &format!(
+        "{} pairs: hhra vs FD(1e-4) median {:.2e}, max {:.2e}; FD(1e-3) vs FD(1e-4) median {:.2e}, max {:.2e}\n",
+        errs.len(),
+        median(errs.clone()),
+        worst(&errs),
+        median(refs_agree.clone()),
+        worst(&refs_agree)
+    );
     println!("{table}");
     // the two references agree with each other first
     assert!(
@@ -187,18 +200,20 @@ fn hessian_matches_second_differences_of_resimulations() {
 #[test]
 fn hessian_columns_agree_before_symmetrization() {
     // μ_ij comes from column j and from column i, two independent difference estimates;
-    // they agree to about rtol/η = 1e-10/1e-4 = 1e-6 of max|μ| (measured: 5e-6 at
-    // condition 9), the accuracy of the columns themselves. The stored Hessian is their
-    // mean, so it is exactly symmetric.
+    // for all 276 pairs they agree to 6e-7 (condition 1) and 4e-8 (condition 9) of max|μ|
+    // at rtol 1e-10, η = 1e-3 (`cargo run --release -- second-order` prints it), far below
+    // the columns' accuracy. The stored Hessian is their mean, so it is exactly symmetric.
     for n in [1, 9] {
-        let (_, _, so) = hessian(n);
+        let (m, t) = model(n);
+        let so = second_order(&m, &ParamId::ALL, &t, &SecondOrderOptions::default()).unwrap();
+        println!("condition {n}: columns agree to {:.1e}", so.asymmetry);
         assert!(
-            so.asymmetry <= 2e-5,
+            so.asymmetry <= 2e-6,
             "condition {n}: asymmetry {:e}",
             so.asymmetry
         );
-        for i in 0..PARAMS.len() {
-            for j in 0..PARAMS.len() {
+        for i in 0..N_PARAMS {
+            for j in 0..N_PARAMS {
                 assert_eq!(so.mu(i, j), so.mu(j, i));
             }
         }

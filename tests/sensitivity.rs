@@ -2,12 +2,12 @@
 
 use ParamId::*;
 use hhra::condition::Condition;
-use hhra::model::{Coefficients, Model, N_STATES, OrificeLaw};
+use hhra::model::{Coefficients, Model, N_ACTIVE, N_STATES, OrificeLaw};
 use hhra::params::{N_PARAMS, ParamId, Params};
 use hhra::sensitivity::finite_difference::central_difference;
 use hhra::sensitivity::{
     Approach, ErrorControl, ModelJacobians, RhsEvaluation, Seeding, Sensitivities,
-    SensitivityOptions, first_order,
+    SensitivityOptions, active_jacobian, first_order,
 };
 use hhra::solver::{Method, SolveOptions};
 use proptest::prelude::*;
@@ -466,5 +466,80 @@ proptest! {
                     "∂f{r}/∂{id:?}: AD {ad} vs FD {} (h 1e-6) and {} (h 1e-4)", fine[r], coarse[r]);
             }
         }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(500))]
+    /// ∂c/∂α, the map from the 15 active coefficients back to α that the directional
+    /// solver uses (λ = (∂x/∂c)(∂c/∂α)), equals central differences of
+    /// `Coefficients::new` over random parameter sets within ±30% of nominal.
+    #[test]
+    fn active_coefficient_jacobian_matches_central_differences(
+        scale in proptest::collection::vec(0.7f64..1.3, 23),
+        condition in 1usize..=9,
+    ) {
+        let mut p = Params::paper();
+        for (id, s) in ParamId::ALL.into_iter().zip(&scale) {
+            p.set(id, p.get(id) * s).unwrap();
+        }
+        let c = Condition::table2(condition).unwrap();
+        let m = Model::from_alpha(p.alpha_si(), p.aux_si(), &c, OrificeLaw::SignedRoot);
+        let dc = active_jacobian(&m, &ParamId::ALL);
+        let alpha = *m.alpha();
+        for j in 0..N_PARAMS {
+            let h = 1e-6 * alpha[j].abs();
+            let at = |sign: f64| {
+                let mut a = alpha;
+                a[j] += sign * h;
+                Coefficients::new(&a, m.aux(), c.amplitude_rad(), c.load_nm, OrificeLaw::SignedRoot)
+                    .active()
+            };
+            let (cp, cm) = (at(1.0), at(-1.0));
+            for d in 0..N_ACTIVE {
+                let fd = (cp[d] - cm[d]) / (2.0 * h);
+                let roundoff = 16.0 * f64::EPSILON * (cp[d].abs() + cm[d].abs()) / (2.0 * h);
+                prop_assert!((dc[d][j] - fd).abs() <= 1e-6 * fd.abs().max(dc[d][j].abs()) + roundoff,
+                    "∂c{d}/∂{:?}: AD {} vs FD {fd}", ParamId::ALL[j], dc[d][j]);
+            }
+        }
+    }
+}
+
+#[test]
+fn active_coefficients_and_alpha_directions_agree() {
+    // The directional solver integrates ∂x/∂c in the 15 active coefficients and maps back;
+    // the coloured-Jacobian solver integrates ∂x/∂α directly. With the steps of the state
+    // (StatesOnly) both discretize the same sensitivity equations, so they agree to far
+    // below the tolerance.
+    let (m, t) = model(9);
+    let at = |evaluation| SensitivityOptions {
+        error_control: ErrorControl::StatesOnly,
+        evaluation,
+        ..options(Method::Dopri5, 1e-8)
+    };
+    let active = first_order(&m, &ParamId::ALL, &t, &at(RhsEvaluation::Directional)).unwrap();
+    let alpha = first_order(&m, &ParamId::ALL, &t, &at(RhsEvaluation::ColouredJacobians)).unwrap();
+    assert_eq!(active.stats.steps, alpha.stats.steps);
+    for j in 0..N_PARAMS {
+        let peak = alpha.lambda[j]
+            .iter()
+            .flatten()
+            .map(|v| v.abs())
+            .fold(0.0, f64::max);
+        for (a, b) in active.lambda[j].iter().zip(&alpha.lambda[j]) {
+            for r in 0..N_STATES {
+                assert!(
+                    (a[r] - b[r]).abs() <= 1e-9 * peak,
+                    "{:?} state {r}",
+                    ParamId::ALL[j]
+                );
+            }
+        }
+        assert!(
+            ((active.ie[j] - alpha.ie[j]) / alpha.ie[j]).abs() < 1e-9,
+            "{:?}",
+            ParamId::ALL[j]
+        );
     }
 }

@@ -37,7 +37,7 @@ use crate::model::{Model, N_STATES};
 use crate::params::ParamId;
 use crate::solver::{Method, SolveOptions, Stats, solve_explicit};
 
-pub use forward::{DualSystem, ForwardSystem};
+pub use forward::{DualSystem, ForwardSystem, active_jacobian};
 pub use jacobian::{ModelJacobians, Seeding};
 
 /// Which components steer the step size.

@@ -19,10 +19,16 @@
 //! difference. (Difference coordinates, which hold Y⁺ − Y⁻ itself to the tolerance, work
 //! for the state but not here: λ has a √-type kink at each Δ = 0 crossing, the two copies
 //! cross at times a distance O(h) apart, and the step control then chases the kinks down
-//! to step-size underflow.) The truncation error is O(η²); η = 1e-4 by default, and the
-//! round-off-and-tolerance error of μ is about rtol/η relative to |λ/α|. Each column costs one solve of the doubled first-order
-//! system; all 276 pairs of 23 parameters cost 23 such solves. The indices are quadratures
-//! on the integrator's steps:
+//! to step-size underflow.) The truncation error is O(η²) and the tolerance error about
+//! rtol/η relative to |λ/α|; the defaults are rtol 1e-10 and η = 1e-3. Measured over all 276
+//! pairs against central differences of separately solved first-order sensitivities
+//! (rtol 1e-11, η 1e-3 and 1e-4, which agree to a median 3e-5), over the pairs whose
+//! max|μ_1 α_i α_j| is at least 1e-3 of the largest: median 2e-5 / 1.1e-4 / 1e-4 and max
+//! 3.5e-3 / 4.3e-3 / 5.2e-3 at conditions 1 / 5 / 9. η = 1e-4 reaches max 1.8e-2 / 2.8e-2 /
+//! 1.7e-2 there: for the small pairs the tolerance error dominates. Each column costs one
+//! solve of the doubled first-order system (in the active coefficients, see
+//! [`super::forward`]); all 276 pairs of 23 parameters cost 23 such solves. The indices are
+//! quadratures on the integrator's steps:
 //! - the interaction index I_ij = ∫|μ_{1,ij} δα_i δα_j| dt;
 //! - the second-order index I_E2,j = ∫|λ_{1,j} δα_j + ½ μ_{1,jj} δα_j²| dt, the I_E of
 //!   the second-order prediction of a change δα_j.
@@ -44,7 +50,7 @@ use crate::solver::{Method, OdeSystem, Stats, solve_explicit};
 pub struct SecondOrderOptions {
     /// The first-order options (method, tolerance, perturbation for the indices).
     pub first: SensitivityOptions,
-    /// Relative difference step η of the Hessian columns (default 1e-4).
+    /// Relative difference step η of the Hessian columns (default 1e-3).
     pub step: f64,
 }
 
@@ -55,7 +61,7 @@ impl Default for SecondOrderOptions {
                 solve: crate::solver::SolveOptions::with_rtol(1e-10),
                 ..SensitivityOptions::default()
             },
-            step: 1e-4,
+            step: 1e-3,
         }
     }
 }
