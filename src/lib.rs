@@ -41,6 +41,7 @@
 //! - [`model`]: eq. (19), written once, generic over num-dual numbers; the orifice laws.
 //! - [`solver`]: RK4 (fixed step), DOPRI5 (adaptive, dense output) and SDIRK4 (L-stable,
 //!   sparse Newton with `faer`), behind one [`solver::solve`].
+//! - [`paper`]: the paper's printed numbers that hhra is checked against.
 //! - [`metrics`]: rise time, overshoot, settling, final error, peak pressures.
 //! - [`io`]: CSV output.
 pub mod condition;
@@ -48,6 +49,7 @@ pub mod error;
 pub mod io;
 pub mod metrics;
 pub mod model;
+pub mod paper;
 pub mod params;
 #[cfg(feature = "plot")]
 pub mod plot;

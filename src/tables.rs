@@ -121,54 +121,13 @@ pub fn ranking(study: &Study, condition: usize) -> String {
 /// conditions.
 pub fn paper_ratios(study: &Study) -> String {
     use ParamId::*;
-    type Ratios = (usize, &'static str, &'static [(ParamId, f64)]);
-    let eqs: [Ratios; 3] = [
-        (
-            2,
-            "(25)",
-            &[
-                (S2, 1.75),
-                (Ps, 1.95),
-                (S1, 2.33),
-                (Omega, 3.06),
-                (Zeta, 3.11),
-            ],
-        ),
-        (
-            5,
-            "(27)",
-            &[
-                (Ap, 1.12),
-                (Ps, 1.62),
-                (S2, 1.75),
-                (S1, 2.33),
-                (Omega, 3.45),
-                (Zeta, 3.5),
-                (Psi2, 11.2),
-                (D2, 16.1),
-                (Psi1, 17.5),
-                (D1, 21.2),
-            ],
-        ),
-        (
-            8,
-            "(29)",
-            &[
-                (Ps, 1.28),
-                (Ap, 1.37),
-                (S2, 1.75),
-                (S1, 2.33),
-                (Omega, 4.0),
-                (Zeta, 4.06),
-                (Psi2, 4.42),
-                (D2, 6.39),
-                (Psi1, 7.0),
-                (D1, 8.43),
-            ],
-        ),
-    ];
     let mut s = String::from("eq.   cond  parameter  paper    hhra    deviation\n");
-    for (c, eq, list) in eqs {
+    for crate::paper::Ratios {
+        condition: c,
+        equation: eq,
+        ratios: list,
+    } in crate::paper::RATIOS
+    {
         let Some(r) = study.runs.iter().find(|r| r.condition.number == Some(c)) else {
             continue;
         };

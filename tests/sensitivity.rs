@@ -223,55 +223,21 @@ fn indices_do_not_depend_on_the_output_grid() {
     }
 }
 
-/// The paper's ratios I_E(top)/I_E(α_i), eqs. (25), (27), (29).
-const EQ25: [(ParamId, f64); 5] = [
-    (S2, 1.75),
-    (Ps, 1.95),
-    (S1, 2.33),
-    (Omega, 3.06),
-    (Zeta, 3.11),
-];
-const EQ27: [(ParamId, f64); 12] = [
-    (Ap, 1.12),
-    (Ps, 1.62),
-    (S2, 1.75),
-    (S1, 2.33),
-    (Omega, 3.45),
-    (Zeta, 3.5),
-    (Psi2, 11.2),
-    (D2, 16.1),
-    (Psi1, 17.5),
-    (D1, 21.2),
-    (Kaxv, 1.0),
-    (Kp, 1.0),
-];
-const EQ29: [(ParamId, f64); 12] = [
-    (Ps, 1.28),
-    (Ap, 1.37),
-    (S2, 1.75),
-    (S1, 2.33),
-    (Omega, 4.0),
-    (Zeta, 4.06),
-    (Psi2, 4.42),
-    (D2, 6.39),
-    (Psi1, 7.0),
-    (D1, 8.43),
-    (Kaxv, 1.0),
-    (Kp, 1.0),
-];
-
 #[test]
 fn paper_ratios_at_the_90_degree_conditions() {
     // Eqs. (25), (27), (29) give I_E(K_d)/I_E(α_i) (K_d = K_axv = K_p is the top group; at
     // no load A_p ties with it, ratio 1). Tolerance: 2%.
     let mut table = String::from("cond  param     paper    hhra   deviation\n");
     let mut worst: f64 = 0.0;
-    for (n, eq) in [(2, &EQ25[..]), (5, &EQ27[..]), (8, &EQ29[..])] {
+    for eq in hhra::paper::RATIOS {
+        let n = eq.condition;
         let s = all(n);
         let top = s.index_of(Kd).unwrap();
-        let mut rows: Vec<(ParamId, f64)> = eq.to_vec();
+        // K_axv and K_p tie with K_d everywhere (eqs. 24, 26, 28), A_p too at no load
+        let mut rows: Vec<(ParamId, f64)> = eq.ratios.to_vec();
+        rows.extend([(Kaxv, 1.0), (Kp, 1.0)]);
         if n == 2 {
-            rows.extend([(Ap, 1.0), (Kaxv, 1.0), (Kp, 1.0)]);
+            rows.push((Ap, 1.0));
         }
         for (p, paper) in rows {
             let hhra = top / s.index_of(p).unwrap();

@@ -80,56 +80,6 @@ fn sci(v: f64) -> String {
     format!("{v:.3e}")
 }
 
-/// (condition, equation, [(parameter, the paper's ratio)]).
-type PaperRatios = (usize, &'static str, &'static [(&'static str, f64)]);
-
-/// The ratios I_E(top)/I_E(α_i) of eqs. (25), (27), (29) at the 90° conditions.
-const PAPER_RATIOS: [PaperRatios; 3] = [
-    (
-        2,
-        "(25)",
-        &[
-            ("S2", 1.75),
-            ("p_s", 1.95),
-            ("S1", 2.33),
-            ("omega", 3.06),
-            ("zeta", 3.11),
-        ],
-    ),
-    (
-        5,
-        "(27)",
-        &[
-            ("A_p", 1.12),
-            ("p_s", 1.62),
-            ("S2", 1.75),
-            ("S1", 2.33),
-            ("omega", 3.45),
-            ("zeta", 3.5),
-            ("psi2", 11.2),
-            ("d2", 16.1),
-            ("psi1", 17.5),
-            ("d1", 21.2),
-        ],
-    ),
-    (
-        8,
-        "(29)",
-        &[
-            ("p_s", 1.28),
-            ("A_p", 1.37),
-            ("S2", 1.75),
-            ("S1", 2.33),
-            ("omega", 4.0),
-            ("zeta", 4.06),
-            ("psi2", 4.42),
-            ("d2", 6.39),
-            ("psi1", 7.0),
-            ("d1", 8.43),
-        ],
-    ),
-];
-
 /// Builds every table of the report from the CSV files in `data` into `tables`.
 pub fn build_tables(data: &Path, tables: &Path) -> R<bool> {
     std::fs::create_dir_all(tables).map_err(err)?;
@@ -240,9 +190,11 @@ pub fn build_tables(data: &Path, tables: &Path) -> R<bool> {
     };
     let (mut rc, mut req, mut rp, mut rpaper, mut rh, mut rdev) =
         (vec![], vec![], vec![], vec![], vec![], vec![]);
-    for (c, eq, list) in PAPER_RATIOS {
+    for r in hhra::paper::RATIOS {
+        let (c, eq) = (r.condition, r.equation);
         let Some(top) = ie_of(c, "K_d") else { continue };
-        for (name, paper_ratio) in list {
+        for &(param, paper_ratio) in r.ratios {
+            let name = param.info().key;
             let Some(v) = ie_of(c, name) else { continue };
             let ours = top / v;
             rc.push(c as i64);
