@@ -23,8 +23,11 @@
 //! **Error control.** [`ErrorControl::Full`] (the default, as CVODES' `errconS`) lets the
 //! sensitivities steer the step size, with absolute tolerance rtol·scale_i/|α_j| on λ_ij
 //! (the response to a 100% change weighed like the state). [`ErrorControl::StatesOnly`]
-//! takes the state's steps. Measured at condition 9 with DOPRI5 at rtol 1e-8 against central
-//! differences: see the tests `error_control_*` and the benchmark `sensitivity`.
+//! takes the state's steps. Measured over the nine conditions with DOPRI5 at rtol 1e-8
+//! against a rtol-1e-11 run (`cargo bench --bench sensitivity`): states-only control takes
+//! 0.72× the time but misses the indices driven by the Δ = 0 crossings by up to 54%
+//! (worst relative I_E error 5.4e-1 against 5.4e-4 with full control), so full control is
+//! the default.
 
 pub mod finite_difference;
 pub mod forward;
@@ -53,14 +56,17 @@ pub enum ErrorControl {
 /// How the sensitivity right-hand side of the explicit methods is evaluated. (SDIRK4's
 /// staggered method always uses the coloured sparse Jacobians: its iteration needs J.)
 ///
-/// Measured with DOPRI5 at condition 9, rtol 1e-8, all 23 parameters (`cargo bench --bench
-/// sensitivity`): directional is fastest, coloured Jacobians take about 1.15× as long and
-/// uncoloured ones 1.4×, so colouring pays where matrices are needed, and the explicit
-/// methods do without them by default.
+/// Measured with DOPRI5 over the nine conditions, rtol 1e-8, all 23 parameters (`cargo
+/// bench --bench sensitivity`): directional 120 ms, coloured Jacobians 309 ms, uncoloured
+/// 453 ms. Colouring pays 1.5× where matrices are needed; the explicit methods do without
+/// them, and in the active coefficients, by default.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum RhsEvaluation {
-    /// No matrices: one dual pass with x seeded by λ_j and α by e_j gives each λ̇_j
-    /// directly (23 directions). The default.
+    /// No matrices: one dual pass with x seeded by the sensitivities and the coefficients
+    /// by unit directions gives every sensitivity derivative at once. The directions are
+    /// the active coefficients the parameters move (13 for the paper's 23 parameters),
+    /// mapped back to α by the chain rule ([`forward`]); for a few parameters that move
+    /// more coefficients than they are, the parameters themselves. The default.
     #[default]
     Directional,
     /// ∂f/∂x and ∂f/∂α as `faer` sparse matrices, parameters seeded by column colouring
