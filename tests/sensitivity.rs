@@ -148,23 +148,30 @@ fn discretize_then_differentiate_equals_the_sensitivity_equations() {
         )
         .unwrap();
         assert_eq!(eq.stats.steps, dtd.stats.steps);
-        for j in 0..N_PARAMS {
-            let peak = eq.lambda[j]
-                .iter()
-                .flatten()
-                .map(|v| v.abs())
-                .fold(0.0, f64::max);
-            for (a, b) in eq.lambda[j].iter().zip(&dtd.lambda[j]) {
-                for r in 0..N_STATES {
-                    assert!(
-                        (a[r] - b[r]).abs() <= 1e-10 * peak,
-                        "{method:?} {:?}",
-                        ParamId::ALL[j]
-                    );
-                }
+        assert_same_sensitivities(&eq, &dtd, 1e-10, &format!("{method:?}"));
+    }
+}
+
+/// λ of `a` and `b` agree to `tol` of each function's peak at every output time and
+/// state, and their indices to `tol` relative.
+fn assert_same_sensitivities(a: &Sensitivities, b: &Sensitivities, tol: f64, what: &str) {
+    for j in 0..a.params.len() {
+        let peak = b.lambda[j]
+            .iter()
+            .flatten()
+            .map(|v| v.abs())
+            .fold(0.0, f64::max);
+        for (x, y) in a.lambda[j].iter().zip(&b.lambda[j]) {
+            for r in 0..N_STATES {
+                assert!(
+                    (x[r] - y[r]).abs() <= tol * peak,
+                    "{what}: {:?} state {r}",
+                    a.params[j]
+                );
             }
-            assert!(((eq.ie[j] - dtd.ie[j]) / eq.ie[j]).abs() < 1e-10);
         }
+        let d = ((a.ie[j] - b.ie[j]) / b.ie[j]).abs();
+        assert!(d < tol, "{what}: I_E of {:?} off by {d:e}", a.params[j]);
     }
 }
 
@@ -487,25 +494,5 @@ fn active_coefficients_and_alpha_directions_agree() {
     let active = first_order(&m, &ParamId::ALL, &t, &at(RhsEvaluation::Directional)).unwrap();
     let alpha = first_order(&m, &ParamId::ALL, &t, &at(RhsEvaluation::ColouredJacobians)).unwrap();
     assert_eq!(active.stats.steps, alpha.stats.steps);
-    for j in 0..N_PARAMS {
-        let peak = alpha.lambda[j]
-            .iter()
-            .flatten()
-            .map(|v| v.abs())
-            .fold(0.0, f64::max);
-        for (a, b) in active.lambda[j].iter().zip(&alpha.lambda[j]) {
-            for r in 0..N_STATES {
-                assert!(
-                    (a[r] - b[r]).abs() <= 1e-9 * peak,
-                    "{:?} state {r}",
-                    ParamId::ALL[j]
-                );
-            }
-        }
-        assert!(
-            ((active.ie[j] - alpha.ie[j]) / alpha.ie[j]).abs() < 1e-9,
-            "{:?}",
-            ParamId::ALL[j]
-        );
-    }
+    assert_same_sensitivities(&active, &alpha, 1e-9, "active vs α directions");
 }
