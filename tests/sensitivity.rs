@@ -6,7 +6,7 @@ use hhra::model::{Coefficients, Model, N_ACTIVE, N_STATES, OrificeLaw};
 use hhra::params::{N_PARAMS, ParamId, Params};
 use hhra::sensitivity::finite_difference::central_difference;
 use hhra::sensitivity::{
-    Approach, ErrorControl, ModelJacobians, RhsEvaluation, Seeding, Sensitivities,
+    Approach, ErrorControl, ForwardSystem, ModelJacobians, RhsEvaluation, Seeding, Sensitivities,
     SensitivityOptions, active_jacobian, first_order,
 };
 use hhra::solver::{Method, SolveOptions};
@@ -165,8 +165,10 @@ fn assert_same_sensitivities(a: &Sensitivities, b: &Sensitivities, tol: f64, wha
             for r in 0..N_STATES {
                 assert!(
                     (x[r] - y[r]).abs() <= tol * peak,
-                    "{what}: {:?} state {r}",
-                    a.params[j]
+                    "{what}: {:?} state {r}: {} vs {} (peak {peak})",
+                    a.params[j],
+                    x[r],
+                    y[r]
                 );
             }
         }
@@ -481,18 +483,61 @@ proptest! {
 
 #[test]
 fn active_coefficients_and_alpha_directions_agree() {
-    // The directional solver integrates ∂x/∂c in the 15 active coefficients and maps back;
-    // the coloured-Jacobian solver integrates ∂x/∂α directly. With the steps of the state
-    // (StatesOnly) both discretize the same sensitivity equations, so they agree to far
-    // below the tolerance.
+    // The directional solver integrates ∂x/∂c in the active coefficients and maps back;
+    // the coloured-Jacobian solver integrates ∂x/∂α directly. The paper's set moves 13
+    // coefficients (B_l = K_l = 0 make B/A and C/A vanish): with the steps of the state
+    // (StatesOnly) both discretize the same sensitivity equations and agree to round-off
+    // (measured 1e-10 here, 6e-9 for the loaded set below).
     let (m, t) = model(9);
-    let at = |evaluation| SensitivityOptions {
-        error_control: ErrorControl::StatesOnly,
+    let at = |error_control, evaluation| SensitivityOptions {
+        error_control,
         evaluation,
         ..options(Method::Dopri5, 1e-8)
     };
-    let active = first_order(&m, &ParamId::ALL, &t, &at(RhsEvaluation::Directional)).unwrap();
-    let alpha = first_order(&m, &ParamId::ALL, &t, &at(RhsEvaluation::ColouredJacobians)).unwrap();
+    let states = ErrorControl::StatesOnly;
+    let active = first_order(
+        &m,
+        &ParamId::ALL,
+        &t,
+        &at(states, RhsEvaluation::Directional),
+    );
+    let alpha = first_order(
+        &m,
+        &ParamId::ALL,
+        &t,
+        &at(states, RhsEvaluation::ColouredJacobians),
+    );
+    let (active, alpha) = (active.unwrap(), alpha.unwrap());
     assert_eq!(active.stats.steps, alpha.stats.steps);
-    assert_same_sensitivities(&active, &alpha, 1e-9, "active vs α directions");
+    assert_same_sensitivities(&active, &alpha, 1e-9, "13 active directions, same steps");
+    // A damped, sprung load moves B/A and C/A too: 14 directions at condition 1, where D/A
+    // vanishes without load torque (at condition 9 this load makes the states-only steps
+    // unstable for the sensitivities, see `ErrorControl::StatesOnly`).
+    let loaded = Params::from_toml_str("B_l = 5.0\nK_l = 10.0\n").unwrap();
+    let c = Condition::table2(1).unwrap();
+    let m = Model::new(&loaded, &c, OrificeLaw::SignedRoot).unwrap();
+    let sys = ForwardSystem::new(
+        &m,
+        &ParamId::ALL,
+        vec![1.0; N_PARAMS],
+        ErrorControl::Full,
+        RhsEvaluation::Directional,
+    );
+    assert_eq!(sys.directions(), 14);
+    let t = c.output_times();
+    let active = first_order(
+        &m,
+        &ParamId::ALL,
+        &t,
+        &at(states, RhsEvaluation::Directional),
+    );
+    let alpha = first_order(
+        &m,
+        &ParamId::ALL,
+        &t,
+        &at(states, RhsEvaluation::ColouredJacobians),
+    );
+    let (active, alpha) = (active.unwrap(), alpha.unwrap());
+    assert_eq!(active.stats.steps, alpha.stats.steps);
+    assert_same_sensitivities(&active, &alpha, 1e-8, "14 active directions, same steps");
 }

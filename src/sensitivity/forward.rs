@@ -7,9 +7,10 @@
 //! \dot σ_d = \frac{∂f}{∂x}σ_d + \frac{∂f}{∂c_d},\quad σ_d(0) = 0,$$
 //! with the constant ∂c/∂α taken once per solve from a dual evaluation of
 //! [`Coefficients::new`]. With [`RhsEvaluation::Directional`] the system integrates the
-//! σ_d of the active coefficients that the chosen parameters move (at most 15; 13 for the
-//! paper's parameters, whose B_l = K_l = 0 make B/A and C/A vanish), if that is fewer than
-//! the parameters, and maps them to λ_j = Σ_d σ_d
+//! σ_d of the active coefficients that the chosen parameters move (at most 15; for the
+//! paper's parameters 13 under load and 12 without, since B_l = K_l = 0 make B/A and C/A
+//! vanish and D/A vanishes with T_l), if that is fewer than the parameters, and maps them
+//! to λ_j = Σ_d σ_d
 //! ∂c_d/∂α_j wherever λ is read: at the stages for the index quadratures, on the output
 //! grid for the results. This is eq. (20b) in coordinates where f is cheapest to
 //! differentiate; the Jacobian evaluations integrate the λ_j themselves.

@@ -14,7 +14,7 @@
 //!   ([`forward::ForwardSystem`]);
 //! - with SDIRK4, the staggered direct method of CVODES: after each stage's state Newton
 //!   iteration converges, the (linear) sensitivity stage equations are solved by iterating
-//!   with the *same* LU factors of I − hγJ ([`staggered`]);
+//!   with the *same* LU factors of I − hγJ (module `staggered`);
 //! - discretize-then-differentiate ([`Approach::DiscreteDual`]): the explicit integrator runs
 //!   on dual numbers, its steps chosen from the real parts. For explicit Runge–Kutta methods
 //!   this equals the sensitivity equations integrated with the same steps (internal
@@ -49,7 +49,10 @@ pub enum ErrorControl {
     /// State and sensitivities (default).
     #[default]
     Full,
-    /// The state only; sensitivities follow its steps.
+    /// The state only; sensitivities follow its steps. Those steps need not be stable for
+    /// the sensitivities: with a damped, sprung load (B_l = 5 N·m·s/rad, K_l = 100 N·m/rad)
+    /// at condition 9, rtol 1e-8, λ(p2, J1) reaches 1.4e9 in the last step against 1.8e4
+    /// from central differences. For comparisons on identical steps, not for results.
     StatesOnly,
 }
 
@@ -64,7 +67,7 @@ pub enum ErrorControl {
 pub enum RhsEvaluation {
     /// No matrices: one dual pass with x seeded by the sensitivities and the coefficients
     /// by unit directions gives every sensitivity derivative at once. The directions are
-    /// the active coefficients the parameters move (13 for the paper's 23 parameters),
+    /// the active coefficients the parameters move (12 or 13 for the paper's 23 parameters),
     /// mapped back to α by the chain rule ([`forward`]); for a few parameters that move
     /// more coefficients than they are, the parameters themselves. The default.
     #[default]
