@@ -3,8 +3,8 @@
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::style::{FONT, GREY, LABEL, TICK, TITLE, colour};
-use super::{Figure, Panel, PlotError, category_labels, colour_bar, record};
+use super::style::{FONT, LABEL, TICK, TITLE, colour};
+use super::{Figure, Panel, PlotError, category_labels, colour_bar, draw_legend, record};
 use crate::params::ParamId;
 use crate::study::Study;
 
@@ -90,13 +90,7 @@ pub fn index_bars<DB: DrawingBackend>(
             .label(label)
             .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 14, y + 6)], c.filled()));
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .label_font((FONT, TICK))
-        .background_style(WHITE.mix(0.9))
-        .border_style(GREY)
-        .draw()?;
+    draw_legend(&mut chart, SeriesLabelPosition::UpperRight, TICK)?;
     Ok(Figure {
         panels: vec![panel],
     })

@@ -102,6 +102,22 @@ impl Figure {
     }
 }
 
+/// The legend box of every figure: translucent white, grey border, labels at `font_px`.
+pub(crate) fn draw_legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    position: SeriesLabelPosition,
+    font_px: u32,
+) -> Result<(), PlotError> {
+    chart
+        .configure_series_labels()
+        .position(position)
+        .label_font((style::FONT, font_px))
+        .background_style(WHITE.mix(0.9))
+        .border_style(style::GREY)
+        .draw()?;
+    Ok(())
+}
+
 /// Builds a [`Series`] record from points, rejecting NaN and ∞.
 pub(crate) fn record(label: &str, pts: &[(f64, f64)]) -> Result<Series, PlotError> {
     if let Some(i) = pts
@@ -371,13 +387,7 @@ pub(crate) fn line_panel<DB: DrawingBackend>(
         }
     }
     if let Some(pos) = legend {
-        chart
-            .configure_series_labels()
-            .position(pos)
-            .label_font((style::FONT, tick_px))
-            .background_style(WHITE.mix(0.9))
-            .border_style(style::GREY)
-            .draw()?;
+        draw_legend(&mut chart, pos, tick_px)?;
     }
     Ok(Panel {
         title: title.to_string(),

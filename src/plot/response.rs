@@ -3,8 +3,8 @@
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::style::{FONT, GREY, LABEL, TICK, TITLE, colour};
-use super::{Figure, Panel, PlotError, category_labels, padded, record};
+use super::style::{FONT, LABEL, TICK, TITLE, colour};
+use super::{Figure, Panel, PlotError, category_labels, draw_legend, padded, record};
 use crate::error::Error;
 use crate::metrics::rise_time;
 use crate::study::Study;
@@ -141,13 +141,7 @@ pub fn step_responses<DB: DrawingBackend>(
                 chart.draw_series(std::iter::once(Circle::new((tr, y90), 5, c.filled())))?;
             }
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
-            .label_font((FONT, TICK))
-            .background_style(WHITE.mix(0.9))
-            .border_style(GREY)
-            .draw()?;
+        draw_legend(&mut chart, SeriesLabelPosition::LowerRight, TICK)?;
         fig.panels.push(panel);
     }
     Ok(fig)
@@ -279,13 +273,7 @@ pub fn rise_times<DB: DrawingBackend>(
                 Rectangle::new([(x, y - 6), (x + 14, y + 6)], BLACK.mix(0.35).filled())
             });
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .label_font((FONT, TICK))
-        .background_style(WHITE.mix(0.9))
-        .border_style(GREY)
-        .draw()?;
+    draw_legend(&mut chart, SeriesLabelPosition::UpperLeft, TICK)?;
     Ok(Figure {
         panels: vec![panel],
     })

@@ -6,7 +6,7 @@ use plotters::prelude::*;
 
 use super::index::viridis;
 use super::style::{FONT, GREY, LABEL, TICK, TITLE, colour};
-use super::{Curve, Figure, Panel, PlotError, colour_bar, line_panel, record};
+use super::{Curve, Figure, Panel, PlotError, colour_bar, draw_legend, line_panel, record};
 use crate::params::ParamId;
 use crate::sensitivity::second_order::pair_index;
 use crate::study::{ConditionRun, Study};
@@ -278,13 +278,7 @@ pub fn order_errors<DB: DrawingBackend>(
             .label(p.label())
             .legend(move |(x, y)| Circle::new((x + 8, y), r.min(6), col.filled()));
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .label_font((FONT, TICK))
-        .background_style(WHITE.mix(0.9))
-        .border_style(GREY)
-        .draw()?;
+    draw_legend(&mut chart, SeriesLabelPosition::UpperLeft, TICK)?;
     Ok(Figure {
         panels: vec![panel],
     })
