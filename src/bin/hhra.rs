@@ -123,7 +123,8 @@ struct SensitivityArgs {
     /// Relative perturbation δα/α for δx and I_E (eq. 22).
     #[arg(long, default_value_t = 0.1)]
     perturbation: f64,
-    /// Let only the state steer the step size (default: state and sensitivities).
+    /// Let only the state steer the step size (default: state and sensitivities). Faster,
+    /// but those steps need not be stable for the sensitivities: for comparisons only.
     #[arg(long)]
     states_only_error_control: bool,
     /// Output directory.
