@@ -39,7 +39,7 @@
 use std::cell::RefCell;
 
 use super::forward::ForwardSystem;
-use super::{Sensitivities, SensitivityOptions, first_order};
+use super::{RhsEvaluation, Sensitivities, SensitivityOptions, first_order};
 use crate::error::SolveError;
 use crate::model::{Model, N_STATES, check_stroke};
 use crate::params::ParamId;
@@ -254,18 +254,26 @@ pub fn second_order(
             Model::from_alpha(a, *model.aux(), model.condition(), model.law())
         };
         let (mp, mm) = (shifted(1.0), shifted(-1.0));
-        let mk = |m| {
+        let mk = |m, evaluation| {
             ForwardSystem::new(
                 m,
                 params,
                 abs_delta.clone(),
                 options.first.error_control,
-                options.first.evaluation,
+                evaluation,
             )
         };
-        let (plus, minus) = (mk(&mp), mk(&mm));
+        let (mut plus, mut minus) = (
+            mk(&mp, options.first.evaluation),
+            mk(&mm, options.first.evaluation),
+        );
+        if plus.sensitivity_len() != minus.sensitivity_len() {
+            // the two copies move different sets of active coefficients (a derivative
+            // ∂c/∂α that vanishes at one of them only): integrate both in α instead
+            plus = mk(&mp, RhsEvaluation::ColouredJacobians);
+            minus = mk(&mm, RhsEvaluation::ColouredJacobians);
+        }
         let c = plus.sensitivity_len();
-        debug_assert_eq!(c, minus.sensitivity_len());
         let first_scale = plus.scale();
         let mut scale: Vec<f64> = first_scale[..c].to_vec();
         scale.extend_from_slice(&first_scale[..c]);
