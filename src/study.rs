@@ -7,6 +7,7 @@ use crate::error::Error;
 use crate::metrics::StepMetrics;
 use crate::model::{Model, OrificeLaw};
 use crate::params::{ParamId, Params};
+pub use crate::sensitivity::resimulate_delta_phi2;
 use crate::sensitivity::second_order::{
     Check, SecondOrder, SecondOrderOptions, second_order, verify,
 };
@@ -75,31 +76,6 @@ pub struct Study {
     pub params: Params,
     /// One run per condition, in order.
     pub runs: Vec<ConditionRun>,
-}
-
-/// Re-simulates with α_param scaled by (1 + fraction) and returns δφ2 on the grid.
-pub fn resimulate_delta_phi2(
-    model: &Model,
-    nominal: &Solution,
-    param: ParamId,
-    fraction: f64,
-    options: &SensitivityOptions,
-) -> Result<Vec<f64>, Error> {
-    let mut alpha = *model.alpha();
-    alpha[param.index()] *= 1.0 + fraction;
-    let perturbed = Model::from_alpha(alpha, *model.aux(), model.condition(), model.law());
-    let s = solve(
-        &perturbed,
-        &perturbed.initial_state(),
-        &nominal.t,
-        options.method,
-        &options.solve,
-    )?;
-    Ok(s.component(0)
-        .iter()
-        .zip(nominal.component(0))
-        .map(|(a, b)| a - b)
-        .collect())
 }
 
 impl Study {

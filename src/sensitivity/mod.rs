@@ -38,7 +38,7 @@ mod staggered;
 use crate::error::SolveError;
 use crate::model::{Model, N_STATES};
 use crate::params::ParamId;
-use crate::solver::{Method, SolveOptions, Stats, solve_explicit};
+use crate::solver::{Method, Solution, SolveOptions, Stats, solve, solve_explicit};
 
 pub use forward::{DualSystem, ForwardSystem, active_jacobian};
 pub use jacobian::{ModelJacobians, Seeding};
@@ -194,6 +194,32 @@ impl Sensitivities {
             })
             .collect()
     }
+}
+
+/// Re-simulates with α_param scaled by (1 + fraction) and returns δφ2 = φ2(α + δα) − φ2(α)
+/// on the grid of `nominal` (the verification of section 4.2).
+pub fn resimulate_delta_phi2(
+    model: &Model,
+    nominal: &Solution,
+    param: ParamId,
+    fraction: f64,
+    options: &SensitivityOptions,
+) -> Result<Vec<f64>, SolveError> {
+    let mut alpha = *model.alpha();
+    alpha[param.index()] *= 1.0 + fraction;
+    let perturbed = Model::from_alpha(alpha, *model.aux(), model.condition(), model.law());
+    let s = solve(
+        &perturbed,
+        &perturbed.initial_state(),
+        &nominal.t,
+        options.method,
+        &options.solve,
+    )?;
+    Ok(s.component(0)
+        .iter()
+        .zip(nominal.component(0))
+        .map(|(a, b)| a - b)
+        .collect())
 }
 
 /// Solves the state and the sensitivities of `params` for `model` on `t_out`.

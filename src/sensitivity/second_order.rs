@@ -39,7 +39,7 @@
 use std::cell::RefCell;
 
 use super::forward::ForwardSystem;
-use super::{RhsEvaluation, Sensitivities, SensitivityOptions, first_order};
+use super::{RhsEvaluation, Sensitivities, SensitivityOptions, first_order, resimulate_delta_phi2};
 use crate::error::SolveError;
 use crate::model::{Model, N_STATES, check_stroke};
 use crate::params::ParamId;
@@ -408,7 +408,6 @@ pub fn verify(
         options.method,
         &options.solve,
     )?;
-    let phi = nominal.component(0);
     let mut out = Vec::new();
     for &p in params {
         let j = so.first.position(p).ok_or(SolveError::InvalidOption {
@@ -417,17 +416,7 @@ pub fn verify(
             allowed: "parameters of the second-order solve",
         })?;
         for &fraction in fractions {
-            let mut a = *model.alpha();
-            a[p.index()] *= 1.0 + fraction;
-            let m = Model::from_alpha(a, *model.aux(), model.condition(), model.law());
-            let s =
-                crate::solver::solve(&m, &m.initial_state(), t, options.method, &options.solve)?;
-            let direct: Vec<f64> = s
-                .component(0)
-                .iter()
-                .zip(&phi)
-                .map(|(x, y)| x - y)
-                .collect();
+            let direct = resimulate_delta_phi2(model, &nominal, p, fraction, options)?;
             let (first_order, second_order) = so.predict_single(j, fraction);
             let max = |pred: &[f64]| {
                 direct
