@@ -5,6 +5,7 @@ use std::fmt::Write as _;
 
 use crate::condition::Condition;
 use crate::params::{AuxId, ParamId, Params};
+use crate::sensitivity::Sensitivities;
 use crate::study::Study;
 
 /// Table 1 (and the auxiliary values) of a parameter set, with the paper's value beside.
@@ -99,11 +100,17 @@ pub fn ranking(study: &Study, condition: usize) -> String {
     else {
         return format!("condition {condition} is not in the study\n");
     };
-    let mut s = format!(
-        "{}\nrank  α     name        I_E [rad·s]   top / this\n",
-        r.condition.label()
-    );
-    for k in r.sensitivities.ranking() {
+    format!(
+        "{}\n{}",
+        r.condition.label(),
+        ranking_table(&r.sensitivities)
+    )
+}
+
+/// The ranking table of one sensitivity result: rank, α number, name, I_E, top / this.
+pub fn ranking_table(sensitivities: &Sensitivities) -> String {
+    let mut s = String::from("rank  α     name        I_E [rad·s]   top / this\n");
+    for k in sensitivities.ranking() {
         let _ = writeln!(
             s,
             "{:>4}  α{:<3} {:<10} {:>12.4e}  {:>11.3}",

@@ -317,20 +317,7 @@ fn sensitivity(args: &SensitivityArgs) -> Result<(), String> {
             s.stats.steps,
             s.stats.rhs_evals
         );
-        println!(
-            "{:>4}  {:<4} {:<9} {:>12}  {:>12}",
-            "rank", "α", "name", "I_E [rad·s]", "top / this"
-        );
-        for r in s.ranking() {
-            println!(
-                "{:>4}  α{:<3} {:<9} {:>12.4e}  {:>12.3}",
-                r.rank,
-                r.param.number(),
-                r.param.info().key,
-                r.ie,
-                r.ratio_to_top
-            );
-        }
+        print!("{}", hhra::tables::ranking_table(&s));
         rows.extend(indices_rows(c, &s));
         // first-order change of the 90% rise time for +δα: the crossing moves by
         // −δφ2(t_r)/φ̇2(t_r)
@@ -426,14 +413,7 @@ fn second_order(args: &SensitivityArgs) -> Result<(), String> {
         .map(|c| Model::new(&params, c, common.law()))
         .collect::<Result<Vec<_>, _>>()
         .map_err(|e| e.to_string())?;
-    let verified = [
-        ParamId::Ap,
-        ParamId::Kd,
-        ParamId::Ps,
-        ParamId::Omega,
-        ParamId::Zeta,
-        ParamId::Kp,
-    ];
+    let verified = hhra::study::VERIFIED_SECOND_ORDER;
     let mut indices = vec![format!("{INDICES_HEADER},ie_second_order_rad_s")];
     let mut summary = vec![
         "condition,param,fraction,max_error_first_rad,max_error_second_rad,int_error_first_rad_s,int_error_second_rad_s,int_abs_direct_rad_s"
@@ -468,7 +448,7 @@ fn second_order(args: &SensitivityArgs) -> Result<(), String> {
         for (row, ie2) in indices_rows(c, &so.first).into_iter().zip(&so.ie2) {
             indices.push(format!("{row},{ie2:e}"));
         }
-        let checks = verify(model, &so, &verified, &[0.1, -0.1, 0.2, -0.2], &first)
+        let checks = verify(model, &so, &verified, &hhra::study::FRACTIONS, &first)
             .map_err(|e| format!("{}: {e}", c.label()))?;
         let mut vrows =
             vec!["param,fraction,t_s,direct_rad,first_order_rad,second_order_rad".to_string()];
