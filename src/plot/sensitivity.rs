@@ -6,7 +6,7 @@ use plotters::prelude::*;
 use super::style::{FONT, GREY, LABEL, TICK, TITLE, colour};
 use super::{Curve, Figure, PlotError, line_panel};
 use crate::params::ParamId;
-use crate::study::Study;
+use crate::study::{ConditionRun, Study};
 
 /// SI unit of α_i (angles in radians, as the model uses them).
 fn si_unit(p: ParamId) -> &'static str {
@@ -15,6 +15,31 @@ fn si_unit(p: ParamId) -> &'static str {
         "-" => "1",
         u => u,
     }
+}
+
+/// The key of the amplitude colours in a figure's header: a line and "u = …°" per run,
+/// starting at `x0` and `spacing` apart, lines at height `y`; returns the x after the last.
+fn amplitude_key<DB: DrawingBackend>(
+    head: &DrawingArea<DB, Shift>,
+    runs: &[&ConditionRun],
+    x0: i32,
+    spacing: i32,
+    y: i32,
+) -> Result<i32, PlotError> {
+    let mut x = x0;
+    for (i, r) in runs.iter().enumerate() {
+        head.draw(&PathElement::new(
+            vec![(x, y), (x + 30, y)],
+            colour(i).stroke_width(3),
+        ))?;
+        head.draw(&Text::new(
+            format!("u = {}°", r.condition.amplitude_deg),
+            (x + 36, y - 9),
+            (FONT, LABEL),
+        ))?;
+        x += spacing;
+    }
+    Ok(x)
 }
 
 /// Fig. 7: λ_{1,i}(t) = ∂φ2/∂α_i for every parameter at one load (the paper shows no
@@ -37,18 +62,7 @@ pub fn sensitivity_functions<DB: DrawingBackend>(
         (12, 10),
         (FONT, TITLE),
     ))?;
-    for (i, r) in runs.iter().enumerate() {
-        let x = 980 + 130 * i as i32;
-        head.draw(&PathElement::new(
-            vec![(x, 22), (x + 30, 22)],
-            colour(i).stroke_width(3),
-        ))?;
-        head.draw(&Text::new(
-            format!("u = {}°", r.condition.amplitude_deg),
-            (x + 36, 13),
-            (FONT, LABEL),
-        ))?;
-    }
+    amplitude_key(&head, &runs, 980, 130, 22)?;
     let cells = body.split_evenly((6, 4));
     let mut fig = Figure::default();
     for (cell, p) in cells.iter().zip(ParamId::ALL) {
@@ -233,19 +247,7 @@ pub fn verification<DB: DrawingBackend>(
     let params: Vec<ParamId> = first.verification.iter().map(|v| v.param).collect();
     let (head, body) = area.split_vertically(40);
     // shared legend: colours are amplitudes, solid is re-simulated, dashed first order
-    let mut x = 20;
-    for (i, r) in runs.iter().enumerate() {
-        head.draw(&PathElement::new(
-            vec![(x, 20), (x + 30, 20)],
-            colour(i).stroke_width(3),
-        ))?;
-        head.draw(&Text::new(
-            format!("u = {}°", r.condition.amplitude_deg),
-            (x + 36, 11),
-            (FONT, LABEL),
-        ))?;
-        x += 140;
-    }
+    let x = amplitude_key(&head, &runs, 20, 140, 20)?;
     head.draw(&PathElement::new(
         vec![(x + 20, 20), (x + 50, 20)],
         BLACK.stroke_width(2),
