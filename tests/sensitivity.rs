@@ -488,56 +488,36 @@ fn active_coefficients_and_alpha_directions_agree() {
     // coefficients (B_l = K_l = 0 make B/A and C/A vanish): with the steps of the state
     // (StatesOnly) both discretize the same sensitivity equations and agree to round-off
     // (measured 1e-10 here, 6e-9 for the loaded set below).
-    let (m, t) = model(9);
-    let at = |error_control, evaluation| SensitivityOptions {
-        error_control,
-        evaluation,
-        ..options(Method::Dopri5, 1e-8)
-    };
-    let states = ErrorControl::StatesOnly;
-    let active = first_order(
-        &m,
-        &ParamId::ALL,
-        &t,
-        &at(states, RhsEvaluation::Directional),
-    );
-    let alpha = first_order(
-        &m,
-        &ParamId::ALL,
-        &t,
-        &at(states, RhsEvaluation::ColouredJacobians),
-    );
-    let (active, alpha) = (active.unwrap(), alpha.unwrap());
-    assert_eq!(active.stats.steps, alpha.stats.steps);
-    assert_same_sensitivities(&active, &alpha, 1e-9, "13 active directions, same steps");
     // A damped, sprung load moves B/A and C/A too: 14 directions at condition 1, where D/A
     // vanishes without load torque (at condition 9 this load makes the states-only steps
     // unstable for the sensitivities, see `ErrorControl::StatesOnly`).
     let loaded = Params::from_toml_str("B_l = 5.0\nK_l = 10.0\n").unwrap();
-    let c = Condition::table2(1).unwrap();
-    let m = Model::new(&loaded, &c, OrificeLaw::SignedRoot).unwrap();
-    let sys = ForwardSystem::new(
-        &m,
-        &ParamId::ALL,
-        vec![1.0; N_PARAMS],
-        ErrorControl::Full,
-        RhsEvaluation::Directional,
-    );
-    assert_eq!(sys.directions(), 14);
-    let t = c.output_times();
-    let active = first_order(
-        &m,
-        &ParamId::ALL,
-        &t,
-        &at(states, RhsEvaluation::Directional),
-    );
-    let alpha = first_order(
-        &m,
-        &ParamId::ALL,
-        &t,
-        &at(states, RhsEvaluation::ColouredJacobians),
-    );
-    let (active, alpha) = (active.unwrap(), alpha.unwrap());
-    assert_eq!(active.stats.steps, alpha.stats.steps);
-    assert_same_sensitivities(&active, &alpha, 1e-8, "14 active directions, same steps");
+    for (params, condition, directions, tol) in
+        [(Params::paper(), 9, 13, 1e-9), (loaded, 1, 14, 1e-8)]
+    {
+        let c = Condition::table2(condition).unwrap();
+        let m = Model::new(&params, &c, OrificeLaw::SignedRoot).unwrap();
+        let t = c.output_times();
+        let sys = ForwardSystem::new(
+            &m,
+            &ParamId::ALL,
+            vec![1.0; N_PARAMS],
+            ErrorControl::Full,
+            RhsEvaluation::Directional,
+        );
+        assert_eq!(sys.directions(), directions);
+        let run = |evaluation| {
+            let o = SensitivityOptions {
+                error_control: ErrorControl::StatesOnly,
+                evaluation,
+                ..options(Method::Dopri5, 1e-8)
+            };
+            first_order(&m, &ParamId::ALL, &t, &o).unwrap()
+        };
+        let active = run(RhsEvaluation::Directional);
+        let alpha = run(RhsEvaluation::ColouredJacobians);
+        assert_eq!(active.stats.steps, alpha.stats.steps);
+        let what = format!("{directions} active directions, same steps");
+        assert_same_sensitivities(&active, &alpha, tol, &what);
+    }
 }
