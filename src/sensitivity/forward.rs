@@ -65,11 +65,22 @@ pub(crate) fn augmented_scale(model: &Model, params: &[ParamId]) -> Vec<f64> {
     let xs = state_scale(model.coefficients().p_s);
     let mut s = xs.to_vec();
     for p in params {
-        let a = model.alpha()[p.index()].abs();
-        s.extend(xs.iter().map(|v| if a > 0.0 { v / a } else { *v }));
+        let a = model.alpha()[p.index()];
+        s.extend(xs.iter().map(|v| sensitivity_scale(*v, a)));
     }
     s.extend(std::iter::repeat_n(1.0, params.len()));
     s
+}
+
+/// The tolerance scale of ∂x_r/∂v for a coordinate of nominal value v: scale_r/|v|, so that
+/// the response to a 100% change is weighed like x_r (scale_r itself where v = 0).
+fn sensitivity_scale(state_scale: f64, nominal: f64) -> f64 {
+    let a = nominal.abs();
+    if a > 0.0 {
+        state_scale / a
+    } else {
+        state_scale
+    }
 }
 
 enum Evaluator {
@@ -176,14 +187,10 @@ impl<'a> ForwardSystem<'a> {
             }),
         };
         let k = directions.nominal.len();
-        // λ_rd weighed as in augmented_scale: scale_r/|v| for a direction of nominal v
         let xs = state_scale(model.coefficients().p_s);
         let mut scale = xs.to_vec();
         for s in xs {
-            scale.extend(directions.nominal.iter().map(|v| {
-                let a = v.abs();
-                if a > 0.0 { s / a } else { s }
-            }));
+            scale.extend(directions.nominal.iter().map(|v| sensitivity_scale(s, *v)));
         }
         scale.extend(std::iter::repeat_n(1.0, p));
         Self {
