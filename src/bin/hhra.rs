@@ -199,6 +199,15 @@ impl Common {
         }
     }
 
+    /// The model of `params` under each condition (validating both).
+    fn models(&self, params: &Params, conditions: &[Condition]) -> Result<Vec<Model>, String> {
+        conditions
+            .iter()
+            .map(|c| Model::new(params, c, self.law()))
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(|e| e.to_string())
+    }
+
     fn law(&self) -> OrificeLaw {
         match self.law {
             LawArg::SignedRoot => OrificeLaw::SignedRoot,
@@ -216,11 +225,7 @@ fn simulate(args: &SimulateArgs) -> Result<(), String> {
     let params = common.params().map_err(|e| e.to_string())?;
     let (conditions, all) = common.conditions()?;
     let options = SolveOptions::with_rtol(common.rtol.unwrap_or(1e-8));
-    let models = conditions
-        .iter()
-        .map(|c| Model::new(&params, c, common.law()))
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(|e| e.to_string())?;
+    let models = common.models(&params, &conditions)?;
     println!(
         "{:>9} {:>9} {:>9} {:>11} {:>10} {:>11} {:>12} {:>8} {:>9}",
         "condition",
@@ -299,11 +304,7 @@ fn sensitivity(args: &SensitivityArgs) -> Result<(), String> {
     let params = common.params().map_err(|e| e.to_string())?;
     let (conditions, _) = common.conditions()?;
     let options = args.options(1e-8);
-    let models = conditions
-        .iter()
-        .map(|c| Model::new(&params, c, common.law()))
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(|e| e.to_string())?;
+    let models = common.models(&params, &conditions)?;
     let mut rows = vec![INDICES_HEADER.to_string()];
     let mut rise = vec!["condition,index,name,delta_rise_time_ms".to_string()];
     for (i, (c, model)) in conditions.iter().zip(&models).enumerate() {
@@ -408,11 +409,7 @@ fn second_order(args: &SensitivityArgs) -> Result<(), String> {
         first: first.clone(),
         ..SecondOrderOptions::default()
     };
-    let models = conditions
-        .iter()
-        .map(|c| Model::new(&params, c, common.law()))
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(|e| e.to_string())?;
+    let models = common.models(&params, &conditions)?;
     let verified = hhra::study::VERIFIED_SECOND_ORDER;
     let mut indices = vec![format!("{INDICES_HEADER},ie_second_order_rad_s")];
     let mut summary = vec![
