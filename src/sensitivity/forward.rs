@@ -34,8 +34,6 @@ use crate::solver::OdeSystem;
 
 /// Directions of the directional evaluation in α: one per parameter.
 pub(crate) type Dual23 = DualSVec64<N_PARAMS>;
-/// Directions of the directional evaluation in the active coefficients.
-type Dual15 = DualSVec64<N_ACTIVE>;
 
 /// Coefficients with α_j seeded in direction j for the chosen parameters.
 pub(crate) fn seed_alpha(model: &Model, params: &[ParamId]) -> Coefficients<Dual23> {
@@ -86,7 +84,45 @@ fn sensitivity_scale(state_scale: f64, nominal: f64) -> f64 {
 enum Evaluator {
     Jacobians(Box<RefCell<ModelJacobians>>),
     Alpha(Box<Coefficients<Dual23>>),
-    Active(Box<Coefficients<Dual15>>),
+    /// Duals exactly as wide as the moved coefficients (12 or 13 for the paper's set):
+    /// the dual arithmetic costs per lane, so two idle lanes of 15 cost 9% of a solve.
+    Active(Box<dyn DirectionalRhs>),
+}
+
+/// The directional evaluation of eq. (20b) for coefficients seeded in K directions.
+trait DirectionalRhs {
+    fn eval(&self, x: &[f64], sens: &[f64], dx: &mut [f64], dsens: &mut [f64]);
+}
+
+impl<const N: usize> DirectionalRhs for Coefficients<DualSVec64<N>> {
+    fn eval(&self, x: &[f64], sens: &[f64], dx: &mut [f64], dsens: &mut [f64]) {
+        directional(self, x, sens, N, dx, dsens)
+    }
+}
+
+/// `c` with the coefficients `moved` (1 to 15 of them) seeded in directions 0, 1, …, as
+/// duals of exactly `moved.len()` directions.
+fn seed_active(c: &Coefficients<f64>, moved: &[usize]) -> Box<dyn DirectionalRhs> {
+    fn seeded<const N: usize>(c: &Coefficients<f64>, moved: &[usize]) -> Box<dyn DirectionalRhs> {
+        let nominal = c.active();
+        let s: [DualSVec64<N>; N_ACTIVE] = std::array::from_fn(|d| {
+            let v = DualSVec64::<N>::from_re(nominal[d]);
+            match moved.iter().position(|&m| m == d) {
+                Some(k) => v.derivative(k),
+                None => v,
+            }
+        });
+        Box::new(c.with_active(&s))
+    }
+    macro_rules! by_width {
+        ($($n:literal)*) => {
+            match moved.len() {
+                $($n => seeded::<$n>(c, moved),)*
+                k => unreachable!("{k} moved coefficients of {N_ACTIVE}"),
+            }
+        };
+    }
+    by_width!(1 2 3 4 5 6 7 8 9 10 11 12 13 14 15)
 }
 
 /// The integrated sensitivity directions, how λ is read from them, and each direction's
@@ -116,18 +152,11 @@ impl Directions {
         let moved: Vec<usize> = (0..N_ACTIVE)
             .filter(|&d| dc[d][..p].iter().any(|v| *v != 0.0))
             .collect();
-        if moved.len() >= p {
+        if moved.is_empty() || moved.len() >= p {
             return None;
         }
         let c = model.coefficients();
         let nominal = c.active();
-        let seeded: [Dual15; N_ACTIVE] = std::array::from_fn(|d| {
-            let v = Dual15::from_re(nominal[d]);
-            match moved.iter().position(|&m| m == d) {
-                Some(k) => v.derivative(k),
-                None => v,
-            }
-        });
         let map = (0..p)
             .map(|j| {
                 moved
@@ -139,7 +168,7 @@ impl Directions {
             })
             .collect();
         Some(Self {
-            evaluator: Evaluator::Active(Box::new(c.with_active(&seeded))),
+            evaluator: Evaluator::Active(seed_active(c, &moved)),
             map,
             nominal: moved.iter().map(|&d| nominal[d]).collect(),
         })
@@ -261,7 +290,7 @@ impl OdeSystem for ForwardSystem<'_> {
                 jac.sensitivity_rhs_state_major(sens, dsens);
             }
             Evaluator::Alpha(c) => directional(c, x, sens, k, dx, dsens),
-            Evaluator::Active(c) => directional(c, x, sens, k, dx, dsens),
+            Evaluator::Active(c) => c.eval(x, sens, dx, dsens),
         }
         for (j, (q, d)) in dq.iter_mut().zip(&self.delta).enumerate() {
             *q = self.lambda(y, 0, j).abs() * d;
