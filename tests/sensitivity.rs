@@ -110,6 +110,11 @@ fn every_method_and_approach_agrees_with_resimulation() {
             options(Method::Sdirk4, 1e-9),
             1e-4,
         ),
+        (
+            "auto (dopri5, then sdirk4 staggered)",
+            options(Method::Auto, 1e-9),
+            1e-4,
+        ),
         // RK4's fixed step cannot shrink at the Δ = 0 crossings, where ∂f/∂x ~ 1/√|Δ|, and
         // its sensitivities converge erratically there: for the indices at least 0.1 of the
         // top one the error is ≤ 1.2e-4 at steps of 4, 2 and 1 µs, but for the small ones
@@ -206,6 +211,32 @@ fn products_have_equal_relative_sensitivities() {
 }
 
 #[test]
+fn auto_agrees_with_dopri5_at_a_fraction_of_the_steps_over_a_long_horizon() {
+    // Over 2 s under load DOPRI5 spends ~90% of its steps on the stability-bound tail
+    // (the 2.6 kHz mode, amplitude below the tolerance); Auto hands it to SDIRK4 with the
+    // sensitivities staggered. Both against a tight DOPRI5 run.
+    let c = Condition::table2(9).unwrap().with_grid(2.0, 1e-3).unwrap();
+    let m = Model::new(&Params::paper(), &c, OrificeLaw::SignedRoot).unwrap();
+    let t = c.output_times();
+    let tight = first_order(&m, &ParamId::ALL, &t, &options(Method::Dopri5, 1e-11)).unwrap();
+    let dp = first_order(&m, &ParamId::ALL, &t, &options(Method::Dopri5, 1e-8)).unwrap();
+    let auto = first_order(&m, &ParamId::ALL, &t, &options(Method::Auto, 1e-8)).unwrap();
+    assert!(auto.stats.implicit_steps > 0, "{:?}", auto.stats);
+    assert!(
+        4 * auto.stats.steps < dp.stats.steps,
+        "auto {:?} vs dopri5 {:?}",
+        auto.stats,
+        dp.stats
+    );
+    let (e_dp, _) = worst_index_error(&dp, &tight, 1e-6);
+    let (e_auto, p) = worst_index_error(&auto, &tight, 1e-6);
+    assert!(
+        e_auto <= 1e-3 && e_auto <= 2.0 * e_dp,
+        "auto: I_E of {p:?} off by {e_auto:e} (dopri5: {e_dp:e})"
+    );
+}
+
+#[test]
 fn indices_do_not_depend_on_the_output_grid() {
     // The indices are quadratures on the integrators' own steps, and no method's steps
     // depend on the output grid (DOPRI5 and SDIRK4 interpolate between steps; RK4 splits
@@ -213,6 +244,7 @@ fn indices_do_not_depend_on_the_output_grid() {
     for (method, tol) in [
         (Method::Dopri5, 1e-12),
         (Method::Sdirk4, 1e-12),
+        (Method::Auto, 1e-12),
         (Method::Rk4 { step: 5e-6 }, 1e-12),
     ] {
         let c = Condition::table2(9).unwrap();

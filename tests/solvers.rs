@@ -109,7 +109,7 @@ fn adaptive_methods_meet_their_tolerance() {
     for n in [1, 9] {
         let (m, t) = model(n);
         let r = reference(&m, &t);
-        for method in [Method::Dopri5, Method::Sdirk4] {
+        for method in [Method::Dopri5, Method::Sdirk4, Method::Auto] {
             let mut last = f64::INFINITY;
             for rtol in [1e-6, 1e-8, 1e-10] {
                 let e = max_diff(&phi2(&m, &t, method, rtol), &r);
@@ -126,7 +126,7 @@ fn adaptive_methods_meet_their_tolerance() {
 }
 
 #[test]
-fn all_three_methods_agree_on_all_nine_conditions() {
+fn all_methods_agree_on_all_nine_conditions() {
     for n in 1..=9 {
         let (m, t) = model(n);
         let rk4 = phi2(
@@ -139,10 +139,12 @@ fn all_three_methods_agree_on_all_nine_conditions() {
         );
         let dp = phi2(&m, &t, Method::Dopri5, 1e-8);
         let sd = phi2(&m, &t, Method::Sdirk4, 1e-8);
+        let auto = phi2(&m, &t, Method::Auto, 1e-8);
         for (name, a, b) in [
             ("rk4–dopri5", &rk4, &dp),
             ("rk4–sdirk4", &rk4, &sd),
             ("dopri5–sdirk4", &dp, &sd),
+            ("dopri5–auto", &dp, &auto),
         ] {
             let d = max_diff(a, b);
             assert!(d < 1e-6, "condition {n}: {name} differ by {d:e} rad");
@@ -179,6 +181,8 @@ fn work_is_pinned() {
     assert_eq!(sd.jacobian_evals, sd.steps, "one Jacobian per step: {sd:?}");
     assert_eq!(sd.lu_factorizations, sd.steps + sd.rejected_steps, "{sd:?}");
     assert_eq!((sd.steps, sd.rejected_steps), (3905, 97), "{sd:?}");
+    let auto = stats(Method::Auto);
+    assert_eq!((auto.steps, auto.implicit_steps), (1679, 177), "{auto:?}");
     let rk = stats(Method::Rk4 {
         step: Method::RK4_DEFAULT_STEP,
     });
@@ -193,13 +197,38 @@ fn work_is_pinned() {
 }
 
 #[test]
+fn auto_hands_the_stability_bound_tail_to_sdirk4() {
+    // Under load DOPRI5's steps are bound by the barely damped hydraulic mode from about
+    // 20 ms on; Auto's SDIRK4 steps over it. Over a 2 s horizon that is most of the work.
+    let c = Condition::table2(9).unwrap().with_grid(2.0, 1e-3).unwrap();
+    let m = Model::new(&Params::paper(), &c, OrificeLaw::SignedRoot).unwrap();
+    let t = c.output_times();
+    let run = |method| solve(&m, &m.initial_state(), &t, method, &SolveOptions::default());
+    let (dp, auto) = (run(Method::Dopri5).unwrap(), run(Method::Auto).unwrap());
+    assert!(auto.stats.implicit_steps > 0, "{:?}", auto.stats);
+    assert!(
+        4 * auto.stats.steps < dp.stats.steps,
+        "auto {:?} vs dopri5 {:?}",
+        auto.stats,
+        dp.stats
+    );
+    let d = max_diff(&auto.component(0), &dp.component(0));
+    assert!(d < 1e-6, "auto and dopri5 differ by {d:e} rad");
+}
+
+#[test]
 fn an_end_stop_is_a_typed_error() {
     // 170° from φ20 = 14° exceeds φ2max = 178.5°: the piston runs into the end stop.
     let c = Condition::new(170.0, 0.0).unwrap();
     let p = Params::paper();
     assert!(c.validate_for(&p).is_err());
     let m = Model::from_alpha(p.alpha_si(), p.aux_si(), &c, OrificeLaw::SignedRoot);
-    for method in [Method::Rk4 { step: 1e-5 }, Method::Dopri5, Method::Sdirk4] {
+    for method in [
+        Method::Rk4 { step: 1e-5 },
+        Method::Dopri5,
+        Method::Sdirk4,
+        Method::Auto,
+    ] {
         match solve(
             &m,
             &m.initial_state(),

@@ -64,6 +64,7 @@ enum MethodArg {
     Rk4,
     Dopri5,
     Sdirk4,
+    Auto,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -87,9 +88,9 @@ struct Common {
     /// Load torque in N·m (a user condition).
     #[arg(long, requires = "amplitude_deg", allow_negative_numbers = true)]
     load_nm: Option<f64>,
-    /// Integration method.
-    #[arg(long, value_enum, default_value = "dopri5")]
-    method: MethodArg,
+    /// Integration method [default: auto for sensitivity, dopri5 otherwise].
+    #[arg(long, value_enum)]
+    method: Option<MethodArg>,
     /// Relative tolerance of the adaptive methods [default: 1e-8; 1e-10 for second-order].
     #[arg(long)]
     rtol: Option<f64>,
@@ -133,11 +134,12 @@ struct SensitivityArgs {
 }
 
 impl SensitivityArgs {
-    /// The sensitivity options asked for, with `rtol` unless --rtol was given.
-    fn options(&self, rtol: f64) -> hhra::sensitivity::SensitivityOptions {
+    /// The sensitivity options asked for, with `rtol` and `method` unless --rtol and
+    /// --method were given.
+    fn options(&self, rtol: f64, method: Method) -> hhra::sensitivity::SensitivityOptions {
         use hhra::sensitivity::{ErrorControl, SensitivityOptions};
         SensitivityOptions {
-            method: self.common.method(),
+            method: self.common.method(method),
             solve: SolveOptions::with_rtol(self.common.rtol.unwrap_or(rtol)),
             perturbation: self.perturbation,
             error_control: if self.states_only_error_control {
@@ -189,13 +191,16 @@ impl Common {
         }
     }
 
-    fn method(&self) -> Method {
+    /// The method asked for, or the command's `default`.
+    fn method(&self, default: Method) -> Method {
         match self.method {
-            MethodArg::Rk4 => Method::Rk4 {
+            None => default,
+            Some(MethodArg::Rk4) => Method::Rk4 {
                 step: self.rk4_step,
             },
-            MethodArg::Dopri5 => Method::Dopri5,
-            MethodArg::Sdirk4 => Method::Sdirk4,
+            Some(MethodArg::Dopri5) => Method::Dopri5,
+            Some(MethodArg::Sdirk4) => Method::Sdirk4,
+            Some(MethodArg::Auto) => Method::Auto,
         }
     }
 
@@ -244,7 +249,7 @@ fn simulate(args: &SimulateArgs) -> Result<(), String> {
             model,
             &model.initial_state(),
             &c.output_times(),
-            common.method(),
+            common.method(Method::Dopri5),
             &options,
         )
         .map_err(|e| format!("{}: {e}", c.label()))?;
@@ -303,7 +308,7 @@ fn sensitivity(args: &SensitivityArgs) -> Result<(), String> {
     let common = &args.common;
     let params = common.params().map_err(|e| e.to_string())?;
     let (conditions, _) = common.conditions()?;
-    let options = args.options(1e-8);
+    let options = args.options(1e-8, Method::Auto);
     let models = common.models(&params, &conditions)?;
     let mut rows = vec![INDICES_HEADER.to_string()];
     let mut rise = vec!["condition,index,name,delta_rise_time_ms".to_string()];
@@ -404,7 +409,7 @@ fn second_order(args: &SensitivityArgs) -> Result<(), String> {
     let common = &args.common;
     let params = common.params().map_err(|e| e.to_string())?;
     let (conditions, _) = common.conditions()?;
-    let first = args.options(1e-10);
+    let first = args.options(1e-10, Method::Dopri5);
     let options = SecondOrderOptions {
         first: first.clone(),
         ..SecondOrderOptions::default()

@@ -255,6 +255,18 @@ impl<'a> ForwardSystem<'a> {
         N_STATES * (1 + self.k)
     }
 
+    /// The model.
+    pub fn model(&self) -> &'a Model {
+        self.model
+    }
+
+    /// The integrands |λ_{1,j}| |δα_j| of the index quadratures at an augmented state `y`.
+    pub fn index_rates(&self, y: &[f64], dq: &mut [f64]) {
+        for (j, (q, d)) in dq.iter_mut().zip(&self.delta).enumerate() {
+            *q = self.lambda(y, 0, j).abs() * d;
+        }
+    }
+
     /// λ_{r,j} = ∂x_r/∂α_j from an augmented state `y`.
     #[inline]
     pub fn lambda(&self, y: &[f64], r: usize, j: usize) -> f64 {
@@ -292,9 +304,7 @@ impl OdeSystem for ForwardSystem<'_> {
             Evaluator::Alpha(c) => directional(c, x, sens, k, dx, dsens),
             Evaluator::Active(c) => c.eval(x, sens, dx, dsens),
         }
-        for (j, (q, d)) in dq.iter_mut().zip(&self.delta).enumerate() {
-            *q = self.lambda(y, 0, j).abs() * d;
-        }
+        self.index_rates(y, dq);
     }
 
     fn check_state(&self, t: f64, y: &[f64]) -> Result<(), crate::error::SolveError> {

@@ -29,6 +29,7 @@
 //! (worst relative I_E error 5.4e-1 against 5.4e-4 with full control), so full control is
 //! the default.
 
+mod auto;
 pub mod finite_difference;
 pub mod forward;
 pub mod jacobian;
@@ -92,7 +93,8 @@ pub enum Approach {
 /// Options of a sensitivity solve.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SensitivityOptions {
-    /// Integration method (default: DOPRI5).
+    /// Integration method (default: [`Method::Auto`], DOPRI5 then SDIRK4 where DOPRI5's
+    /// steps become stability-bound; module `auto`).
     pub method: Method,
     /// Solver options (default: rtol 1e-8).
     pub solve: SolveOptions,
@@ -109,7 +111,7 @@ pub struct SensitivityOptions {
 impl Default for SensitivityOptions {
     fn default() -> Self {
         Self {
-            method: Method::Dopri5,
+            method: Method::Auto,
             solve: SolveOptions::default(),
             perturbation: 0.1,
             error_control: ErrorControl::Full,
@@ -243,7 +245,7 @@ pub fn first_order(
     let abs_delta: Vec<f64> = delta.iter().map(|d| d.abs()).collect();
     let p = params.len();
     let (x, lambda, ie, stats) = match (options.approach, options.method) {
-        (Approach::DiscreteDual, Method::Sdirk4) => {
+        (Approach::DiscreteDual, Method::Sdirk4 | Method::Auto) => {
             return Err(SolveError::InvalidOption {
                 field: "method",
                 value: f64::NAN,
@@ -284,7 +286,10 @@ pub fn first_order(
                 options.error_control,
                 options.evaluation,
             );
-            let sol = solve_explicit(&sys, &sys.initial_state(), t_out, method, &options.solve)?;
+            let sol = match method {
+                Method::Auto => auto::solve(&sys, t_out, &options.solve)?,
+                _ => solve_explicit(&sys, &sys.initial_state(), t_out, method, &options.solve)?,
+            };
             let n = sol.dim;
             let at = |k: usize| &sol.y[k * n..(k + 1) * n];
             let x = (0..t_out.len())

@@ -48,7 +48,9 @@ use crate::solver::{Method, OdeSystem, Stats, solve_explicit};
 /// Options of a second-order solve.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SecondOrderOptions {
-    /// The first-order options (method, tolerance, perturbation for the indices).
+    /// The first-order options (method, tolerance, perturbation for the indices). The
+    /// Hessian columns are explicit: RK4 or DOPRI5 (default), not SDIRK4 or Auto, whose
+    /// implicit stages are written for one first-order system, not the columns' pairs.
     pub first: SensitivityOptions,
     /// Relative difference step η of the Hessian columns (default 1e-3).
     pub step: f64,
@@ -58,6 +60,7 @@ impl Default for SecondOrderOptions {
     fn default() -> Self {
         Self {
             first: SensitivityOptions {
+                method: Method::Dopri5,
                 solve: crate::solver::SolveOptions::with_rtol(1e-10),
                 ..SensitivityOptions::default()
             },
@@ -229,7 +232,7 @@ pub fn second_order(
             allowed: "(0, 0.1), relative",
         });
     }
-    if matches!(options.first.method, Method::Sdirk4) {
+    if matches!(options.first.method, Method::Sdirk4 | Method::Auto) {
         return Err(SolveError::InvalidOption {
             field: "method",
             value: f64::NAN,

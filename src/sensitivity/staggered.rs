@@ -16,7 +16,7 @@ use crate::error::SolveError;
 use crate::model::{Model, N_STATES};
 use crate::params::ParamId;
 use crate::solver::sdirk4::{A, B, B_HAT, GAMMA, StageExtension, hermite, integrate_with};
-use crate::solver::{NewtonMatrix, Output, Stats, check_inputs};
+use crate::solver::{Output, SparseNewton, Stats, check_inputs};
 
 const MAX_ITERATIONS: usize = 10;
 
@@ -66,14 +66,14 @@ impl Staggered {
     }
 }
 
-impl StageExtension for Staggered {
+impl<'m> StageExtension<SparseNewton<'m, Model>> for Staggered {
     fn stage(
         &mut self,
         i: usize,
         _t_stage: f64,
         h: f64,
         y_stage: &[f64],
-        newton: &mut NewtonMatrix,
+        newton: &mut SparseNewton<'m, Model>,
         stats: &mut Stats,
     ) -> bool {
         let hg = h * GAMMA;
@@ -97,7 +97,7 @@ impl StageExtension for Staggered {
         let mut prev = f64::INFINITY;
         for _ in 0..MAX_ITERATIONS {
             self.residual(hg, &lam);
-            newton.solve_columns_in_place(&mut self.r, self.p);
+            newton.matrix().solve_columns_in_place(&mut self.r, self.p);
             stats.lu_solves += 1;
             for (l, r) in lam.iter_mut().zip(&self.r) {
                 *l += r;
@@ -130,7 +130,7 @@ impl StageExtension for Staggered {
         converged
     }
 
-    fn error(&mut self, h: f64, newton: &mut NewtonMatrix, stats: &mut Stats) -> f64 {
+    fn error(&mut self, h: f64, newton: &mut SparseNewton<'m, Model>, stats: &mut Stats) -> f64 {
         if !self.controlled {
             return 0.0;
         }
@@ -140,7 +140,7 @@ impl StageExtension for Staggered {
                     .map(|i| (B[i] - B_HAT[i]) * self.k[i][q])
                     .sum::<f64>();
         }
-        newton.solve_columns_in_place(&mut self.r, self.p);
+        newton.matrix().solve_columns_in_place(&mut self.r, self.p);
         stats.lu_solves += 1;
         self.weighted_norm(&self.r, &self.stage[4])
     }
@@ -220,12 +220,15 @@ pub(super) fn solve(
     out.push(&model.initial_state());
     let stats = integrate_with(
         model,
+        &mut SparseNewton::new(model),
         &model.initial_state(),
         t_out,
         &options.solve,
         &mut out,
         &mut ext,
-    )?;
+        None,
+    )?
+    .0;
     // interleave into the augmented layout [x, λ, q] per output time
     let n = N_STATES + m + p;
     let mut y = Vec::with_capacity(n * t_out.len());

@@ -2,7 +2,9 @@
 //! (Hairer, Nørsett & Wanner, Solving ODEs I, II.5 and II.6; the coefficients are those of
 //! their code DOPRI5).
 
-use super::{OdeSystem, Output, SolveOptions, Stats, Tolerances, check_state, initial_step};
+use super::{
+    Handover, OdeSystem, Output, SolveOptions, Stats, Tolerances, check_state, initial_step,
+};
 use crate::error::SolveError;
 use crate::model::Scalar;
 
@@ -61,6 +63,20 @@ const D: [f64; 7] = [
 const SAFETY: f64 = 0.9;
 const BETA: f64 = 0.04;
 
+/// Stiffness test, after Hairer & Wanner II, IV.2 (their DOPRI5): h·ρ with
+/// ρ = ‖f(y_{n+1}) − f(Y_6)‖/‖y_{n+1} − Y_6‖, the dominant eigenvalue as the last two
+/// stages (both at t_n + h) see it, tested every [`STIFF_EVERY`] accepted steps. Hairer
+/// switches when h·ρ > 3.25 (the real-axis stability limit) holds 15 times; the HHRA's
+/// stiff mode is a barely damped oscillation near the imaginary axis, where DOPRI5's steps
+/// stall at h·ρ ≈ 1.5-2 and single estimates scatter widely (a tenth of them are below 0.4
+/// in the stability-bound tail, a fifth above 1.5 in the no-load transient). So the test is
+/// on a running mean: h·ρ (capped at 4) averaged with weight 1/8 over the tests, and the
+/// steps are called stability-bound once that mean exceeds [`STIFF_H_RHO`] after at least
+/// [`STIFF_TESTS`] tests.
+const STIFF_H_RHO: f64 = 1.2;
+const STIFF_EVERY: usize = 4;
+pub(crate) const STIFF_TESTS: usize = 16;
+
 pub(super) fn integrate<T: Scalar>(
     system: &impl OdeSystem<T>,
     y0: &[T],
@@ -68,6 +84,19 @@ pub(super) fn integrate<T: Scalar>(
     options: &SolveOptions,
     out: &mut Output<T>,
 ) -> Result<Stats, SolveError> {
+    integrate_until_stiff(system, y0, t_out, options, out, None).map(|(stats, _)| stats)
+}
+
+/// DOPRI5 to the end, or with `stop_when_stiff = Some(n)` until the stiffness test holds
+/// after at least n (≥ [`STIFF_TESTS`]) tests.
+pub(crate) fn integrate_until_stiff<T: Scalar>(
+    system: &impl OdeSystem<T>,
+    y0: &[T],
+    t_out: &[f64],
+    options: &SolveOptions,
+    out: &mut Output<T>,
+    stop_when_stiff: Option<usize>,
+) -> Result<(Stats, Option<Handover<T>>), SolveError> {
     let n = system.dim();
     let tol = Tolerances::new(system, options);
     let mut stats = Stats::default();
@@ -84,6 +113,13 @@ pub(super) fn integrate<T: Scalar>(
         .min(h_max);
     let (mut y1, mut tmp, mut err) = (vec![T::zero(); n], vec![T::zero(); n], vec![T::zero(); n]);
     let zeros = vec![T::zero(); n];
+    let mut y_stage6 = if stop_when_stiff.is_some() {
+        vec![T::zero(); n]
+    } else {
+        Vec::new()
+    };
+    let (mut h_rho_mean, mut tests) = (0.0_f64, 0usize);
+    let mut stiff = false;
     let mut fac_old = 1e-4_f64;
     let mut next_out = 1;
     let mut last_rejected = false;
@@ -107,6 +143,8 @@ pub(super) fn integrate<T: Scalar>(
             combine(&mut tmp, &y, done, &A[s][..s], h);
             if s == 6 {
                 y1.copy_from_slice(&tmp);
+            } else if s == 5 && stop_when_stiff.is_some() {
+                y_stage6.copy_from_slice(&tmp);
             }
             system.rhs(t + C[s] * h, &tmp, &mut rest[0]);
         }
@@ -127,6 +165,14 @@ pub(super) fn integrate<T: Scalar>(
             fac_old = e.max(1e-4);
             let t_new = if last { t_end } else { t + h };
             check_state(system, t_new, &y1)?;
+            if let Some(min_tests) = stop_when_stiff
+                && stats.steps % STIFF_EVERY == 0
+            {
+                let h_rho = h * tol.ratio(&k[6], &k[5], &y1, &y_stage6, &y);
+                h_rho_mean += (h_rho.min(4.0) - h_rho_mean) / 8.0;
+                tests += 1;
+                stiff = tests >= min_tests.max(STIFF_TESTS) && h_rho_mean > STIFF_H_RHO;
+            }
             // dense output for every output time in (t, t_new]
             while next_out < t_out.len() && t_out[next_out] <= t_new {
                 let to = t_out[next_out];
@@ -157,13 +203,17 @@ pub(super) fn integrate<T: Scalar>(
             }
             last_rejected = false;
             h = h_new;
+            if stiff && next_out < t_out.len() {
+                let handover = Handover { t, y, h, next_out };
+                return Ok((stats, Some(handover)));
+            }
         } else {
             stats.rejected_steps += 1;
             h /= (fac11 / SAFETY).min(5.0);
             last_rejected = true;
         }
     }
-    Ok(stats)
+    Ok((stats, None))
 }
 
 /// out = y + h Σ_j w_j k_j over the stages with non-zero weight, in one pass.

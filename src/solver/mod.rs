@@ -30,7 +30,7 @@
 //! A solve that cannot meet its tolerance returns a [`SolveError`] naming the reason and
 //! the time reached; a non-finite state is an error, never an output.
 
-mod dopri5;
+pub(crate) mod dopri5;
 mod rk4;
 pub(crate) mod sdirk4;
 mod sparse_lu;
@@ -81,6 +81,55 @@ pub trait ImplicitSystem: OdeSystem<f64> {
     fn jacobian(&self, t: f64, y: &[f64], values: &mut [f64]);
 }
 
+/// The linear algebra of an implicit method: ∂f/∂y at a point, and solves with the Newton
+/// matrix I − hγ·∂f/∂y. [`SparseNewton`] does it for any [`ImplicitSystem`] with `faer`;
+/// a system with more structure can do it cheaper (the sensitivity systems do, blockwise).
+pub trait NewtonSolve {
+    /// Evaluates J = ∂f/∂y at (t, y) and keeps it.
+    fn jacobian(&mut self, t: f64, y: &[f64]);
+    /// Factorizes I − hγJ with the kept J; `false` if it is singular.
+    fn factorize(&mut self, h_gamma: f64) -> bool;
+    /// v ← (I − hγJ)⁻¹ v with the latest factorization.
+    fn solve_in_place(&mut self, v: &mut [f64]);
+}
+
+/// [`NewtonSolve`] of an [`ImplicitSystem`]: its Jacobian pattern and values as a `faer`
+/// sparse [`NewtonMatrix`].
+pub struct SparseNewton<'a, S> {
+    system: &'a S,
+    jacobian: Vec<f64>,
+    matrix: NewtonMatrix,
+}
+
+impl<'a, S: ImplicitSystem> SparseNewton<'a, S> {
+    /// The Newton matrix on the system's pattern (symbolic LU computed here, once).
+    pub fn new(system: &'a S) -> Self {
+        let pattern = system.jacobian_pattern();
+        Self {
+            system,
+            jacobian: vec![0.0; pattern.len()],
+            matrix: NewtonMatrix::new(system.dim(), &pattern),
+        }
+    }
+
+    /// The factorized matrix, for multi-column solves.
+    pub(crate) fn matrix(&mut self) -> &mut NewtonMatrix {
+        &mut self.matrix
+    }
+}
+
+impl<S: ImplicitSystem> NewtonSolve for SparseNewton<'_, S> {
+    fn jacobian(&mut self, t: f64, y: &[f64]) {
+        self.system.jacobian(t, y, &mut self.jacobian);
+    }
+    fn factorize(&mut self, h_gamma: f64) -> bool {
+        self.matrix.factorize(&self.jacobian, h_gamma)
+    }
+    fn solve_in_place(&mut self, v: &mut [f64]) {
+        self.matrix.solve_in_place(v);
+    }
+}
+
 /// The integration method.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Method {
@@ -93,6 +142,9 @@ pub enum Method {
     Dopri5,
     /// L-stable SDIRK 4(3), adaptive, sparse Newton.
     Sdirk4,
+    /// DOPRI5 while its steps are set by accuracy, SDIRK4 from where they are set by
+    /// stability (stiffness detected) to the end.
+    Auto,
 }
 
 impl Method {
@@ -107,6 +159,7 @@ impl Method {
             Method::Rk4 { .. } => "rk4",
             Method::Dopri5 => "dopri5",
             Method::Sdirk4 => "sdirk4",
+            Method::Auto => "auto",
         }
     }
 
@@ -116,6 +169,7 @@ impl Method {
             "rk4" => Some(Method::Rk4 { step: rk4_step }),
             "dopri5" => Some(Method::Dopri5),
             "sdirk4" => Some(Method::Sdirk4),
+            "auto" => Some(Method::Auto),
             _ => None,
         }
     }
@@ -175,6 +229,9 @@ pub struct Stats {
     pub lu_solves: usize,
     /// Newton iterations.
     pub newton_iterations: usize,
+    /// Accepted steps of the implicit method (all of them for SDIRK4, those after the
+    /// switch for [`Method::Auto`]).
+    pub implicit_steps: usize,
 }
 
 impl std::ops::AddAssign for Stats {
@@ -186,6 +243,7 @@ impl std::ops::AddAssign for Stats {
         self.lu_factorizations += s.lu_factorizations;
         self.lu_solves += s.lu_solves;
         self.newton_iterations += s.newton_iterations;
+        self.implicit_steps += s.implicit_steps;
     }
 }
 
@@ -230,25 +288,162 @@ pub fn solve(
     options: &SolveOptions,
 ) -> Result<Solution, SolveError> {
     match method {
-        Method::Sdirk4 => {
-            check_inputs(system, y0, t_out, method, options)?;
-            let mut out = Output::new(system.dim(), t_out.len());
-            out.push(y0);
-            let stats = sdirk4::integrate(system, y0, t_out, options, &mut out)?;
-            Ok(Solution {
-                t: t_out.to_vec(),
-                y: out.y,
-                dim: system.dim(),
-                stats,
-            })
-        }
+        Method::Sdirk4 | Method::Auto => solve_implicit(
+            system,
+            &mut SparseNewton::new(system),
+            y0,
+            t_out,
+            method,
+            options,
+        ),
         _ => solve_explicit(system, y0, t_out, method, options),
     }
 }
 
+/// [`solve`] with SDIRK4 or [`Method::Auto`] and the Newton matrices of `newton`.
+pub fn solve_implicit<N: NewtonSolve>(
+    system: &impl OdeSystem,
+    newton: &mut N,
+    y0: &[f64],
+    t_out: &[f64],
+    method: Method,
+    options: &SolveOptions,
+) -> Result<Solution, SolveError> {
+    check_inputs(system, y0, t_out, method, options)?;
+    let mut out = Output::new(system.dim(), t_out.len());
+    out.push(y0);
+    let stats = match method {
+        Method::Sdirk4 => {
+            sdirk4::integrate_with(system, newton, y0, t_out, options, &mut out, &mut (), None)?.0
+        }
+        Method::Auto => {
+            let mut phase = SdirkPhase { system, newton };
+            integrate_auto(system, &mut phase, y0, t_out, options, &mut out)?
+        }
+        _ => {
+            return Err(SolveError::InvalidOption {
+                field: "method",
+                value: f64::NAN,
+                allowed: "sdirk4 or auto (rk4 and dopri5 are explicit)",
+            });
+        }
+    };
+    Ok(Solution {
+        t: t_out.to_vec(),
+        y: out.y,
+        dim: system.dim(),
+        stats,
+    })
+}
+
+/// Where one method stopped and the next takes over ([`Method::Auto`]).
+pub(crate) struct Handover<T> {
+    pub(crate) t: f64,
+    pub(crate) y: Vec<T>,
+    /// The next step to try.
+    pub(crate) h: f64,
+    /// Index (into the phase's output times) of the first output not yet written.
+    pub(crate) next_out: usize,
+}
+
+/// An implicit phase of [`Method::Auto`]: integrates from `y` at `t_out[0]`, writing the
+/// outputs, until the end or, once its steps stay below `stop_below`, a handover back.
+pub(crate) trait ImplicitPhase {
+    fn run(
+        &mut self,
+        y: &[f64],
+        t_out: &[f64],
+        options: &SolveOptions,
+        out: &mut Output<f64>,
+        stop_below: f64,
+    ) -> Result<(Stats, Option<Handover<f64>>), SolveError>;
+}
+
+/// SDIRK4 on the system itself.
+struct SdirkPhase<'a, S, N> {
+    system: &'a S,
+    newton: &'a mut N,
+}
+
+impl<S: OdeSystem, N: NewtonSolve> ImplicitPhase for SdirkPhase<'_, S, N> {
+    fn run(
+        &mut self,
+        y: &[f64],
+        t_out: &[f64],
+        options: &SolveOptions,
+        out: &mut Output<f64>,
+        stop_below: f64,
+    ) -> Result<(Stats, Option<Handover<f64>>), SolveError> {
+        let (system, newton) = (self.system, &mut *self.newton);
+        sdirk4::integrate_with(
+            system,
+            newton,
+            y,
+            t_out,
+            options,
+            out,
+            &mut (),
+            Some(stop_below),
+        )
+    }
+}
+
+/// SDIRK4 pays where its steps are several times DOPRI5's: an SDIRK4 step costs five
+/// stages with Newton iterations. It hands back below this many DOPRI5 steps (the last
+/// one before the switch).
+const SWITCH_BACK: f64 = 1.0;
+
+/// [`Method::Auto`]: DOPRI5 until its stiffness test holds, then `implicit` from there
+/// (with DOPRI5's next step as its first) until the end or until its steps shrink below
+/// [`SWITCH_BACK`] of DOPRI5's, then DOPRI5 again, and so on. Each hand-back doubles the
+/// stiffness tests DOPRI5 needs before it switches again: where the implicit method is
+/// accuracy-bound too (tight tolerances: SDIRK4 is of order 4), the switching dies out.
+pub(crate) fn integrate_auto(
+    system: &impl OdeSystem,
+    implicit: &mut impl ImplicitPhase,
+    y0: &[f64],
+    t_out: &[f64],
+    options: &SolveOptions,
+    out: &mut Output<f64>,
+) -> Result<Stats, SolveError> {
+    let rest = |times: &[f64], t: f64, next_out: usize| {
+        let mut r = Vec::with_capacity(times.len() - next_out + 1);
+        r.push(t);
+        r.extend_from_slice(&times[next_out..]);
+        r
+    };
+    let mut stats = Stats::default();
+    let (mut times, mut y) = (t_out.to_vec(), y0.to_vec());
+    let mut h = options.initial_step;
+    let mut min_tests = dopri5::STIFF_TESTS;
+    loop {
+        let phase_options = |h: Option<f64>, stats: &Stats| SolveOptions {
+            initial_step: h,
+            max_steps: options.max_steps.saturating_sub(stats.steps),
+            ..options.clone()
+        };
+        let explicit = phase_options(h, &stats);
+        let stop = Some(min_tests);
+        let (s, stiff) = dopri5::integrate_until_stiff(system, &y, &times, &explicit, out, stop)?;
+        stats += s;
+        let Some(stiff) = stiff else { break };
+        times = rest(&times, stiff.t, stiff.next_out);
+        let implicit_options = phase_options(Some(stiff.h), &stats);
+        let stop_below = SWITCH_BACK * stiff.h;
+        let (s, back) = implicit.run(&stiff.y, &times, &implicit_options, out, stop_below)?;
+        stats += s;
+        let Some(back) = back else { break };
+        times = rest(&times, back.t, back.next_out);
+        (y, h) = (back.y, Some(back.h));
+        min_tests = min_tests.saturating_mul(2);
+    }
+    Ok(stats)
+}
+
 /// [`solve`] with an explicit method, over any number type: with dual numbers this is
 /// discretize-then-differentiate (the step-size control looks at real parts only).
-/// [`Method::Sdirk4`] is refused here, as it needs [`ImplicitSystem`].
+/// [`Method::Sdirk4`] and [`Method::Auto`] are refused here: they need Newton matrices
+/// ([`solve_implicit`]).
 pub fn solve_explicit<T: Scalar>(
     system: &impl OdeSystem<T>,
     y0: &[T],
@@ -262,11 +457,11 @@ pub fn solve_explicit<T: Scalar>(
     let stats = match method {
         Method::Rk4 { step } => rk4::integrate(system, y0, t_out, step, options, &mut out)?,
         Method::Dopri5 => dopri5::integrate(system, y0, t_out, options, &mut out)?,
-        Method::Sdirk4 => {
+        Method::Sdirk4 | Method::Auto => {
             return Err(SolveError::InvalidOption {
                 field: "method",
                 value: f64::NAN,
-                allowed: "rk4 or dopri5 (sdirk4 needs an ImplicitSystem)",
+                allowed: "rk4 or dopri5 (sdirk4 and auto need Newton matrices)",
             });
         }
     };
@@ -392,6 +587,20 @@ impl Tolerances {
             })
             .sum();
         (sum / self.atol.len() as f64).sqrt()
+    }
+}
+
+impl Tolerances {
+    /// ‖a − b‖/‖c − d‖ in the tolerance-weighted norm at the states `y0`, `c` (real parts of
+    /// the controlled components; 0 where ‖c − d‖ vanishes).
+    pub(crate) fn ratio<T: Scalar>(&self, a: &[T], b: &[T], c: &[T], d: &[T], y0: &[T]) -> f64 {
+        let (mut num, mut den) = (0.0, 0.0);
+        for i in 0..self.atol.len() {
+            let w = self.atol[i] + self.rtol * y0[i].re().abs().max(c[i].re().abs());
+            num += ((a[i].re() - b[i].re()) / w).powi(2);
+            den += ((c[i].re() - d[i].re()) / w).powi(2);
+        }
+        if den > 0.0 { (num / den).sqrt() } else { 0.0 }
     }
 }
 

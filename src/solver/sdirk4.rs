@@ -9,7 +9,7 @@
 //! cubic Hermite interpolation (order 3), so the steps do not depend on the output grid.
 
 use super::{
-    ImplicitSystem, NewtonMatrix, Output, SolveOptions, Stats, Tolerances, check_state,
+    Handover, NewtonSolve, OdeSystem, Output, SolveOptions, Stats, Tolerances, check_state,
     initial_step,
 };
 use crate::error::SolveError;
@@ -33,10 +33,12 @@ pub(crate) const B_HAT: [f64; 5] = [59.0 / 48.0, -17.0 / 96.0, 225.0 / 32.0, -85
 
 const MAX_NEWTON: usize = 8;
 const SAFETY: f64 = 0.9;
+/// Consecutive steps below `stop_below` before [`integrate_with`] hands back.
+const SLOW_STEPS: usize = 20;
 
 /// Extra equations solved stage by stage after the state's Newton iteration, with the same
-/// LU factors (e.g. the staggered sensitivity equations). `()` is no extension.
-pub(crate) trait StageExtension {
+/// LU factors `N` (e.g. the staggered sensitivity equations). `()` is no extension.
+pub(crate) trait StageExtension<N> {
     /// Called before the stages of each step attempt, with the state y_n.
     fn begin_step(&mut self) {}
     /// Solves the extension's stage `i` at time `t_stage` given the converged state stage
@@ -47,11 +49,11 @@ pub(crate) trait StageExtension {
         t_stage: f64,
         h: f64,
         y_stage: &[f64],
-        newton: &mut NewtonMatrix,
+        newton: &mut N,
         stats: &mut Stats,
     ) -> bool;
     /// The extension's error norm for the step (0 if it does not steer the step size).
-    fn error(&mut self, h: f64, newton: &mut NewtonMatrix, stats: &mut Stats) -> f64;
+    fn error(&mut self, h: f64, newton: &mut N, stats: &mut Stats) -> f64;
     /// The step was accepted (called after the outputs inside it).
     fn accept(&mut self, h: f64);
     /// The state at t_n + θh was written to the output (θ ∈ (0, 1], before
@@ -71,51 +73,37 @@ pub(crate) fn hermite(th: f64) -> [f64; 4] {
     ]
 }
 
-impl StageExtension for () {
-    fn stage(
-        &mut self,
-        _: usize,
-        _: f64,
-        _: f64,
-        _: &[f64],
-        _: &mut NewtonMatrix,
-        _: &mut Stats,
-    ) -> bool {
+impl<N> StageExtension<N> for () {
+    fn stage(&mut self, _: usize, _: f64, _: f64, _: &[f64], _: &mut N, _: &mut Stats) -> bool {
         true
     }
-    fn error(&mut self, _: f64, _: &mut NewtonMatrix, _: &mut Stats) -> f64 {
+    fn error(&mut self, _: f64, _: &mut N, _: &mut Stats) -> f64 {
         0.0
     }
     fn accept(&mut self, _: f64) {}
     fn output(&mut self, _: f64, _: f64) {}
 }
 
-pub(super) fn integrate(
-    system: &impl ImplicitSystem,
+/// SDIRK4 with the Newton matrices of `newton` and an extension solved after each state
+/// stage. Integrates from `t_out[0]`; the caller has written the output there. With
+/// `stop_below`, stops (and says where) once [`SLOW_STEPS`] accepted steps in a row were
+/// shorter than it, or a failed step would be: [`Method::Auto`](super::Method::Auto) then
+/// goes back to DOPRI5.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn integrate_with<N: NewtonSolve>(
+    system: &impl OdeSystem,
+    newton: &mut N,
     y0: &[f64],
     t_out: &[f64],
     options: &SolveOptions,
     out: &mut Output<f64>,
-) -> Result<Stats, SolveError> {
-    integrate_with(system, y0, t_out, options, out, &mut ())
-}
-
-/// SDIRK4 with an extension solved after each state stage.
-pub(crate) fn integrate_with(
-    system: &impl ImplicitSystem,
-    y0: &[f64],
-    t_out: &[f64],
-    options: &SolveOptions,
-    out: &mut Output<f64>,
-    ext: &mut impl StageExtension,
-) -> Result<Stats, SolveError> {
+    ext: &mut impl StageExtension<N>,
+    stop_below: Option<f64>,
+) -> Result<(Stats, Option<Handover<f64>>), SolveError> {
     let n = system.dim();
     let tol = Tolerances::new(system, options);
     let rtol = tol.rtol;
     let kappa = (10.0 * f64::EPSILON / rtol).max(0.03_f64.min(rtol.sqrt()));
-    let pattern = system.jacobian_pattern();
-    let mut newton = NewtonMatrix::new(n, &pattern);
-    let mut jac = vec![0.0; pattern.len()];
     let mut stats = Stats::default();
 
     let t_end = *t_out.last().expect("checked non-empty");
@@ -142,6 +130,7 @@ pub(crate) fn integrate_with(
     let mut factored_h = f64::NAN;
     let mut next_out = 1;
     let mut eta_old = 1.0_f64;
+    let mut slow = 0usize;
 
     while next_out < t_out.len() {
         if stats.steps >= options.max_steps {
@@ -159,7 +148,7 @@ pub(crate) fn integrate_with(
             (h_proposed, false)
         };
         if !jac_current {
-            system.jacobian(t, &y, &mut jac);
+            newton.jacobian(t, &y);
             stats.jacobian_evals += 1;
             jac_current = true;
             factored_h = f64::NAN;
@@ -167,12 +156,15 @@ pub(crate) fn integrate_with(
         let hg = h * GAMMA;
         if factored_h != h {
             stats.lu_factorizations += 1;
-            if !newton.factorize(&jac, hg) {
+            if !newton.factorize(hg) {
                 if h < 1e-3 * h_proposed.max(f64::MIN_POSITIVE) {
                     return Err(SolveError::SingularMatrix { t });
                 }
                 h_proposed = 0.5 * h;
                 stats.rejected_steps += 1;
+                if let Some(back) = give_up(stop_below, h_proposed, t, &y, next_out, t_out) {
+                    return Ok((stats, Some(back)));
+                }
                 continue;
             }
             factored_h = h;
@@ -235,7 +227,7 @@ pub(crate) fn integrate_with(
             for q in 0..n {
                 k[i][q] = (yi[q] - s[q]) / hg;
             }
-            if !ext.stage(i, t + C[i] * h, h, &yi, &mut newton, &mut stats) {
+            if !ext.stage(i, t + C[i] * h, h, &yi, newton, &mut stats) {
                 newton_ok = false;
                 break;
             }
@@ -244,6 +236,9 @@ pub(crate) fn integrate_with(
             stats.rejected_steps += 1;
             eta_old = 1.0;
             h_proposed = 0.25 * h;
+            if let Some(back) = give_up(stop_below, h_proposed, t, &y, next_out, t_out) {
+                return Ok((stats, Some(back)));
+            }
             if h_proposed < 16.0 * f64::EPSILON * t.abs().max(1e-300) {
                 return Err(SolveError::NewtonFailure { t, h });
             }
@@ -257,7 +252,7 @@ pub(crate) fn integrate_with(
         stats.lu_solves += 1;
         let e = tol
             .norm(&err, &y, &yi)
-            .max(ext.error(h, &mut newton, &mut stats));
+            .max(ext.error(h, newton, &mut stats));
         let fac = if e.is_finite() {
             (SAFETY * e.max(1e-10).powf(-0.25)).clamp(0.2, 5.0)
         } else {
@@ -289,14 +284,42 @@ pub(crate) fn integrate_with(
             f0.copy_from_slice(&k[4]);
             jac_current = false;
             stats.steps += 1;
+            stats.implicit_steps += 1;
             ext.accept(h);
             h_proposed = (h * fac).min(h_max);
+            if let Some(h_slow) = stop_below {
+                slow = if h < h_slow { slow + 1 } else { 0 };
+                if slow >= SLOW_STEPS && next_out < t_out.len() {
+                    let (y, h) = (y.clone(), h_proposed);
+                    return Ok((stats, Some(Handover { t, y, h, next_out })));
+                }
+            }
         } else {
             stats.rejected_steps += 1;
             h_proposed = h * fac.min(1.0);
         }
     }
-    Ok(stats)
+    Ok((stats, None))
+}
+
+/// With `stop_below`, a failed Newton iteration or factorization that leaves the next step
+/// below it hands back at once (from the last accepted state, DOPRI5 to try `stop_below`)
+/// instead of shrinking the step further.
+fn give_up(
+    stop_below: Option<f64>,
+    h_next: f64,
+    t: f64,
+    y: &[f64],
+    next_out: usize,
+    t_out: &[f64],
+) -> Option<Handover<f64>> {
+    let h = stop_below.filter(|h| h_next < *h && next_out < t_out.len())?;
+    Some(Handover {
+        t,
+        y: y.to_vec(),
+        h,
+        next_out,
+    })
 }
 
 #[cfg(test)]
