@@ -14,6 +14,7 @@ fn hessian(c: &mut Criterion) {
     let t = cond.output_times();
     let at = |rtol: f64| SecondOrderOptions {
         first: SensitivityOptions {
+            method: Method::Dopri5,
             solve: SolveOptions::with_rtol(rtol),
             ..SensitivityOptions::default()
         },

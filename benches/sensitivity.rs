@@ -22,18 +22,23 @@ struct Case {
 }
 
 fn cases() -> Vec<Case> {
-    let base = SensitivityOptions::default(); // DOPRI5, rtol 1e-8, directional
-    let at = |rtol: f64| SensitivityOptions {
+    let base = SensitivityOptions {
+        method: Method::Dopri5, // rtol 1e-8, directional
+        ..SensitivityOptions::default()
+    };
+    let at = |method, rtol: f64| SensitivityOptions {
+        method,
         solve: SolveOptions::with_rtol(rtol),
         ..base.clone()
     };
-    let fd = |rtol: f64| Case {
-        name: match rtol {
-            1e-8 => "central_differences_rtol1e-8",
-            1e-9 => "central_differences_rtol1e-9",
-            _ => "central_differences_rtol1e-10",
-        },
-        options: at(rtol),
+    let case = |name, options| Case {
+        name,
+        options,
+        brute_force: false,
+    };
+    let fd = |name, rtol: f64| Case {
+        name,
+        options: at(Method::Dopri5, rtol),
         brute_force: true,
     };
     let with = |method, evaluation| SensitivityOptions {
@@ -42,55 +47,43 @@ fn cases() -> Vec<Case> {
         ..base.clone()
     };
     vec![
-        Case {
-            name: "dopri5_directional",
-            options: base.clone(),
-            brute_force: false,
-        },
-        Case {
-            name: "dopri5_coloured_jacobians",
-            options: with(Method::Dopri5, RhsEvaluation::ColouredJacobians),
-            brute_force: false,
-        },
-        Case {
-            name: "dopri5_uncoloured_jacobians",
-            options: with(Method::Dopri5, RhsEvaluation::Jacobians),
-            brute_force: false,
-        },
-        Case {
-            name: "sdirk4_staggered",
-            options: with(Method::Sdirk4, RhsEvaluation::ColouredJacobians),
-            brute_force: false,
-        },
-        Case {
-            name: "rk4_5us_directional",
-            options: with(Method::Rk4 { step: 5e-6 }, RhsEvaluation::Directional),
-            brute_force: false,
-        },
-        Case {
-            name: "dopri5_directional_states_only",
-            options: SensitivityOptions {
+        case("auto_directional", at(Method::Auto, 1e-8)),
+        case("dopri5_directional", base.clone()),
+        case(
+            "dopri5_coloured_jacobians",
+            with(Method::Dopri5, RhsEvaluation::ColouredJacobians),
+        ),
+        case(
+            "dopri5_uncoloured_jacobians",
+            with(Method::Dopri5, RhsEvaluation::Jacobians),
+        ),
+        case(
+            "sdirk4_staggered",
+            with(Method::Sdirk4, RhsEvaluation::ColouredJacobians),
+        ),
+        case(
+            "rk4_5us_directional",
+            with(Method::Rk4 { step: 5e-6 }, RhsEvaluation::Directional),
+        ),
+        case(
+            "dopri5_directional_states_only",
+            SensitivityOptions {
                 error_control: ErrorControl::StatesOnly,
                 ..base.clone()
             },
-            brute_force: false,
-        },
+        ),
         // Central differences (relative step 1e-4) of DOPRI5 re-simulations (47 solves
-        // per condition) at rtol 1e-8, 1e-9 and 1e-10; the sensitivity solver again at
+        // per condition) at rtol 1e-8, 1e-9 and 1e-10; the sensitivity solvers again at
         // 1e-9 and 1e-10, so that equal accuracies can be compared (the printed errors).
-        fd(1e-8),
-        fd(1e-9),
-        fd(1e-10),
-        Case {
-            name: "dopri5_directional_rtol1e-9",
-            options: at(1e-9),
-            brute_force: false,
-        },
-        Case {
-            name: "dopri5_directional_rtol1e-10",
-            options: at(1e-10),
-            brute_force: false,
-        },
+        fd("central_differences_rtol1e-8", 1e-8),
+        fd("central_differences_rtol1e-9", 1e-9),
+        fd("central_differences_rtol1e-10", 1e-10),
+        // Auto at the accuracy central differences reach at rtol 1e-8 (1.6e-3).
+        case("auto_directional_rtol3e-8", at(Method::Auto, 3e-8)),
+        case("auto_directional_rtol1e-9", at(Method::Auto, 1e-9)),
+        case("auto_directional_rtol1e-10", at(Method::Auto, 1e-10)),
+        case("dopri5_directional_rtol1e-9", at(Method::Dopri5, 1e-9)),
+        case("dopri5_directional_rtol1e-10", at(Method::Dopri5, 1e-10)),
     ]
 }
 
@@ -130,6 +123,7 @@ fn sensitivity(c: &mut Criterion) {
         })
         .collect();
     let tight = SensitivityOptions {
+        method: Method::Dopri5,
         solve: SolveOptions::with_rtol(1e-11),
         ..SensitivityOptions::default()
     };
@@ -146,9 +140,10 @@ fn sensitivity(c: &mut Criterion) {
         let runs = run(case, &problems);
         let sum = |f: fn(&Sensitivities) -> usize| runs.iter().map(f).sum::<usize>();
         eprintln!(
-            "{:>28}: {:>7} steps, {:>8} RHS, {:>7} Jacobians, {:>6} LU over 9 conditions; worst I_E error {:.1e}",
+            "{:>30}: {:>7} steps ({:>5} implicit), {:>8} RHS, {:>7} Jacobians, {:>6} LU over 9 conditions; worst I_E error {:.1e}",
             case.name,
             sum(|s| s.stats.steps),
+            sum(|s| s.stats.implicit_steps),
             sum(|s| s.stats.rhs_evals),
             sum(|s| s.stats.jacobian_evals),
             sum(|s| s.stats.lu_factorizations),

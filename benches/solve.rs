@@ -28,6 +28,7 @@ fn step_response(c: &mut Criterion) {
         },
         Method::Dopri5,
         Method::Sdirk4,
+        Method::Auto,
     ];
     for m in methods {
         let s = solve(&model, &x0, &t, m, &options).unwrap();

@@ -12,6 +12,9 @@
 //! ([`jacobian`]); how they enter is a choice ([`RhsEvaluation`]):
 //! - with the explicit methods, the state and the 6P sensitivities form one augmented system
 //!   ([`forward::ForwardSystem`]);
+//! - with [`Method::Auto`] (the default), the augmented system with DOPRI5 until its steps
+//!   are bound by stability, then SDIRK4 on the state with each sensitivity stage solved
+//!   exactly with its own 6×6 Newton matrix (module `auto`);
 //! - with SDIRK4, the staggered direct method of CVODES: after each stage's state Newton
 //!   iteration converges, the (linear) sensitivity stage equations are solved by iterating
 //!   with the *same* LU factors of I − hγJ (module `staggered`);

@@ -49,8 +49,9 @@ use crate::solver::{Method, OdeSystem, Stats, solve_explicit};
 #[derive(Debug, Clone, PartialEq)]
 pub struct SecondOrderOptions {
     /// The first-order options (method, tolerance, perturbation for the indices). The
-    /// Hessian columns are explicit: RK4 or DOPRI5 (default), not SDIRK4 or Auto, whose
-    /// implicit stages are written for one first-order system, not the columns' pairs.
+    /// Hessian columns are integrated with an explicit method: RK4, or DOPRI5 (the default,
+    /// and what [`Method::Auto`] chooses for them: its implicit stages are written for one
+    /// first-order system, not for the columns' pairs of copies). SDIRK4 is refused.
     pub first: SensitivityOptions,
     /// Relative difference step η of the Hessian columns (default 1e-3).
     pub step: f64,
@@ -232,7 +233,7 @@ pub fn second_order(
             allowed: "(0, 0.1), relative",
         });
     }
-    if matches!(options.first.method, Method::Sdirk4 | Method::Auto) {
+    if matches!(options.first.method, Method::Sdirk4) {
         return Err(SolveError::InvalidOption {
             field: "method",
             value: f64::NAN,
@@ -300,7 +301,11 @@ pub fn second_order(
             )),
         };
         let y0 = vec![0.0; sys.dim()];
-        let sol = solve_explicit(&sys, &y0, t_out, options.first.method, &options.first.solve)?;
+        let method = match options.first.method {
+            Method::Auto => Method::Dopri5,
+            m => m,
+        };
+        let sol = solve_explicit(&sys, &y0, t_out, method, &options.first.solve)?;
         stats += sol.stats;
         let n = sol.dim;
         columns.push(

@@ -10,7 +10,7 @@
 //! # Ok::<(), hhra::Error>(())
 //! ```
 //!
-//! Three methods:
+//! Four methods:
 //! - [`Method::Rk4`]: classical fourth-order Runge–Kutta with a fixed step, the paper's
 //!   method (section 3.2). Each output interval is split into ⌈Δt_out/h⌉ equal steps, so
 //!   outputs fall on steps and the step actually taken is at most `step`.
@@ -22,6 +22,17 @@
 //!   system (dual numbers for the HHRA model), assembled as a `faer` sparse matrix whose
 //!   symbolic LU is computed once per solve; the numeric LU is redone when J or h
 //!   changes. Outputs between steps are cubic Hermite interpolants.
+//! - [`Method::Auto`]: DOPRI5 while its steps are set by accuracy, SDIRK4 where they are set
+//!   by stability. DOPRI5 tests h·ρ (ρ the dominant eigenvalue from its last two stages)
+//!   every fourth step and hands over once a running mean exceeds 1.2; SDIRK4 hands back
+//!   when 20 of its steps in a row are shorter than DOPRI5's last, or a failed step would
+//!   be, and each hand-back doubles the tests before the next switch. On the HHRA under load
+//!   the switch comes 20-30 ms into the step response, after which SDIRK4 needs ~250 steps
+//!   to 0.3 s where DOPRI5 needs ~1,800 (condition 9: 1,679 steps in all against 3,210); over
+//!   a 2 s horizon the sensitivities take a sixth of DOPRI5's time. At tight tolerances
+//!   (rtol ≤ 1e-9) SDIRK4, of order 4, is accuracy-bound too, and Auto is within 10% of
+//!   DOPRI5. [`solve`] uses the system's sparse Newton matrix ([`SparseNewton`]); the
+//!   sensitivity solver its own ([`crate::sensitivity`]).
 //!
 //! Error control (both adaptive methods) uses the weighted RMS norm
 //! $\|e\| = \sqrt{\tfrac1n\sum_i (e_i / (a_i + r\max(|y_i|, |\hat y_i|)))^2}$ with r = `rtol`
