@@ -158,5 +158,31 @@ fn sensitivity(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, sensitivity);
+/// Condition 9 over a 2 s horizon, where the stability-bound tail is most of DOPRI5's work.
+fn long_horizon(c: &mut Criterion) {
+    let cond = Condition::table2(9).unwrap().with_grid(2.0, 1e-3).unwrap();
+    let model = Model::new(&Params::paper(), &cond, OrificeLaw::SignedRoot).unwrap();
+    let t = cond.output_times();
+    let mut group = c.benchmark_group("sensitivity_condition9_2s");
+    group.sample_size(10);
+    for method in [Method::Auto, Method::Dopri5] {
+        let o = SensitivityOptions {
+            method,
+            ..SensitivityOptions::default()
+        };
+        let s = first_order(&model, &ParamId::ALL, &t, &o).unwrap();
+        eprintln!(
+            "2 s, {}: {} steps ({} implicit)",
+            method.name(),
+            s.stats.steps,
+            s.stats.implicit_steps
+        );
+        group.bench_function(method.name(), |b| {
+            b.iter(|| first_order(black_box(&model), &ParamId::ALL, &t, &o).unwrap())
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, sensitivity, long_horizon);
 criterion_main!(benches);
