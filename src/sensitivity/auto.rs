@@ -25,7 +25,7 @@
 use super::forward::ForwardSystem;
 use crate::error::SolveError;
 use crate::model::{Model, N_STATES};
-use crate::solver::sdirk4::{A, B, B_HAT, GAMMA, StageExtension, hermite, integrate_with};
+use crate::solver::sdirk4::{B, B_HAT, GAMMA, StageExtension, hermite, integrate_with, stage_base};
 use crate::solver::{
     Handover, ImplicitPhase, Method, NewtonSolve, OdeSystem, Output, Solution, SolveOptions, Stats,
     check_inputs, integrate_auto,
@@ -225,13 +225,7 @@ impl<'m> StageExtension<StateNewton<'m>> for Tail<'_, '_> {
         stats: &mut Stats,
     ) -> bool {
         let (hg, m, k) = (h * GAMMA, self.m(), self.k);
-        for q in 0..m {
-            let mut acc = self.sens[q];
-            for (j, a) in A[i][..i].iter().enumerate() {
-                acc += h * a * self.stage_k[j][q];
-            }
-            self.s[q] = acc;
-        }
+        stage_base(&mut self.s, &self.sens, &self.stage_k, i, h);
         // F(Y_i): the directional derivative at σ = 0
         self.aug[..N_STATES].copy_from_slice(y_stage);
         self.aug[N_STATES..N_STATES + m].fill(0.0);

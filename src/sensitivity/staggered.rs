@@ -15,7 +15,7 @@ use super::{ErrorControl, SensitivityOptions, Unpacked, unpack};
 use crate::error::SolveError;
 use crate::model::{Model, N_STATES};
 use crate::params::ParamId;
-use crate::solver::sdirk4::{A, B, B_HAT, GAMMA, StageExtension, hermite, integrate_with};
+use crate::solver::sdirk4::{B, B_HAT, GAMMA, StageExtension, hermite, integrate_with, stage_base};
 use crate::solver::{Output, SparseNewton, Stats, check_inputs};
 
 const MAX_ITERATIONS: usize = 10;
@@ -77,14 +77,7 @@ impl<'m> StageExtension<SparseNewton<'m, Model>> for Staggered {
         stats: &mut Stats,
     ) -> bool {
         let hg = h * GAMMA;
-        let m = self.lambda.len();
-        for q in 0..m {
-            let mut acc = self.lambda[q];
-            for (j, a) in A[i][..i].iter().enumerate() {
-                acc += h * a * self.k[j][q];
-            }
-            self.s[q] = acc;
-        }
+        stage_base(&mut self.s, &self.lambda, &self.k, i, h);
         self.jac.evaluate(&y_stage[..N_STATES]);
         stats.jacobian_evals += 1;
         stats.rhs_evals += 1;

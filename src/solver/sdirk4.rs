@@ -61,6 +61,17 @@ pub(crate) trait StageExtension<N> {
     fn output(&mut self, theta: f64, h: f64);
 }
 
+/// s_i = y_n + h Σ_{j<i} a_ij k_j, the known part of stage i (k: the stage derivatives).
+pub(crate) fn stage_base(s: &mut [f64], y: &[f64], k: &[Vec<f64>], i: usize, h: f64) {
+    for (q, sq) in s.iter_mut().enumerate() {
+        let mut acc = y[q];
+        for (j, a) in A[i][..i].iter().enumerate() {
+            acc += h * a * k[j][q];
+        }
+        *sq = acc;
+    }
+}
+
 /// Cubic Hermite weights for (y_n, h f_n, y_{n+1}, h f_{n+1}) at θ. Since w0 + w2 = 1,
 /// callers evaluate y_n + w2 (y_{n+1} − y_n) + h (w1 f_n + w3 f_{n+1}), exact for constants.
 pub(crate) fn hermite(th: f64) -> [f64; 4] {
@@ -174,14 +185,10 @@ pub(crate) fn integrate_with<N: NewtonSolve>(
         let mut newton_ok = true;
         ext.begin_step();
         for i in 0..5 {
-            for q in 0..n {
-                let mut acc = y[q];
-                for (j, a) in A[i][..i].iter().enumerate() {
-                    acc += h * a * k[j][q];
-                }
-                s[q] = acc;
-                let guess = if i == 0 { f0[q] } else { k[i - 1][q] };
-                yi[q] = acc + hg * guess;
+            stage_base(&mut s, &y, &k, i, h);
+            let guess = if i == 0 { &f0 } else { &k[i - 1] };
+            for ((v, b), g) in yi.iter_mut().zip(&s).zip(guess) {
+                *v = b + hg * g;
             }
             let mut prev_norm = f64::INFINITY;
             let mut converged = false;
