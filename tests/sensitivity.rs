@@ -115,6 +115,14 @@ fn every_method_and_approach_agrees_with_resimulation() {
             options(Method::Auto, 1e-9),
             1e-4,
         ),
+        (
+            "auto, coloured Jacobians",
+            SensitivityOptions {
+                evaluation: RhsEvaluation::ColouredJacobians,
+                ..options(Method::Auto, 1e-9)
+            },
+            1e-4,
+        ),
         // RK4's fixed step cannot shrink at the Δ = 0 crossings, where ∂f/∂x ~ 1/√|Δ|, and
         // its sensitivities converge erratically there: for the indices at least 0.1 of the
         // top one the error is ≤ 1.2e-4 at steps of 4, 2 and 1 µs, but for the small ones
