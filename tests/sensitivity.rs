@@ -561,3 +561,45 @@ fn active_coefficients_and_alpha_directions_agree() {
         assert_same_sensitivities(&active, &alpha, tol, &what);
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(12))]
+    /// Auto's switching is tuned on the paper's actuator; on random actuators within ±30%
+    /// of it, its indices must still be as accurate as DOPRI5's at the same tolerance
+    /// (against DOPRI5 at rtol 1e-11), and it must fail exactly where DOPRI5 fails (a
+    /// piston reaching its end stop).
+    #[test]
+    fn auto_is_as_accurate_as_dopri5_on_random_actuators(
+        scale in proptest::collection::vec(0.7f64..1.3, 23),
+        condition in 1usize..=9,
+    ) {
+        let mut p = Params::paper();
+        for (id, s) in ParamId::ALL.into_iter().zip(&scale) {
+            let _ = p.set(id, p.get(id) * s); // an unphysical combination stays nominal
+        }
+        let c = Condition::table2(condition).unwrap();
+        let m = Model::new(&p, &c, OrificeLaw::SignedRoot);
+        prop_assume!(m.is_ok());
+        let m = m.unwrap();
+        let t = c.output_times();
+        let run = |method, rtol| first_order(&m, &ParamId::ALL, &t, &options(method, rtol));
+        match (run(Method::Dopri5, 1e-11), run(Method::Dopri5, 1e-8), run(Method::Auto, 1e-8)) {
+            (Ok(reference), Ok(dopri5), Ok(auto)) => {
+                let (e_dp, _) = worst_index_error(&dopri5, &reference, 1e-6);
+                let (e_auto, q) = worst_index_error(&auto, &reference, 1e-6);
+                prop_assert!(
+                    e_auto <= 2.0 * e_dp.max(1e-4),
+                    "I_E of {q:?}: auto off by {e_auto:e}, dopri5 by {e_dp:e}"
+                );
+            }
+            (Err(_), Err(_), Err(_)) => {}
+            (r, d, a) => prop_assert!(
+                false,
+                "only some failed: {:?} / {:?} / {:?}",
+                r.err(),
+                d.err(),
+                a.err()
+            ),
+        }
+    }
+}
