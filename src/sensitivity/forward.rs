@@ -255,6 +255,25 @@ impl<'a> ForwardSystem<'a> {
         N_STATES * (1 + self.k)
     }
 
+    /// f and eq. (20b) without the index quadratures: the first 6(1 + K) derivatives, from
+    /// the first 6(1 + K) components of `y`.
+    pub fn state_and_sensitivity_rhs(&self, y: &[f64], dy: &mut [f64]) {
+        let k = self.k;
+        let (x, rest) = y.split_at(N_STATES);
+        let sens = &rest[..N_STATES * k];
+        let (dx, dsens) = dy[..N_STATES * (1 + k)].split_at_mut(N_STATES);
+        match &self.evaluator {
+            Evaluator::Jacobians(cell) => {
+                let mut jac = cell.borrow_mut();
+                dx.copy_from_slice(&jac.evaluate(x));
+                // λ̇ = (∂f/∂x) λ + ∂f/∂α  (eq. 20b)
+                jac.sensitivity_rhs_state_major(sens, dsens);
+            }
+            Evaluator::Alpha(c) => directional(c, x, sens, k, dx, dsens),
+            Evaluator::Active(c) => c.eval(x, sens, dx, dsens),
+        }
+    }
+
     /// The model.
     pub fn model(&self) -> &'a Model {
         self.model
@@ -289,21 +308,8 @@ impl OdeSystem for ForwardSystem<'_> {
     }
 
     fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) {
-        let k = self.k;
-        let (x, rest) = y.split_at(N_STATES);
-        let sens = &rest[..N_STATES * k];
-        let (dx, drest) = dy.split_at_mut(N_STATES);
-        let (dsens, dq) = drest.split_at_mut(N_STATES * k);
-        match &self.evaluator {
-            Evaluator::Jacobians(cell) => {
-                let mut jac = cell.borrow_mut();
-                dx.copy_from_slice(&jac.evaluate(x));
-                // λ̇ = (∂f/∂x) λ + ∂f/∂α  (eq. 20b)
-                jac.sensitivity_rhs_state_major(sens, dsens);
-            }
-            Evaluator::Alpha(c) => directional(c, x, sens, k, dx, dsens),
-            Evaluator::Active(c) => c.eval(x, sens, dx, dsens),
-        }
+        let (ds, dq) = dy.split_at_mut(self.sensitivity_len());
+        self.state_and_sensitivity_rhs(y, ds);
         self.index_rates(y, dq);
     }
 

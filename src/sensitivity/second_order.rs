@@ -36,8 +36,6 @@
 //! Columns i and j give two estimates of μ_ij = μ_ji; their relative difference is
 //! reported as [`SecondOrder::asymmetry`] and the Hessian stored is their mean.
 
-use std::cell::RefCell;
-
 use super::forward::ForwardSystem;
 use super::{RhsEvaluation, Sensitivities, SensitivityOptions, first_order, resimulate_delta_phi2};
 use crate::error::SolveError;
@@ -167,11 +165,7 @@ struct HessianColumn<'a> {
     /// Signed δα_j for the second-order index of parameter j.
     delta_j: f64,
     scale: Vec<f64>,
-    buffers: RefCell<Buffers>,
 }
-
-/// Scratch of [`HessianColumn::rhs`]: the two copies' states and derivatives.
-type Buffers = (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>);
 
 impl OdeSystem for HessianColumn<'_> {
     fn dim(&self) -> usize {
@@ -186,19 +180,12 @@ impl OdeSystem for HessianColumn<'_> {
         self.scale.clone()
     }
 
-    fn rhs(&self, t: f64, y: &[f64], dy: &mut [f64]) {
+    fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) {
         let (c, p) = (self.c, self.p);
-        let mut b = self.buffers.borrow_mut();
-        let (yp, ym, fp, fm) = &mut *b;
-        yp[..c].copy_from_slice(&y[..c]);
-        ym[..c].copy_from_slice(&y[c..2 * c]);
-        // the copies' own index quadratures are not needed: zero placeholders
-        yp[c..].fill(0.0);
-        ym[c..].fill(0.0);
-        self.plus.rhs(t, yp, fp);
-        self.minus.rhs(t, ym, fm);
-        dy[..c].copy_from_slice(&fp[..c]);
-        dy[c..2 * c].copy_from_slice(&fm[..c]);
+        // the copies' own index quadratures are not needed
+        self.plus.state_and_sensitivity_rhs(&y[..c], &mut dy[..c]);
+        self.minus
+            .state_and_sensitivity_rhs(&y[c..2 * c], &mut dy[c..2 * c]);
         dy[2 * c..2 * c + p].fill(0.0);
         let q0 = 2 * c + p;
         let (yp, ym) = (&y[..c], &y[c..2 * c]);
@@ -293,12 +280,6 @@ pub fn second_order(
             delta: abs_delta.clone(),
             delta_j: first.delta[j],
             scale,
-            buffers: RefCell::new((
-                vec![0.0; c + p],
-                vec![0.0; c + p],
-                vec![0.0; c + p],
-                vec![0.0; c + p],
-            )),
         };
         let y0 = vec![0.0; sys.dim()];
         let method = match options.first.method {
