@@ -25,7 +25,9 @@
 use super::forward::ForwardSystem;
 use crate::error::SolveError;
 use crate::model::{Model, N_STATES};
-use crate::solver::sdirk4::{B, B_HAT, GAMMA, StageExtension, hermite, integrate_with, stage_base};
+use crate::solver::sdirk4::{
+    B, GAMMA, StageExtension, error_sum, hermite, integrate_with, stage_base,
+};
 use crate::solver::{
     Handover, ImplicitPhase, Method, NewtonSolve, OdeSystem, Output, Solution, SolveOptions, Stats,
     check_inputs, integrate_auto,
@@ -263,12 +265,7 @@ impl<'m> StageExtension<StateNewton<'m>> for Tail<'_, '_> {
             return 0.0;
         }
         let m = self.m();
-        for q in 0..m {
-            self.scratch[q] = h
-                * (0..5)
-                    .map(|i| (B[i] - B_HAT[i]) * self.stage_k[i][q])
-                    .sum::<f64>();
-        }
+        error_sum(&mut self.scratch, &self.stage_k, h);
         let mut e = std::mem::take(&mut self.s);
         apply_rows(&newton.inverse, &self.scratch, &mut e, self.k);
         stats.lu_solves += 1;

@@ -15,7 +15,9 @@ use super::{ErrorControl, SensitivityOptions, Unpacked, unpack};
 use crate::error::SolveError;
 use crate::model::{Model, N_STATES};
 use crate::params::ParamId;
-use crate::solver::sdirk4::{B, B_HAT, GAMMA, StageExtension, hermite, integrate_with, stage_base};
+use crate::solver::sdirk4::{
+    B, GAMMA, StageExtension, error_sum, hermite, integrate_with, stage_base,
+};
 use crate::solver::{Output, SparseNewton, Stats, check_inputs};
 
 const MAX_ITERATIONS: usize = 10;
@@ -127,12 +129,7 @@ impl<'m> StageExtension<SparseNewton<'m, Model>> for Staggered {
         if !self.controlled {
             return 0.0;
         }
-        for q in 0..self.lambda.len() {
-            self.r[q] = h
-                * (0..5)
-                    .map(|i| (B[i] - B_HAT[i]) * self.k[i][q])
-                    .sum::<f64>();
-        }
+        error_sum(&mut self.r, &self.k, h);
         newton.matrix().solve_columns_in_place(&mut self.r, self.p);
         stats.lu_solves += 1;
         self.weighted_norm(&self.r, &self.stage[4])

@@ -72,6 +72,14 @@ pub(crate) fn stage_base(s: &mut [f64], y: &[f64], k: &[Vec<f64>], i: usize, h: 
     }
 }
 
+/// e = h Σ_i (b_i − b̂_i) k_i, the embedded error estimate before it is filtered through
+/// the Newton matrix.
+pub(crate) fn error_sum(e: &mut [f64], k: &[Vec<f64>], h: f64) {
+    for (q, eq) in e.iter_mut().enumerate() {
+        *eq = h * (0..5).map(|i| (B[i] - B_HAT[i]) * k[i][q]).sum::<f64>();
+    }
+}
+
 /// Cubic Hermite weights for (y_n, h f_n, y_{n+1}, h f_{n+1}) at θ. Since w0 + w2 = 1,
 /// callers evaluate y_n + w2 (y_{n+1} − y_n) + h (w1 f_n + w3 f_{n+1}), exact for constants.
 pub(crate) fn hermite(th: f64) -> [f64; 4] {
@@ -252,9 +260,7 @@ pub(crate) fn integrate_with<N: NewtonSolve>(
             continue;
         }
 
-        for q in 0..n {
-            err[q] = h * (0..5).map(|i| (B[i] - B_HAT[i]) * k[i][q]).sum::<f64>();
-        }
+        error_sum(&mut err, &k, h);
         newton.solve_in_place(&mut err);
         stats.lu_solves += 1;
         let e = tol
