@@ -30,7 +30,7 @@ use crate::solver::sdirk4::{
 };
 use crate::solver::{
     Handover, ImplicitPhase, Method, NewtonSolve, OdeSystem, Output, Solution, SolveOptions, Stats,
-    check_inputs, integrate_auto,
+    Tolerances, check_inputs, integrate_auto,
 };
 
 /// A 6×6 matrix by rows.
@@ -158,10 +158,8 @@ impl NewtonSolve for StateNewton<'_> {
 struct Tail<'s, 'a> {
     system: &'s ForwardSystem<'a>,
     k: usize,
-    rtol: f64,
-    /// atol of each sensitivity entry (state-major 6×K).
-    atol: Vec<f64>,
-    controlled: bool,
+    /// The sensitivities' tolerances (state-major 6×K), if they steer the step size.
+    tol: Option<Tolerances>,
     /// S_n, its derivative, q_n, and q_{n+1} of the step being tried.
     sens: Vec<f64>,
     dsens: Vec<f64>,
@@ -181,7 +179,7 @@ struct Tail<'s, 'a> {
 }
 
 impl<'s, 'a> Tail<'s, 'a> {
-    fn new(system: &'s ForwardSystem<'a>, y: &[f64], atol: &[f64], controlled: bool) -> Self {
+    fn new(system: &'s ForwardSystem<'a>, y: &[f64], tol: Option<Tolerances>) -> Self {
         let (k, m) = (system.directions(), system.sensitivity_len() - N_STATES);
         let n = system.dim();
         let mut daug = vec![0.0; n];
@@ -189,9 +187,7 @@ impl<'s, 'a> Tail<'s, 'a> {
         Self {
             system,
             k,
-            rtol: 0.0,
-            atol: atol.to_vec(),
-            controlled,
+            tol,
             sens: y[N_STATES..N_STATES + m].to_vec(),
             dsens: daug[N_STATES..N_STATES + m].to_vec(),
             q: y[N_STATES + m..].to_vec(),
@@ -261,22 +257,13 @@ impl<'m> StageExtension<StateNewton<'m>> for Tail<'_, '_> {
     }
 
     fn error(&mut self, h: f64, newton: &mut StateNewton<'m>, stats: &mut Stats) -> f64 {
-        if !self.controlled {
+        let Some(tol) = &self.tol else {
             return 0.0;
-        }
-        let m = self.m();
+        };
         error_sum(&mut self.scratch, &self.stage_k, h);
-        let mut e = std::mem::take(&mut self.s);
-        apply_rows(&newton.inverse, &self.scratch, &mut e, self.k);
+        apply_rows(&newton.inverse, &self.scratch, &mut self.s, self.k);
         stats.lu_solves += 1;
-        let sum: f64 = (0..m)
-            .map(|q| {
-                let w = self.atol[q] + self.rtol * self.sens[q].abs().max(self.last[q].abs());
-                (e[q] / w).powi(2)
-            })
-            .sum();
-        self.s = e;
-        (sum / m.max(1) as f64).sqrt()
+        tol.norm(&self.s, &self.sens, &self.last)
     }
 
     fn accept(&mut self, _h: f64) {
@@ -330,9 +317,11 @@ impl ImplicitPhase for StaggeredPhase<'_, '_> {
             atol: Some(atol[..N_STATES].to_vec()),
             ..options.clone()
         };
-        let controlled = system.controlled_dim() > N_STATES;
-        let mut tail = Tail::new(system, y, &atol[N_STATES..N_STATES + m], controlled);
-        tail.rtol = options.rtol;
+        let sensitivity_tol = (system.controlled_dim() > N_STATES).then(|| Tolerances {
+            rtol: options.rtol,
+            atol: atol[N_STATES..N_STATES + m].to_vec(),
+        });
+        let mut tail = Tail::new(system, y, sensitivity_tol);
         let model = system.model();
         let mut states = Output::new(N_STATES, t_out.len());
         let (stats, back) = integrate_with(

@@ -592,26 +592,29 @@ impl Tolerances {
             .zip(y0.iter().zip(y1))
             .zip(&self.atol)
             .map(|((e, (a, b)), at)| {
-                let w = at + self.rtol * a.re().abs().max(b.re().abs());
-                let r = e.re() / w;
+                let r = e.re() / self.weight(*at, a, b);
                 r * r
             })
             .sum();
         (sum / self.atol.len() as f64).sqrt()
     }
-}
 
-impl Tolerances {
     /// ‖a − b‖/‖c − d‖ in the tolerance-weighted norm at the states `y0`, `c` (real parts of
     /// the controlled components; 0 where ‖c − d‖ vanishes).
     pub(crate) fn ratio<T: Scalar>(&self, a: &[T], b: &[T], c: &[T], d: &[T], y0: &[T]) -> f64 {
         let (mut num, mut den) = (0.0, 0.0);
         for i in 0..self.atol.len() {
-            let w = self.atol[i] + self.rtol * y0[i].re().abs().max(c[i].re().abs());
+            let w = self.weight(self.atol[i], &y0[i], &c[i]);
             num += ((a[i].re() - b[i].re()) / w).powi(2);
             den += ((c[i].re() - d[i].re()) / w).powi(2);
         }
         if den > 0.0 { (num / den).sqrt() } else { 0.0 }
+    }
+
+    /// The weight a_i + r·max(|y0_i|, |y1_i|) of one component.
+    #[inline]
+    fn weight<T: Scalar>(&self, atol: f64, y0: &T, y1: &T) -> f64 {
+        atol + self.rtol * y0.re().abs().max(y1.re().abs())
     }
 }
 
