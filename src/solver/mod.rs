@@ -399,9 +399,10 @@ impl<S: OdeSystem, N: NewtonSolve> ImplicitPhase for SdirkPhase<'_, S, N> {
     }
 }
 
-/// SDIRK4 pays where its steps are several times DOPRI5's: an SDIRK4 step costs five
-/// stages with Newton iterations. It hands back below this many DOPRI5 steps (the last
-/// one before the switch).
+/// SDIRK4 hands back once its steps stay below this multiple of DOPRI5's last step before
+/// the switch. An SDIRK4 step costs several DOPRI5 steps, but right after a switch its
+/// steps are still growing: with 2× or 4× it handed back before they had grown, and the
+/// nine conditions at rtol 1e-8 took 82-95 ms against 77 ms with 1×.
 const SWITCH_BACK: f64 = 1.0;
 
 /// [`Method::Auto`]: DOPRI5 until its stiffness test holds, then `implicit` from there
