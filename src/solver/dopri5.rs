@@ -216,33 +216,50 @@ pub(crate) fn integrate_until_stiff<T: Scalar>(
     Ok((stats, None))
 }
 
-/// out = y + h Σ_j w_j k_j over the stages with non-zero weight, in one pass.
+/// out = y + h Σ_j w_j k_j over the stages with non-zero weight.
 #[inline]
 fn combine<T: Scalar>(out: &mut [T], y: &[T], k: &[Vec<T>], w: &[f64], h: f64) {
+    let m = out.len();
     let mut terms: [(&[T], f64); 7] = [(&[], 0.0); 7];
     let mut n = 0;
     for (kj, wj) in k.iter().zip(w) {
         if *wj != 0.0 {
-            terms[n] = (&kj[..out.len()], h * wj);
+            terms[n] = (&kj[..m], h * wj);
             n += 1;
         }
     }
-    let terms = &terms[..n];
-    out.copy_from_slice(&y[..out.len()]);
-    // pairs of terms per pass: half the passes over `out`
-    for pair in terms.chunks(2) {
-        match pair {
-            [(a, wa), (b, wb)] => {
-                for ((o, a), b) in out.iter_mut().zip(*a).zip(*b) {
-                    *o += *a * *wa + *b * *wb;
-                }
-            }
-            [(a, wa)] => {
-                for (o, a) in out.iter_mut().zip(*a) {
-                    *o += *a * *wa;
-                }
-            }
-            _ => unreachable!("chunks of two"),
+    let y = &y[..m];
+    match n {
+        0 => out.copy_from_slice(y),
+        1 => sum_pass::<T, 1>(out, y, &terms),
+        2 => sum_pass::<T, 2>(out, y, &terms),
+        3 => sum_pass::<T, 3>(out, y, &terms),
+        4 => sum_pass::<T, 4>(out, y, &terms),
+        5 => sum_pass::<T, 5>(out, y, &terms),
+        6 => sum_pass::<T, 6>(out, y, &terms),
+        _ => sum_pass::<T, 7>(out, y, &terms),
+    }
+}
+
+/// out = y + the first `N` weighted terms, added in pairs, `(y + (a·w_a + b·w_b)) + …`, in
+/// one pass over the components: one load and store of each, where a pass per pair of
+/// terms reloads and stores `out` again (DOPRI5's stages have up to six terms; measured
+/// with `cargo bench --bench sensitivity`, 6% of a solve).
+#[inline]
+fn sum_pass<T: Scalar, const N: usize>(out: &mut [T], y: &[T], terms: &[(&[T], f64); 7]) {
+    let m = out.len();
+    let ks: [&[T]; N] = std::array::from_fn(|j| &terms[j].0[..m]);
+    let ws: [f64; N] = std::array::from_fn(|j| terms[j].1);
+    for i in 0..m {
+        let mut acc = y[i];
+        let mut j = 0;
+        while j + 1 < N {
+            acc += ks[j][i] * ws[j] + ks[j + 1][i] * ws[j + 1];
+            j += 2;
         }
+        if j < N {
+            acc += ks[j][i] * ws[j];
+        }
+        out[i] = acc;
     }
 }
