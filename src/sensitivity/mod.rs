@@ -28,7 +28,7 @@
 //! (the response to a 100% change weighed like the state). [`ErrorControl::StatesOnly`]
 //! takes the state's steps. Measured over the nine conditions with DOPRI5 at rtol 1e-8
 //! against a rtol-1e-11 run (`cargo bench --bench sensitivity`): states-only control takes
-//! 0.72× the time (68 against 94 ms) but misses the indices driven by the Δ = 0 crossings
+//! 0.71× the time (40 against 56 ms) but misses the indices driven by the Δ = 0 crossings
 //! by up to 54% (worst relative I_E error 5.4e-1 against 5.4e-4 with full control), so
 //! full control is the default.
 
@@ -64,8 +64,8 @@ pub enum ErrorControl {
 /// staggered method always uses the coloured sparse Jacobians: its iteration needs J.)
 ///
 /// Measured with DOPRI5 over the nine conditions, rtol 1e-8, all 23 parameters (`cargo
-/// bench --bench sensitivity`): directional 94 ms, coloured Jacobians 308 ms, uncoloured
-/// 417 ms. Colouring pays 1.4× where matrices are needed; the explicit methods do without
+/// bench --bench sensitivity`): directional 56 ms, coloured Jacobians 287 ms, uncoloured
+/// 354 ms. Colouring pays 1.2× where matrices are needed; the explicit methods do without
 /// them, and in the active coefficients, by default. (The implicit stages of
 /// [`Method::Auto`] evaluate the directional right-hand side too.)
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]

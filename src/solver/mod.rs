@@ -29,7 +29,11 @@
 //!   be, and each hand-back doubles the tests before the next switch. On the HHRA under load
 //!   the switch comes 20-30 ms into the step response, after which SDIRK4 needs ~250 steps
 //!   to 0.3 s where DOPRI5 needs ~1,800 (condition 9: 1,679 steps in all against 3,210); over
-//!   a 2 s horizon the sensitivities take a seventh of DOPRI5's time. At tight tolerances
+//!   a 2 s horizon the sensitivities take a sixth of DOPRI5's time. Where it pays least:
+//!   at conditions 1 and 4 (45°, no load and 100 N·m) the sensitivities' error holds SDIRK4
+//!   to 0.4-0.9 of DOPRI5's step to the end (their error estimate jumps by 10-100× from
+//!   step to step at the 2.6 kHz period), so SDIRK4 hands back five times and DOPRI5 does
+//!   most of the tail (measured at rtol 1e-8, with the phases printed). At tight tolerances
 //!   (rtol ≤ 1e-9) SDIRK4, of order 4, is accuracy-bound too, and Auto is within 10% of
 //!   DOPRI5. [`solve`] uses the system's sparse Newton matrix ([`SparseNewton`]); the
 //!   sensitivity solver its own ([`crate::sensitivity`]).
