@@ -2,6 +2,7 @@
 
 use ParamId::*;
 use hhra::condition::Condition;
+use hhra::error::SolveError;
 use hhra::model::{Coefficients, Model, N_ACTIVE, N_STATES, OrificeLaw};
 use hhra::params::{N_PARAMS, ParamId, Params};
 use hhra::sensitivity::finite_difference::central_difference;
@@ -610,6 +611,22 @@ proptest! {
             }
             (Err(_), Err(_)) => {}
             (d, a) => prop_assert!(false, "only one failed: {:?} / {:?}", d.err(), a.err()),
+        }
+    }
+}
+
+#[test]
+fn a_repeated_parameter_is_a_typed_error() {
+    let (m, t) = model(9);
+    for params in [vec![Ap, Kd, Ap], [ParamId::ALL, ParamId::ALL].concat()] {
+        for method in [Method::Auto, Method::Dopri5, Method::Sdirk4] {
+            match first_order(&m, &params, &t, &options(method, 1e-6)) {
+                Err(SolveError::InvalidOption { field, value, .. }) => {
+                    assert_eq!(field, "params");
+                    assert_eq!(value, (params[0].index() + 1) as f64);
+                }
+                other => panic!("{method:?}: expected a typed error, got {other:?}"),
+            }
         }
     }
 }

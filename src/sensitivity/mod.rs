@@ -242,6 +242,16 @@ pub fn first_order(
             allowed: "a finite non-zero fraction, e.g. 0.1 for 10%",
         });
     }
+    // a repeated parameter would get no dual direction of its own (a zero λ) or, past 23
+    // entries, none at all
+    let repeated = (1..params.len()).find(|&k| params[..k].contains(&params[k]));
+    if let Some(k) = repeated {
+        return Err(SolveError::InvalidOption {
+            field: "params",
+            value: (params[k].index() + 1) as f64,
+            allowed: "each parameter at most once (the value is the repeated one's Table 1 index)",
+        });
+    }
     let delta: Vec<f64> = params
         .iter()
         .map(|p| options.perturbation * model.alpha()[p.index()])
