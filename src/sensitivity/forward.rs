@@ -183,6 +183,11 @@ pub struct ForwardSystem<'a> {
     k: usize,
     /// λ_j = Σ (d, w) in `map[j]` of w·S[·, d].
     map: Vec<Vec<(usize, f64)>>,
+    /// `map` padded with (0, 0.0) to the longest sum's number of terms, flat: the index
+    /// quadratures' sums then all have the same length (no mispredicted loop exits; the
+    /// padding adds ±0 and leaves each sum as it is).
+    padded: Vec<(usize, f64)>,
+    width: usize,
     delta: Vec<f64>,
     scale: Vec<f64>,
     controlled: usize,
@@ -222,11 +227,22 @@ impl<'a> ForwardSystem<'a> {
             scale.extend(directions.nominal.iter().map(|v| sensitivity_scale(s, *v)));
         }
         scale.extend(std::iter::repeat_n(1.0, p));
+        let width = directions.map.iter().map(Vec::len).max().unwrap_or(0);
+        let padded = directions
+            .map
+            .iter()
+            .flat_map(|m| {
+                let pad = std::iter::repeat_n((0, 0.0), width - m.len());
+                m.iter().copied().chain(pad)
+            })
+            .collect();
         Self {
             model,
             p,
             k,
             map: directions.map,
+            padded,
+            width,
             delta,
             scale,
             controlled: match error_control {
@@ -281,8 +297,29 @@ impl<'a> ForwardSystem<'a> {
 
     /// The integrands |λ_{1,j}| |δα_j| of the index quadratures at an augmented state `y`.
     pub fn index_rates(&self, y: &[f64], dq: &mut [f64]) {
-        for (j, (q, d)) in dq.iter_mut().zip(&self.delta).enumerate() {
-            *q = self.lambda(y, 0, j).abs() * d;
+        self.phi2_lambdas(y, dq);
+        for (q, d) in dq.iter_mut().zip(&self.delta) {
+            *q = q.abs() * d;
+        }
+    }
+
+    /// λ_{1,j} = ∂φ2/∂α_j for all P parameters into `out`: [`Self::lambda`] for r = 0, the
+    /// same sums, each padded to the same number of terms (what the quadratures read at
+    /// every stage).
+    #[inline]
+    pub fn phi2_lambdas(&self, y: &[f64], out: &mut [f64]) {
+        let row = &y[N_STATES..N_STATES + self.k];
+        let out = &mut out[..self.p];
+        match self.width {
+            1 => lambdas_of_width::<1>(row, &self.padded, out),
+            2 => lambdas_of_width::<2>(row, &self.padded, out),
+            3 => lambdas_of_width::<3>(row, &self.padded, out),
+            4 => lambdas_of_width::<4>(row, &self.padded, out),
+            _ => {
+                for (j, o) in out.iter_mut().enumerate() {
+                    *o = self.lambda(y, 0, j);
+                }
+            }
         }
     }
 
@@ -315,6 +352,20 @@ impl OdeSystem for ForwardSystem<'_> {
 
     fn check_state(&self, t: f64, y: &[f64]) -> Result<(), crate::error::SolveError> {
         check_stroke(self.model.coefficients(), t, y[0])
+    }
+}
+
+/// Each λ_{1,j} as a sum of exactly `W` terms of `padded` over the φ2 row of the
+/// directions, added in the order of [`ForwardSystem::lambda`].
+#[inline]
+fn lambdas_of_width<const W: usize>(row: &[f64], padded: &[(usize, f64)], out: &mut [f64]) {
+    for (o, terms) in out.iter_mut().zip(padded.chunks_exact(W)) {
+        let terms: &[(usize, f64); W] = terms.try_into().expect("chunks of W");
+        let mut l = -0.0;
+        for &(i, w) in terms {
+            l += w * row[i];
+        }
+        *o = l;
     }
 }
 

@@ -40,7 +40,7 @@ use super::forward::ForwardSystem;
 use super::{RhsEvaluation, Sensitivities, SensitivityOptions, first_order, resimulate_delta_phi2};
 use crate::error::SolveError;
 use crate::model::{Model, N_STATES, check_stroke};
-use crate::params::ParamId;
+use crate::params::{N_PARAMS, ParamId};
 use crate::solver::{Method, OdeSystem, Stats, solve_explicit};
 
 /// Options of a second-order solve.
@@ -188,16 +188,18 @@ impl OdeSystem for HessianColumn<'_> {
             .state_and_sensitivity_rhs(&y[c..2 * c], &mut dy[c..2 * c]);
         dy[2 * c..2 * c + p].fill(0.0);
         let q0 = 2 * c + p;
-        let (yp, ym) = (&y[..c], &y[c..2 * c]);
-        let lp = |i| self.plus.lambda(yp, 0, i);
-        let lm = |i| self.minus.lambda(ym, 0, i);
+        // p ≤ 23: `first_order` has refused repeated parameters
+        let (mut lp, mut lm) = ([0.0; N_PARAMS], [0.0; N_PARAMS]);
+        self.plus.phi2_lambdas(&y[..c], &mut lp);
+        self.minus.phi2_lambdas(&y[c..2 * c], &mut lm);
         for i in 0..p {
-            let mu = (lp(i) - lm(i)) * self.inv_2h;
+            let mu = (lp[i] - lm[i]) * self.inv_2h;
             dy[q0 + i] = (mu * self.delta[i] * self.delta[self.j]).abs();
         }
         // λ_1j at the nominal α is the mean of the two copies (to O(h²))
-        let lj = 0.5 * (lp(self.j) + lm(self.j));
-        let mujj = (lp(self.j) - lm(self.j)) * self.inv_2h;
+        let (lpj, lmj) = (lp[self.j], lm[self.j]);
+        let lj = 0.5 * (lpj + lmj);
+        let mujj = (lpj - lmj) * self.inv_2h;
         dy[q0 + p] = (lj * self.delta_j + 0.5 * mujj * self.delta_j * self.delta_j).abs();
     }
 
