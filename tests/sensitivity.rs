@@ -10,7 +10,7 @@ use hhra::sensitivity::{
     Approach, ErrorControl, ForwardSystem, ModelJacobians, RhsEvaluation, Seeding, Sensitivities,
     SensitivityOptions, active_jacobian, first_order,
 };
-use hhra::solver::{Method, SolveOptions};
+use hhra::solver::{Method, OdeSystem, SolveOptions};
 use proptest::prelude::*;
 
 fn model(n: usize) -> (Model, Vec<f64>) {
@@ -628,5 +628,28 @@ fn a_repeated_parameter_is_a_typed_error() {
                 other => panic!("{method:?}: expected a typed error, got {other:?}"),
             }
         }
+    }
+}
+
+#[test]
+fn an_explicit_atol_equal_to_the_default_changes_nothing() {
+    // A user's atol covers every component, the index quadratures included; they must not
+    // steer the steps with it any more than without it.
+    let (m, t) = model(9);
+    let system = ForwardSystem::new(
+        &m,
+        &ParamId::ALL,
+        vec![1.0; N_PARAMS],
+        ErrorControl::Full,
+        RhsEvaluation::Directional,
+    );
+    for method in [Method::Dopri5, Method::Auto] {
+        let default = options(method, 1e-8);
+        let mut explicit = default.clone();
+        explicit.solve.atol = Some(system.scale().iter().map(|s| s * 1e-8).collect());
+        let a = first_order(&m, &ParamId::ALL, &t, &default).unwrap();
+        let b = first_order(&m, &ParamId::ALL, &t, &explicit).unwrap();
+        assert_eq!(a.stats.steps, b.stats.steps, "{method:?}");
+        assert_eq!(a.ie, b.ie, "{method:?}");
     }
 }

@@ -227,7 +227,8 @@ impl<'m> StageExtension<StateNewton<'m>> for Tail<'_, '_> {
         // F(Y_i): the directional derivative at σ = 0
         self.aug[..N_STATES].copy_from_slice(y_stage);
         self.aug[N_STATES..N_STATES + m].fill(0.0);
-        self.system.rhs(0.0, &self.aug, &mut self.daug);
+        self.system
+            .state_and_sensitivity_rhs(&self.aug, &mut self.daug);
         stats.rhs_evals += 1;
         let j = self
             .system

@@ -574,15 +574,17 @@ pub(crate) struct Tolerances {
 }
 
 impl Tolerances {
-    /// The user's absolute tolerances, or rtol·scale.
+    /// The user's absolute tolerances, or rtol·scale, of the controlled components (a
+    /// user's atol covers all n; the rest, quadratures, do not steer the steps either way).
     pub(crate) fn new<T: Scalar>(system: &impl OdeSystem<T>, options: &SolveOptions) -> Self {
         let m = system.controlled_dim();
-        let atol = options.atol.clone().unwrap_or_else(|| {
-            system.scale()[..m]
+        let atol = match &options.atol {
+            Some(atol) => atol[..m].to_vec(),
+            None => system.scale()[..m]
                 .iter()
                 .map(|s| s * options.rtol)
-                .collect()
-        });
+                .collect(),
+        };
         Self {
             rtol: options.rtol,
             atol,
