@@ -350,6 +350,10 @@ impl OdeSystem for ForwardSystem<'_> {
         self.index_rates(y, dq);
     }
 
+    fn quadratures(&self) -> usize {
+        self.p
+    }
+
     fn check_state(&self, t: f64, y: &[f64]) -> Result<(), crate::error::SolveError> {
         check_stroke(self.model.coefficients(), t, y[0])
     }

@@ -176,6 +176,10 @@ impl OdeSystem for HessianColumn<'_> {
         2 * self.c
     }
 
+    fn quadratures(&self) -> usize {
+        2 * self.p + 1
+    }
+
     fn scale(&self) -> Vec<f64> {
         self.scale.clone()
     }

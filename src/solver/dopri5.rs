@@ -113,6 +113,7 @@ pub(crate) fn integrate_until_stiff<T: Scalar>(
         .min(h_max);
     let (mut y1, mut tmp, mut err) = (vec![T::zero(); n], vec![T::zero(); n], vec![T::zero(); n]);
     let zeros = vec![T::zero(); n];
+    let unread = n - system.quadratures();
     let mut y_stage6 = if stop_when_stiff.is_some() {
         vec![T::zero(); n]
     } else {
@@ -140,7 +141,9 @@ pub(crate) fn integrate_until_stiff<T: Scalar>(
         }
         for s in 1..7 {
             let (done, rest) = k.split_at_mut(s);
-            combine(&mut tmp, &y, done, &A[s][..s], h);
+            // the quadratures of the intermediate stages are never read
+            let len = if s == 6 { n } else { unread };
+            combine(&mut tmp[..len], &y, done, &A[s][..s], h);
             if s == 6 {
                 y1.copy_from_slice(&tmp);
             } else if s == 5 && stop_when_stiff.is_some() {

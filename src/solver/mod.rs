@@ -81,6 +81,13 @@ pub trait OdeSystem<T: Scalar = f64> {
     fn check_state(&self, _t: f64, _y: &[T]) -> Result<(), SolveError> {
         Ok(())
     }
+
+    /// How many trailing components are quadratures (default none): `rhs` must not read
+    /// them, and they must not be controlled. DOPRI5 then forms its intermediate stage
+    /// values without them (a fifth of the stage sums of the sensitivity systems).
+    fn quadratures(&self) -> usize {
+        0
+    }
 }
 
 /// A system the implicit method can solve: it also supplies ∂f/∂y.
