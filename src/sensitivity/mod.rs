@@ -64,8 +64,8 @@ pub enum ErrorControl {
 /// staggered method always uses the coloured sparse Jacobians: its iteration needs J.)
 ///
 /// Measured with DOPRI5 over the nine conditions, rtol 1e-8, all 23 parameters (`cargo
-/// bench --bench sensitivity`): directional 56 ms, coloured Jacobians 287 ms, uncoloured
-/// 354 ms. Colouring pays 1.2× where matrices are needed; the explicit methods do without
+/// bench --bench sensitivity`): directional 56 ms, coloured Jacobians 282 ms, uncoloured
+/// 360 ms. Colouring pays 1.3× where matrices are needed; the explicit methods do without
 /// them, and in the active coefficients, by default. (The implicit stages of
 /// [`Method::Auto`] evaluate the directional right-hand side too.)
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
