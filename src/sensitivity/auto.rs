@@ -310,15 +310,14 @@ impl ImplicitPhase for StaggeredPhase<'_, '_> {
     ) -> Result<(Stats, Option<Handover<f64>>), SolveError> {
         let system = self.system;
         let m = system.sensitivity_len() - N_STATES;
-        let atol = options
-            .atol
-            .clone()
-            .unwrap_or_else(|| system.scale().iter().map(|s| s * options.rtol).collect());
+        // the controlled components: the state, then (with full error control) the
+        // sensitivities
+        let atol = Tolerances::new(system, options).atol;
         let state_options = SolveOptions {
             atol: Some(atol[..N_STATES].to_vec()),
             ..options.clone()
         };
-        let sensitivity_tol = (system.controlled_dim() > N_STATES).then(|| Tolerances {
+        let sensitivity_tol = (atol.len() > N_STATES).then(|| Tolerances {
             rtol: options.rtol,
             atol: atol[N_STATES..N_STATES + m].to_vec(),
         });
