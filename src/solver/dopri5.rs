@@ -114,8 +114,9 @@ pub(crate) fn integrate_until_stiff<T: Scalar>(
     let (mut y1, mut tmp, mut err) = (vec![T::zero(); n], vec![T::zero(); n], vec![T::zero(); n]);
     let zeros = vec![T::zero(); n];
     let unread = n - system.quadratures();
+    // Y_6 for the stiffness test, which reads the controlled components only
     let mut y_stage6 = if stop_when_stiff.is_some() {
-        vec![T::zero(); n]
+        vec![T::zero(); tol.atol.len()]
     } else {
         Vec::new()
     };
@@ -147,7 +148,7 @@ pub(crate) fn integrate_until_stiff<T: Scalar>(
             if s == 6 {
                 y1.copy_from_slice(&tmp);
             } else if s == 5 && stop_when_stiff.is_some() {
-                y_stage6.copy_from_slice(&tmp);
+                y_stage6.copy_from_slice(&tmp[..tol.atol.len()]);
             }
             system.rhs(t + C[s] * h, &tmp, &mut rest[0]);
         }
