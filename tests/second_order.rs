@@ -22,8 +22,11 @@ fn model(n: usize) -> (Model, Vec<f64>) {
     )
 }
 
+/// The references' options: DOPRI5, a different method from the default DOP853 (which
+/// underflows its steps at the Δ = 0 crossings at rtol 1e-11).
 fn opts(rtol: f64) -> SensitivityOptions {
     SensitivityOptions {
+        method: Method::Dopri5,
         solve: SolveOptions::with_rtol(rtol),
         ..SensitivityOptions::default()
     }

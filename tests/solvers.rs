@@ -190,7 +190,7 @@ fn work_is_pinned() {
         rk,
         Stats {
             steps: 60_000,
-            rhs_evals: 240_000,
+            rhs_evals: 240_001,
             ..Stats::default()
         }
     );

@@ -63,6 +63,7 @@ enum Command {
 enum MethodArg {
     Rk4,
     Dopri5,
+    Dop853,
     Sdirk4,
     Auto,
 }
@@ -199,6 +200,7 @@ impl Common {
                 step: self.rk4_step,
             },
             Some(MethodArg::Dopri5) => Method::Dopri5,
+            Some(MethodArg::Dop853) => Method::Dop853,
             Some(MethodArg::Sdirk4) => Method::Sdirk4,
             Some(MethodArg::Auto) => Method::Auto,
         }

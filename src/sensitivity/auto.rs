@@ -25,8 +25,9 @@
 use super::forward::ForwardSystem;
 use crate::error::SolveError;
 use crate::model::{Model, N_STATES};
+use crate::solver::abs_quadrature::abs_cubic_correction;
 use crate::solver::sdirk4::{
-    B, GAMMA, StageExtension, error_sum, hermite, integrate_with, stage_base,
+    B, C, GAMMA, StageExtension, error_sum, hermite, integrate_with, stage_base,
 };
 use crate::solver::{
     Handover, ImplicitPhase, Method, NewtonSolve, OdeSystem, Output, Solution, SolveOptions, Stats,
@@ -174,6 +175,8 @@ struct Tail<'s, 'a> {
     aug: Vec<f64>,
     daug: Vec<f64>,
     rates: Vec<f64>,
+    /// Signed index integrands at the step's ends and their rates.
+    integrands: [Vec<f64>; 4],
     /// [S, q] at every output time, in order.
     out: Vec<f64>,
 }
@@ -199,6 +202,7 @@ impl<'s, 'a> Tail<'s, 'a> {
             aug: y.to_vec(),
             daug,
             rates: vec![0.0; n - N_STATES - m],
+            integrands: std::array::from_fn(|_| vec![0.0; n - N_STATES - m]),
             out: Vec::new(),
         }
     }
@@ -267,7 +271,21 @@ impl<'m> StageExtension<StateNewton<'m>> for Tail<'_, '_> {
         tol.norm(&self.s, &self.sens, &self.last)
     }
 
-    fn accept(&mut self, _h: f64) {
+    fn accept(&mut self, h: f64) {
+        // the increments of the quadratures whose λ_{1,j} changes sign over the step
+        let [g0, g1, d0, d1] = &mut self.integrands;
+        self.system.signed_index_rates(&self.sens, g0);
+        self.system.signed_index_rates(&self.last, g1);
+        if g0.iter().zip(&*g1).any(|(a, b)| a * b < 0.0) {
+            self.system.signed_index_rates(&self.dsens, d0);
+            self.system.signed_index_rates(&self.stage_k[4], d1);
+            for j in 0..g0.len() {
+                if g0[j] * g1[j] < 0.0 {
+                    let ends = (g0[j], h * d0[j], g1[j], h * d1[j]);
+                    self.q_next[j] += h * abs_cubic_correction(ends, &C, &B);
+                }
+            }
+        }
         self.sens.copy_from_slice(&self.last);
         self.dsens.copy_from_slice(&self.stage_k[4]);
         self.q.copy_from_slice(&self.q_next);

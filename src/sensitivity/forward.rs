@@ -303,12 +303,27 @@ impl<'a> ForwardSystem<'a> {
         }
     }
 
+    /// The signed integrands λ_{1,j} |δα_j| of the index quadratures from the φ2 row of
+    /// the directions (`y[6..6 + K]` of an augmented state, or of its derivative).
+    pub(crate) fn signed_index_rates(&self, phi2_row: &[f64], g: &mut [f64]) {
+        self.phi2_lambdas_of_row(phi2_row, g);
+        for (q, d) in g.iter_mut().zip(&self.delta) {
+            *q *= d;
+        }
+    }
+
     /// λ_{1,j} = ∂φ2/∂α_j for all P parameters into `out`: [`Self::lambda`] for r = 0, the
     /// same sums, each padded to the same number of terms (what the quadratures read at
     /// every stage).
     #[inline]
     pub fn phi2_lambdas(&self, y: &[f64], out: &mut [f64]) {
-        let row = &y[N_STATES..N_STATES + self.k];
+        self.phi2_lambdas_of_row(&y[N_STATES..], out);
+    }
+
+    /// [`Self::phi2_lambdas`] from the φ2 row of the directions (its first K entries).
+    #[inline]
+    fn phi2_lambdas_of_row(&self, row: &[f64], out: &mut [f64]) {
+        let row = &row[..self.k];
         let out = &mut out[..self.p];
         match self.width {
             1 => lambdas_of_width::<1>(row, &self.padded, out),
@@ -317,7 +332,7 @@ impl<'a> ForwardSystem<'a> {
             4 => lambdas_of_width::<4>(row, &self.padded, out),
             _ => {
                 for (j, o) in out.iter_mut().enumerate() {
-                    *o = self.lambda(y, 0, j);
+                    *o = self.map[j].iter().map(|&(d, w)| w * row[d]).sum();
                 }
             }
         }
@@ -352,6 +367,11 @@ impl OdeSystem for ForwardSystem<'_> {
 
     fn quadratures(&self) -> usize {
         self.p
+    }
+
+    fn abs_integrands(&self, y: &[f64], g: &mut [f64]) -> bool {
+        self.signed_index_rates(&y[N_STATES..], g);
+        true
     }
 
     fn check_state(&self, t: f64, y: &[f64]) -> Result<(), crate::error::SolveError> {
@@ -454,6 +474,21 @@ impl OdeSystem<Dual23> for DualSystem<'_> {
         for j in 0..self.p {
             dy[N_STATES + j] = Dual23::from_re(eps[j].abs() * self.delta[j]);
         }
+    }
+
+    fn quadratures(&self) -> usize {
+        self.p
+    }
+
+    fn abs_integrands(&self, y: &[Dual23], g: &mut [f64]) -> bool {
+        let eps = match &y[0].eps {
+            Derivative(Some(e)) => *e,
+            Derivative(None) => SVector::zeros(),
+        };
+        for j in 0..self.p {
+            g[j] = eps[j] * self.delta[j];
+        }
+        true
     }
 
     fn check_state(&self, t: f64, y: &[Dual23]) -> Result<(), crate::error::SolveError> {

@@ -263,7 +263,7 @@ pub fn first_order(
             return Err(SolveError::InvalidOption {
                 field: "method",
                 value: f64::NAN,
-                allowed: "rk4 or dopri5 for discretize-then-differentiate",
+                allowed: "rk4, dopri5 or dop853 for discretize-then-differentiate",
             });
         }
         (Approach::DiscreteDual, method) => {

@@ -46,10 +46,11 @@ use crate::solver::{Method, OdeSystem, Stats, solve_explicit};
 /// Options of a second-order solve.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SecondOrderOptions {
-    /// The first-order options (method, tolerance, perturbation for the indices). The
-    /// Hessian columns are integrated with an explicit method: RK4, or DOPRI5 (the default,
-    /// and what [`Method::Auto`] chooses for them: its implicit stages are written for one
-    /// first-order system, not for the columns' pairs of copies). SDIRK4 is refused.
+    /// The first-order options (method, tolerance, perturbation for the indices; default
+    /// DOPRI5 at rtol 1e-10). The Hessian columns are integrated with an explicit method:
+    /// RK4, DOPRI5 (what [`Method::Auto`] chooses for them: its implicit stages are written
+    /// for one first-order system, not for the columns' pairs of copies) or DOP853.
+    /// SDIRK4 is refused.
     pub first: SensitivityOptions,
     /// Relative difference step η of the Hessian columns (default 1e-3).
     pub step: f64,
@@ -185,26 +186,36 @@ impl OdeSystem for HessianColumn<'_> {
     }
 
     fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) {
-        let (c, p) = (self.c, self.p);
+        let c = self.c;
         // the copies' own index quadratures are not needed
         self.plus.state_and_sensitivity_rhs(&y[..c], &mut dy[..c]);
         self.minus
             .state_and_sensitivity_rhs(&y[c..2 * c], &mut dy[c..2 * c]);
-        dy[2 * c..2 * c + p].fill(0.0);
-        let q0 = 2 * c + p;
+        let rates = &mut dy[2 * c..];
+        self.abs_integrands(y, rates);
+        for r in rates {
+            *r = r.abs();
+        }
+    }
+
+    /// The quadratures' integrands, signed: p zeros, μ_{1,ij} δα_i δα_j, and
+    /// λ_{1,j} δα_j + ½ μ_{1,jj} δα_j².
+    fn abs_integrands(&self, y: &[f64], g: &mut [f64]) -> bool {
+        let (c, p) = (self.c, self.p);
         // p ≤ 23: `first_order` has refused repeated parameters
         let (mut lp, mut lm) = ([0.0; N_PARAMS], [0.0; N_PARAMS]);
         self.plus.phi2_lambdas(&y[..c], &mut lp);
         self.minus.phi2_lambdas(&y[c..2 * c], &mut lm);
+        g[..p].fill(0.0);
         for i in 0..p {
             let mu = (lp[i] - lm[i]) * self.inv_2h;
-            dy[q0 + i] = (mu * self.delta[i] * self.delta[self.j]).abs();
+            g[p + i] = mu * self.delta[i] * self.delta[self.j];
         }
         // λ_1j at the nominal α is the mean of the two copies (to O(h²))
         let (lpj, lmj) = (lp[self.j], lm[self.j]);
-        let lj = 0.5 * (lpj + lmj);
-        let mujj = (lpj - lmj) * self.inv_2h;
-        dy[q0 + p] = (lj * self.delta_j + 0.5 * mujj * self.delta_j * self.delta_j).abs();
+        let (lj, mujj) = (0.5 * (lpj + lmj), (lpj - lmj) * self.inv_2h);
+        g[2 * p] = lj * self.delta_j + 0.5 * mujj * self.delta_j * self.delta_j;
+        true
     }
 
     fn check_state(&self, t: f64, y: &[f64]) -> Result<(), SolveError> {
@@ -230,7 +241,7 @@ pub fn second_order(
         return Err(SolveError::InvalidOption {
             field: "method",
             value: f64::NAN,
-            allowed: "rk4 or dopri5 for the Hessian columns",
+            allowed: "rk4, dopri5 or dop853 for the Hessian columns",
         });
     }
     let first = first_order(model, params, t_out, &options.first)?;

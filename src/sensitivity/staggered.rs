@@ -15,8 +15,9 @@ use super::{ErrorControl, SensitivityOptions, Unpacked, unpack};
 use crate::error::SolveError;
 use crate::model::{Model, N_STATES};
 use crate::params::ParamId;
+use crate::solver::abs_quadrature::abs_cubic_correction;
 use crate::solver::sdirk4::{
-    B, GAMMA, StageExtension, error_sum, hermite, integrate_with, stage_base,
+    B, C, GAMMA, StageExtension, error_sum, hermite, integrate_with, stage_base,
 };
 use crate::solver::{Output, SparseNewton, Stats, check_inputs};
 
@@ -135,7 +136,16 @@ impl<'m> StageExtension<SparseNewton<'m, Model>> for Staggered {
         self.weighted_norm(&self.r, &self.stage[4])
     }
 
-    fn accept(&mut self, _h: f64) {
+    fn accept(&mut self, h: f64) {
+        // the increments of the quadratures whose λ_{1,j} changes sign over the step
+        for j in 0..self.p {
+            let r = j * N_STATES;
+            let (g0, g1) = (self.lambda[r], self.stage[4][r]);
+            if g0 * g1 < 0.0 {
+                let ends = (g0, h * self.dlambda[r], g1, h * self.k[4][r]);
+                self.q_next[j] += h * abs_cubic_correction(ends, &C, &B) * self.delta[j];
+            }
+        }
         self.q.copy_from_slice(&self.q_next);
         self.lambda.copy_from_slice(&self.stage[4]);
         self.dlambda.copy_from_slice(&self.k[4]);

@@ -2,6 +2,8 @@
 //! (Hairer, Nørsett & Wanner, Solving ODEs I, II.5 and II.6; the coefficients are those of
 //! their code DOPRI5).
 
+use super::abs_quadrature::AbsQuadratures;
+use super::stage_sum::combine;
 use super::{
     Handover, OdeSystem, Output, SolveOptions, Stats, Tolerances, check_state, initial_step,
 };
@@ -39,6 +41,8 @@ const A: [[f64; 6]; 7] = [
         11.0 / 84.0,
     ],
 ];
+/// The weights b of the solution (the last row of A; stage 7 has none).
+const B: [f64; 6] = A[6];
 /// b − b̂: the error estimate's weights.
 const E: [f64; 7] = [
     71.0 / 57600.0,
@@ -114,6 +118,7 @@ pub(crate) fn integrate_until_stiff<T: Scalar>(
     let (mut y1, mut tmp, mut err) = (vec![T::zero(); n], vec![T::zero(); n], vec![T::zero(); n]);
     let zeros = vec![T::zero(); n];
     let unread = n - system.quadratures();
+    let mut abs_quadratures = AbsQuadratures::new(system, &y, (&C, &B));
     // Y_6 for the stiffness test, which reads the controlled components only
     let mut y_stage6 = if stop_when_stiff.is_some() {
         vec![T::zero(); tol.atol.len()]
@@ -169,6 +174,9 @@ pub(crate) fn integrate_until_stiff<T: Scalar>(
             fac_old = e.max(1e-4);
             let t_new = if last { t_end } else { t + h };
             check_state(system, t_new, &y1)?;
+            if let Some(abs) = &mut abs_quadratures {
+                abs.refine(system, h, &k[0], (&mut y1, &k[6]));
+            }
             if let Some(min_tests) = stop_when_stiff
                 && stats.steps % STIFF_EVERY == 0
             {
@@ -218,52 +226,4 @@ pub(crate) fn integrate_until_stiff<T: Scalar>(
         }
     }
     Ok((stats, None))
-}
-
-/// out = y + h Σ_j w_j k_j over the stages with non-zero weight.
-#[inline]
-fn combine<T: Scalar>(out: &mut [T], y: &[T], k: &[Vec<T>], w: &[f64], h: f64) {
-    let m = out.len();
-    let mut terms: [(&[T], f64); 7] = [(&[], 0.0); 7];
-    let mut n = 0;
-    for (kj, wj) in k.iter().zip(w) {
-        if *wj != 0.0 {
-            terms[n] = (&kj[..m], h * wj);
-            n += 1;
-        }
-    }
-    let y = &y[..m];
-    match n {
-        0 => out.copy_from_slice(y),
-        1 => sum_pass::<T, 1>(out, y, &terms),
-        2 => sum_pass::<T, 2>(out, y, &terms),
-        3 => sum_pass::<T, 3>(out, y, &terms),
-        4 => sum_pass::<T, 4>(out, y, &terms),
-        5 => sum_pass::<T, 5>(out, y, &terms),
-        6 => sum_pass::<T, 6>(out, y, &terms),
-        _ => sum_pass::<T, 7>(out, y, &terms),
-    }
-}
-
-/// out = y + the first `N` weighted terms, added in pairs, `(y + (a·w_a + b·w_b)) + …`, in
-/// one pass over the components: one load and store of each, where a pass per pair of
-/// terms reloads and stores `out` again (DOPRI5's stages have up to six terms; measured
-/// with `cargo bench --bench sensitivity`, 6% of a solve).
-#[inline]
-fn sum_pass<T: Scalar, const N: usize>(out: &mut [T], y: &[T], terms: &[(&[T], f64); 7]) {
-    let m = out.len();
-    let ks: [&[T]; N] = std::array::from_fn(|j| &terms[j].0[..m]);
-    let ws: [f64; N] = std::array::from_fn(|j| terms[j].1);
-    for i in 0..m {
-        let mut acc = y[i];
-        let mut j = 0;
-        while j + 1 < N {
-            acc += ks[j][i] * ws[j] + ks[j + 1][i] * ws[j + 1];
-            j += 2;
-        }
-        if j < N {
-            acc += ks[j][i] * ws[j];
-        }
-        out[i] = acc;
-    }
 }

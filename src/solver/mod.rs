@@ -45,10 +45,13 @@
 //! A solve that cannot meet its tolerance returns a [`SolveError`] naming the reason and
 //! the time reached; a non-finite state is an error, never an output.
 
+pub(crate) mod abs_quadrature;
+pub(crate) mod dop853;
 pub(crate) mod dopri5;
 mod rk4;
 pub(crate) mod sdirk4;
 mod sparse_lu;
+mod stage_sum;
 
 pub use sparse_lu::NewtonMatrix;
 pub(crate) use sparse_lu::csc_pattern;
@@ -87,6 +90,15 @@ pub trait OdeSystem<T: Scalar = f64> {
     /// values without them (a fifth of the stage sums of the sensitivity systems).
     fn quadratures(&self) -> usize {
         0
+    }
+
+    /// If the quadratures integrate absolute values, |g_i(y)| with g linear and homogeneous
+    /// in y (the sensitivity indices): writes the signed g(y) into `g` (one entry per
+    /// quadrature) and returns `true`. The explicit methods then take the increment of a
+    /// step over which g_i changes sign from the cubic Hermite interpolant of g_i, exact
+    /// between its roots ([`abs_quadrature`]). Default: `false`.
+    fn abs_integrands(&self, _y: &[T], _g: &mut [f64]) -> bool {
+        false
     }
 }
 
@@ -162,6 +174,8 @@ pub enum Method {
     },
     /// Dormand–Prince 5(4), adaptive, dense output.
     Dopri5,
+    /// Dormand–Prince 8(5,3), adaptive, dense output: fewer steps at tight tolerances.
+    Dop853,
     /// L-stable SDIRK 4(3), adaptive, sparse Newton.
     Sdirk4,
     /// DOPRI5 while its steps are set by accuracy, SDIRK4 from where they are set by
@@ -180,6 +194,7 @@ impl Method {
         match self {
             Method::Rk4 { .. } => "rk4",
             Method::Dopri5 => "dopri5",
+            Method::Dop853 => "dop853",
             Method::Sdirk4 => "sdirk4",
             Method::Auto => "auto",
         }
@@ -190,6 +205,7 @@ impl Method {
         match name {
             "rk4" => Some(Method::Rk4 { step: rk4_step }),
             "dopri5" => Some(Method::Dopri5),
+            "dop853" => Some(Method::Dop853),
             "sdirk4" => Some(Method::Sdirk4),
             "auto" => Some(Method::Auto),
             _ => None,
@@ -346,7 +362,7 @@ pub fn solve_implicit<N: NewtonSolve>(
             return Err(SolveError::InvalidOption {
                 field: "method",
                 value: f64::NAN,
-                allowed: "sdirk4 or auto (rk4 and dopri5 are explicit)",
+                allowed: "sdirk4 or auto (rk4, dopri5 and dop853 are explicit)",
             });
         }
     };
@@ -480,11 +496,12 @@ pub fn solve_explicit<T: Scalar>(
     let stats = match method {
         Method::Rk4 { step } => rk4::integrate(system, y0, t_out, step, options, &mut out)?,
         Method::Dopri5 => dopri5::integrate(system, y0, t_out, options, &mut out)?,
+        Method::Dop853 => dop853::integrate(system, y0, t_out, options, &mut out)?,
         Method::Sdirk4 | Method::Auto => {
             return Err(SolveError::InvalidOption {
                 field: "method",
                 value: f64::NAN,
-                allowed: "rk4 or dopri5 (sdirk4 and auto need Newton matrices)",
+                allowed: "rk4, dopri5 or dop853 (sdirk4 and auto need Newton matrices)",
             });
         }
     };

@@ -1,8 +1,13 @@
 //! Classical fourth-order Runge–Kutta with a fixed step (the paper's method, section 3.2).
 
+use super::abs_quadrature::AbsQuadratures;
 use super::{OdeSystem, Output, SolveOptions, Stats, check_state};
 use crate::error::SolveError;
 use crate::model::Scalar;
+
+/// RK4's quadrature: Simpson's rule, the midpoint taken twice.
+const NODES: [f64; 4] = [0.0, 0.5, 0.5, 1.0];
+const WEIGHTS: [f64; 4] = [1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0];
 
 /// Integrates with at most `step` per step; each output interval is split evenly.
 pub(super) fn integrate<T: Scalar>(
@@ -18,6 +23,10 @@ pub(super) fn integrate<T: Scalar>(
     let mut y = y0.to_vec();
     let z = vec![T::zero(); n];
     let (mut k1, mut k2, mut k3, mut k4, mut tmp) = (z.clone(), z.clone(), z.clone(), z.clone(), z);
+    let mut abs_quadratures = AbsQuadratures::new(system, &y, (&NODES, &WEIGHTS));
+    // k1 = f(y_n), from the previous step's end (FSAL-like reuse, the same values)
+    system.rhs(t_out[0], &y, &mut k1);
+    stats.rhs_evals += 1;
     for w in t_out.windows(2) {
         let (ta, tb) = (w[0], w[1]);
         let m = ((tb - ta) / step * (1.0 - 1e-12)).ceil().max(1.0) as usize;
@@ -30,7 +39,6 @@ pub(super) fn integrate<T: Scalar>(
                 });
             }
             let t = ta + s as f64 * h;
-            system.rhs(t, &y, &mut k1);
             axpy(&mut tmp, &y, 0.5 * h, &k1);
             system.rhs(t + 0.5 * h, &tmp, &mut k2);
             axpy(&mut tmp, &y, 0.5 * h, &k2);
@@ -40,10 +48,16 @@ pub(super) fn integrate<T: Scalar>(
             for i in 0..n {
                 y[i] += (k1[i] + (k2[i] + k3[i]) * 2.0 + k4[i]) * (h / 6.0);
             }
-            stats.rhs_evals += 4;
             stats.steps += 1;
             let t_new = if s + 1 == m { tb } else { t + h };
             check_state(system, t_new, &y)?;
+            // f(y_{n+1}) into k2 first: the refinement needs f at both ends
+            system.rhs(t_new, &y, &mut k2);
+            stats.rhs_evals += 4;
+            if let Some(abs) = &mut abs_quadratures {
+                abs.refine(system, h, &k1, (&mut y, &k2));
+            }
+            std::mem::swap(&mut k1, &mut k2);
         }
         out.push(&y);
     }
