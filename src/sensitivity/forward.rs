@@ -369,9 +369,17 @@ impl OdeSystem for ForwardSystem<'_> {
         self.p
     }
 
+    fn rhs_without_quadratures(&self, _t: f64, y: &[f64], dy: &mut [f64]) {
+        self.state_and_sensitivity_rhs(y, dy);
+    }
+
     fn abs_integrands(&self, y: &[f64], g: &mut [f64]) -> bool {
         self.signed_index_rates(&y[N_STATES..], g);
         true
+    }
+
+    fn abs_integrand(&self, y: &[f64], j: usize) -> f64 {
+        self.lambda(y, 0, j) * self.delta[j]
     }
 
     fn check_state(&self, t: f64, y: &[f64]) -> Result<(), crate::error::SolveError> {
@@ -489,6 +497,13 @@ impl OdeSystem<Dual23> for DualSystem<'_> {
             g[j] = eps[j] * self.delta[j];
         }
         true
+    }
+
+    fn abs_integrand(&self, y: &[Dual23], j: usize) -> f64 {
+        match &y[0].eps {
+            Derivative(Some(e)) => e[j] * self.delta[j],
+            Derivative(None) => 0.0,
+        }
     }
 
     fn check_state(&self, t: f64, y: &[Dual23]) -> Result<(), crate::error::SolveError> {

@@ -185,17 +185,22 @@ impl OdeSystem for HessianColumn<'_> {
         self.scale.clone()
     }
 
-    fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) {
+    fn rhs(&self, t: f64, y: &[f64], dy: &mut [f64]) {
         let c = self.c;
-        // the copies' own index quadratures are not needed
-        self.plus.state_and_sensitivity_rhs(&y[..c], &mut dy[..c]);
-        self.minus
-            .state_and_sensitivity_rhs(&y[c..2 * c], &mut dy[c..2 * c]);
+        self.rhs_without_quadratures(t, y, dy);
         let rates = &mut dy[2 * c..];
         self.abs_integrands(y, rates);
         for r in rates {
             *r = r.abs();
         }
+    }
+
+    fn rhs_without_quadratures(&self, _t: f64, y: &[f64], dy: &mut [f64]) {
+        let c = self.c;
+        // the copies' own index quadratures are not needed
+        self.plus.state_and_sensitivity_rhs(&y[..c], &mut dy[..c]);
+        self.minus
+            .state_and_sensitivity_rhs(&y[c..2 * c], &mut dy[c..2 * c]);
     }
 
     /// The quadratures' integrands, signed: p zeros, μ_{1,ij} δα_i δα_j, and
@@ -216,6 +221,27 @@ impl OdeSystem for HessianColumn<'_> {
         let (lj, mujj) = (0.5 * (lpj + lmj), (lpj - lmj) * self.inv_2h);
         g[2 * p] = lj * self.delta_j + 0.5 * mujj * self.delta_j * self.delta_j;
         true
+    }
+
+    fn abs_integrand(&self, y: &[f64], i: usize) -> f64 {
+        let (c, p, j) = (self.c, self.p, self.j);
+        let pair = |i| {
+            let (lp, lm) = (
+                self.plus.lambda(&y[..c], 0, i),
+                self.minus.lambda(&y[c..2 * c], 0, i),
+            );
+            (lp, lm)
+        };
+        if i < p {
+            0.0
+        } else if i < 2 * p {
+            let (lp, lm) = pair(i - p);
+            (lp - lm) * self.inv_2h * self.delta[i - p] * self.delta[j]
+        } else {
+            let (lp, lm) = pair(j);
+            let (lj, mujj) = (0.5 * (lp + lm), (lp - lm) * self.inv_2h);
+            lj * self.delta_j + 0.5 * mujj * self.delta_j * self.delta_j
+        }
     }
 
     fn check_state(&self, t: f64, y: &[f64]) -> Result<(), SolveError> {

@@ -81,7 +81,8 @@ pub(crate) fn abs_cubic_integral(l0: f64, m0: f64, l1: f64, m1: f64) -> f64 {
             }
             let step = fx / dh(x);
             let newton = x - step;
-            if step.abs() < 1e-15 {
+            // |H| vanishes at the root: an error δ in it moves the integral by O(H'·δ²)
+            if step.abs() < 1e-9 {
                 // converged: a last step that may land on the bracket's end just set
                 x = newton.clamp(lo, hi);
                 break;
@@ -91,7 +92,7 @@ pub(crate) fn abs_cubic_integral(l0: f64, m0: f64, l1: f64, m1: f64) -> f64 {
             } else {
                 0.5 * (lo + hi)
             };
-            if hi - lo < 1e-15 {
+            if hi - lo < 1e-9 {
                 break;
             }
         }
@@ -128,8 +129,6 @@ pub(crate) struct AbsQuadratures {
     first: usize,
     g0: Vec<f64>,
     g1: Vec<f64>,
-    d0: Vec<f64>,
-    d1: Vec<f64>,
 }
 
 impl AbsQuadratures {
@@ -150,8 +149,6 @@ impl AbsQuadratures {
             first: system.dim() - q,
             g0,
             g1: vec![0.0; q],
-            d0: vec![0.0; q],
-            d1: vec![0.0; q],
         })
     }
 
@@ -165,15 +162,10 @@ impl AbsQuadratures {
         (y1, f1): (&mut [T], &[T]),
     ) {
         system.abs_integrands(y1, &mut self.g1);
-        let mut slopes = false;
         for i in 0..self.g0.len() {
             if self.g0[i] * self.g1[i] < 0.0 {
-                if !slopes {
-                    system.abs_integrands(f0, &mut self.d0);
-                    system.abs_integrands(f1, &mut self.d1);
-                    slopes = true;
-                }
-                let ends = (self.g0[i], h * self.d0[i], self.g1[i], h * self.d1[i]);
+                let (d0, d1) = (system.abs_integrand(f0, i), system.abs_integrand(f1, i));
+                let ends = (self.g0[i], h * d0, self.g1[i], h * d1);
                 let correction = abs_cubic_correction(ends, self.nodes, self.weights);
                 let q = self.first + i;
                 y1[q] += T::from(h * correction);

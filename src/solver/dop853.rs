@@ -299,7 +299,12 @@ pub(super) fn integrate<T: Scalar>(
         for s in 1..12 {
             let (done, rest) = k.split_at_mut(s);
             combine(&mut tmp[..unread], &y, done, &A[s][..s], h);
-            system.rhs(t + C[s] * h, &tmp, &mut rest[0]);
+            if B[s] == 0.0 {
+                // stages 2-5: no weight in y_{n+1} or the dense output
+                system.rhs_without_quadratures(t + C[s] * h, &tmp, &mut rest[0]);
+            } else {
+                system.rhs(t + C[s] * h, &tmp, &mut rest[0]);
+            }
         }
 
         stats.rhs_evals += 11;

@@ -155,7 +155,12 @@ pub(crate) fn integrate_until_stiff<T: Scalar>(
             } else if s == 5 && stop_when_stiff.is_some() {
                 y_stage6.copy_from_slice(&tmp[..tol.atol.len()]);
             }
-            system.rhs(t + C[s] * h, &tmp, &mut rest[0]);
+            if s < 6 && B[s] == 0.0 {
+                // stage 2: no weight in y_{n+1} or the dense output
+                system.rhs_without_quadratures(t + C[s] * h, &tmp, &mut rest[0]);
+            } else {
+                system.rhs(t + C[s] * h, &tmp, &mut rest[0]);
+            }
         }
         stats.rhs_evals += 6;
         let m = tol.atol.len();

@@ -68,6 +68,14 @@ pub trait OdeSystem<T: Scalar = f64> {
     /// f(t, y) into `dy` (both of length n).
     fn rhs(&self, t: f64, y: &[T], dy: &mut [T]);
 
+    /// f(t, y) without the quadratures' rates: the last [`OdeSystem::quadratures`] entries
+    /// of `dy` may be left as they were. The methods call it for the stages whose weights
+    /// in the solution and the dense output are zero, where those rates would never be
+    /// read (four of DOP853's twelve). Default: [`OdeSystem::rhs`].
+    fn rhs_without_quadratures(&self, t: f64, y: &[T], dy: &mut [T]) {
+        self.rhs(t, y, dy);
+    }
+
     /// Typical magnitude of each component: the default absolute tolerance is
     /// `rtol · scale_i`. Default: all ones.
     fn scale(&self) -> Vec<f64> {
@@ -99,6 +107,12 @@ pub trait OdeSystem<T: Scalar = f64> {
     /// between its roots ([`abs_quadrature`]). Default: `false`.
     fn abs_integrands(&self, _y: &[T], _g: &mut [f64]) -> bool {
         false
+    }
+
+    /// The single integrand g_i(y) of [`OdeSystem::abs_integrands`] (the correction reads
+    /// the rates ġ_i = g_i(f) only where g_i changes sign). Must be implemented with it.
+    fn abs_integrand(&self, _y: &[T], _i: usize) -> f64 {
+        unreachable!("abs_integrand without abs_integrands")
     }
 }
 
