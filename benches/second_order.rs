@@ -1,6 +1,7 @@
-//! All 276 second-order pairs of condition 9 (the Hessian columns of the 23 parameters),
-//! at the tolerance of the accuracy tests (rtol 1e-10) and at rtol 1e-8, beside the
-//! first-order solve they build on. Run with `cargo bench --bench second_order`.
+//! All 276 second-order pairs of condition 9 (the Hessian columns of the 23 parameters):
+//! the default (DOP853 at rtol 3e-10), DOPRI5 at the same accuracy (rtol 1e-10, the
+//! default before DOP853), and both at rtol 1e-8; beside the first-order solve they build
+//! on. Run with `cargo bench --bench second_order`.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use hhra::prelude::*;
@@ -12,18 +13,25 @@ fn hessian(c: &mut Criterion) {
     let cond = Condition::table2(9).unwrap();
     let model = Model::new(&Params::paper(), &cond, OrificeLaw::SignedRoot).unwrap();
     let t = cond.output_times();
-    let at = |rtol: f64| SecondOrderOptions {
+    let at = |method, rtol: f64| SecondOrderOptions {
         first: SensitivityOptions {
-            method: Method::Dopri5,
+            method,
             solve: SolveOptions::with_rtol(rtol),
             ..SensitivityOptions::default()
         },
         ..SecondOrderOptions::default()
     };
-    for rtol in [1e-10, 1e-8] {
-        let so = second_order(&model, &ParamId::ALL, &t, &at(rtol)).unwrap();
+    let cases = [
+        (Method::Dop853, 3e-10),
+        (Method::Dopri5, 1e-10),
+        (Method::Dop853, 1e-8),
+        (Method::Dopri5, 1e-8),
+    ];
+    for (method, rtol) in cases {
+        let so = second_order(&model, &ParamId::ALL, &t, &at(method, rtol)).unwrap();
         eprintln!(
-            "rtol {rtol:e}: {} steps, {} RHS over 23 columns; columns agree to {:.1e}; {} floats stored",
+            "{} rtol {rtol:e}: {} steps, {} RHS over 23 columns; columns agree to {:.1e}; {} floats stored",
+            method.name(),
             so.stats.steps,
             so.stats.rhs_evals,
             so.asymmetry,
@@ -32,12 +40,14 @@ fn hessian(c: &mut Criterion) {
     }
     let mut group = c.benchmark_group("second_order_condition9");
     group.sample_size(10);
-    group.bench_function("first_order_23_rtol1e-10", |b| {
-        b.iter(|| first_order(black_box(&model), &ParamId::ALL, &t, &at(1e-10).first).unwrap())
+    let first = at(Method::Dop853, 3e-10).first;
+    group.bench_function("first_order_23_dop853_rtol3e-10", |b| {
+        b.iter(|| first_order(black_box(&model), &ParamId::ALL, &t, &first).unwrap())
     });
-    for rtol in [1e-10, 1e-8] {
-        let o = at(rtol);
-        group.bench_function(format!("all_276_pairs_rtol{rtol:e}"), |b| {
+    for (method, rtol) in cases {
+        let o = at(method, rtol);
+        let name = format!("all_276_pairs_{}_rtol{rtol:e}", method.name());
+        group.bench_function(name, |b| {
             b.iter(|| second_order(black_box(&model), &ParamId::ALL, &t, &o).unwrap())
         });
     }

@@ -36,9 +36,9 @@ fn cases() -> Vec<Case> {
         options,
         brute_force: false,
     };
-    let fd = |name, rtol: f64| Case {
+    let fd = |name, method, rtol: f64| Case {
         name,
-        options: at(Method::Dopri5, rtol),
+        options: at(method, rtol),
         brute_force: true,
     };
     let with = |method, evaluation| SensitivityOptions {
@@ -47,6 +47,7 @@ fn cases() -> Vec<Case> {
         ..base.clone()
     };
     vec![
+        case("dop853_directional", at(Method::Dop853, 1e-8)),
         case("auto_directional", at(Method::Auto, 1e-8)),
         case("dopri5_directional", base.clone()),
         case(
@@ -72,12 +73,24 @@ fn cases() -> Vec<Case> {
                 ..base.clone()
             },
         ),
-        // Central differences (relative step 1e-4) of DOPRI5 re-simulations (47 solves
-        // per condition) at rtol 1e-8, 1e-9 and 1e-10; the sensitivity solvers again at
-        // 1e-9 and 1e-10, so that equal accuracies can be compared (the printed errors).
-        fd("central_differences_rtol1e-8", 1e-8),
-        fd("central_differences_rtol1e-9", 1e-9),
-        fd("central_differences_rtol1e-10", 1e-10),
+        // Central differences (relative step 1e-4) of re-simulations (47 solves per
+        // condition) with DOPRI5 and with DOP853 at rtol 1e-8, 1e-9 and 1e-10; the
+        // sensitivity solvers again at other tolerances, so that equal accuracies can be
+        // compared (the printed errors).
+        fd("central_differences_rtol1e-8", Method::Dopri5, 1e-8),
+        fd("central_differences_rtol1e-9", Method::Dopri5, 1e-9),
+        fd("central_differences_rtol1e-10", Method::Dopri5, 1e-10),
+        fd("central_differences_dop853_rtol1e-8", Method::Dop853, 1e-8),
+        fd("central_differences_dop853_rtol1e-9", Method::Dop853, 1e-9),
+        fd(
+            "central_differences_dop853_rtol1e-10",
+            Method::Dop853,
+            1e-10,
+        ),
+        case("dop853_directional_rtol1e-7", at(Method::Dop853, 1e-7)),
+        case("dop853_directional_rtol3e-8", at(Method::Dop853, 3e-8)),
+        case("dop853_directional_rtol1e-9", at(Method::Dop853, 1e-9)),
+        case("dop853_directional_rtol1e-10", at(Method::Dop853, 1e-10)),
         // Auto at the accuracy central differences reach at rtol 1e-8 (1.6e-3).
         case("auto_directional_rtol3e-8", at(Method::Auto, 3e-8)),
         case("auto_directional_rtol1e-9", at(Method::Auto, 1e-9)),
@@ -165,7 +178,7 @@ fn long_horizon(c: &mut Criterion) {
     let t = cond.output_times();
     let mut group = c.benchmark_group("sensitivity_condition9_2s");
     group.sample_size(10);
-    for method in [Method::Auto, Method::Dopri5] {
+    for method in [Method::Dop853, Method::Auto, Method::Dopri5] {
         let o = SensitivityOptions {
             method,
             ..SensitivityOptions::default()

@@ -27,6 +27,7 @@ fn step_response(c: &mut Criterion) {
             step: Method::RK4_DEFAULT_STEP,
         },
         Method::Dopri5,
+        Method::Dop853,
         Method::Sdirk4,
         Method::Auto,
     ];

@@ -49,17 +49,29 @@ fn worst_index_error(s: &Sensitivities, reference: &Sensitivities, floor: f64) -
 fn indices_match_central_difference_resimulation() {
     // Reference: central differences with relative step 1e-6 at rtol 1e-11 (the pair of
     // perturbed runs is integrated in difference coordinates, see finite_difference.rs;
-    // steps 1e-6 and 1e-4 agree to 1e-6). Sensitivities: DOPRI5 at rtol 1e-10.
-    for n in [1, 5, 9] {
+    // steps 1e-6 and 1e-4 agree to 1e-6). Sensitivities: DOPRI5 at rtol 1e-10, and the
+    // defaults (DOP853 at rtol 1e-8).
+    for (n, options) in [1, 5, 9].into_iter().flat_map(|n| {
+        [
+            (n, options(Method::Dopri5, 1e-10)),
+            (n, SensitivityOptions::default()),
+        ]
+    }) {
         let (m, t) = model(n);
-        let reference =
-            central_difference(&m, &ParamId::ALL, 1e-6, &t, &options(Method::Dopri5, 1e-11))
-                .unwrap();
-        let s = first_order(&m, &ParamId::ALL, &t, &options(Method::Dopri5, 1e-10)).unwrap();
+        let reference = central_difference(
+            &m,
+            &ParamId::ALL,
+            1e-6,
+            &t,
+            &self::options(Method::Dopri5, 1e-11),
+        )
+        .unwrap();
+        let s = first_order(&m, &ParamId::ALL, &t, &options).unwrap();
         let (worst, p) = worst_index_error(&s, &reference, 1e-6);
+        let method = options.method;
         assert!(
             worst <= 1e-4,
-            "condition {n}: I_E of {p:?} off by {worst:e}"
+            "condition {n}, {method:?}: I_E of {p:?} off by {worst:e}"
         );
         // the λ trajectories too, relative to each one's largest value
         for j in 0..N_PARAMS {
@@ -75,7 +87,7 @@ fn indices_match_central_difference_resimulation() {
             if reference.ie[j] >= 1e-6 * reference.ie.iter().cloned().fold(0.0, f64::max) {
                 assert!(
                     dev <= 1e-3 * peak,
-                    "condition {n} {:?}: λ1 off by {dev:e} of {peak:e}",
+                    "condition {n} {method:?} {:?}: λ1 off by {dev:e} of {peak:e}",
                     ParamId::ALL[j]
                 );
             }
@@ -90,6 +102,15 @@ fn every_method_and_approach_agrees_with_resimulation() {
         central_difference(&m, &ParamId::ALL, 1e-6, &t, &options(Method::Dopri5, 1e-11)).unwrap();
     let cases = [
         ("dopri5, directional", options(Method::Dopri5, 1e-9), 1e-4),
+        ("dop853, directional", options(Method::Dop853, 1e-9), 1e-4),
+        (
+            "dop853, coloured Jacobians",
+            SensitivityOptions {
+                evaluation: RhsEvaluation::ColouredJacobians,
+                ..options(Method::Dop853, 1e-9)
+            },
+            1e-4,
+        ),
         (
             "dopri5, coloured Jacobians",
             SensitivityOptions {
@@ -144,7 +165,13 @@ fn discretize_then_differentiate_equals_the_sensitivity_equations() {
     // For explicit Runge–Kutta methods, differentiating the discrete scheme gives the same
     // scheme applied to the sensitivity equations (internal differentiation), provided both
     // take the same steps: true here because both control the error on the state only.
-    for method in [Method::Dopri5, Method::Rk4 { step: 1e-5 }] {
+    // They round differently; DOP853's weights (up to 5e2 in its dense output) make that
+    // 1.3e-10 of the peak where DOPRI5 and RK4 stay below 1e-10.
+    for (method, tol) in [
+        (Method::Dopri5, 1e-10),
+        (Method::Dop853, 1e-9),
+        (Method::Rk4 { step: 1e-5 }, 1e-10),
+    ] {
         let (m, t) = model(9);
         let base = SensitivityOptions {
             error_control: ErrorControl::StatesOnly,
@@ -162,7 +189,7 @@ fn discretize_then_differentiate_equals_the_sensitivity_equations() {
         )
         .unwrap();
         assert_eq!(eq.stats.steps, dtd.stats.steps);
-        assert_same_sensitivities(&eq, &dtd, 1e-10, &format!("{method:?}"));
+        assert_same_sensitivities(&eq, &dtd, tol, &format!("{method:?}"));
     }
 }
 
@@ -579,8 +606,11 @@ proptest! {
     /// random actuators: Auto's worst I_E error over max(DOPRI5's, 1e-4) has median 0.85,
     /// 90th percentile 1.01 and maximum 1.57; a random search found one at 2.13 (condition
     /// 6, J2: 2.1e-4 against 6.9e-5), kept in the regressions file. Hence the bound 3.
+    /// DOP853, the default, is held to the same: on 64 random actuators (seed 20261214)
+    /// its ratio had median 0.02 and maximum 1.29 (condition 8, φ20: 2.2e-4 against
+    /// 1.7e-4), and it failed nowhere.
     #[test]
-    fn auto_is_as_accurate_as_dopri5_on_random_actuators(
+    fn auto_and_dop853_are_as_accurate_as_dopri5_on_random_actuators(
         scale in proptest::collection::vec(0.7f64..1.3, 23),
         condition in 1usize..=9,
     ) {
@@ -594,6 +624,7 @@ proptest! {
         let m = m.unwrap();
         let t = c.output_times();
         let run = |method, rtol| first_order(&m, &ParamId::ALL, &t, &options(method, rtol));
+        let dop853 = run(Method::Dop853, 1e-8);
         match (run(Method::Dopri5, 1e-8), run(Method::Auto, 1e-8)) {
             (Ok(dopri5), Ok(auto)) => {
                 // The reference itself can fail: at rtol 1e-11 the sensitivities' steps at
@@ -604,12 +635,18 @@ proptest! {
                 let reference = reference.unwrap();
                 let (e_dp, _) = worst_index_error(&dopri5, &reference, 1e-6);
                 let (e_auto, q) = worst_index_error(&auto, &reference, 1e-6);
+                let dop853 = dop853.map_err(|e| TestCaseError::fail(format!("dop853: {e}")))?;
+                let (e_853, q_853) = worst_index_error(&dop853, &reference, 1e-6);
+                prop_assert!(
+                    e_853 <= 3.0 * e_dp.max(1e-4),
+                    "I_E of {q_853:?}: dop853 off by {e_853:e}, dopri5 by {e_dp:e}"
+                );
                 prop_assert!(
                     e_auto <= 3.0 * e_dp.max(1e-4),
                     "I_E of {q:?}: auto off by {e_auto:e}, dopri5 by {e_dp:e}"
                 );
             }
-            (Err(_), Err(_)) => {}
+            (Err(_), Err(_)) => prop_assert!(dop853.is_err(), "dop853 ran where dopri5 failed"),
             (d, a) => prop_assert!(false, "only one failed: {:?} / {:?}", d.err(), a.err()),
         }
     }
@@ -619,7 +656,7 @@ proptest! {
 fn a_repeated_parameter_is_a_typed_error() {
     let (m, t) = model(9);
     for params in [vec![Ap, Kd, Ap], [ParamId::ALL, ParamId::ALL].concat()] {
-        for method in [Method::Auto, Method::Dopri5, Method::Sdirk4] {
+        for method in [Method::Auto, Method::Dopri5, Method::Dop853, Method::Sdirk4] {
             match first_order(&m, &params, &t, &options(method, 1e-6)) {
                 Err(SolveError::InvalidOption { field, value, .. }) => {
                     assert_eq!(field, "params");
@@ -643,7 +680,7 @@ fn an_explicit_atol_equal_to_the_default_changes_nothing() {
         ErrorControl::Full,
         RhsEvaluation::Directional,
     );
-    for method in [Method::Dopri5, Method::Auto] {
+    for method in [Method::Dopri5, Method::Dop853, Method::Auto] {
         let default = options(method, 1e-8);
         let mut explicit = default.clone();
         explicit.solve.atol = Some(system.scale().iter().map(|s| s * 1e-8).collect());

@@ -89,10 +89,10 @@ struct Common {
     /// Load torque in N·m (a user condition).
     #[arg(long, requires = "amplitude_deg", allow_negative_numbers = true)]
     load_nm: Option<f64>,
-    /// Integration method [default: auto for sensitivity, dopri5 otherwise].
+    /// Integration method [default: dop853 for sensitivity and second-order, dopri5 otherwise].
     #[arg(long, value_enum)]
     method: Option<MethodArg>,
-    /// Relative tolerance of the adaptive methods [default: 1e-8; 1e-10 for second-order].
+    /// Relative tolerance of the adaptive methods [default: 1e-8; 3e-10 for second-order].
     #[arg(long)]
     rtol: Option<f64>,
     /// Fixed step of RK4 in s.
@@ -310,7 +310,7 @@ fn sensitivity(args: &SensitivityArgs) -> Result<(), String> {
     let common = &args.common;
     let params = common.params().map_err(|e| e.to_string())?;
     let (conditions, _) = common.conditions()?;
-    let options = args.options(1e-8, Method::Auto);
+    let options = args.options(1e-8, Method::Dop853);
     let models = common.models(&params, &conditions)?;
     let mut rows = vec![INDICES_HEADER.to_string()];
     let mut rise = vec!["condition,index,name,delta_rise_time_ms".to_string()];
@@ -411,7 +411,7 @@ fn second_order(args: &SensitivityArgs) -> Result<(), String> {
     let common = &args.common;
     let params = common.params().map_err(|e| e.to_string())?;
     let (conditions, _) = common.conditions()?;
-    let first = args.options(1e-10, Method::Dopri5);
+    let first = args.options(3e-10, Method::Dop853);
     let options = SecondOrderOptions {
         first: first.clone(),
         ..SecondOrderOptions::default()

@@ -10,11 +10,11 @@
 //!
 //! The Jacobians ∂f/∂x and ∂f/∂α come from dual numbers over the one right-hand side
 //! ([`jacobian`]); how they enter is a choice ([`RhsEvaluation`]):
-//! - with the explicit methods, the state and the 6P sensitivities form one augmented system
-//!   ([`forward::ForwardSystem`]);
-//! - with [`Method::Auto`] (the default), the augmented system with DOPRI5 until its steps
-//!   are bound by stability, then SDIRK4 on the state with each sensitivity stage solved
-//!   exactly with its own 6×6 Newton matrix (module `auto`);
+//! - with the explicit methods (DOP853 is the default), the state and the 6P sensitivities
+//!   form one augmented system ([`forward::ForwardSystem`]);
+//! - with [`Method::Auto`], the augmented system with DOPRI5 until its steps are bound by
+//!   stability, then SDIRK4 on the state with each sensitivity stage solved exactly with
+//!   its own 6×6 Newton matrix (module `auto`);
 //! - with SDIRK4, the staggered direct method of CVODES: after each stage's state Newton
 //!   iteration converges, the (linear) sensitivity stage equations are solved by iterating
 //!   with the *same* LU factors of I − hγJ (module `staggered`);
@@ -28,9 +28,17 @@
 //! (the response to a 100% change weighed like the state). [`ErrorControl::StatesOnly`]
 //! takes the state's steps. Measured over the nine conditions with DOPRI5 at rtol 1e-8
 //! against a rtol-1e-11 run (`cargo bench --bench sensitivity`): states-only control takes
-//! 0.71× the time (40 against 56 ms) but misses the indices driven by the Δ = 0 crossings
-//! by up to 54% (worst relative I_E error 5.4e-1 against 5.4e-4 with full control), so
+//! 0.74× the time (43 against 58 ms) but misses the indices driven by the Δ = 0 crossings
+//! by up to 54% (worst relative I_E error 5.4e-1 against 5.3e-4 with full control), so
 //! full control is the default.
+//!
+//! **Method.** DOP853 is the default: on the paper's 0.3 s responses the steps are set by
+//! accuracy (the 2.6 kHz ringing, the Δ = 0 crossings), and the eighth-order pair takes
+//! 13,700 steps for the nine conditions where DOPRI5 takes 36,200. Measured with `cargo
+//! bench --bench sensitivity` at rtol 1e-8: 43 ms and worst I_E error 3.6e-5, against
+//! Auto's 54 ms and DOPRI5's 58 ms, both 5.3e-4. Over long horizons the settled tail is
+//! stability-bound and [`Method::Auto`] is faster (2 s at condition 9: 7.1 ms against
+//! 19.6 ms).
 
 mod auto;
 pub mod finite_difference;
@@ -97,8 +105,9 @@ pub enum Approach {
 /// Options of a sensitivity solve.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SensitivityOptions {
-    /// Integration method (default: [`Method::Auto`], DOPRI5 then SDIRK4 where DOPRI5's
-    /// steps become stability-bound; module `auto`).
+    /// Integration method (default: [`Method::Dop853`], the fastest at every accuracy on
+    /// the paper's 0.3 s responses; [`Method::Auto`] for long horizons, see the module
+    /// docs).
     pub method: Method,
     /// Solver options (default: rtol 1e-8).
     pub solve: SolveOptions,
@@ -115,7 +124,7 @@ pub struct SensitivityOptions {
 impl Default for SensitivityOptions {
     fn default() -> Self {
         Self {
-            method: Method::Auto,
+            method: Method::Dop853,
             solve: SolveOptions::default(),
             perturbation: 0.1,
             error_control: ErrorControl::Full,

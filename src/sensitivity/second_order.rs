@@ -20,12 +20,15 @@
 //! for the state but not here: λ has a √-type kink at each Δ = 0 crossing, the two copies
 //! cross at times a distance O(h) apart, and the step control then chases the kinks down
 //! to step-size underflow.) The truncation error is O(η²) and the tolerance error about
-//! rtol/η relative to |λ/α|; the defaults are rtol 1e-10 and η = 1e-3. Measured over all 276
-//! pairs against central differences of separately solved first-order sensitivities
-//! (rtol 1e-11, η 1e-3 and 1e-4, which agree to a median 3e-5), over the pairs whose
-//! max|μ_1 α_i α_j| is at least 1e-3 of the largest: median 2e-5 / 1.1e-4 / 1e-4 and max
-//! 3.5e-3 / 4.3e-3 / 5.2e-3 at conditions 1 / 5 / 9. η = 1e-4 reaches max 1.8e-2 / 2.8e-2 /
-//! 1.7e-2 there: for the small pairs the tolerance error dominates. Each column costs one
+//! rtol/η relative to |λ/α|; the defaults are DOP853 at rtol 3e-10 and η = 1e-3. Measured
+//! over all 276 pairs against central differences of separately solved first-order
+//! sensitivities (DOPRI5 at rtol 1e-11, η 1e-3 and 1e-4, which agree to a median 3e-5),
+//! over the pairs whose max|μ_1 α_i α_j| is at least 1e-3 of the largest: median 8e-6 /
+//! 1.2e-4 / 7e-5 and max 1.5e-3 / 2.4e-3 / 1.1e-3 at conditions 1 / 5 / 9 (DOPRI5 at rtol
+//! 1e-10, the default before: median 2e-5 / 1.1e-4 / 1e-4, max 3.5e-3 / 4.3e-3 / 5.2e-3).
+//! DOP853 at rtol 1e-9 is 15% faster but reaches max 3.2e-2 at condition 5. With DOPRI5,
+//! η = 1e-4 reaches max 1.8e-2 / 2.8e-2 / 1.7e-2: for the small pairs the tolerance error
+//! dominates. Each column costs one
 //! solve of the doubled first-order system (in the active coefficients, see
 //! [`super::forward`]); all 276 pairs of 23 parameters cost 23 such solves. The indices are
 //! quadratures on the integrator's steps:
@@ -47,7 +50,7 @@ use crate::solver::{Method, OdeSystem, Stats, solve_explicit};
 #[derive(Debug, Clone, PartialEq)]
 pub struct SecondOrderOptions {
     /// The first-order options (method, tolerance, perturbation for the indices; default
-    /// DOPRI5 at rtol 1e-10). The Hessian columns are integrated with an explicit method:
+    /// DOP853 at rtol 3e-10). The Hessian columns are integrated with an explicit method:
     /// RK4, DOPRI5 (what [`Method::Auto`] chooses for them: its implicit stages are written
     /// for one first-order system, not for the columns' pairs of copies) or DOP853.
     /// SDIRK4 is refused.
@@ -60,8 +63,8 @@ impl Default for SecondOrderOptions {
     fn default() -> Self {
         Self {
             first: SensitivityOptions {
-                method: Method::Dopri5,
-                solve: crate::solver::SolveOptions::with_rtol(1e-10),
+                method: Method::Dop853,
+                solve: crate::solver::SolveOptions::with_rtol(3e-10),
                 ..SensitivityOptions::default()
             },
             step: 1e-3,

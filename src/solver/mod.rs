@@ -10,12 +10,16 @@
 //! # Ok::<(), hhra::Error>(())
 //! ```
 //!
-//! Four methods:
+//! Five methods:
 //! - [`Method::Rk4`]: classical fourth-order Runge–Kutta with a fixed step, the paper's
 //!   method (section 3.2). Each output interval is split into ⌈Δt_out/h⌉ equal steps, so
 //!   outputs fall on steps and the step actually taken is at most `step`.
 //! - [`Method::Dopri5`]: the Dormand–Prince 5(4) embedded pair with PI step-size
 //!   control and its fourth-order dense output (Hairer, Nørsett & Wanner I, II.5-6).
+//! - [`Method::Dop853`]: the Dormand–Prince 8(5,3) pair with its seventh-order dense
+//!   output (ibid., II.10), its steps controlled by the fifth-order estimate alone (module
+//!   `dop853` says why). Twelve stages a step, but on the HHRA it takes a third to a
+//!   quarter of DOPRI5's steps; the default of the sensitivity solvers.
 //! - [`Method::Sdirk4`]: the L-stable five-stage SDIRK of order 4 with an embedded
 //!   order-3 solution (Hairer & Wanner II, Table IV.6.5, γ = 1/4). Each stage solves
 //!   Y = s + hγ f(Y) by simplified Newton with the matrix I − hγJ, J = ∂f/∂y from the
@@ -38,7 +42,12 @@
 //!   DOPRI5. [`solve`] uses the system's sparse Newton matrix ([`SparseNewton`]); the
 //!   sensitivity solver its own ([`crate::sensitivity`]).
 //!
-//! Error control (both adaptive methods) uses the weighted RMS norm
+//! **Quadratures of |g|.** Components that integrate an absolute value (the sensitivity
+//! indices; [`OdeSystem::abs_integrands`]) get their increment corrected on steps where g
+//! changes sign, which no Runge–Kutta weight integrates better than O(h²) (module
+//! `abs_quadrature`).
+//!
+//! Error control (the adaptive methods) uses the weighted RMS norm
 //! $\|e\| = \sqrt{\tfrac1n\sum_i (e_i / (a_i + r\max(|y_i|, |\hat y_i|)))^2}$ with r = `rtol`
 //! and a_i = `atol_i`, by default r·scale_i with the system's [`OdeSystem::scale`].
 //!
@@ -104,7 +113,7 @@ pub trait OdeSystem<T: Scalar = f64> {
     /// in y (the sensitivity indices): writes the signed g(y) into `g` (one entry per
     /// quadrature) and returns `true`. The explicit methods then take the increment of a
     /// step over which g_i changes sign from the cubic Hermite interpolant of g_i, exact
-    /// between its roots ([`abs_quadrature`]). Default: `false`.
+    /// between its roots (module `solver::abs_quadrature`). Default: `false`.
     fn abs_integrands(&self, _y: &[T], _g: &mut [f64]) -> bool {
         false
     }
