@@ -6,7 +6,8 @@
 //! control holds the *difference* d to the relative tolerance. (Integrating x⁺ and x⁻
 //! separately leaves an error of rtol·|x| in d, which divided by 2h swamps the small
 //! sensitivities: with rtol 1e-11 and h = 1e-6 that is 10% of I_E for J2 at no load.)
-//! The index I_E,j is a quadrature of |d_1|/(2h) |δα_j| on the same steps. Per parameter
+//! The index I_E,j is a quadrature of |d_1|/(2h) |δα_j| on the same steps (corrected where
+//! d_1 changes sign, as the sensitivity solvers' indices are). Per parameter
 //! that is the work of two state solves: all 23 cost 46 of them, plus the nominal one.
 
 use super::{Sensitivities, SensitivityOptions};
@@ -45,7 +46,18 @@ impl OdeSystem for Pair {
         for i in 0..N_STATES {
             dy[N_STATES + i] = fp[i] - fm[i];
         }
-        dy[2 * N_STATES] = (y[N_STATES] * self.inv_2h).abs() * self.delta;
+        dy[2 * N_STATES] = self.abs_integrand(y, 0).abs();
+    }
+    fn quadratures(&self) -> usize {
+        1
+    }
+    fn abs_integrands(&self, y: &[f64], g: &mut [f64]) -> bool {
+        g[0] = self.abs_integrand(y, 0);
+        true
+    }
+    /// λ_{1,j} δα_j = d_1/(2h) δα_j, signed.
+    fn abs_integrand(&self, y: &[f64], _i: usize) -> f64 {
+        y[N_STATES] * self.inv_2h * self.delta
     }
     fn check_state(&self, t: f64, y: &[f64]) -> Result<(), SolveError> {
         check_stroke(self.plus.coefficients(), t, y[0])?;
