@@ -89,6 +89,7 @@ fn cases() -> Vec<Case> {
         ),
         case("dop853_directional_rtol1e-7", at(Method::Dop853, 1e-7)),
         case("dop853_directional_rtol3e-8", at(Method::Dop853, 3e-8)),
+        case("dop853_directional_rtol5e-9", at(Method::Dop853, 5e-9)),
         case("dop853_directional_rtol1e-9", at(Method::Dop853, 1e-9)),
         case("dop853_directional_rtol1e-10", at(Method::Dop853, 1e-10)),
         // Auto at the accuracy central differences reach at rtol 1e-8 (1.6e-3).
