@@ -27,7 +27,9 @@
 
 use super::abs_quadrature::AbsQuadratures;
 use super::stage_sum::combine;
-use super::{OdeSystem, Output, SolveOptions, Stats, Tolerances, check_state, initial_step};
+use super::{
+    OdeSystem, Output, SolveOptions, Stats, Tolerances, check_state, check_step, initial_step,
+};
 use crate::error::SolveError;
 use crate::model::Scalar;
 
@@ -283,15 +285,7 @@ pub(super) fn integrate<T: Scalar>(
     let mut last_rejected = false;
 
     while next_out < t_out.len() {
-        if stats.steps >= options.max_steps {
-            return Err(SolveError::TooManySteps {
-                t,
-                max_steps: options.max_steps,
-            });
-        }
-        if h < 16.0 * f64::EPSILON * t.abs().max(1e-300) {
-            return Err(SolveError::StepSizeUnderflow { t, h });
-        }
+        check_step(&stats, options, t, h)?;
         let last = t + h >= t_end;
         if last {
             h = t_end - t;

@@ -5,7 +5,8 @@
 use super::abs_quadrature::AbsQuadratures;
 use super::stage_sum::combine;
 use super::{
-    Handover, OdeSystem, Output, SolveOptions, Stats, Tolerances, check_state, initial_step,
+    Handover, OdeSystem, Output, SolveOptions, Stats, Tolerances, check_state, check_step,
+    initial_step,
 };
 use crate::error::SolveError;
 use crate::model::Scalar;
@@ -132,15 +133,7 @@ pub(crate) fn integrate_until_stiff<T: Scalar>(
     let mut last_rejected = false;
 
     while next_out < t_out.len() {
-        if stats.steps >= options.max_steps {
-            return Err(SolveError::TooManySteps {
-                t,
-                max_steps: options.max_steps,
-            });
-        }
-        if h < 16.0 * f64::EPSILON * t.abs().max(1e-300) {
-            return Err(SolveError::StepSizeUnderflow { t, h });
-        }
+        check_step(&stats, options, t, h)?;
         let last = t + h >= t_end;
         if last {
             h = t_end - t;

@@ -680,6 +680,21 @@ fn check_state<T: Scalar>(system: &impl OdeSystem<T>, t: f64, y: &[T]) -> Result
     system.check_state(t, y)
 }
 
+/// Before an adaptive step of `h` from `t`: too many steps already, or a step too small to
+/// advance t, are errors.
+fn check_step(stats: &Stats, options: &SolveOptions, t: f64, h: f64) -> Result<(), SolveError> {
+    if stats.steps >= options.max_steps {
+        return Err(SolveError::TooManySteps {
+            t,
+            max_steps: options.max_steps,
+        });
+    }
+    if h < 16.0 * f64::EPSILON * t.abs().max(1e-300) {
+        return Err(SolveError::StepSizeUnderflow { t, h });
+    }
+    Ok(())
+}
+
 /// Hairer's initial step estimate (Solving ODEs I, II.4) for a method of order `order`,
 /// from the real parts of the controlled components.
 #[allow(clippy::too_many_arguments)]

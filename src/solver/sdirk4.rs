@@ -152,15 +152,7 @@ pub(crate) fn integrate_with<N: NewtonSolve>(
     let mut slow = 0usize;
 
     while next_out < t_out.len() {
-        if stats.steps >= options.max_steps {
-            return Err(SolveError::TooManySteps {
-                t,
-                max_steps: options.max_steps,
-            });
-        }
-        if h_proposed < 16.0 * f64::EPSILON * t.abs().max(1e-300) {
-            return Err(SolveError::StepSizeUnderflow { t, h: h_proposed });
-        }
+        super::check_step(&stats, options, t, h_proposed)?;
         let (h, last) = if t + h_proposed >= t_end - 1e-12 * t_end.abs() {
             (t_end - t, true)
         } else {
