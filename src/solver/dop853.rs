@@ -1,6 +1,7 @@
 //! Dormand–Prince 8(5,3) with its seventh-order dense output (Hairer, Nørsett & Wanner,
-//! Solving ODEs I, II.5 and II.10; the coefficients and the error estimate are those of
-//! their code DOP853).
+//! Solving ODEs I, II.5 and II.10; the coefficients are those of their code DOP853, as
+//! Numerical Recipes, 3rd ed., `stepperdopr853.h`, also prints them; the error estimate is
+//! not, see below).
 //!
 //! Twelve stages per step (eleven plus f(y_{n+1}), which is the next step's first), and
 //! three more on a step that has an output time inside it.
