@@ -25,7 +25,7 @@
 use super::forward::ForwardSystem;
 use crate::error::SolveError;
 use crate::model::{Model, N_STATES};
-use crate::solver::abs_quadrature::abs_cubic_correction;
+use crate::solver::abs_quadrature::step_correction;
 use crate::solver::sdirk4::{
     B, C, GAMMA, StageExtension, error_sum, hermite, integrate_with, stage_base,
 };
@@ -274,16 +274,23 @@ impl<'m> StageExtension<StateNewton<'m>> for Tail<'_, '_> {
     fn accept(&mut self, h: f64) {
         // the increments of the quadratures whose λ_{1,j} changes sign over the step
         let [g0, g1, d0, d1] = &mut self.integrands;
-        self.system.signed_index_rates(&self.sens, g0);
-        self.system.signed_index_rates(&self.last, g1);
-        if g0.iter().zip(&*g1).any(|(a, b)| a * b < 0.0) {
-            self.system.signed_index_rates(&self.dsens, d0);
-            self.system.signed_index_rates(&self.stage_k[4], d1);
-            for j in 0..g0.len() {
-                if g0[j] * g1[j] < 0.0 {
-                    let ends = (g0[j], h * d0[j], g1[j], h * d1[j]);
-                    self.q_next[j] += h * abs_cubic_correction(ends, &C, &B);
+        let system = self.system;
+        system.signed_index_rates(&self.sens, g0);
+        system.signed_index_rates(&self.last, g1);
+        // the rates, all at once on the first sign change (the padded sums are cheaper
+        // than one plain sum per entry)
+        let mut have_rates = false;
+        for j in 0..g0.len() {
+            let rates = || {
+                if !have_rates {
+                    system.signed_index_rates(&self.dsens, d0);
+                    system.signed_index_rates(&self.stage_k[4], d1);
+                    have_rates = true;
                 }
+                (d0[j], d1[j])
+            };
+            if let Some(c) = step_correction(h, (g0[j], g1[j]), rates, (&C, &B)) {
+                self.q_next[j] += c;
             }
         }
         self.sens.copy_from_slice(&self.last);

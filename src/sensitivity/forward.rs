@@ -297,9 +297,9 @@ impl<'a> ForwardSystem<'a> {
 
     /// The integrands |λ_{1,j}| |δα_j| of the index quadratures at an augmented state `y`.
     pub fn index_rates(&self, y: &[f64], dq: &mut [f64]) {
-        self.phi2_lambdas(y, dq);
-        for (q, d) in dq.iter_mut().zip(&self.delta) {
-            *q = q.abs() * d;
+        self.signed_index_rates(&y[N_STATES..], dq);
+        for q in dq.iter_mut().take(self.p) {
+            *q = q.abs();
         }
     }
 
@@ -310,6 +310,16 @@ impl<'a> ForwardSystem<'a> {
         for (q, d) in g.iter_mut().zip(&self.delta) {
             *q *= d;
         }
+    }
+
+    /// One of [`Self::signed_index_rates`]: λ_{1,j} |δα_j| from the φ2 row, as a plain
+    /// sum over the terms of λ_j (the same value, up to the sign of a zero).
+    pub(crate) fn signed_index_rate(&self, phi2_row: &[f64], j: usize) -> f64 {
+        self.map[j]
+            .iter()
+            .map(|&(d, w)| w * phi2_row[d])
+            .sum::<f64>()
+            * self.delta[j]
     }
 
     /// λ_{1,j} = ∂φ2/∂α_j for all P parameters into `out`: [`Self::lambda`] for r = 0, the
@@ -379,7 +389,7 @@ impl OdeSystem for ForwardSystem<'_> {
     }
 
     fn abs_integrand(&self, y: &[f64], j: usize) -> f64 {
-        self.lambda(y, 0, j) * self.delta[j]
+        self.signed_index_rate(&y[N_STATES..], j)
     }
 
     fn check_state(&self, t: f64, y: &[f64]) -> Result<(), crate::error::SolveError> {
@@ -489,12 +499,8 @@ impl OdeSystem<Dual23> for DualSystem<'_> {
     }
 
     fn abs_integrands(&self, y: &[Dual23], g: &mut [f64]) -> bool {
-        let eps = match &y[0].eps {
-            Derivative(Some(e)) => *e,
-            Derivative(None) => SVector::zeros(),
-        };
-        for j in 0..self.p {
-            g[j] = eps[j] * self.delta[j];
+        for (j, g) in g.iter_mut().enumerate().take(self.p) {
+            *g = self.abs_integrand(y, j);
         }
         true
     }

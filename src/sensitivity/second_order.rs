@@ -171,6 +171,21 @@ struct HessianColumn<'a> {
     scale: Vec<f64>,
 }
 
+impl HessianColumn<'_> {
+    /// μ_{1,ij} δα_i δα_j from the two copies' λ_{1,i}.
+    fn interaction_integrand(&self, i: usize, lp: f64, lm: f64) -> f64 {
+        let mu = (lp - lm) * self.inv_2h;
+        mu * self.delta[i] * self.delta[self.j]
+    }
+
+    /// λ_{1,j} δα_j + ½ μ_{1,jj} δα_j² from the two copies' λ_{1,j}; λ_1j at the nominal
+    /// α is their mean (to O(h²)).
+    fn second_order_integrand(&self, lp: f64, lm: f64) -> f64 {
+        let (lj, mujj) = (0.5 * (lp + lm), (lp - lm) * self.inv_2h);
+        lj * self.delta_j + 0.5 * mujj * self.delta_j * self.delta_j
+    }
+}
+
 impl OdeSystem for HessianColumn<'_> {
     fn dim(&self) -> usize {
         2 * self.c + self.p + self.p + 1
@@ -216,34 +231,26 @@ impl OdeSystem for HessianColumn<'_> {
         self.minus.phi2_lambdas(&y[c..2 * c], &mut lm);
         g[..p].fill(0.0);
         for i in 0..p {
-            let mu = (lp[i] - lm[i]) * self.inv_2h;
-            g[p + i] = mu * self.delta[i] * self.delta[self.j];
+            g[p + i] = self.interaction_integrand(i, lp[i], lm[i]);
         }
-        // λ_1j at the nominal α is the mean of the two copies (to O(h²))
-        let (lpj, lmj) = (lp[self.j], lm[self.j]);
-        let (lj, mujj) = (0.5 * (lpj + lmj), (lpj - lmj) * self.inv_2h);
-        g[2 * p] = lj * self.delta_j + 0.5 * mujj * self.delta_j * self.delta_j;
+        g[2 * p] = self.second_order_integrand(lp[self.j], lm[self.j]);
         true
     }
 
     fn abs_integrand(&self, y: &[f64], i: usize) -> f64 {
-        let (c, p, j) = (self.c, self.p, self.j);
+        let (c, p) = (self.c, self.p);
         let pair = |i| {
-            let (lp, lm) = (
-                self.plus.lambda(&y[..c], 0, i),
-                self.minus.lambda(&y[c..2 * c], 0, i),
-            );
-            (lp, lm)
+            let lp = self.plus.lambda(&y[..c], 0, i);
+            (lp, self.minus.lambda(&y[c..2 * c], 0, i))
         };
         if i < p {
             0.0
         } else if i < 2 * p {
             let (lp, lm) = pair(i - p);
-            (lp - lm) * self.inv_2h * self.delta[i - p] * self.delta[j]
+            self.interaction_integrand(i - p, lp, lm)
         } else {
-            let (lp, lm) = pair(j);
-            let (lj, mujj) = (0.5 * (lp + lm), (lp - lm) * self.inv_2h);
-            lj * self.delta_j + 0.5 * mujj * self.delta_j * self.delta_j
+            let (lp, lm) = pair(self.j);
+            self.second_order_integrand(lp, lm)
         }
     }
 

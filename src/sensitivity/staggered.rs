@@ -15,7 +15,7 @@ use super::{ErrorControl, SensitivityOptions, Unpacked, unpack};
 use crate::error::SolveError;
 use crate::model::{Model, N_STATES};
 use crate::params::ParamId;
-use crate::solver::abs_quadrature::abs_cubic_correction;
+use crate::solver::abs_quadrature::step_correction;
 use crate::solver::sdirk4::{
     B, C, GAMMA, StageExtension, error_sum, hermite, integrate_with, stage_base,
 };
@@ -140,10 +140,10 @@ impl<'m> StageExtension<SparseNewton<'m, Model>> for Staggered {
         // the increments of the quadratures whose λ_{1,j} changes sign over the step
         for j in 0..self.p {
             let r = j * N_STATES;
-            let (g0, g1) = (self.lambda[r], self.stage[4][r]);
-            if g0 * g1 < 0.0 {
-                let ends = (g0, h * self.dlambda[r], g1, h * self.k[4][r]);
-                self.q_next[j] += h * abs_cubic_correction(ends, &C, &B) * self.delta[j];
+            let ends = (self.lambda[r], self.stage[4][r]);
+            let rates = || (self.dlambda[r], self.k[4][r]);
+            if let Some(c) = step_correction(h, ends, rates, (&C, &B)) {
+                self.q_next[j] += c * self.delta[j];
             }
         }
         self.q.copy_from_slice(&self.q_next);

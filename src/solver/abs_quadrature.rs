@@ -119,6 +119,24 @@ pub(crate) fn abs_cubic_correction(
     abs_cubic_integral(l0, m0, l1, m1) - quadrature
 }
 
+/// The correction of one |g| quadrature's increment over a step of length h from g0 to g1:
+/// `None` where g keeps its sign, else h·(∫|H| − Σ w|H(c)|) for the cubic Hermite H with
+/// the rates `rates() = (ġ0, ġ1)` at the ends (read only on a sign change) and the
+/// method's quadrature `(c, w)`.
+pub(crate) fn step_correction(
+    h: f64,
+    (g0, g1): (f64, f64),
+    rates: impl FnOnce() -> (f64, f64),
+    (nodes, weights): (&[f64], &[f64]),
+) -> Option<f64> {
+    let changes_sign = g0 * g1 < 0.0;
+    if !changes_sign {
+        return None;
+    }
+    let (d0, d1) = rates();
+    Some(h * abs_cubic_correction((g0, h * d0, g1, h * d1), nodes, weights))
+}
+
 /// The sign-change correction of a system's |g| quadratures
 /// ([`OdeSystem::abs_integrands`]) for the explicit methods: g at the start of a step is
 /// kept from the end of the previous one.
@@ -163,12 +181,10 @@ impl AbsQuadratures {
     ) {
         system.abs_integrands(y1, &mut self.g1);
         for i in 0..self.g0.len() {
-            if self.g0[i] * self.g1[i] < 0.0 {
-                let (d0, d1) = (system.abs_integrand(f0, i), system.abs_integrand(f1, i));
-                let ends = (self.g0[i], h * d0, self.g1[i], h * d1);
-                let correction = abs_cubic_correction(ends, self.nodes, self.weights);
-                let q = self.first + i;
-                y1[q] += T::from(h * correction);
+            let rates = || (system.abs_integrand(f0, i), system.abs_integrand(f1, i));
+            let quadrature = (self.nodes, self.weights);
+            if let Some(c) = step_correction(h, (self.g0[i], self.g1[i]), rates, quadrature) {
+                y1[self.first + i] += T::from(c);
             }
         }
         std::mem::swap(&mut self.g0, &mut self.g1);
