@@ -1,37 +1,63 @@
-//! All 276 second-order pairs of condition 9 (the Hessian columns of the 23 parameters):
-//! the default (DOP853 at rtol 3e-10), DOPRI5 at the same accuracy (rtol 1e-10, the
-//! default before DOP853), and both at rtol 1e-8; beside the first-order solve they build
-//! on. Run with `cargo bench --bench second_order`.
+//! All 276 second-order pairs of condition 9: the default (16 Hessian columns, DOP853 at
+//! rtol 3e-9, η = 1.5e-3), the same at the tighter rtol 3e-10 and η = 1e-3 (the default
+//! before the columns were grouped), DOPRI5, and two baselines measured in the same run:
+//! the first-order solve the Hessian builds on, and the brute-force Hessian of central
+//! differences of 46 separately solved first-order systems (23 parameters × 2, the same
+//! method and tolerance). Run with `cargo bench --bench second_order`.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use hhra::prelude::*;
 use hhra::sensitivity::second_order::{SecondOrderOptions, second_order};
-use hhra::sensitivity::{SensitivityOptions, first_order};
+use hhra::sensitivity::{Sensitivities, SensitivityOptions, first_order};
 use std::hint::black_box;
+
+/// Central differences of separately solved first-order sensitivities, every column.
+fn separate_differences(
+    model: &Model,
+    t: &[f64],
+    options: &SecondOrderOptions,
+) -> Vec<(Sensitivities, Sensitivities)> {
+    ParamId::ALL
+        .iter()
+        .map(|p| {
+            let h = options.step * model.alpha()[p.index()].abs();
+            let solve = |sign: f64| {
+                let mut a = *model.alpha();
+                a[p.index()] += sign * h;
+                let m = Model::from_alpha(a, *model.aux(), model.condition(), model.law());
+                first_order(&m, &ParamId::ALL, t, &options.first).unwrap()
+            };
+            (solve(1.0), solve(-1.0))
+        })
+        .collect()
+}
 
 fn hessian(c: &mut Criterion) {
     let cond = Condition::table2(9).unwrap();
     let model = Model::new(&Params::paper(), &cond, OrificeLaw::SignedRoot).unwrap();
     let t = cond.output_times();
-    let at = |method, rtol: f64| SecondOrderOptions {
+    let at = |method, rtol: f64, step: f64| SecondOrderOptions {
         first: SensitivityOptions {
             method,
             solve: SolveOptions::with_rtol(rtol),
             ..SensitivityOptions::default()
         },
-        ..SecondOrderOptions::default()
+        step,
     };
+    let default = SecondOrderOptions::default();
     let cases = [
-        (Method::Dop853, 3e-10),
-        (Method::Dopri5, 1e-10),
-        (Method::Dop853, 1e-8),
-        (Method::Dopri5, 1e-8),
+        ("default_dop853_rtol3e-9_eta1.5e-3", default.clone()),
+        ("dop853_rtol3e-10_eta1e-3", at(Method::Dop853, 3e-10, 1e-3)),
+        (
+            "dopri5_rtol1e-9_eta1.5e-3",
+            at(Method::Dopri5, 1e-9, 1.5e-3),
+        ),
     ];
-    for (method, rtol) in cases {
-        let so = second_order(&model, &ParamId::ALL, &t, &at(method, rtol)).unwrap();
+    for (name, o) in &cases {
+        let so = second_order(&model, &ParamId::ALL, &t, o).unwrap();
         eprintln!(
-            "{} rtol {rtol:e}: {} steps, {} RHS over 23 columns; columns agree to {:.1e}; {} floats stored",
-            method.name(),
+            "{name}: {} columns, {} steps, {} RHS; columns agree to {:.1e}; {} floats stored",
+            so.columns,
             so.stats.steps,
             so.stats.rhs_evals,
             so.asymmetry,
@@ -40,15 +66,15 @@ fn hessian(c: &mut Criterion) {
     }
     let mut group = c.benchmark_group("second_order_condition9");
     group.sample_size(10);
-    let first = at(Method::Dop853, 3e-10).first;
-    group.bench_function("first_order_23_dop853_rtol3e-10", |b| {
-        b.iter(|| first_order(black_box(&model), &ParamId::ALL, &t, &first).unwrap())
+    group.bench_function("baseline_first_order_23_dop853_rtol3e-9", |b| {
+        b.iter(|| first_order(black_box(&model), &ParamId::ALL, &t, &default.first).unwrap())
     });
-    for (method, rtol) in cases {
-        let o = at(method, rtol);
-        let name = format!("all_276_pairs_{}_rtol{rtol:e}", method.name());
-        group.bench_function(name, |b| {
-            b.iter(|| second_order(black_box(&model), &ParamId::ALL, &t, &o).unwrap())
+    group.bench_function("baseline_separate_differences_46_solves_rtol3e-9", |b| {
+        b.iter(|| separate_differences(black_box(&model), &t, &default))
+    });
+    for (name, o) in &cases {
+        group.bench_function(format!("all_276_pairs_{name}"), |b| {
+            b.iter(|| second_order(black_box(&model), &ParamId::ALL, &t, o).unwrap())
         });
     }
     group.finish();

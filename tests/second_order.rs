@@ -5,7 +5,9 @@ use ParamId::*;
 use hhra::condition::Condition;
 use hhra::model::{Coefficients, Model, N_STATES, OrificeLaw};
 use hhra::params::{N_PARAMS, ParamId, Params};
-use hhra::sensitivity::second_order::{SecondOrder, SecondOrderOptions, second_order, verify};
+use hhra::sensitivity::second_order::{
+    SecondOrder, SecondOrderOptions, pair_index, second_order, verify,
+};
 use hhra::sensitivity::{SensitivityOptions, first_order};
 use hhra::solver::{Method, OdeSystem, SolveOptions, solve, solve_explicit};
 use num_dual::HyperDual64;
@@ -202,10 +204,11 @@ fn hessian_matches_second_differences_of_resimulations() {
 
 #[test]
 fn hessian_columns_agree_before_symmetrization() {
-    // μ_ij comes from column j and from column i, two independent difference estimates;
-    // for all 276 pairs they agree to 6e-7 (condition 1) and 4e-8 (condition 9) of max|μ|
-    // at rtol 1e-10, η = 1e-3 (`cargo run --release -- second-order` prints it), far below
-    // the columns' accuracy. The stored Hessian is their mean, so it is exactly symmetric.
+    // μ_ij of parameters in different groups comes from the column of j's group and from
+    // that of i's, two independent difference estimates; over all 276 pairs they agree to
+    // 4.6e-7 (condition 1) and 5e-8 (condition 9) of max|μ| at the defaults (`cargo run
+    // --release -- second-order` prints it), far below the columns' accuracy. The stored
+    // Hessian is their mean, so it is exactly symmetric.
     for n in [1, 9] {
         let (m, t) = model(n);
         let so = second_order(&m, &ParamId::ALL, &t, &SecondOrderOptions::default()).unwrap();
@@ -333,4 +336,54 @@ fn second_order_beats_first_order_at_twenty_percent() {
             c.fraction
         );
     }
+}
+
+/// ∫|v| dt by the trapezoid rule on a uniform grid of spacing `dt`.
+fn trapezoid_abs(v: impl Iterator<Item = f64>, dt: f64) -> f64 {
+    let v: Vec<f64> = v.map(f64::abs).collect();
+    dt * (v.iter().sum::<f64>() - 0.5 * (v[0] + v[v.len() - 1]))
+}
+
+#[test]
+fn indices_match_quadratures_of_the_reference_hessian() {
+    // I_ij = ∫|μ_1,ij δα_i δα_j| dt and I_E2,j = ∫|λ_1,j δα_j + ½ μ_1,jj δα_j²| dt, from the
+    // reference of the first test (central differences of separately solved first-order
+    // sensitivities) on a 2 µs grid by the trapezoid rule: its error is about
+    // (ω·2 µs)²/12 ≈ 1e-4 relative on the 2.6 kHz ringing (measured: at most 8e-5).
+    let (m, _, so) = hessian(9);
+    let dt = 2e-6;
+    let fine: Vec<f64> = (0..=150_000).map(|k| k as f64 * dt).collect();
+    let reference = fd_of_first_order(&m, &PARAMS, &fine, 1e-4);
+    let lambda = first_order(&m, &PARAMS, &fine, &opts(1e-11)).unwrap();
+    let d = &so.first.delta;
+    let n = PARAMS.len();
+    let mut table = String::from("index        | hhra       | reference  | rel. err\n");
+    let mut worst: f64 = 0.0;
+    let mut row = |name: String, ours: f64, theirs: f64| {
+        let e = (ours - theirs).abs() / theirs;
+        table += &format!("{name:<12} | {ours:.4e} | {theirs:.4e} | {e:.1e}\n");
+        worst = worst.max(e);
+    };
+    for i in 0..n {
+        for j in i..n {
+            let theirs = trapezoid_abs(reference[j][i].iter().map(|v| v * d[i] * d[j]), dt);
+            let ours = so.interaction[pair_index(i, j, n)];
+            row(
+                format!("I {}–{}", PARAMS[i].info().key, PARAMS[j].info().key),
+                ours,
+                theirs,
+            );
+        }
+        let second = lambda.lambda[i]
+            .iter()
+            .zip(&reference[i][i])
+            .map(|(l, mu)| l[0] * d[i] + 0.5 * mu * d[i] * d[i]);
+        row(
+            format!("I_E2 {}", PARAMS[i].info().key),
+            so.ie2[i],
+            trapezoid_abs(second, dt),
+        );
+    }
+    println!("{table}");
+    assert!(worst <= 5e-4, "{table}");
 }

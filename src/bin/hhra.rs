@@ -92,7 +92,7 @@ struct Common {
     /// Integration method [default: dop853 for sensitivity and second-order, dopri5 otherwise].
     #[arg(long, value_enum)]
     method: Option<MethodArg>,
-    /// Relative tolerance of the adaptive methods [default: 1e-8; 3e-10 for second-order].
+    /// Relative tolerance of the adaptive methods [default: 1e-8; 3e-9 for second-order].
     #[arg(long)]
     rtol: Option<f64>,
     /// Fixed step of RK4 in s.
@@ -411,7 +411,7 @@ fn second_order(args: &SensitivityArgs) -> Result<(), String> {
     let common = &args.common;
     let params = common.params().map_err(|e| e.to_string())?;
     let (conditions, _) = common.conditions()?;
-    let first = args.options(3e-10, Method::Dop853);
+    let first = args.options(3e-9, Method::Dop853);
     let options = SecondOrderOptions {
         first: first.clone(),
         ..SecondOrderOptions::default()
@@ -425,7 +425,7 @@ fn second_order(args: &SensitivityArgs) -> Result<(), String> {
     ];
     for (n, (c, model)) in conditions.iter().zip(&models).enumerate() {
         eprintln!(
-            "[{}/{}] {}: 23 Hessian columns …",
+            "[{}/{}] {}: Hessian columns …",
             n + 1,
             conditions.len(),
             c.label()
@@ -488,9 +488,10 @@ fn second_order(args: &SensitivityArgs) -> Result<(), String> {
             ));
         }
         println!(
-            "\n{} — strongest interactions I_ij = ∫|μ₁ δαᵢ δαⱼ| dt ({} Hessian steps; columns agree to {:.1e})",
+            "\n{} — strongest interactions I_ij = ∫|μ₁ δαᵢ δαⱼ| dt ({} Hessian steps in {} columns; columns agree to {:.1e})",
             c.label(),
             so.stats.steps,
+            so.columns,
             so.asymmetry
         );
         for ((i, j), v) in so.ranked_interactions().into_iter().take(8) {

@@ -203,7 +203,6 @@ impl<'a> ForwardSystem<'a> {
         error_control: ErrorControl,
         evaluation: RhsEvaluation,
     ) -> Self {
-        let p = params.len();
         let jacobians = |seeding| {
             let j = ModelJacobians::new(model, params, seeding);
             Directions::alpha(
@@ -220,6 +219,34 @@ impl<'a> ForwardSystem<'a> {
                 Directions::alpha(model, params, seeded)
             }),
         };
+        Self::from_directions(model, directions, delta, error_control)
+    }
+
+    /// The system whose directions are the active coefficients `directions` (indices into
+    /// [`Coefficients::active`]) of `coefficients`, one "parameter" per direction (λ_j is
+    /// ∂x/∂c_{directions[j]}), without index quadratures' weights.
+    pub(crate) fn in_coefficients(
+        model: &'a Model,
+        coefficients: &Coefficients<f64>,
+        directions: &[usize],
+        error_control: ErrorControl,
+    ) -> Self {
+        let nominal = coefficients.active();
+        let d = Directions {
+            evaluator: Evaluator::Active(seed_active(coefficients, directions)),
+            map: (0..directions.len()).map(|j| vec![(j, 1.0)]).collect(),
+            nominal: directions.iter().map(|&d| nominal[d]).collect(),
+        };
+        Self::from_directions(model, d, vec![0.0; directions.len()], error_control)
+    }
+
+    fn from_directions(
+        model: &'a Model,
+        directions: Directions,
+        delta: Vec<f64>,
+        error_control: ErrorControl,
+    ) -> Self {
+        let p = directions.map.len();
         let k = directions.nominal.len();
         let xs = state_scale(model.coefficients().p_s);
         let mut scale = xs.to_vec();

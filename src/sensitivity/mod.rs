@@ -41,6 +41,7 @@
 //! 19.6 ms).
 
 mod auto;
+pub mod chain;
 pub mod finite_difference;
 pub mod forward;
 pub mod jacobian;

@@ -9,53 +9,79 @@
 //! whatever step points land near a crossing: the result is finite, symmetric and wrong
 //! (the test `naive_second_order_duals_are_wrong` keeps the failure mode documented).
 //!
-//! **What hhra does.** The Hessian of the *trajectory* is smooth; only the pointwise
-//! equations are ill-posed. So column j of the Hessian is the central difference of
+//! **What hhra does.** The Hessian of the *trajectory* is well defined; only the pointwise
+//! equations are ill-posed. So the Hessian is assembled from central differences of
 //! first-order sensitivities (computed by dual numbers, which are fine: the first-order
-//! singularity 1/√|Δ| is integrable),
-//! $$μ_{·j} ≈ \frac{Λ(α + h_j e_j) − Λ(α − h_j e_j)}{2h_j},\qquad h_j = η|α_j|,$$
-//! with the two perturbed first-order systems integrated as one system `[Y⁺, Y⁻]`: they
-//! share every step, so their integration errors are correlated and largely cancel in the
-//! difference. (Difference coordinates, which hold Y⁺ − Y⁻ itself to the tolerance, work
-//! for the state but not here: λ has a √-type kink at each Δ = 0 crossing, the two copies
-//! cross at times a distance O(h) apart, and the step control then chases the kinks down
-//! to step-size underflow.) The truncation error is O(η²) and the tolerance error about
-//! rtol/η relative to |λ/α|; the defaults are DOP853 at rtol 3e-10 and η = 1e-3. Measured
-//! over all 276 pairs against central differences of separately solved first-order
+//! singularity 1/√|Δ| is integrable), taken in the active coefficients c of
+//! [`super::chain`]: with σ = ∂x/∂c, J = ∂c/∂α and H = ∂²c/∂α²,
+//! $$μ_{ij} = \sum_d J_{di}\,(D_{J_{·j}}σ_d) + \sum_d σ_d H_{d,ij},\qquad
+//! D_vσ ≈ \frac{σ(c + hv) − σ(c − hv)}{2h},\quad h = η|α_r|,$$
+//! the directional derivative along v = J_{·r} of one column per group of parameters whose
+//! J_{·j} = κ_j v are parallel (16 groups of the 23 parameters under load, 14 without: the
+//! other parameters enter through the same intermediate quantity as a group's first). Each column integrates the two perturbed first-order systems in
+//! the moved coefficients as one system `[Y⁺, Y⁻]` with shared steps, so that μ_ij of all
+//! i is known at the same instants for the indices. (Difference coordinates, which hold
+//! Y⁺ − Y⁻ itself to the tolerance, work for the state but not here: λ has a √-type kink at
+//! each Δ = 0 crossing, the two copies cross at times a distance O(h) apart, and the step
+//! control then chases the kinks down to step-size underflow.) The truncation error is
+//! O(η²) and the tolerance error about rtol/η relative to |λ/α|. The defaults are DOP853 at
+//! rtol 3e-9 and η = 1.5e-3.
+//!
+//! **Accuracy**, against central differences of separately solved first-order
 //! sensitivities (DOPRI5 at rtol 1e-11, η 1e-3 and 1e-4, which agree to a median 3e-5),
-//! over the pairs whose max|μ_1 α_i α_j| is at least 1e-3 of the largest: median 8e-6 /
-//! 1.2e-4 / 7e-5 and max 1.5e-3 / 2.4e-3 / 1.1e-3 at conditions 1 / 5 / 9 (DOPRI5 at rtol
-//! 1e-10, the default before: median 2e-5 / 1.1e-4 / 1e-4, max 3.5e-3 / 4.3e-3 / 5.2e-3).
-//! DOP853 at rtol 1e-9 is 15% faster but reaches max 3.2e-2 at condition 5. With DOPRI5,
-//! η = 1e-4 reaches max 1.8e-2 / 2.8e-2 / 1.7e-2: for the small pairs the tolerance error
-//! dominates. Each column costs one
-//! solve of the doubled first-order system (in the active coefficients, see
-//! [`super::forward`]); all 276 pairs of 23 parameters cost 23 such solves. The indices are
-//! quadratures on the integrator's steps:
+//! over the pairs whose max|μ_1 α_i α_j| is at least 1e-3 of the largest (83 / 212 / 217
+//! pairs at conditions 1 / 5 / 9): median 2e-5 / 3e-4 / 2.4e-4, max 5.4e-3 / 2.0e-3 /
+//! 2.9e-3. DOP853 at rtol 3e-10 and η = 1e-3 gives median 9e-6 / 1.4e-4 / 1e-4, max
+//! 1.5e-3 / 2.0e-3 / 1.1e-3 at a third more time. Looser settings fail the bar of
+//! max 1e-2: DOP853 at rtol 1e-9 with η = 1e-3 reaches 3.2e-2 at condition 5 (the
+//! tolerance error of the small pairs), η = 1e-2 reaches 4e-2 (truncation). Central
+//! differences of 46 separately solved first-order systems at the default settings are
+//! about as accurate (median 1.7e-4, max 2.2e-3 at condition 9) and 1.3× slower, and they
+//! cannot integrate the indices on steps.
+//!
+//! **Cost.** One column costs 2.2× a first-order solve: the copies cross Δ = 0 at slightly
+//! different times and the steps must resolve both. All 276 pairs of condition 9 take 16
+//! column solves, 221 ms (`cargo bench --bench second_order`).
+//!
+//! **Indices**, on the columns' accepted steps by the cubic Hermite rule, exact for |H|
+//! between its roots (module `solver::abs_quadrature`), on the integrands g and their
+//! rates ġ = g(f) at both ends of each step (g is linear in the copies' sensitivities):
 //! - the interaction index I_ij = ∫|μ_{1,ij} δα_i δα_j| dt;
 //! - the second-order index I_E2,j = ∫|λ_{1,j} δα_j + ½ μ_{1,jj} δα_j²| dt, the I_E of
 //!   the second-order prediction of a change δα_j.
 //!
-//! Columns i and j give two estimates of μ_ij = μ_ji; their relative difference is
-//! reported as [`SecondOrder::asymmetry`] and the Hessian stored is their mean.
+//! The rule is of fourth order where the first-order I_E uses the method's own weights:
+//! with DOP853's steps (ω h ≈ 0.2 on the 2.6 kHz ringing) its error, (ωh)⁴/720 relative,
+//! is far below that of μ, and it needs the integrands once per accepted step instead of
+//! at every stage. The indices agree with trapezoid quadratures of the reference Hessian
+//! on a 2 µs grid to 8e-5 (the test `indices_match_quadratures_of_the_reference_hessian`).
+//!
+//! Columns i and j of different groups give two estimates of μ_ij = μ_ji; their relative
+//! difference is reported as [`SecondOrder::asymmetry`] and the Hessian stored is their
+//! mean (μ_ij of two members of one group comes from one column, symmetric to round-off).
 
+use std::cell::RefCell;
+
+use super::chain::Chain;
 use super::forward::ForwardSystem;
-use super::{RhsEvaluation, Sensitivities, SensitivityOptions, first_order, resimulate_delta_phi2};
+use super::{Sensitivities, SensitivityOptions, first_order, resimulate_delta_phi2};
 use crate::error::SolveError;
-use crate::model::{Model, N_STATES, check_stroke};
+use crate::model::{Model, N_ACTIVE, N_STATES, check_stroke};
 use crate::params::{N_PARAMS, ParamId};
-use crate::solver::{Method, OdeSystem, Stats, solve_explicit};
+use crate::solver::abs_quadrature::hermite_abs_integral;
+use crate::solver::{Method, OdeSystem, Stats, StepEnds, solve_explicit};
 
 /// Options of a second-order solve.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SecondOrderOptions {
-    /// The first-order options (method, tolerance, perturbation for the indices; default
-    /// DOP853 at rtol 3e-10). The Hessian columns are integrated with an explicit method:
-    /// RK4, DOPRI5 (what [`Method::Auto`] chooses for them: its implicit stages are written
-    /// for one first-order system, not for the columns' pairs of copies) or DOP853.
-    /// SDIRK4 is refused.
+    /// The first-order options (method, tolerance, error control, perturbation for the
+    /// indices; default DOP853 at rtol 3e-9). The Hessian columns are integrated with an
+    /// explicit method: RK4, DOPRI5 (what [`Method::Auto`] chooses for them: its implicit
+    /// stages are written for one first-order system, not for the columns' pairs of copies)
+    /// or DOP853. SDIRK4 is refused. The columns always evaluate eq. (20b) directionally in
+    /// the moved coefficients; `evaluation` applies to the first-order solve only.
     pub first: SensitivityOptions,
-    /// Relative difference step η of the Hessian columns (default 1e-3).
+    /// Relative difference step η of the Hessian columns (default 1.5e-3).
     pub step: f64,
 }
 
@@ -64,10 +90,10 @@ impl Default for SecondOrderOptions {
         Self {
             first: SensitivityOptions {
                 method: Method::Dop853,
-                solve: crate::solver::SolveOptions::with_rtol(3e-10),
+                solve: crate::solver::SolveOptions::with_rtol(3e-9),
                 ..SensitivityOptions::default()
             },
-            step: 1e-3,
+            step: 1.5e-3,
         }
     }
 }
@@ -91,6 +117,9 @@ pub struct SecondOrder {
     pub ie2: Vec<f64>,
     /// max over pairs and times of |μ_ij − μ_ji| / max|μ_ij| before symmetrization.
     pub asymmetry: f64,
+    /// Number of Hessian columns solved (one per group of parameters with parallel
+    /// ∂c/∂α, see [`super::chain`]).
+    pub columns: usize,
     /// Work of the Hessian solves (the first-order solve's is in `first.stats`).
     pub stats: Stats,
     /// Nominal α of the parameters (SI units).
@@ -153,105 +182,167 @@ impl SecondOrder {
     }
 }
 
-/// Two first-order systems (α ± h e_j) integrated together (shared steps, each copy under
-/// error control), with the second-order quadratures.
+/// One Hessian column: two first-order systems in the moved coefficients, at c ± h v for
+/// the direction v = J_{·r} of a group of parameters, integrated together (shared steps,
+/// each copy under error control), with the second-order quadratures of the group's
+/// members.
 struct HessianColumn<'a> {
     plus: ForwardSystem<'a>,
     minus: ForwardSystem<'a>,
     model: &'a Model,
-    /// Length of a copy's state and sensitivities without its quadratures, 6(1 + K).
+    chain: &'a Chain,
+    /// The group: (position j, κ_j) with J_{·j} = κ_j v.
+    members: &'a [(usize, f64)],
+    /// For each member j, the non-zero H_{k,ij} of all i as (i, k, H), in the order of
+    /// [`Chain::hess`] for each i.
+    curvature: Vec<Vec<(usize, usize, f64)>>,
+    /// Length of a copy's state and sensitivities, 6(1 + K).
     c: usize,
     p: usize,
-    j: usize,
     inv_2h: f64,
-    /// |δα_i| for the indices.
+    /// |δα_i| for the interaction indices.
     delta: Vec<f64>,
-    /// Signed δα_j for the second-order index of parameter j.
-    delta_j: f64,
+    /// Signed δα_j for the second-order indices.
+    signed_delta: Vec<f64>,
     scale: Vec<f64>,
+    /// The indices' integrals on the accepted steps.
+    steps: RefCell<StepIntegrals>,
+}
+
+/// The running integrals of a column's indices, in the layout of
+/// [`HessianColumn::integrands`], and the integrands g and rates ġ at both ends of the
+/// current step (the last step's end is the next one's start).
+struct StepIntegrals {
+    totals: Vec<f64>,
+    /// The time of `start` (NaN before the first step).
+    t: f64,
+    start: (Vec<f64>, Vec<f64>),
+    end: (Vec<f64>, Vec<f64>),
+}
+
+impl StepIntegrals {
+    fn new(n: usize) -> Self {
+        Self {
+            totals: vec![0.0; n],
+            t: f64::NAN,
+            start: (vec![0.0; n], vec![0.0; n]),
+            end: (vec![0.0; n], vec![0.0; n]),
+        }
+    }
+}
+
+/// The difference and the mean of the two copies' rows of one state: D_v σ and σ.
+struct Rows {
+    derivative: [f64; N_ACTIVE],
+    mean: [f64; N_ACTIVE],
 }
 
 impl HessianColumn<'_> {
-    /// μ_{1,ij} δα_i δα_j from the two copies' λ_{1,i}.
-    fn interaction_integrand(&self, i: usize, lp: f64, lm: f64) -> f64 {
-        let mu = (lp - lm) * self.inv_2h;
-        mu * self.delta[i] * self.delta[self.j]
+    /// D_v σ_{r,·} and σ_{r,·} of state r from the augmented state `y` of both copies.
+    #[inline]
+    fn rows(&self, y: &[f64], r: usize) -> Rows {
+        let k = self.chain.moved.len();
+        let o = N_STATES + r * k;
+        let (plus, minus) = (&y[o..o + k], &y[self.c + o..self.c + o + k]);
+        let mut rows = Rows {
+            derivative: [0.0; N_ACTIVE],
+            mean: [0.0; N_ACTIVE],
+        };
+        for d in 0..k {
+            rows.derivative[d] = (plus[d] - minus[d]) * self.inv_2h;
+            rows.mean[d] = 0.5 * (plus[d] + minus[d]);
+        }
+        rows
     }
 
-    /// λ_{1,j} δα_j + ½ μ_{1,jj} δα_j² from the two copies' λ_{1,j}; λ_1j at the nominal
-    /// α is their mean (to O(h²)).
-    fn second_order_integrand(&self, lp: f64, lm: f64) -> f64 {
-        let (lj, mujj) = (0.5 * (lp + lm), (lp - lm) * self.inv_2h);
-        lj * self.delta_j + 0.5 * mujj * self.delta_j * self.delta_j
+    /// μ_ij for the member (j, κ_j) from the rows (module docs, [`Chain`]): κ_j times
+    /// Σ_k J_ki D_v σ_k, plus Σ_k H_{k,ij} σ_k.
+    #[inline]
+    fn mu(&self, rows: &Rows, i: usize, (j, kappa): (usize, f64)) -> f64 {
+        self.mu_from(kappa * self.chain.first(&rows.derivative, i), rows, i, j)
+    }
+
+    /// `directional` + Σ_k H_{k,ij} σ_k, the terms added in order.
+    #[inline]
+    fn mu_from(&self, directional: f64, rows: &Rows, i: usize, j: usize) -> f64 {
+        let mut v = directional;
+        for &(k, w) in self.chain.hess(i, j) {
+            v += w * rows.mean[k];
+        }
+        v
+    }
+
+    /// λ_{1,j} δα_j + ½ μ_{1,jj} δα_j², the integrand of I_E2,j.
+    #[inline]
+    fn second_order_integrand(&self, rows: &Rows, j: usize, mu_jj: f64) -> f64 {
+        let d = self.signed_delta[j];
+        self.chain.first(&rows.mean, j) * d + 0.5 * mu_jj * d * d
+    }
+
+    /// The signed integrands of the indices at `y` (or their rates at y = f: they are
+    /// linear and homogeneous in the copies' sensitivities): μ_{1,ij} δα_i δα_j for each
+    /// member j (p each), then λ_{1,j} δα_j + ½ μ_{1,jj} δα_j² for each member.
+    fn integrands(&self, y: &[f64], g: &mut [f64]) {
+        let (p, n) = (self.p, self.members.len());
+        let rows = self.rows(y, 0);
+        // Σ_k J_ki D_v σ_k, shared by the members
+        let mut directional = [0.0; N_PARAMS];
+        for (i, t) in directional[..p].iter_mut().enumerate() {
+            *t = self.chain.first(&rows.derivative, i);
+        }
+        let (pairs, second) = g.split_at_mut(n * p);
+        for (m, &(j, kappa)) in self.members.iter().enumerate() {
+            let out = &mut pairs[m * p..(m + 1) * p];
+            // μ_ij as in `mu_from`, the same terms in the same order
+            for (o, t) in out.iter_mut().zip(&directional) {
+                *o = kappa * t;
+            }
+            for &(i, k, w) in &self.curvature[m] {
+                out[i] += w * rows.mean[k];
+            }
+            second[m] = self.second_order_integrand(&rows, j, out[j]);
+            for (o, d) in out.iter_mut().zip(&self.delta) {
+                *o *= d * self.delta[j];
+            }
+        }
     }
 }
 
 impl OdeSystem for HessianColumn<'_> {
     fn dim(&self) -> usize {
-        2 * self.c + self.p + self.p + 1
-    }
-
-    fn controlled_dim(&self) -> usize {
         2 * self.c
-    }
-
-    fn quadratures(&self) -> usize {
-        2 * self.p + 1
     }
 
     fn scale(&self) -> Vec<f64> {
         self.scale.clone()
     }
 
-    fn rhs(&self, t: f64, y: &[f64], dy: &mut [f64]) {
+    fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) {
         let c = self.c;
-        self.rhs_without_quadratures(t, y, dy);
-        let rates = &mut dy[2 * c..];
-        self.abs_integrands(y, rates);
-        for r in rates {
-            *r = r.abs();
-        }
-    }
-
-    fn rhs_without_quadratures(&self, _t: f64, y: &[f64], dy: &mut [f64]) {
-        let c = self.c;
-        // the copies' own index quadratures are not needed
         self.plus.state_and_sensitivity_rhs(&y[..c], &mut dy[..c]);
         self.minus
             .state_and_sensitivity_rhs(&y[c..2 * c], &mut dy[c..2 * c]);
     }
 
-    /// The quadratures' integrands, signed: p zeros, μ_{1,ij} δα_i δα_j, and
-    /// λ_{1,j} δα_j + ½ μ_{1,jj} δα_j².
-    fn abs_integrands(&self, y: &[f64], g: &mut [f64]) -> bool {
-        let (c, p) = (self.c, self.p);
-        // p ≤ 23: `first_order` has refused repeated parameters
-        let (mut lp, mut lm) = ([0.0; N_PARAMS], [0.0; N_PARAMS]);
-        self.plus.phi2_lambdas(&y[..c], &mut lp);
-        self.minus.phi2_lambdas(&y[c..2 * c], &mut lm);
-        g[..p].fill(0.0);
-        for i in 0..p {
-            g[p + i] = self.interaction_integrand(i, lp[i], lm[i]);
+    /// The indices' integrals over an accepted step, by the cubic Hermite rule on the
+    /// integrands and their rates at both ends (exact for |H| between its roots).
+    fn step_accepted(&self, ends: StepEnds<'_>) {
+        let (t0, t1) = ends.t;
+        let h = t1 - t0;
+        let mut s = self.steps.borrow_mut();
+        let s = &mut *s;
+        if s.t != t0 {
+            self.integrands(ends.y.0, &mut s.start.0);
+            self.integrands(ends.f.0, &mut s.start.1);
         }
-        g[2 * p] = self.second_order_integrand(lp[self.j], lm[self.j]);
-        true
-    }
-
-    fn abs_integrand(&self, y: &[f64], i: usize) -> f64 {
-        let (c, p) = (self.c, self.p);
-        let pair = |i| {
-            let lp = self.plus.lambda(&y[..c], 0, i);
-            (lp, self.minus.lambda(&y[c..2 * c], 0, i))
-        };
-        if i < p {
-            0.0
-        } else if i < 2 * p {
-            let (lp, lm) = pair(i - p);
-            self.interaction_integrand(i - p, lp, lm)
-        } else {
-            let (lp, lm) = pair(self.j);
-            self.second_order_integrand(lp, lm)
+        self.integrands(ends.y.1, &mut s.end.0);
+        self.integrands(ends.f.1, &mut s.end.1);
+        let ((g0, r0), (g1, r1)) = (&s.start, &s.end);
+        for (q, total) in s.totals.iter_mut().enumerate() {
+            *total += h * hermite_abs_integral(g0[q], h * r0[q], g1[q], h * r1[q]);
         }
+        std::mem::swap(&mut s.start, &mut s.end);
+        s.t = t1;
     }
 
     fn check_state(&self, t: f64, y: &[f64]) -> Result<(), SolveError> {
@@ -285,54 +376,57 @@ pub fn second_order(
     let nt = t_out.len();
     let alpha: Vec<f64> = params.iter().map(|q| model.alpha()[q.index()]).collect();
     let abs_delta: Vec<f64> = first.delta.iter().map(|d| d.abs()).collect();
-    // columns[j][i][k]: the estimate of μ_ij from column j
-    let mut columns: Vec<Vec<Vec<[f64; N_STATES]>>> = Vec::with_capacity(p);
+    let chain = Chain::new(model, params);
+    let nominal = model.coefficients().active();
+    // columns[j][i][k]: the estimate of μ_ij from the column of j's group
+    let mut columns: Vec<Vec<Vec<[f64; N_STATES]>>> = vec![Vec::new(); p];
     let mut interaction_col = vec![vec![0.0; p]; p];
     let mut ie2 = vec![0.0; p];
     let mut stats = Stats::default();
-    for (j, pj) in params.iter().enumerate() {
-        let h = options.step * alpha[j].abs().max(f64::MIN_POSITIVE);
-        let shifted = |sign: f64| {
-            let mut a = *model.alpha();
-            a[pj.index()] += sign * h;
-            Model::from_alpha(a, *model.aux(), model.condition(), model.law())
-        };
-        let (mp, mm) = (shifted(1.0), shifted(-1.0));
-        let mk = |m, evaluation| {
-            ForwardSystem::new(
-                m,
-                params,
-                abs_delta.clone(),
+    let groups = chain.groups();
+    for members in &groups {
+        let r = members[0].0;
+        let h = options.step * alpha[r].abs().max(f64::MIN_POSITIVE);
+        let v = chain.direction(r);
+        let copy = |sign: f64| {
+            let shifted: [f64; N_ACTIVE] = std::array::from_fn(|d| nominal[d] + sign * h * v[d]);
+            let coefficients = model.coefficients().with_active(&shifted);
+            ForwardSystem::in_coefficients(
+                model,
+                &coefficients,
+                &chain.moved,
                 options.first.error_control,
-                evaluation,
             )
         };
-        let (mut plus, mut minus) = (
-            mk(&mp, options.first.evaluation),
-            mk(&mm, options.first.evaluation),
-        );
-        if plus.sensitivity_len() != minus.sensitivity_len() {
-            // the two copies move different sets of active coefficients (a derivative
-            // ∂c/∂α that vanishes at one of them only): integrate both in α instead
-            plus = mk(&mp, RhsEvaluation::ColouredJacobians);
-            minus = mk(&mm, RhsEvaluation::ColouredJacobians);
-        }
+        let (plus, minus) = (copy(1.0), copy(-1.0));
         let c = plus.sensitivity_len();
         let first_scale = plus.scale();
         let mut scale: Vec<f64> = first_scale[..c].to_vec();
         scale.extend_from_slice(&first_scale[..c]);
-        scale.extend(std::iter::repeat_n(1.0, 2 * p + 1));
+        // p interaction indices and one I_E2 per member
+        let n_integrals = members.len() * (p + 1);
+        let curvature = members
+            .iter()
+            .map(|&(j, _)| {
+                (0..p)
+                    .flat_map(|i| chain.hess(i, j).iter().map(move |&(k, w)| (i, k, w)))
+                    .collect()
+            })
+            .collect();
         let sys = HessianColumn {
             plus,
             minus,
             model,
+            chain: &chain,
+            members,
+            curvature,
             c,
             p,
-            j,
             inv_2h: 0.5 / h,
             delta: abs_delta.clone(),
-            delta_j: first.delta[j],
+            signed_delta: first.delta.clone(),
             scale,
+            steps: RefCell::new(StepIntegrals::new(n_integrals)),
         };
         let y0 = vec![0.0; sys.dim()];
         let method = match options.first.method {
@@ -342,26 +436,22 @@ pub fn second_order(
         let sol = solve_explicit(&sys, &y0, t_out, method, &options.first.solve)?;
         stats += sol.stats;
         let n = sol.dim;
-        columns.push(
-            (0..p)
+        let rows: Vec<[Rows; N_STATES]> = (0..nt)
+            .map(|t| std::array::from_fn(|r| sys.rows(&sol.y[t * n..(t + 1) * n], r)))
+            .collect();
+        let totals = &sys.steps.borrow().totals;
+        for (m, &member) in members.iter().enumerate() {
+            let j = member.0;
+            columns[j] = (0..p)
                 .map(|i| {
-                    (0..nt)
-                        .map(|k| {
-                            let y = &sol.y[k * n..(k + 1) * n];
-                            let (yp, ym) = (&y[..c], &y[c..2 * c]);
-                            std::array::from_fn(|r| {
-                                (sys.plus.lambda(yp, r, i) - sys.minus.lambda(ym, r, i)) * 0.5 / h
-                            })
-                        })
+                    rows.iter()
+                        .map(|rows| std::array::from_fn(|r| sys.mu(&rows[r], i, member)))
                         .collect()
                 })
-                .collect(),
-        );
-        let last = sol.final_state();
-        for i in 0..p {
-            interaction_col[j][i] = last[2 * c + p + i];
+                .collect();
+            interaction_col[j].copy_from_slice(&totals[m * p..(m + 1) * p]);
+            ie2[j] = totals[members.len() * p + m];
         }
-        ie2[j] = last[2 * c + 2 * p];
     }
     // symmetrize, measuring the disagreement of the two estimates first
     let peak = columns
@@ -395,6 +485,7 @@ pub fn second_order(
         interaction,
         ie2,
         asymmetry,
+        columns: groups.len(),
         stats,
         alpha,
     })

@@ -24,6 +24,18 @@
 use super::OdeSystem;
 use crate::model::Scalar;
 
+/// [`abs_cubic_integral`] with a fast path: where l0 and l1 share a sign and
+/// min(|l0|, |l1|) > 4/27 (|m0| + |m1|), a bound on the derivative terms of the Hermite
+/// basis, H has no root in [0, 1] and ∫|H| = |(l0 + l1)/2 + (m0 − m1)/12|.
+pub(crate) fn hermite_abs_integral(l0: f64, m0: f64, l1: f64, m1: f64) -> f64 {
+    let bound = (4.0 / 27.0) * (m0.abs() + m1.abs());
+    if l0 * l1 > 0.0 && l0.abs().min(l1.abs()) > bound {
+        (0.5 * (l0 + l1) + (m0 - m1) / 12.0).abs()
+    } else {
+        abs_cubic_integral(l0, m0, l1, m1)
+    }
+}
+
 /// ∫₀¹ |H(θ)| dθ for the cubic Hermite interpolant with H(0) = l0, H(1) = l1, H'(0) = m0,
 /// H'(1) = m1 (m = h·ġ in the step's variable θ).
 pub(crate) fn abs_cubic_integral(l0: f64, m0: f64, l1: f64, m1: f64) -> f64 {
@@ -246,6 +258,30 @@ mod tests {
                 "{l0} {m0} {l1} {m1}: {exact} vs {numeric}"
             );
         }
+    }
+
+    /// The fast path agrees with the general integral wherever it is taken, and near its
+    /// bound (a cubic of one sign that nearly touches zero).
+    #[test]
+    fn the_fast_path_of_the_hermite_integral_is_the_same_integral() {
+        let mut taken = 0;
+        for k in 0..4000 {
+            let x = |s: u32| ((k as f64 * 0.618_034 * (s as f64 + 1.0)).fract() - 0.5) * 4.0;
+            let (l0, m0, l1, m1) = (x(0), x(1), x(2), x(3));
+            let (fast, exact) = (
+                hermite_abs_integral(l0, m0, l1, m1),
+                abs_cubic_integral(l0, m0, l1, m1),
+            );
+            assert!((fast - exact).abs() <= 1e-14 * exact.max(1.0), "{k}");
+            taken += usize::from(
+                l0 * l1 > 0.0 && l0.abs().min(l1.abs()) > 4.0 / 27.0 * (m0.abs() + m1.abs()),
+            );
+        }
+        assert!(taken > 400, "{taken}");
+        // at the bound: H(θ) = 4/27 − θ(1 − θ)² touches zero at θ = 1/3
+        let l = 4.0 / 27.0;
+        let touching = hermite_abs_integral(l, -1.0, l, 0.0);
+        assert!((touching - brute(l, -1.0, l, 0.0)).abs() < 1e-9);
     }
 
     /// Simpson's rule (RK4's weights) is exact on a cubic without a sign change, so the

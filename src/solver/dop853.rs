@@ -29,7 +29,8 @@
 use super::abs_quadrature::AbsQuadratures;
 use super::stage_sum::combine;
 use super::{
-    OdeSystem, Output, SolveOptions, Stats, Tolerances, check_state, check_step, initial_step,
+    OdeSystem, Output, SolveOptions, Stats, StepEnds, Tolerances, check_state, check_step,
+    initial_step,
 };
 use crate::error::SolveError;
 use crate::model::Scalar;
@@ -327,6 +328,11 @@ pub(super) fn integrate<T: Scalar>(
         if let Some(abs) = &mut abs_quadratures {
             abs.refine(system, h, &k[0], (&mut y1, &k[12]));
         }
+        system.step_accepted(StepEnds {
+            t: (t, t_new),
+            y: (&y, &y1),
+            f: (&k[0], &k[12]),
+        });
         let interior = next_out < t_out.len() && t_out[next_out] < t_new;
         if interior {
             prepare_dense(

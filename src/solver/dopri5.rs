@@ -5,8 +5,8 @@
 use super::abs_quadrature::AbsQuadratures;
 use super::stage_sum::combine;
 use super::{
-    Handover, OdeSystem, Output, SolveOptions, Stats, Tolerances, check_state, check_step,
-    initial_step,
+    Handover, OdeSystem, Output, SolveOptions, Stats, StepEnds, Tolerances, check_state,
+    check_step, initial_step,
 };
 use crate::error::SolveError;
 use crate::model::Scalar;
@@ -175,6 +175,11 @@ pub(crate) fn integrate_until_stiff<T: Scalar>(
             if let Some(abs) = &mut abs_quadratures {
                 abs.refine(system, h, &k[0], (&mut y1, &k[6]));
             }
+            system.step_accepted(StepEnds {
+                t: (t, t_new),
+                y: (&y, &y1),
+                f: (&k[0], &k[6]),
+            });
             if let Some(min_tests) = stop_when_stiff
                 && stats.steps % STIFF_EVERY == 0
             {

@@ -123,6 +123,23 @@ pub trait OdeSystem<T: Scalar = f64> {
     fn abs_integrand(&self, _y: &[T], _i: usize) -> f64 {
         unreachable!("abs_integrand without abs_integrands")
     }
+
+    /// Called by every method once per accepted step [t0, t1], with the states and their
+    /// derivatives f at both ends (after the step's quadrature corrections), in order. For
+    /// functionals a system accumulates on the steps itself instead of as quadrature
+    /// components (the Hessian columns' indices). Default: nothing.
+    fn step_accepted(&self, _ends: StepEnds<'_, T>) {}
+}
+
+/// Both ends of an accepted step: times, states and derivatives.
+#[derive(Debug, Clone, Copy)]
+pub struct StepEnds<'a, T = f64> {
+    /// t_n and t_{n+1}.
+    pub t: (f64, f64),
+    /// y_n and y_{n+1}.
+    pub y: (&'a [T], &'a [T]),
+    /// f(t_n, y_n) and f(t_{n+1}, y_{n+1}).
+    pub f: (&'a [T], &'a [T]),
 }
 
 /// A system the implicit method can solve: it also supplies ∂f/∂y.
@@ -793,6 +810,71 @@ mod tests {
             ),
             Err(SolveError::NonFinite { .. })
         ));
+    }
+
+    /// (t0, t1, y0, y1, f0, f1) of one step.
+    type Ends = (f64, f64, Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>);
+
+    /// A damped oscillator that records the ends of every accepted step.
+    struct Recorder {
+        steps: std::cell::RefCell<Vec<Ends>>,
+    }
+    impl OdeSystem for Recorder {
+        fn dim(&self) -> usize {
+            2
+        }
+        fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) {
+            dy[0] = y[1];
+            dy[1] = -y[0] - 0.1 * y[1];
+        }
+        fn step_accepted(&self, e: StepEnds<'_>) {
+            let v = |x: &[f64]| x.to_vec();
+            let s = (e.t.0, e.t.1, v(e.y.0), v(e.y.1), v(e.f.0), v(e.f.1));
+            self.steps.borrow_mut().push(s);
+        }
+    }
+    impl ImplicitSystem for Recorder {
+        fn jacobian(&self, _t: f64, _y: &[f64], v: &mut [f64]) {
+            v.copy_from_slice(&[0.0, 1.0, -1.0, -0.1]);
+        }
+    }
+
+    #[test]
+    fn every_method_reports_each_accepted_step_once_with_both_ends() {
+        let t = [0.0, 0.7, 3.0];
+        let methods = [
+            Method::Rk4 { step: 1e-2 },
+            Method::Dopri5,
+            Method::Dop853,
+            Method::Sdirk4,
+            Method::Auto,
+        ];
+        for m in methods {
+            let sys = Recorder {
+                steps: Default::default(),
+            };
+            let s = solve(&sys, &[1.0, 0.0], &t, m, &SolveOptions::with_rtol(1e-8)).unwrap();
+            let steps = sys.steps.borrow();
+            assert_eq!(steps.len(), s.stats.steps, "{m:?}");
+            assert_eq!((steps[0].0, steps[0].2.as_slice()), (0.0, &[1.0, 0.0][..]));
+            let last = steps.last().unwrap();
+            assert_eq!(last.1, 3.0, "{m:?}");
+            assert_eq!(last.3, s.state(2), "{m:?}");
+            for (k, (t0, t1, y0, y1, f0, f1)) in steps.iter().enumerate() {
+                assert!(t1 > t0, "{m:?} step {k}");
+                let mut f = [0.0; 2];
+                for (t, y, fy) in [(t0, y0, f0), (t1, y1, f1)] {
+                    sys.rhs(*t, y, &mut f);
+                    assert!(
+                        (f[0] - fy[0]).abs() + (f[1] - fy[1]).abs() < 1e-12,
+                        "{m:?} step {k}: f at {t} is {fy:?}, not {f:?}"
+                    );
+                }
+                if k > 0 {
+                    assert_eq!((steps[k - 1].1, &steps[k - 1].3), (*t0, y0), "{m:?}");
+                }
+            }
+        }
     }
 
     #[test]

@@ -1,7 +1,7 @@
 //! Classical fourth-order Runge–Kutta with a fixed step (the paper's method, section 3.2).
 
 use super::abs_quadrature::AbsQuadratures;
-use super::{OdeSystem, Output, SolveOptions, Stats, check_state};
+use super::{OdeSystem, Output, SolveOptions, Stats, StepEnds, check_state};
 use crate::error::SolveError;
 use crate::model::Scalar;
 
@@ -22,7 +22,9 @@ pub(super) fn integrate<T: Scalar>(
     let mut stats = Stats::default();
     let mut y = y0.to_vec();
     let z = vec![T::zero(); n];
-    let (mut k1, mut k2, mut k3, mut k4, mut tmp) = (z.clone(), z.clone(), z.clone(), z.clone(), z);
+    let (mut k1, mut k2, mut k3, mut k4, mut tmp) =
+        (z.clone(), z.clone(), z.clone(), z.clone(), z.clone());
+    let mut previous = z;
     let mut abs_quadratures = AbsQuadratures::new(system, &y, (&NODES, &WEIGHTS));
     // k1 = f(y_n), from the previous step's end (FSAL-like reuse, the same values)
     system.rhs(t_out[0], &y, &mut k1);
@@ -45,11 +47,16 @@ pub(super) fn integrate<T: Scalar>(
             system.rhs(t + 0.5 * h, &tmp, &mut k3);
             axpy(&mut tmp, &y, h, &k3);
             system.rhs(t + h, &tmp, &mut k4);
+            previous.copy_from_slice(&y);
             for i in 0..n {
                 y[i] += (k1[i] + (k2[i] + k3[i]) * 2.0 + k4[i]) * (h / 6.0);
             }
             stats.steps += 1;
-            let t_new = if s + 1 == m { tb } else { t + h };
+            let t_new = if s + 1 == m {
+                tb
+            } else {
+                ta + (s + 1) as f64 * h
+            };
             check_state(system, t_new, &y)?;
             // f(y_{n+1}) into k2 first: the refinement needs f at both ends
             system.rhs(t_new, &y, &mut k2);
@@ -57,6 +64,11 @@ pub(super) fn integrate<T: Scalar>(
             if let Some(abs) = &mut abs_quadratures {
                 abs.refine(system, h, &k1, (&mut y, &k2));
             }
+            system.step_accepted(StepEnds {
+                t: (t, t_new),
+                y: (&previous, &y),
+                f: (&k1, &k2),
+            });
             std::mem::swap(&mut k1, &mut k2);
         }
         out.push(&y);

@@ -9,8 +9,8 @@
 //! cubic Hermite interpolation (order 3), so the steps do not depend on the output grid.
 
 use super::{
-    Handover, NewtonSolve, OdeSystem, Output, SolveOptions, Stats, Tolerances, check_state,
-    initial_step,
+    Handover, NewtonSolve, OdeSystem, Output, SolveOptions, Stats, StepEnds, Tolerances,
+    check_state, initial_step,
 };
 use crate::error::SolveError;
 
@@ -266,6 +266,11 @@ pub(crate) fn integrate_with<N: NewtonSolve>(
         if e <= 1.0 {
             let t_new = if last { t_end } else { t + h };
             check_state(system, t_new, &yi)?;
+            system.step_accepted(StepEnds {
+                t: (t, t_new),
+                y: (&y, &yi),
+                f: (&f0, &k[4]),
+            });
             // dense output: cubic Hermite on (y_n, f_n, y_{n+1}, f_{n+1}), order 3
             while next_out < t_out.len() && t_out[next_out] <= t_new {
                 let to = t_out[next_out];
