@@ -387,3 +387,54 @@ fn indices_match_quadratures_of_the_reference_hessian() {
     println!("{table}");
     assert!(worst <= 5e-4, "{table}");
 }
+
+#[test]
+fn parameters_that_enter_as_a_product_have_equal_relative_second_order_sensitivities() {
+    // K_p and K_axv enter f only through ω² K_p K_axv, so for every parameter X
+    // K_p μ(K_p, X) = K_axv μ(K_axv, X) and K_p² μ(K_p, K_p) = K_axv² μ(K_axv, K_axv), and the
+    // interaction indices of a 10% change agree: I(K_p, X) = I(K_axv, X). The two share a
+    // Hessian column, so this holds to round-off if the column's factors κ and the
+    // curvature terms of the chain rule are right. Condition 4 (45°, 100 N·m), which no
+    // other second-order test uses.
+    let (m, t) = model(4);
+    let all = ParamId::ALL;
+    let so = second_order(&m, &all, &t, &SecondOrderOptions::default()).unwrap();
+    let pos = |p: ParamId| all.iter().position(|q| *q == p).unwrap();
+    let (p, a) = (pos(Kp), pos(Kaxv));
+    let (kp, ka) = (m.alpha()[Kp.index()], m.alpha()[Kaxv.index()]);
+    let scaled = |i: usize, j: usize, w: f64| -> Vec<f64> {
+        so.mu(i, j).iter().map(|v| v[0] * w).collect::<Vec<_>>()
+    };
+    let mut worst: f64 = 0.0;
+    for x in 0..all.len() {
+        if x == p || x == a {
+            continue;
+        }
+        worst = worst.max(rel_error(&scaled(p, x, kp), &scaled(a, x, ka)));
+        let (ip, ia) = (
+            so.interaction[pair_index(p, x, all.len())],
+            so.interaction[pair_index(a, x, all.len())],
+        );
+        assert!(
+            (ip - ia).abs() <= 1e-9 * ip,
+            "I({:?}): {ip:e} vs {ia:e}",
+            all[x]
+        );
+    }
+    worst = worst.max(rel_error(&scaled(p, p, kp * kp), &scaled(a, a, ka * ka)));
+    println!("K_p vs K_axv: relative second-order sensitivities agree to {worst:.1e}");
+    assert!(worst <= 1e-9, "{worst:e}");
+    // the mixed pair carries the curvature of the product: with g = ω² K_p K_axv,
+    // K_p K_axv μ(K_p, K_axv) = g² ∂²x/∂g² + g ∂x/∂g = K_p² μ(K_p, K_p) + K_p λ(K_p), where
+    // λ comes from the separate first-order solve (measured: 4e-6 of the peak, the mean of
+    // the two copies being O(η²) off the nominal σ)
+    let mixed = scaled(p, a, kp * ka);
+    let predicted: Vec<f64> = scaled(p, p, kp * kp)
+        .iter()
+        .zip(&so.first.lambda[p])
+        .map(|(d, l)| d + kp * l[0])
+        .collect();
+    let e = rel_error(&mixed, &predicted);
+    println!("K_p K_axv μ(K_p, K_axv) against K_p² μ(K_p, K_p) + K_p λ(K_p): {e:.1e}");
+    assert!(e <= 2e-5, "{e:e}");
+}

@@ -76,9 +76,9 @@ use crate::solver::{Method, OdeSystem, Stats, StepEnds, solve_explicit};
 pub struct SecondOrderOptions {
     /// The first-order options (method, tolerance, error control, perturbation for the
     /// indices; default DOP853 at rtol 3e-9). The Hessian columns are integrated with an
-    /// explicit method: RK4, DOPRI5 (what [`Method::Auto`] chooses for them: its implicit
-    /// stages are written for one first-order system, not for the columns' pairs of copies)
-    /// or DOP853. SDIRK4 is refused. The columns always evaluate eq. (20b) directionally in
+    /// explicit method: RK4, DOPRI5 or DOP853 (what [`Method::Auto`] chooses for them: its
+    /// implicit stages are written for one first-order system, not for the columns' pairs
+    /// of copies). SDIRK4 is refused. The columns always evaluate eq. (20b) directionally in
     /// the moved coefficients; `evaluation` applies to the first-order solve only.
     pub first: SensitivityOptions,
     /// Relative difference step η of the Hessian columns (default 1.5e-3).
@@ -430,7 +430,7 @@ pub fn second_order(
         };
         let y0 = vec![0.0; sys.dim()];
         let method = match options.first.method {
-            Method::Auto => Method::Dopri5,
+            Method::Auto => Method::Dop853,
             m => m,
         };
         let sol = solve_explicit(&sys, &y0, t_out, method, &options.first.solve)?;
