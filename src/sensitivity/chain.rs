@@ -243,6 +243,26 @@ mod tests {
     }
 
     #[test]
+    fn a_parameter_that_moves_no_coefficient_joins_the_first_group_with_no_weight() {
+        let chain = Chain {
+            moved: vec![0, 3],
+            jac: vec![
+                vec![(0, 2.0)],
+                vec![],
+                vec![(0, -1.0)],
+                vec![(0, 1.0), (1, 1.0)],
+            ],
+            hess: Vec::new(),
+            hess_start: vec![0; 17],
+            p: 4,
+        };
+        assert_eq!(
+            chain.groups(),
+            vec![vec![(0, 1.0), (2, -0.5), (1, 0.0)], vec![(3, 1.0)]]
+        );
+    }
+
+    #[test]
     fn the_papers_parameters_fall_into_sixteen_groups_under_load_and_fourteen_without() {
         use ParamId::*;
         let names = |n: usize| -> Vec<Vec<ParamId>> {
