@@ -18,9 +18,10 @@
 //! D_vσ ≈ \frac{σ(c + hv) − σ(c − hv)}{2h},\quad h = η|α_r|,$$
 //! the directional derivative along v = J_{·r} of one column per group of parameters whose
 //! J_{·j} = κ_j v are parallel (16 groups of the 23 parameters under load, 14 without: the
-//! other parameters enter through the same intermediate quantity as a group's first). Each column integrates the two perturbed first-order systems in
-//! the moved coefficients as one system `[Y⁺, Y⁻]` with shared steps, so that μ_ij of all
-//! i is known at the same instants for the indices. (Difference coordinates, which hold
+//! other parameters enter through the same intermediate quantity as a group's first).
+//! Each column integrates the two perturbed first-order systems in the moved coefficients
+//! as one system `[Y⁺, Y⁻]` with shared steps, so that μ_ij of all i is known at the same
+//! instants for the indices. (Difference coordinates, which hold
 //! Y⁺ − Y⁻ itself to the tolerance, work for the state but not here: λ has a √-type kink at
 //! each Δ = 0 crossing, the two copies cross at times a distance O(h) apart, and the step
 //! control then chases the kinks down to step-size underflow.) The truncation error is
@@ -41,7 +42,11 @@
 //!
 //! **Cost.** One column costs 2.2× a first-order solve: the copies cross Δ = 0 at slightly
 //! different times and the steps must resolve both. All 276 pairs of condition 9 take 16
-//! column solves, 221 ms (`cargo bench --bench second_order`).
+//! column solves, 221 ms (`cargo bench --bench second_order`). The crossings dominate: at
+//! condition 9, p2 rings through p0 eleven times between 1.5 and 3.3 ms, the step control
+//! chases each √-kink of λ down to steps of ~1e-10 s, and the window 1-5 ms takes 54% of
+//! the attempted steps (a quarter of them rejected) where smooth dynamics would need a
+//! sixth of that.
 //!
 //! **Indices**, on the columns' accepted steps by the cubic Hermite rule, exact for |H|
 //! between its roots (module `solver::abs_quadrature`), on the integrands g and their
