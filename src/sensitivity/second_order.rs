@@ -45,8 +45,8 @@
 //! column solves, 221 ms (`cargo bench --bench second_order`). The crossings dominate: at
 //! condition 9, p2 rings through p0 eleven times between 1.5 and 3.3 ms, the step control
 //! chases each √-kink of λ down to steps of ~1e-10 s, and the window 1-5 ms takes 54% of
-//! the attempted steps (a quarter of them rejected) where smooth dynamics would need a
-//! sixth of that.
+//! the attempted steps (a third of them rejected), where steps of the size just before
+//! and after (about 1.1e-5 s) would need a quarter as many.
 //!
 //! **Indices**, on the columns' accepted steps by the cubic Hermite rule, exact for |H|
 //! between its roots (module `solver::abs_quadrature`), on the integrands g and their
