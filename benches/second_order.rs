@@ -1,5 +1,5 @@
 //! All 276 second-order pairs of condition 9: the default (16 Hessian columns, DOP853 at
-//! rtol 3e-9, η = 1.5e-3), the same at the tighter rtol 3e-10 and η = 1e-3 (the default
+//! rtol 3e-9, η = 7e-4), the same at the tighter rtol 3e-10 and η = 1e-3 (the settings
 //! before the columns were grouped), DOPRI5, and two baselines measured in the same run:
 //! the first-order solve the Hessian builds on, and the brute-force Hessian of central
 //! differences of 46 separately solved first-order systems (23 parameters × 2, the same
@@ -46,12 +46,9 @@ fn hessian(c: &mut Criterion) {
     };
     let default = SecondOrderOptions::default();
     let cases = [
-        ("default_dop853_rtol3e-9_eta1.5e-3", default.clone()),
+        ("default_dop853_rtol3e-9_eta7e-4", default.clone()),
         ("dop853_rtol3e-10_eta1e-3", at(Method::Dop853, 3e-10, 1e-3)),
-        (
-            "dopri5_rtol1e-9_eta1.5e-3",
-            at(Method::Dopri5, 1e-9, 1.5e-3),
-        ),
+        ("dopri5_rtol1e-9_eta7e-4", at(Method::Dopri5, 1e-9, 7e-4)),
     ];
     for (name, o) in &cases {
         let so = second_order(&model, &ParamId::ALL, &t, o).unwrap();

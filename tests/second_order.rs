@@ -1,12 +1,14 @@
 //! Second-order sensitivities against two independent references, the documented failure
 //! of naive second-order AD, and the verification of section 4.2 with both orders.
 
+mod common;
+
 use ParamId::*;
 use hhra::condition::Condition;
 use hhra::model::{Coefficients, Model, N_STATES, OrificeLaw};
 use hhra::params::{N_PARAMS, ParamId, Params};
 use hhra::sensitivity::second_order::{
-    SecondOrder, SecondOrderOptions, pair_index, second_order, verify,
+    ASYMMETRY_WARNING, SecondOrder, SecondOrderOptions, pair_index, second_order, verify,
 };
 use hhra::sensitivity::{SensitivityOptions, first_order};
 use hhra::solver::{Method, OdeSystem, SolveOptions, solve, solve_explicit};
@@ -110,6 +112,22 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
+/// The pairs (i, j), i ≤ j, that the issue's criterion counts: max_t |μ_ij α_i α_j| of the
+/// reference `mu[j][i]` at least 1e-3 of the largest.
+fn significant_pairs(m: &Model, params: &[ParamId], mu: &[Vec<Vec<f64>>]) -> Vec<(usize, usize)> {
+    let n = params.len();
+    let scaled = |i: usize, j: usize| {
+        let a = m.alpha()[params[i].index()] * m.alpha()[params[j].index()];
+        mu[j][i].iter().map(|v| (v * a).abs()).fold(0.0, f64::max)
+    };
+    let pairs: Vec<(usize, usize)> = (0..n).flat_map(|i| (i..n).map(move |j| (i, j))).collect();
+    let largest = pairs.iter().map(|&(i, j)| scaled(i, j)).fold(0.0, f64::max);
+    pairs
+        .into_iter()
+        .filter(|&(i, j)| scaled(i, j) >= 1e-3 * largest)
+        .collect()
+}
+
 fn hessian(n: usize) -> (Model, Vec<f64>, SecondOrder) {
     let (m, t) = model(n);
     let so = second_order(&m, &PARAMS, &t, &SecondOrderOptions::default()).unwrap();
@@ -129,33 +147,18 @@ fn hessian_matches_central_differences_of_first_order_sensitivities() {
     let so = second_order(&m, &all, &t, &SecondOrderOptions::default()).unwrap();
     let r3 = fd_of_first_order(&m, &all, &t, 1e-3);
     let r4 = fd_of_first_order(&m, &all, &t, 1e-4);
-    let n = all.len();
-    // the pairs that matter: max |μ α_i α_j| at least 1e-3 of the largest
-    let scaled = |i: usize, j: usize| {
-        let a = m.alpha()[all[i].index()] * m.alpha()[all[j].index()];
-        r4[j][i].iter().map(|v| (v * a).abs()).fold(0.0, f64::max)
-    };
-    let largest = (0..n)
-        .flat_map(|i| (0..n).map(move |j| (i, j)))
-        .map(|(i, j)| scaled(i, j))
-        .fold(0.0, f64::max);
     let (mut refs_agree, mut errs) = (Vec::new(), Vec::new());
     let mut table = String::from("pair          | rel. err vs FD(1e-4) | FD(1e-3) vs FD(1e-4)\n");
-    for i in 0..n {
-        for j in i..n {
-            if scaled(i, j) < 1e-3 * largest {
-                continue;
-            }
-            let agree = rel_error(&r3[j][i], &r4[j][i]);
-            let e = rel_error(&phi2(so.mu(i, j)), &r4[j][i]);
-            table += &format!(
-                "{:>5}–{:<7} | {e:>20.2e} | {agree:>20.2e}\n",
-                all[i].info().key,
-                all[j].info().key
-            );
-            refs_agree.push(agree);
-            errs.push(e);
-        }
+    for (i, j) in significant_pairs(&m, &all, &r4) {
+        let agree = rel_error(&r3[j][i], &r4[j][i]);
+        let e = rel_error(&phi2(so.mu(i, j)), &r4[j][i]);
+        table += &format!(
+            "{:>5}–{:<7} | {e:>20.2e} | {agree:>20.2e}\n",
+            all[i].info().key,
+            all[j].info().key
+        );
+        refs_agree.push(agree);
+        errs.push(e);
     }
     let worst = |v: &[f64]| v.iter().cloned().fold(0.0, f64::max);
     table += &format!(
@@ -206,7 +209,7 @@ fn hessian_matches_second_differences_of_resimulations() {
 fn hessian_columns_agree_before_symmetrization() {
     // μ_ij of parameters in different groups comes from the column of j's group and from
     // that of i's, two independent difference estimates; over all 276 pairs they agree to
-    // 4.6e-7 (condition 1) and 5e-8 (condition 9) of max|μ| at the defaults (`cargo run
+    // 2.7e-7 (condition 1) and 3.6e-8 (condition 9) of max|μ| at the defaults (`cargo run
     // --release -- second-order` prints it), far below the columns' accuracy. The stored
     // Hessian is their mean, so it is exactly symmetric.
     for n in [1, 9] {
@@ -349,7 +352,8 @@ fn indices_match_quadratures_of_the_reference_hessian() {
     // I_ij = ∫|μ_1,ij δα_i δα_j| dt and I_E2,j = ∫|λ_1,j δα_j + ½ μ_1,jj δα_j²| dt, from the
     // reference of the first test (central differences of separately solved first-order
     // sensitivities) on a 2 µs grid by the trapezoid rule: its error is about
-    // (ω·2 µs)²/12 ≈ 1e-4 relative on the 2.6 kHz ringing (measured: at most 8e-5).
+    // (ω·2 µs)²/12 ≈ 1e-4 relative on the 2.6 kHz ringing (measured: at most 2.3e-4, for
+    // A_p–A_p, whose μ is that far off; the others within 2.2e-5).
     let (m, _, so) = hessian(9);
     let dt = 2e-6;
     let fine: Vec<f64> = (0..=150_000).map(|k| k as f64 * dt).collect();
@@ -426,7 +430,7 @@ fn parameters_that_enter_as_a_product_have_equal_relative_second_order_sensitivi
     assert!(worst <= 1e-9, "{worst:e}");
     // the mixed pair carries the curvature of the product: with g = ω² K_p K_axv,
     // K_p K_axv μ(K_p, K_axv) = g² ∂²x/∂g² + g ∂x/∂g = K_p² μ(K_p, K_p) + K_p λ(K_p), where
-    // λ comes from the separate first-order solve (measured: 4e-6 of the peak, the mean of
+    // λ comes from the separate first-order solve (measured: 9e-7 of the peak, the mean of
     // the two copies being O(η²) off the nominal σ)
     let mixed = scaled(p, a, kp * ka);
     let predicted: Vec<f64> = scaled(p, p, kp * kp)
@@ -437,4 +441,94 @@ fn parameters_that_enter_as_a_product_have_equal_relative_second_order_sensitivi
     let e = rel_error(&mixed, &predicted);
     println!("K_p K_axv μ(K_p, K_axv) against K_p² μ(K_p, K_p) + K_p λ(K_p): {e:.1e}");
     assert!(e <= 2e-5, "{e:e}");
+}
+
+proptest::proptest! {
+    // A fixed seed: the grouping of parallel columns of ∂c/∂α is structural, so it must
+    // hold on any actuator; these are a few within ±30% of the paper's, each checked
+    // against the reference of the first test on seven parameters in four groups (three
+    // without load).
+    #![proptest_config(proptest::test_runner::Config {
+        cases: 4,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(20261214),
+        ..proptest::test_runner::Config::default()
+    })]
+    #[test]
+    fn grouped_columns_match_the_reference_on_random_actuators(
+        scale in proptest::collection::vec(0.7f64..1.3, 23),
+        condition in 1usize..=9,
+    ) {
+        let c = Condition::table2(condition).unwrap();
+        let m = Model::new(&common::scaled_paper(&scale), &c, OrificeLaw::SignedRoot);
+        proptest::prop_assume!(m.is_ok());
+        let (m, t) = (m.unwrap(), c.output_times());
+        let params = [J1, J2, Psi1, D1, Kp, Kaxv, Ap];
+        let so = second_order(&m, &params, &t, &SecondOrderOptions::default());
+        proptest::prop_assume!(so.is_ok()); // a piston at its end stop
+        let so = so.unwrap();
+        // without load A is the only coefficient J1, J2, ψ1 and d1 move: one group
+        proptest::prop_assert_eq!(so.columns, if c.load_nm == 0.0 { 3 } else { 4 });
+        let reference = fd_of_first_order(&m, &params, &t, 1e-4);
+        let coarse = fd_of_first_order(&m, &params, &t, 1e-3);
+        let (mut errs, mut agree) = (Vec::new(), Vec::new());
+        for (i, j) in significant_pairs(&m, &params, &reference) {
+            errs.push(rel_error(&phi2(so.mu(i, j)), &reference[j][i]));
+            agree.push(rel_error(&coarse[j][i], &reference[j][i]));
+        }
+        let worst = |v: &[f64]| v.iter().cloned().fold(0.0, f64::max);
+        println!(
+            "condition {condition}: {} pairs, median {:.1e}, max {:.1e}; references agree to \
+             median {:.1e}, max {:.1e}; columns to {:.1e}",
+            errs.len(),
+            median(errs.clone()),
+            worst(&errs),
+            median(agree.clone()),
+            worst(&agree),
+            so.asymmetry
+        );
+        // Where the two references disagree, the response is not twice differentiable on
+        // the scale of the steps (a pressure drop grazing zero: a change of α adds or
+        // removes a pair of crossings); the columns' two estimates then disagree too.
+        proptest::prop_assume!(median(agree.clone()) <= 1e-3 && worst(&agree) <= 1e-2);
+        proptest::prop_assert!(median(errs.clone()) <= 1e-3 && worst(&errs) <= 1e-2);
+        proptest::prop_assert!(so.asymmetry < ASYMMETRY_WARNING, "a false warning");
+    }
+}
+
+#[test]
+fn an_actuator_without_a_twice_differentiable_response_is_flagged() {
+    // Found by the random search above (condition 6, most parameters at 0.7×): the
+    // references with steps 1e-3 and 1e-4 disagree by up to 7%, a pressure drop grazing
+    // zero. The columns' two estimates then disagree above the warning threshold (8e-4).
+    let mut scale = [0.7; 23];
+    scale[12] = 1.1419579171037768;
+    scale[15..].copy_from_slice(&[
+        0.9231695780886549,
+        1.2014716865226234,
+        1.1693086201432275,
+        0.8812419991575047,
+        0.7557888353515021,
+        0.9079280149335965,
+        0.9053749265426001,
+        1.2096900814586147,
+    ]);
+    let c = Condition::table2(6).unwrap();
+    let m = Model::new(&common::scaled_paper(&scale), &c, OrificeLaw::SignedRoot).unwrap();
+    let t = c.output_times();
+    let params = [J1, J2, Psi1, D1, Kp, Kaxv, Ap];
+    let (fine, coarse) = (
+        fd_of_first_order(&m, &params, &t, 1e-4),
+        fd_of_first_order(&m, &params, &t, 1e-3),
+    );
+    let disagreement = (0..params.len())
+        .flat_map(|j| (0..params.len()).map(move |i| (i, j)))
+        .map(|(i, j)| rel_error(&coarse[j][i], &fine[j][i]))
+        .fold(0.0, f64::max);
+    let so = second_order(&m, &params, &t, &SecondOrderOptions::default()).unwrap();
+    println!(
+        "references disagree by {disagreement:.1e}, columns by {:.1e}",
+        so.asymmetry
+    );
+    assert!(disagreement > 0.05, "{disagreement:e}");
+    assert!(so.asymmetry > ASYMMETRY_WARNING, "{:e}", so.asymmetry);
 }

@@ -1,5 +1,7 @@
 //! First-order sensitivities against re-simulation, identities and the paper's numbers.
 
+mod common;
+
 use ParamId::*;
 use hhra::condition::Condition;
 use hhra::error::SolveError;
@@ -614,12 +616,8 @@ proptest! {
         scale in proptest::collection::vec(0.7f64..1.3, 23),
         condition in 1usize..=9,
     ) {
-        let mut p = Params::paper();
-        for (id, s) in ParamId::ALL.into_iter().zip(&scale) {
-            let _ = p.set(id, p.get(id) * s); // an unphysical combination stays nominal
-        }
         let c = Condition::table2(condition).unwrap();
-        let m = Model::new(&p, &c, OrificeLaw::SignedRoot);
+        let m = Model::new(&common::scaled_paper(&scale), &c, OrificeLaw::SignedRoot);
         prop_assume!(m.is_ok());
         let m = m.unwrap();
         let t = c.output_times();

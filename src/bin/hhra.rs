@@ -407,7 +407,9 @@ fn figures(
 fn second_order(args: &SensitivityArgs) -> Result<(), String> {
     use hhra::io::{INDICES_HEADER, indices_rows, write_lines};
     use hhra::params::ParamId;
-    use hhra::sensitivity::second_order::{SecondOrderOptions, pair_index, second_order, verify};
+    use hhra::sensitivity::second_order::{
+        ASYMMETRY_WARNING, SecondOrderOptions, pair_index, second_order, verify,
+    };
     let common = &args.common;
     let params = common.params().map_err(|e| e.to_string())?;
     let (conditions, _) = common.conditions()?;
@@ -432,6 +434,16 @@ fn second_order(args: &SensitivityArgs) -> Result<(), String> {
         );
         let so = second_order(model, &ParamId::ALL, &c.output_times(), &options)
             .map_err(|e| format!("{}: {e}", c.label()))?;
+        if so.asymmetry > ASYMMETRY_WARNING {
+            eprintln!(
+                "warning: {}: the Hessian columns' two estimates of μ disagree by {:.1e} of \
+                 max|μ|; the response is not twice differentiable on the scale of the \
+                 difference step here (see `SecondOrder::asymmetry`): treat μ and the \
+                 second-order indices of this condition with care",
+                c.label(),
+                so.asymmetry
+            );
+        }
         let name = condition_name(c);
         let p = so.p();
         let mut rows = vec!["i,j,name_i,name_j,ie2_rad_s".to_string()];

@@ -26,23 +26,31 @@
 //! each Δ = 0 crossing, the two copies cross at times a distance O(h) apart, and the step
 //! control then chases the kinks down to step-size underflow.) The truncation error is
 //! O(η²) and the tolerance error about rtol/η relative to |λ/α|. The defaults are DOP853 at
-//! rtol 3e-9 and η = 1.5e-3.
+//! rtol 3e-9 and η = 7e-4.
 //!
 //! **Accuracy**, against central differences of separately solved first-order
 //! sensitivities (DOPRI5 at rtol 1e-11, η 1e-3 and 1e-4, which agree to a median 3e-5),
 //! over the pairs whose max|μ_1 α_i α_j| is at least 1e-3 of the largest (83 / 212 / 217
-//! pairs at conditions 1 / 5 / 9): median 2e-5 / 3e-4 / 2.4e-4, max 5.4e-3 / 2.0e-3 /
-//! 2.9e-3. DOP853 at rtol 3e-10 and η = 1e-3 gives median 9e-6 / 1.4e-4 / 1e-4, max
-//! 1.5e-3 / 2.0e-3 / 1.1e-3 at a third more time. Looser settings fail the bar of
-//! max 1e-2: DOP853 at rtol 1e-9 with η = 1e-3 reaches 3.2e-2 at condition 5 (the
-//! tolerance error of the small pairs), η = 1e-2 reaches 4e-2 (truncation). Central
-//! differences of 46 separately solved first-order systems at the default settings are
-//! about as accurate (median 1.7e-4, max 2.2e-3 at condition 9) and 1.3× slower, and they
-//! cannot integrate the indices on steps.
+//! pairs at conditions 1 / 5 / 9): median 9e-6 / 2.3e-4 / 1.1e-4, max 3.6e-3 / 3.4e-3 /
+//! 3.0e-3. η trades the truncation error against the tolerance error: η = 1.5e-3 gives
+//! max 5.4e-3 / 2.0e-3 / 2.9e-3 here, but on random actuators within ±30% of the paper's,
+//! whose Hessians are rougher, its truncation error reaches median 1.4e-3 where η = 7e-4
+//! gives 3e-4; η = 5e-4 reaches max 7e-3 at condition 9 (tolerance error). DOP853 at rtol
+//! 3e-10 and η = 1e-3 gives median 9e-6 / 1.4e-4 / 1e-4, max 1.5e-3 / 2.0e-3 / 1.1e-3 in
+//! 301 ms. Looser settings fail the bar of max 1e-2: DOP853 at rtol 1e-9
+//! with η = 1e-3 reaches 3.2e-2 at condition 5, η = 1e-2 reaches 4e-2. Central differences
+//! of 46 separately solved first-order systems at rtol 3e-9 and η = 1.5e-3 are about as
+//! accurate as the columns with the same settings (median 1.7e-4, max 2.2e-3 at condition
+//! 9) and 1.3× slower, and they cannot integrate the indices on steps.
+//!
+//! Where the response is not twice differentiable on the scale of η (a pressure drop that
+//! grazes zero, so that a change of α adds or removes a pair of crossings), no difference
+//! formula converges; the two estimates of μ_ij that columns of different groups give
+//! then disagree, and [`SecondOrder::asymmetry`] above [`ASYMMETRY_WARNING`] says so.
 //!
 //! **Cost.** One column costs 2.2× a first-order solve: the copies cross Δ = 0 at slightly
 //! different times and the steps must resolve both. All 276 pairs of condition 9 take 16
-//! column solves, 221 ms (`cargo bench --bench second_order`). The crossings dominate: at
+//! column solves, 224 ms (`cargo bench --bench second_order`). The crossings dominate: at
 //! condition 9, p2 rings through p0 eleven times between 1.5 and 3.3 ms, the step control
 //! chases each √-kink of λ down to steps of ~1e-10 s, and the window 1-5 ms takes 54% of
 //! the attempted steps (a third of them rejected), where steps of the size just before
@@ -59,7 +67,8 @@
 //! with DOP853's steps (ω h ≈ 0.2 on the 2.6 kHz ringing) its error, (ωh)⁴/720 relative,
 //! is far below that of μ, and it needs the integrands once per accepted step instead of
 //! at every stage. The indices agree with trapezoid quadratures of the reference Hessian
-//! on a 2 µs grid to 8e-5 (the test `indices_match_quadratures_of_the_reference_hessian`).
+//! on a 2 µs grid to 2.3e-4, the error of μ itself (the test
+//! `indices_match_quadratures_of_the_reference_hessian`; 8e-5 with η = 1.5e-3).
 //!
 //! Columns i and j of different groups give two estimates of μ_ij = μ_ji; their relative
 //! difference is reported as [`SecondOrder::asymmetry`] and the Hessian stored is their
@@ -86,7 +95,7 @@ pub struct SecondOrderOptions {
     /// of copies). SDIRK4 is refused. The columns always evaluate eq. (20b) directionally in
     /// the moved coefficients; `evaluation` applies to the first-order solve only.
     pub first: SensitivityOptions,
-    /// Relative difference step η of the Hessian columns (default 1.5e-3).
+    /// Relative difference step η of the Hessian columns (default 7e-4).
     pub step: f64,
 }
 
@@ -98,10 +107,19 @@ impl Default for SecondOrderOptions {
                 solve: crate::solver::SolveOptions::with_rtol(3e-9),
                 ..SensitivityOptions::default()
             },
-            step: 1.5e-3,
+            step: 7e-4,
         }
     }
 }
+
+/// The [`SecondOrder::asymmetry`] above which the response is probably not twice
+/// differentiable on the scale of the difference step (the CLI warns); a heuristic, as
+/// measured at the defaults: at most 5e-7 on the paper's actuator and 1e-4 on random
+/// actuators within ±30% of it where differences of first-order sensitivities with steps
+/// 1e-3 and 1e-4 agree; 8e-4 and 5e-3 on two where they disagree by 7% and 58% (a
+/// pressure drop grazing zero, so that a change of α adds or removes a pair of Δ = 0
+/// crossings and the Hessian of the trajectory hardly exists).
+pub const ASYMMETRY_WARNING: f64 = 3e-4;
 
 /// Index of the pair (i, j), i ≤ j, in row-major upper-triangular order.
 pub fn pair_index(i: usize, j: usize, p: usize) -> usize {
@@ -120,7 +138,9 @@ pub struct SecondOrder {
     pub interaction: Vec<f64>,
     /// I_E2,j = ∫|λ_{1,j} δα_j + ½ μ_{1,jj} δα_j²| dt (rad·s).
     pub ie2: Vec<f64>,
-    /// max over pairs and times of |μ_ij − μ_ji| / max|μ_ij| before symmetrization.
+    /// max over pairs and times of |μ_ij − μ_ji| / max|μ_ij| before symmetrization: the
+    /// two estimates of columns of different groups. Above [`ASYMMETRY_WARNING`] the
+    /// Hessian is not to be trusted.
     pub asymmetry: f64,
     /// Number of Hessian columns solved (one per group of parameters with parallel
     /// ∂c/∂α, see [`super::chain`]).
