@@ -136,6 +136,10 @@ $mu_(i j) = partial^2 x \/ partial alpha_i partial alpha_j$ for all 276 pairs, f
 
 #csv-table("interactions", size: 7.5pt, left: (0, 1))
 
+Parameters that enter the model through one quantity share a Hessian column. Columns of different groups give two independent estimates of each $mu_(i j)$; where they disagree by more than 3e-4 of $max |mu|$, the response is not twice differentiable on the scale of the difference step (a port pressure drop grazing zero), and that condition's second-order results are not to be trusted.
+
+#csv-table("hessian_check", size: 7.5pt, left: (4,))
+
 #fig("so_interactions_8", [Interaction indices, 90° against 200 N·m.], width: 85%)
 
 #fig("so_verification_9", [Re-simulation against first- and second-order predictions at ±20%, condition 9.])

@@ -46,7 +46,8 @@ enum Command {
         first_order_only: bool,
     },
     /// Second-order sensitivities of all 276 parameter pairs: interactions_N.csv,
-    /// indices2.csv and verify_N.csv (re-simulations at ±10% and ±20%).
+    /// indices2.csv, verify_N.csv (re-simulations at ±10% and ±20%) and hessian_check.csv
+    /// (per condition, whether the columns' two estimates of μ agree).
     SecondOrder(SensitivityArgs),
     /// Prints the full parameter set (the paper's, or a file's on top of it) as TOML.
     Params {
@@ -425,6 +426,7 @@ fn second_order(args: &SensitivityArgs) -> Result<(), String> {
         "condition,param,fraction,max_error_first_rad,max_error_second_rad,int_error_first_rad_s,int_error_second_rad_s,int_abs_direct_rad_s"
             .to_string(),
     ];
+    let mut hessian_check = vec!["condition,columns,steps,asymmetry,trusted".to_string()];
     for (n, (c, model)) in conditions.iter().zip(&models).enumerate() {
         eprintln!(
             "[{}/{}] {}: Hessian columns …",
@@ -434,6 +436,14 @@ fn second_order(args: &SensitivityArgs) -> Result<(), String> {
         );
         let so = second_order(model, &ParamId::ALL, &c.output_times(), &options)
             .map_err(|e| format!("{}: {e}", c.label()))?;
+        hessian_check.push(format!(
+            "{},{},{},{:e},{}",
+            condition_name(c),
+            so.columns,
+            so.stats.steps,
+            so.asymmetry,
+            so.asymmetry <= ASYMMETRY_WARNING
+        ));
         if so.asymmetry > ASYMMETRY_WARNING {
             eprintln!(
                 "warning: {}: the Hessian columns' two estimates of μ disagree by {:.1e} of \
@@ -527,8 +537,9 @@ fn second_order(args: &SensitivityArgs) -> Result<(), String> {
     }
     write_lines(&args.out.join("indices2.csv"), &indices).map_err(|e| e.to_string())?;
     write_lines(&args.out.join("verify_summary.csv"), &summary).map_err(|e| e.to_string())?;
+    write_lines(&args.out.join("hessian_check.csv"), &hessian_check).map_err(|e| e.to_string())?;
     println!(
-        "\nwrote interactions_*.csv, indices2.csv and verify_*.csv to {}",
+        "\nwrote interactions_*.csv, indices2.csv, verify_*.csv and hessian_check.csv to {}",
         args.out.display()
     );
     Ok(())

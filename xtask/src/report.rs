@@ -270,6 +270,28 @@ pub fn build_tables(data: &Path, tables: &Path) -> R<bool> {
     let mut tx = df!("condition" => xc, "pair" => xp, "I_ij [rad·s]" => xv).map_err(err)?;
     write(tables, "interactions", &mut tx)?;
 
+    // whether each condition's Hessian is to be trusted (the two estimates of μ agree)
+    let hc = read(data, "hessian_check.csv")?;
+    let status: Vec<&str> = strs(&hc, "trusted")?
+        .iter()
+        .map(|t| {
+            if t == "true" {
+                "agree"
+            } else {
+                "disagree: not twice differentiable here, treat with care"
+            }
+        })
+        .collect();
+    let mut th = df!(
+        "condition" => strs(&hc, "condition")?,
+        "columns" => strs(&hc, "columns")?,
+        "steps" => strs(&hc, "steps")?,
+        "estimates of μ agree to" => f64s(&hc, "asymmetry")?.into_iter().map(sci).collect::<Vec<_>>(),
+        "status" => status
+    )
+    .map_err(err)?;
+    write(tables, "hessian_check", &mut th)?;
+
     // first- vs second-order verification errors, and where first order is not enough
     let vs = read(data, "verify_summary.csv")?;
     let (vc, vp, vf) = (
