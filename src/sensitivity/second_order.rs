@@ -280,21 +280,27 @@ impl HessianColumn<'_> {
         rows
     }
 
-    /// μ_ij for the member (j, κ_j) from the rows (module docs, [`Chain`]): κ_j times
-    /// Σ_k J_ki D_v σ_k, plus Σ_k H_{k,ij} σ_k.
+    /// Σ_k J_ki D_v σ_k for every parameter i, shared by the members.
     #[inline]
-    fn mu(&self, rows: &Rows, i: usize, (j, kappa): (usize, f64)) -> f64 {
-        self.mu_from(kappa * self.chain.first(&rows.derivative, i), rows, i, j)
+    fn directional(&self, rows: &Rows) -> [f64; N_PARAMS] {
+        let mut t = [0.0; N_PARAMS];
+        for (i, t) in t[..self.p].iter_mut().enumerate() {
+            *t = self.chain.first(&rows.derivative, i);
+        }
+        t
     }
 
-    /// `directional` + Σ_k H_{k,ij} σ_k, the terms added in order.
+    /// μ_ij of member m = (j, κ_j) for every i into `out` (module docs, [`Chain`]): κ_j
+    /// times Σ_k J_ki D_v σ_k, plus Σ_k H_{k,ij} σ_k.
     #[inline]
-    fn mu_from(&self, directional: f64, rows: &Rows, i: usize, j: usize) -> f64 {
-        let mut v = directional;
-        for &(k, w) in self.chain.hess(i, j) {
-            v += w * rows.mean[k];
+    fn member_mu(&self, rows: &Rows, directional: &[f64; N_PARAMS], m: usize, out: &mut [f64]) {
+        let kappa = self.members[m].1;
+        for (o, t) in out.iter_mut().zip(directional) {
+            *o = kappa * t;
         }
-        v
+        for &(i, k, w) in &self.curvature[m] {
+            out[i] += w * rows.mean[k];
+        }
     }
 
     /// λ_{1,j} δα_j + ½ μ_{1,jj} δα_j², the integrand of I_E2,j.
@@ -310,21 +316,11 @@ impl HessianColumn<'_> {
     fn integrands(&self, y: &[f64], g: &mut [f64]) {
         let (p, n) = (self.p, self.members.len());
         let rows = self.rows(y, 0);
-        // Σ_k J_ki D_v σ_k, shared by the members
-        let mut directional = [0.0; N_PARAMS];
-        for (i, t) in directional[..p].iter_mut().enumerate() {
-            *t = self.chain.first(&rows.derivative, i);
-        }
+        let directional = self.directional(&rows);
         let (pairs, second) = g.split_at_mut(n * p);
-        for (m, &(j, kappa)) in self.members.iter().enumerate() {
+        for (m, &(j, _)) in self.members.iter().enumerate() {
             let out = &mut pairs[m * p..(m + 1) * p];
-            // μ_ij as in `mu_from`, the same terms in the same order
-            for (o, t) in out.iter_mut().zip(&directional) {
-                *o = kappa * t;
-            }
-            for &(i, k, w) in &self.curvature[m] {
-                out[i] += w * rows.mean[k];
-            }
+            self.member_mu(&rows, &directional, m, out);
             second[m] = self.second_order_integrand(&rows, j, out[j]);
             for (o, d) in out.iter_mut().zip(&self.delta) {
                 *o *= d * self.delta[j];
@@ -461,19 +457,24 @@ pub fn second_order(
         let sol = solve_explicit(&sys, &y0, t_out, method, &options.first.solve)?;
         stats += sol.stats;
         let n = sol.dim;
-        let rows: Vec<[Rows; N_STATES]> = (0..nt)
-            .map(|t| std::array::from_fn(|r| sys.rows(&sol.y[t * n..(t + 1) * n], r)))
-            .collect();
+        for &(j, _) in members {
+            columns[j] = vec![vec![[0.0; N_STATES]; nt]; p];
+        }
+        let mut mu = vec![0.0; p];
+        for t in 0..nt {
+            for r in 0..N_STATES {
+                let rows = sys.rows(&sol.y[t * n..(t + 1) * n], r);
+                let directional = sys.directional(&rows);
+                for (m, &(j, _)) in members.iter().enumerate() {
+                    sys.member_mu(&rows, &directional, m, &mut mu);
+                    for (column, v) in columns[j].iter_mut().zip(&mu) {
+                        column[t][r] = *v;
+                    }
+                }
+            }
+        }
         let totals = &sys.steps.borrow().totals;
-        for (m, &member) in members.iter().enumerate() {
-            let j = member.0;
-            columns[j] = (0..p)
-                .map(|i| {
-                    rows.iter()
-                        .map(|rows| std::array::from_fn(|r| sys.mu(&rows[r], i, member)))
-                        .collect()
-                })
-                .collect();
+        for (m, &(j, _)) in members.iter().enumerate() {
             interaction_col[j].copy_from_slice(&totals[m * p..(m + 1) * p]);
             ie2[j] = totals[members.len() * p + m];
         }
