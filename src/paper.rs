@@ -61,3 +61,77 @@ pub const RATIOS: [Ratios; 3] = [
         ],
     },
 ];
+
+/// One of the paper's orders of I_E: groups from the most to the least sensitive ("=" within
+/// a group, ">" between groups), printed for one load torque and holding at its three step
+/// amplitudes; every parameter not listed ranks below the last group.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Order {
+    /// Table 2's conditions of this load (1-3: no load, 4-6: 100 N·m, 7-9: 200 N·m).
+    pub conditions: [usize; 3],
+    /// The equation that prints the order, e.g. `"(24)"`.
+    pub equation: &'static str,
+    /// The groups, most sensitive first.
+    pub groups: &'static [&'static [ParamId]],
+}
+
+/// Eqs. (24), (26) and (28), section 4.3.
+pub const ORDERS: [Order; 3] = [
+    Order {
+        conditions: [1, 2, 3],
+        equation: "(24)",
+        groups: &[&[Ap, Kd, Kaxv, Kp], &[S2], &[Ps], &[S1], &[Omega], &[Zeta]],
+    },
+    Order {
+        conditions: [4, 5, 6],
+        equation: "(26)",
+        groups: &[
+            &[Kd, Kaxv, Kp],
+            &[Ap],
+            &[Ps],
+            &[S2],
+            &[S1],
+            &[Omega],
+            &[Zeta],
+            &[Psi2],
+            &[D2],
+            &[Psi1],
+            &[D1],
+        ],
+    },
+    Order {
+        conditions: [7, 8, 9],
+        equation: "(28)",
+        groups: &[
+            &[Kd, Kaxv, Kp],
+            &[Ps],
+            &[Ap],
+            &[S2],
+            &[S1],
+            &[Omega],
+            &[Zeta],
+            &[Psi2],
+            &[D2],
+            &[Psi1],
+            &[D1],
+        ],
+    },
+];
+
+/// The precision to which hhra reproduces the printed ratios of [`RATIOS`]: every ratio
+/// within 0.5% of the printed value (the print has three significant digits, so its own
+/// rounding is up to 0.45%, e.g. 11.2 for eq. 27's Ψ2). The tests, the README and the report
+/// check against this one number.
+pub const RATIO_TOLERANCE: f64 = 0.005;
+
+/// A ratio of [`RATIOS`]: the printed value for `param` at `condition`, if the paper prints
+/// one.
+pub fn printed_ratio(condition: usize, param: ParamId) -> Option<f64> {
+    RATIOS
+        .iter()
+        .find(|r| r.condition == condition)?
+        .ratios
+        .iter()
+        .find(|(p, _)| *p == param)
+        .map(|(_, v)| *v)
+}

@@ -210,8 +210,9 @@ fn hessian_columns_agree_before_symmetrization() {
     // μ_ij of parameters in different groups comes from the column of j's group and from
     // that of i's, two independent difference estimates; over all 276 pairs they agree to
     // 2.7e-7 (condition 1) and 3.6e-8 (condition 9) of max|μ| at the defaults (`cargo run
-    // --release -- second-order` prints it), far below the columns' accuracy. The stored
-    // Hessian is their mean, so it is exactly symmetric.
+    // --release -- second-order` prints it), far below the columns' accuracy. (The stored
+    // Hessian is their mean and `mu(i, j)` orders the pair, so a check of mu(i, j) ==
+    // mu(j, i) would compare a slice with itself: the asymmetry bound is the test.)
     for n in [1, 9] {
         let (m, t) = model(n);
         let so = second_order(&m, &ParamId::ALL, &t, &SecondOrderOptions::default()).unwrap();
@@ -221,11 +222,6 @@ fn hessian_columns_agree_before_symmetrization() {
             "condition {n}: asymmetry {:e}",
             so.asymmetry
         );
-        for i in 0..N_PARAMS {
-            for j in 0..N_PARAMS {
-                assert_eq!(so.mu(i, j), so.mu(j, i));
-            }
-        }
     }
 }
 

@@ -305,7 +305,8 @@ fn indices_do_not_depend_on_the_output_grid() {
 #[test]
 fn paper_ratios_at_the_90_degree_conditions() {
     // Eqs. (25), (27), (29) give I_E(K_d)/I_E(α_i) (K_d = K_axv = K_p is the top group; at
-    // no load A_p ties with it, ratio 1). Tolerance: 2%.
+    // no load A_p ties with it, ratio 1). Tolerance: hhra::paper::RATIO_TOLERANCE (0.5%),
+    // the README's claim.
     let mut table = String::from("cond  param     paper    hhra   deviation\n");
     let mut worst: f64 = 0.0;
     for eq in hhra::paper::RATIOS {
@@ -331,7 +332,7 @@ fn paper_ratios_at_the_90_degree_conditions() {
     }
     println!("{table}");
     assert!(
-        worst <= 0.02,
+        worst <= hhra::paper::RATIO_TOLERANCE,
         "a ratio deviates by {:.2}% from the paper:\n{table}",
         100.0 * worst
     );
@@ -380,50 +381,11 @@ fn check_order(n: usize, groups: &[&[ParamId]]) {
 
 #[test]
 fn paper_orders_hold_at_all_nine_conditions() {
-    // eq. (24), no load
-    for n in 1..=3 {
-        check_order(
-            n,
-            &[&[Ap, Kd, Kaxv, Kp], &[S2], &[Ps], &[S1], &[Omega], &[Zeta]],
-        );
-    }
-    // eq. (26), 100 N·m
-    for n in 4..=6 {
-        check_order(
-            n,
-            &[
-                &[Kd, Kaxv, Kp],
-                &[Ap],
-                &[Ps],
-                &[S2],
-                &[S1],
-                &[Omega],
-                &[Zeta],
-                &[Psi2],
-                &[D2],
-                &[Psi1],
-                &[D1],
-            ],
-        );
-    }
-    // eq. (28), 200 N·m
-    for n in 7..=9 {
-        check_order(
-            n,
-            &[
-                &[Kd, Kaxv, Kp],
-                &[Ps],
-                &[Ap],
-                &[S2],
-                &[S1],
-                &[Omega],
-                &[Zeta],
-                &[Psi2],
-                &[D2],
-                &[Psi1],
-                &[D1],
-            ],
-        );
+    // eqs. (24), (26), (28), as kept in hhra::paper::ORDERS
+    for order in hhra::paper::ORDERS {
+        for n in order.conditions {
+            check_order(n, order.groups);
+        }
     }
 }
 
@@ -687,4 +649,46 @@ fn an_explicit_atol_equal_to_the_default_changes_nothing() {
         assert_eq!(a.stats.steps, b.stats.steps, "{method:?}");
         assert_eq!(a.ie, b.ie, "{method:?}");
     }
+}
+
+#[test]
+fn readme_ratio_table_is_the_papers_and_hhras() {
+    // The README's table of eqs. (25), (27), (29): its "paper" column must be
+    // hhra::paper::RATIOS to the digit, its parameters their symbols in that order, and its
+    // "hhra" column the ratios computed here, to the digits it prints.
+    let readme = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/README.md"))
+        .expect("README.md");
+    let mut checked = 0;
+    for eq in hhra::paper::RATIOS {
+        let row = readme
+            .lines()
+            .find(|l| l.starts_with(&format!("| {} |", eq.equation)))
+            .unwrap_or_else(|| panic!("README has no row for eq. {}", eq.equation));
+        let cells: Vec<&str> = row.split('|').map(str::trim).collect();
+        let (names, paper, ours) = (cells[3], cells[4], cells[5]);
+        let list = |s: &str| s.split(", ").map(str::to_string).collect::<Vec<_>>();
+        let symbols: Vec<String> = eq
+            .ratios
+            .iter()
+            .map(|(p, _)| p.info().symbol.to_string())
+            .collect();
+        assert_eq!(list(names), symbols, "eq. {}: parameters", eq.equation);
+        let printed: Vec<f64> = list(paper).iter().map(|v| v.parse().unwrap()).collect();
+        let want: Vec<f64> = eq.ratios.iter().map(|(_, v)| *v).collect();
+        assert_eq!(printed, want, "eq. {}: the paper's values", eq.equation);
+        let s = all(eq.condition);
+        let top = s.index_of(Kd).unwrap();
+        for ((p, _), shown) in eq.ratios.iter().zip(list(ours)) {
+            let decimals = shown.split('.').nth(1).map_or(0, str::len) as i32;
+            let v: f64 = shown.parse().unwrap();
+            let computed = top / s.index_of(*p).unwrap();
+            assert!(
+                (v - computed).abs() <= 0.5 * 10f64.powi(-decimals) + 1e-12,
+                "eq. {}: README says {shown} for {p:?}, hhra computes {computed:.5}",
+                eq.equation
+            );
+            checked += 1;
+        }
+    }
+    assert_eq!(checked, 25);
 }
