@@ -36,6 +36,9 @@ impl Condition {
     pub const HORIZON: f64 = 0.3;
     /// Default output interval (s).
     pub const OUTPUT_DT: f64 = 1e-3;
+    /// Most points of an output grid: 10⁷ (0.5 GB of states; a sensitivity solve keeps
+    /// 23 × 6 numbers more per point). A finer grid is refused, not allocated.
+    pub const MAX_OUTPUT_POINTS: f64 = 1e7;
 
     /// Table 2's condition `n` (1..=9).
     pub fn table2(n: usize) -> Result<Self, ConditionError> {
@@ -143,6 +146,17 @@ impl Condition {
                 });
             }
         }
+        if self.horizon_s / self.output_dt_s > Self::MAX_OUTPUT_POINTS {
+            return Err(ConditionError::OutOfRange {
+                field: "output_dt_s",
+                value: self.output_dt_s,
+                allowed: format!(
+                    "[horizon_s / 1e7, horizon_s] = [{:e}, {}] s: at most 10⁷ output points",
+                    self.horizon_s / Self::MAX_OUTPUT_POINTS,
+                    self.horizon_s
+                ),
+            });
+        }
         Ok(())
     }
 
@@ -178,6 +192,20 @@ mod tests {
         assert_eq!(t.len(), 301);
         assert_eq!(*t.last().unwrap(), 0.3);
         assert!((t[150] - 0.15).abs() < 1e-15);
+    }
+
+    #[test]
+    fn output_grid_is_bounded() {
+        let c = Condition::table2(1).unwrap();
+        let e = c.with_grid(0.3, 1e-300).unwrap_err();
+        assert!(
+            matches!(e, ConditionError::OutOfRange { field: "output_dt_s", .. }),
+            "{e}"
+        );
+        assert!(e.to_string().contains("at most 10⁷ output points"), "{e}");
+        // the bound itself is allowed
+        assert_eq!(c.with_grid(1.0, 1e-7).unwrap().output_times().len(), 10_000_001);
+        assert!(c.with_grid(1.0, 0.99e-7).is_err());
     }
 
     #[test]

@@ -169,6 +169,24 @@ pub enum SolveError {
         /// What went wrong.
         what: String,
     },
+    /// A Jacobian pattern entry outside the system's dimension.
+    #[error("Jacobian pattern entry ({row}, {col}) is outside the {dim} × {dim} matrix: allowed rows and columns 0..{dim}")]
+    JacobianPattern {
+        /// Row of the entry.
+        row: usize,
+        /// Column of the entry.
+        col: usize,
+        /// The system's dimension.
+        dim: usize,
+    },
+    /// faer's symbolic LU of the Newton matrix's pattern failed.
+    #[error("symbolic LU of the {dim} × {dim} Newton matrix failed: {reason}")]
+    SymbolicLu {
+        /// The system's dimension.
+        dim: usize,
+        /// faer's reason.
+        reason: String,
+    },
     /// The options cannot be used.
     #[error("invalid solver option `{field}` = {value}: allowed {allowed}")]
     InvalidOption {

@@ -5,6 +5,7 @@ use std::process::ExitCode;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use hhra::condition::Condition;
+use hhra::error::ConditionError;
 use hhra::io::{METRICS_HEADER, metrics_row, with_file, write_simulation_csv};
 use hhra::metrics::StepMetrics;
 use hhra::model::{Model, OrificeLaw};
@@ -165,8 +166,15 @@ impl Common {
     /// The conditions asked for, and whether they are "all".
     fn conditions(&self) -> Result<(Vec<Condition>, bool), String> {
         let grid = |c: Condition| {
-            c.with_grid(self.horizon, self.dt)
-                .map_err(|e| e.to_string())
+            c.with_grid(self.horizon, self.dt).map_err(|e| {
+                let flag = match &e {
+                    ConditionError::OutOfRange {
+                        field: "horizon_s", ..
+                    } => "--horizon",
+                    _ => "--dt",
+                };
+                format!("{flag}: {e}")
+            })
         };
         match (&self.condition, self.amplitude_deg, self.load_nm) {
             (Some(s), _, _) if s == "all" => Ok((

@@ -486,9 +486,16 @@ impl OdeSystem for Model {
         N_STATES
     }
 
+    /// f(y); a `y` or `dy` not of length 6 (which [`crate::solver::solve`] refuses before
+    /// it calls this) gets NaN in `dy`, which every solver rejects as a non-finite state.
     fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) {
-        let x: [f64; N_STATES] = y.try_into().expect("state of dimension 6");
-        dy.copy_from_slice(&self.coefficients.rhs(&x));
+        match (
+            y.first_chunk::<N_STATES>().filter(|_| y.len() == N_STATES),
+            dy.len() == N_STATES,
+        ) {
+            (Some(x), true) => dy.copy_from_slice(&self.coefficients.rhs(x)),
+            _ => dy.fill(f64::NAN),
+        }
     }
 
     fn scale(&self) -> Vec<f64> {
@@ -508,8 +515,11 @@ impl ImplicitSystem for Model {
     }
 
     fn jacobian(&self, _t: f64, y: &[f64], values: &mut [f64]) {
-        let x: [f64; N_STATES] = y.try_into().expect("state of dimension 6");
-        let j = self.jacobian_x(&x);
+        let Some(x) = y.first_chunk::<N_STATES>().filter(|_| y.len() == N_STATES) else {
+            values.fill(f64::NAN);
+            return;
+        };
+        let j = self.jacobian_x(x);
         for (v, &(r, c)) in values.iter_mut().zip(JACOBIAN_PATTERN.iter()) {
             *v = j[r][c];
         }

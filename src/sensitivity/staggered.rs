@@ -220,7 +220,7 @@ pub(super) fn solve(
     out.push(&model.initial_state());
     let stats = integrate_with(
         model,
-        &mut SparseNewton::new(model),
+        &mut SparseNewton::new(model)?,
         &model.initial_state(),
         t_out,
         &options.solve,

@@ -176,14 +176,15 @@ pub struct SparseNewton<'a, S> {
 }
 
 impl<'a, S: ImplicitSystem> SparseNewton<'a, S> {
-    /// The Newton matrix on the system's pattern (symbolic LU computed here, once).
-    pub fn new(system: &'a S) -> Self {
+    /// The Newton matrix on the system's pattern (symbolic LU computed here, once); a
+    /// pattern with an entry outside the system's dimension is refused.
+    pub fn new(system: &'a S) -> Result<Self, SolveError> {
         let pattern = system.jacobian_pattern();
-        Self {
+        Ok(Self {
             system,
             jacobian: vec![0.0; pattern.len()],
-            matrix: NewtonMatrix::new(system.dim(), &pattern),
-        }
+            matrix: NewtonMatrix::new(system.dim(), &pattern)?,
+        })
     }
 
     /// The factorized matrix, for multi-column solves.
@@ -368,7 +369,7 @@ pub fn solve(
     match method {
         Method::Sdirk4 | Method::Auto => solve_implicit(
             system,
-            &mut SparseNewton::new(system),
+            &mut SparseNewton::new(system)?,
             y0,
             t_out,
             method,

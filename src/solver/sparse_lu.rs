@@ -10,6 +10,8 @@ use faer::sparse::linalg::lu::{NumericLu, SymbolicLu, factorize_symbolic_lu};
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMat};
 use faer::{Conj, Par};
 
+use crate::error::SolveError;
+
 /// I − hγJ with a fixed pattern, its symbolic LU and its latest numeric LU.
 pub struct NewtonMatrix {
     structure: SymbolicSparseColMat<usize>,
@@ -62,29 +64,38 @@ pub(crate) fn csc_pattern(
 }
 
 impl NewtonMatrix {
-    /// Builds the pattern of I − hγJ from J's pattern and computes its symbolic LU.
-    pub fn new(n: usize, jacobian_pattern: &[(usize, usize)]) -> Self {
+    /// Builds the pattern of I − hγJ from J's pattern and computes its symbolic LU; a
+    /// pattern entry outside the n × n matrix is refused.
+    pub fn new(n: usize, jacobian_pattern: &[(usize, usize)]) -> Result<Self, SolveError> {
+        if let Some(&(row, col)) = jacobian_pattern.iter().find(|&&(r, c)| r >= n || c >= n) {
+            return Err(SolveError::JacobianPattern { row, col, dim: n });
+        }
         let with_diagonal: Vec<(usize, usize)> = jacobian_pattern
             .iter()
             .copied()
             .chain((0..n).map(|i| (i, i)))
             .collect();
         let (structure, entries) = csc_pattern(n, n, &with_diagonal);
+        // every entry was just put in the pattern, so the search always finds it
         let pos = |r: usize, c: usize| {
             entries
                 .iter()
                 .position(|e| *e == (r, c))
-                .expect("entry is in the pattern")
+                .unwrap_or(usize::MAX)
         };
         let jac_pos = jacobian_pattern.iter().map(|&(r, c)| pos(r, c)).collect();
         let diag_pos = (0..n).map(|i| pos(i, i)).collect();
-        let symbolic = factorize_symbolic_lu(structure.as_ref(), Default::default())
-            .expect("symbolic LU of a square pattern with its diagonal");
+        let symbolic = factorize_symbolic_lu(structure.as_ref(), Default::default()).map_err(
+            |e| SolveError::SymbolicLu {
+                dim: n,
+                reason: format!("{e:?}"),
+            },
+        )?;
         let factor_scratch = MemBuffer::new(
             symbolic.factorize_numeric_lu_scratch::<f64>(Par::Seq, Default::default()),
         );
         let solve_scratch = MemBuffer::new(symbolic.solve_in_place_scratch::<f64>(1, Par::Seq));
-        Self {
+        Ok(Self {
             values: vec![0.0; entries.len()],
             structure,
             jac_pos,
@@ -95,7 +106,7 @@ impl NewtonMatrix {
             solve_scratch,
             solve_cols: 1,
             factorized: false,
-        }
+        })
     }
 
     /// Number of stored entries.
@@ -162,7 +173,7 @@ mod tests {
         // J = [[-2, 1, 0], [0, -3, 4], [5, 0, -1]] on its pattern
         let pattern = [(0, 0), (0, 1), (1, 1), (1, 2), (2, 0), (2, 2)];
         let jac = [-2.0, 1.0, -3.0, 4.0, 5.0, -1.0];
-        let mut m = NewtonMatrix::new(3, &pattern);
+        let mut m = NewtonMatrix::new(3, &pattern).unwrap();
         assert!(m.factorize(&jac, 0.5));
         let x_true = [1.0, -2.0, 3.0];
         // (I - 0.5 J) x
