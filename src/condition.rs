@@ -88,6 +88,12 @@ impl Condition {
         self.amplitude_deg.to_radians()
     }
 
+    /// The name of the condition in file names and CSV columns: Table 2's number, or
+    /// `"user"`.
+    pub fn id(&self) -> String {
+        self.number.map_or("user".to_string(), |n| n.to_string())
+    }
+
     /// A short label, e.g. `"condition 9 (135°, 200 N·m)"`.
     pub fn label(&self) -> String {
         match self.number {
@@ -199,12 +205,21 @@ mod tests {
         let c = Condition::table2(1).unwrap();
         let e = c.with_grid(0.3, 1e-300).unwrap_err();
         assert!(
-            matches!(e, ConditionError::OutOfRange { field: "output_dt_s", .. }),
+            matches!(
+                e,
+                ConditionError::OutOfRange {
+                    field: "output_dt_s",
+                    ..
+                }
+            ),
             "{e}"
         );
         assert!(e.to_string().contains("at most 10⁷ output points"), "{e}");
         // the bound itself is allowed
-        assert_eq!(c.with_grid(1.0, 1e-7).unwrap().output_times().len(), 10_000_001);
+        assert_eq!(
+            c.with_grid(1.0, 1e-7).unwrap().output_times().len(),
+            10_000_001
+        );
         assert!(c.with_grid(1.0, 0.99e-7).is_err());
     }
 

@@ -170,7 +170,9 @@ pub enum SolveError {
         what: String,
     },
     /// A Jacobian pattern entry outside the system's dimension.
-    #[error("Jacobian pattern entry ({row}, {col}) is outside the {dim} × {dim} matrix: allowed rows and columns 0..{dim}")]
+    #[error(
+        "Jacobian pattern entry ({row}, {col}) is outside the {dim} × {dim} matrix: allowed rows and columns 0..{dim}"
+    )]
     JacobianPattern {
         /// Row of the entry.
         row: usize,

@@ -1,4 +1,8 @@
-//! The `hhra` command line: simulate the HHRA closed loop (and, later, its sensitivities).
+//! The `hhra` command line. It parses arguments, calls the library once per command
+//! (`simulate`, `sensitivity`, `second-order`, `figures`, `params`), writes the files with
+//! [`hhra::io`]'s writers and prints; every number comes from the library.
+//!
+//! Output files go where `--out` says; missing parent directories are created.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -35,7 +39,7 @@ enum Command {
         /// Parameter file on top of the paper's set.
         #[arg(long)]
         params: Option<PathBuf>,
-        /// Output directory.
+        /// Output directory; created (with its parents) if missing.
         #[arg(long, default_value = "report/figures")]
         out: PathBuf,
         /// Measured step response to overlay on Fig. 10b, as N=FILE.csv (`t_s,phi2_rad`);
@@ -115,7 +119,7 @@ struct Common {
 struct SimulateArgs {
     #[command(flatten)]
     common: Common,
-    /// Output CSV (a directory with `--condition all`).
+    /// Output CSV (a directory with `--condition all`); missing directories are created.
     #[arg(long)]
     out: Option<PathBuf>,
 }
@@ -131,7 +135,7 @@ struct SensitivityArgs {
     /// but those steps need not be stable for the sensitivities: for comparisons only.
     #[arg(long)]
     states_only_error_control: bool,
-    /// Output directory.
+    /// Output directory; created (with its parents) if missing.
     #[arg(long)]
     out: PathBuf,
 }
@@ -232,10 +236,6 @@ impl Common {
     }
 }
 
-fn condition_name(c: &Condition) -> String {
-    c.number.map_or("user".to_string(), |n| n.to_string())
-}
-
 fn simulate(args: &SimulateArgs) -> Result<(), String> {
     let common = &args.common;
     let params = common.params().map_err(|e| e.to_string())?;
@@ -267,7 +267,7 @@ fn simulate(args: &SimulateArgs) -> Result<(), String> {
         let m = StepMetrics::new(&sol, c);
         println!(
             "{:>9} {:>9} {:>9} {:>11.2} {:>9.3}% {:>11.2} {:>8.2e} rad {:>8} {:>9}",
-            condition_name(c),
+            c.id(),
             c.amplitude_deg,
             c.load_nm,
             m.rise_time_s * 1e3,
@@ -277,15 +277,10 @@ fn simulate(args: &SimulateArgs) -> Result<(), String> {
             sol.stats.steps,
             sol.stats.rhs_evals
         );
-        metrics_csv.push(metrics_row(
-            &condition_name(c),
-            c.amplitude_deg,
-            c.load_nm,
-            &m,
-        ));
+        metrics_csv.push(metrics_row(&c.id(), c.amplitude_deg, c.load_nm, &m));
         if let Some(out) = &args.out {
             let path = if all {
-                out.join(format!("sim_{}.csv", condition_name(c)))
+                out.join(format!("sim_{}.csv", c.id()))
             } else {
                 out.clone()
             };
@@ -313,7 +308,10 @@ fn simulate(args: &SimulateArgs) -> Result<(), String> {
 }
 
 fn sensitivity(args: &SensitivityArgs) -> Result<(), String> {
-    use hhra::io::{INDICES_HEADER, indices_rows, write_dphi2_csv, write_lines};
+    use hhra::io::{
+        INDICES_HEADER, RISE_TIME_HEADER, indices_rows, rise_time_rows, write_dphi2_csv,
+        write_lines,
+    };
     use hhra::params::ParamId;
     use hhra::sensitivity::first_order;
     let common = &args.common;
@@ -322,7 +320,7 @@ fn sensitivity(args: &SensitivityArgs) -> Result<(), String> {
     let options = args.options(1e-8, Method::Dop853);
     let models = common.models(&params, &conditions)?;
     let mut rows = vec![INDICES_HEADER.to_string()];
-    let mut rise = vec!["condition,index,name,delta_rise_time_ms".to_string()];
+    let mut rise = vec![RISE_TIME_HEADER.to_string()];
     for (i, (c, model)) in conditions.iter().zip(&models).enumerate() {
         eprintln!("[{}/{}] {} …", i + 1, conditions.len(), c.label());
         let s = first_order(model, &ParamId::ALL, &c.output_times(), &options)
@@ -336,25 +334,8 @@ fn sensitivity(args: &SensitivityArgs) -> Result<(), String> {
         );
         print!("{}", hhra::tables::ranking_table(&s));
         rows.extend(indices_rows(c, &s));
-        // first-order change of the 90% rise time for +δα: the crossing moves by
-        // −δφ2(t_r)/φ̇2(t_r)
-        let phi: Vec<f64> = s.x.iter().map(|x| x[0]).collect();
-        let tr = hhra::metrics::rise_time(&s.t, &phi);
-        let k = s.t.partition_point(|t| *t < tr).clamp(1, s.t.len() - 1);
-        let w = (tr - s.t[k - 1]) / (s.t[k] - s.t[k - 1]);
-        let lerp = |a: f64, b: f64| a + w * (b - a);
-        let rate = lerp(s.x[k - 1][1], s.x[k][1]);
-        for (j, p) in s.params.iter().enumerate() {
-            let dphi = lerp(s.lambda[j][k - 1][0], s.lambda[j][k][0]) * s.delta[j];
-            rise.push(format!(
-                "{},{},{},{:e}",
-                condition_name(c),
-                p.number(),
-                p.info().key,
-                -dphi / rate * 1e3
-            ));
-        }
-        let path = args.out.join(format!("dphi2_{}.csv", condition_name(c)));
+        rise.extend(rise_time_rows(c, &s));
+        let path = args.out.join(format!("dphi2_{}.csv", c.id()));
         with_file(&path, |w| write_dphi2_csv(w, &s)).map_err(|e| e.to_string())?;
     }
     let path = args.out.join("indices.csv");
@@ -414,10 +395,14 @@ fn figures(
 }
 
 fn second_order(args: &SensitivityArgs) -> Result<(), String> {
-    use hhra::io::{INDICES_HEADER, indices_rows, write_lines};
+    use hhra::io::{
+        HESSIAN_CHECK_HEADER, INDICES_HEADER, INTERACTIONS_HEADER, VERIFY_HEADER,
+        VERIFY_SUMMARY_HEADER, hessian_check_row, indices_rows, interaction_rows, verify_rows,
+        verify_summary_rows, write_lines,
+    };
     use hhra::params::ParamId;
     use hhra::sensitivity::second_order::{
-        ASYMMETRY_WARNING, SecondOrderOptions, pair_index, second_order, verify,
+        ASYMMETRY_WARNING, SecondOrderOptions, second_order, verify,
     };
     let common = &args.common;
     let params = common.params().map_err(|e| e.to_string())?;
@@ -430,11 +415,8 @@ fn second_order(args: &SensitivityArgs) -> Result<(), String> {
     let models = common.models(&params, &conditions)?;
     let verified = hhra::study::VERIFIED_SECOND_ORDER;
     let mut indices = vec![format!("{INDICES_HEADER},ie_second_order_rad_s")];
-    let mut summary = vec![
-        "condition,param,fraction,max_error_first_rad,max_error_second_rad,int_error_first_rad_s,int_error_second_rad_s,int_abs_direct_rad_s"
-            .to_string(),
-    ];
-    let mut hessian_check = vec!["condition,columns,steps,asymmetry,trusted".to_string()];
+    let mut summary = vec![VERIFY_SUMMARY_HEADER.to_string()];
+    let mut hessian_check = vec![HESSIAN_CHECK_HEADER.to_string()];
     for (n, (c, model)) in conditions.iter().zip(&models).enumerate() {
         eprintln!(
             "[{}/{}] {}: Hessian columns …",
@@ -444,14 +426,7 @@ fn second_order(args: &SensitivityArgs) -> Result<(), String> {
         );
         let so = second_order(model, &ParamId::ALL, &c.output_times(), &options)
             .map_err(|e| format!("{}: {e}", c.label()))?;
-        hessian_check.push(format!(
-            "{},{},{},{:e},{}",
-            condition_name(c),
-            so.columns,
-            so.stats.steps,
-            so.asymmetry,
-            so.asymmetry <= ASYMMETRY_WARNING
-        ));
+        hessian_check.push(hessian_check_row(c, &so));
         if so.asymmetry > ASYMMETRY_WARNING {
             eprintln!(
                 "warning: {}: the Hessian columns' two estimates of μ disagree by {:.1e} of \
@@ -462,21 +437,9 @@ fn second_order(args: &SensitivityArgs) -> Result<(), String> {
                 so.asymmetry
             );
         }
-        let name = condition_name(c);
-        let p = so.p();
-        let mut rows = vec!["i,j,name_i,name_j,ie2_rad_s".to_string()];
-        for i in 0..p {
-            for j in i..p {
-                rows.push(format!(
-                    "{},{},{},{},{:e}",
-                    i + 1,
-                    j + 1,
-                    ParamId::ALL[i].info().key,
-                    ParamId::ALL[j].info().key,
-                    so.interaction[pair_index(i, j, p)]
-                ));
-            }
-        }
+        let name = c.id();
+        let mut rows = vec![INTERACTIONS_HEADER.to_string()];
+        rows.extend(interaction_rows(&so));
         write_lines(&args.out.join(format!("interactions_{name}.csv")), &rows)
             .map_err(|e| e.to_string())?;
         for (row, ie2) in indices_rows(c, &so.first).into_iter().zip(&so.ie2) {
@@ -484,41 +447,13 @@ fn second_order(args: &SensitivityArgs) -> Result<(), String> {
         }
         let checks = verify(model, &so, &verified, &hhra::study::FRACTIONS, &first)
             .map_err(|e| format!("{}: {e}", c.label()))?;
-        let mut vrows =
-            vec!["param,fraction,t_s,direct_rad,first_order_rad,second_order_rad".to_string()];
-        for ch in &checks {
-            for (k, t) in so.first.t.iter().enumerate() {
-                vrows.push(format!(
-                    "{},{},{t:e},{:e},{:e},{:e}",
-                    ch.param.info().key,
-                    ch.fraction,
-                    ch.direct[k],
-                    ch.first_order[k],
-                    ch.second_order[k]
-                ));
-            }
-        }
+        let mut vrows = vec![VERIFY_HEADER.to_string()];
+        vrows.extend(verify_rows(&so.first.t, &checks));
         write_lines(&args.out.join(format!("verify_{name}.csv")), &vrows)
             .map_err(|e| e.to_string())?;
-        for ch in &checks {
-            let t = &so.first.t;
-            let magnitude: f64 = t
-                .windows(2)
-                .zip(ch.direct.windows(2))
-                .map(|(t, d)| 0.5 * (t[1] - t[0]) * (d[0].abs() + d[1].abs()))
-                .sum();
-            summary.push(format!(
-                "{name},{},{},{:e},{:e},{:e},{:e},{magnitude:e}",
-                ch.param.info().key,
-                ch.fraction,
-                ch.max_error_first,
-                ch.max_error_second,
-                ch.integrated_error_first,
-                ch.integrated_error_second
-            ));
-        }
+        summary.extend(verify_summary_rows(c, &checks));
         println!(
-            "\n{} — strongest interactions I_ij = ∫|μ₁ δαᵢ δαⱼ| dt ({} Hessian steps in {} columns; columns agree to {:.1e})",
+            "\n{} — strongest interactions I_ij = ∫|μ₁ δα_i δα_j| dt ({} Hessian steps in {} columns; columns agree to {:.1e})",
             c.label(),
             so.stats.steps,
             so.columns,
@@ -553,40 +488,6 @@ fn second_order(args: &SensitivityArgs) -> Result<(), String> {
     Ok(())
 }
 
-/// Table 1 and the auxiliary parameters with the paper's values beside, as CSV.
-fn params_csv(p: &Params) -> String {
-    use hhra::params::{AuxId, ParamId};
-    let paper = Params::paper();
-    let mut s = String::from("kind,index,name,symbol,unit,group,value,paper_value,description\n");
-    for id in ParamId::ALL {
-        let i = id.info();
-        s += &format!(
-            "alpha,{},{},{},{},{},{:e},{:e},\"{}\"\n",
-            id.number(),
-            i.key,
-            i.symbol,
-            i.unit,
-            i.group.name(),
-            p.get(id),
-            paper.get(id),
-            i.description
-        );
-    }
-    for id in AuxId::ALL {
-        let i = id.info();
-        s += &format!(
-            "aux,,{},{},{},auxiliary,{:e},{:e},\"{}\"\n",
-            i.key,
-            i.symbol,
-            i.unit,
-            p.aux(id),
-            paper.aux(id),
-            i.description
-        );
-    }
-    s
-}
-
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
@@ -604,7 +505,7 @@ fn main() -> ExitCode {
             .map_or(Ok(Params::paper()), Params::load)
             .map(|p| {
                 if *csv {
-                    print!("{}", params_csv(&p))
+                    print!("{}", hhra::io::params_csv(&p))
                 } else {
                     print!("{}", p.to_toml_string())
                 }

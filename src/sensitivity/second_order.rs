@@ -539,6 +539,8 @@ pub struct Check {
     pub integrated_error_first: f64,
     /// ∫|direct − second order| dt (rad·s, trapezoid on the output grid).
     pub integrated_error_second: f64,
+    /// ∫|direct| dt (rad·s, trapezoid on the output grid): the scale of the two errors.
+    pub integrated_abs_direct: f64,
 }
 
 /// ∫|a − b| dt by the trapezoid rule on `t`.
@@ -591,6 +593,7 @@ pub fn verify(
                 max_error_second: max(&second_order),
                 integrated_error_first: integrated_abs_difference(t, &direct, &first_order),
                 integrated_error_second: integrated_abs_difference(t, &direct, &second_order),
+                integrated_abs_direct: integrated_abs_difference(t, &direct, &vec![0.0; t.len()]),
                 direct,
                 first_order,
                 second_order,

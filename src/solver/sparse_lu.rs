@@ -85,12 +85,13 @@ impl NewtonMatrix {
         };
         let jac_pos = jacobian_pattern.iter().map(|&(r, c)| pos(r, c)).collect();
         let diag_pos = (0..n).map(|i| pos(i, i)).collect();
-        let symbolic = factorize_symbolic_lu(structure.as_ref(), Default::default()).map_err(
-            |e| SolveError::SymbolicLu {
-                dim: n,
-                reason: format!("{e:?}"),
-            },
-        )?;
+        let symbolic =
+            factorize_symbolic_lu(structure.as_ref(), Default::default()).map_err(|e| {
+                SolveError::SymbolicLu {
+                    dim: n,
+                    reason: format!("{e:?}"),
+                }
+            })?;
         let factor_scratch = MemBuffer::new(
             symbolic.factorize_numeric_lu_scratch::<f64>(Par::Seq, Default::default()),
         );
