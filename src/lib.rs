@@ -53,6 +53,7 @@ pub mod paper;
 pub mod params;
 #[cfg(feature = "plot")]
 pub mod plot;
+pub mod scalar;
 pub mod sensitivity;
 pub mod solver;
 pub mod study;

@@ -254,6 +254,9 @@ impl OdeSystem for GoesNan {
     fn rhs(&self, t: f64, _y: &[f64], dy: &mut [f64]) {
         dy[0] = if t < 0.5 { 1.0 } else { f64::NAN };
     }
+    fn implicit(&self) -> Option<&dyn ImplicitSystem> {
+        Some(self)
+    }
 }
 impl ImplicitSystem for GoesNan {
     fn jacobian(&self, _t: f64, _y: &[f64], v: &mut [f64]) {
@@ -291,4 +294,35 @@ fn dense_output_matches_stepping_to_each_output() {
     let shared: Vec<f64> = fine.iter().step_by(10).copied().collect();
     assert_eq!(shared.len(), coarse.len());
     assert!(max_diff(&shared, &coarse) < 1e-8);
+}
+
+/// y' = −y with no Jacobian: what a user writes to use the explicit methods.
+struct RhsOnly;
+impl OdeSystem for RhsOnly {
+    fn dim(&self) -> usize {
+        1
+    }
+    fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) {
+        dy[0] = -y[0];
+    }
+}
+
+#[test]
+fn explicit_methods_need_no_jacobian_and_implicit_ones_say_so() {
+    let t = [0.0, 0.5, 1.0];
+    let o = SolveOptions::with_rtol(1e-10);
+    for m in [Method::Rk4 { step: 1e-3 }, Method::Dopri5, Method::Dop853] {
+        let s = solve(&RhsOnly, &[1.0], &t, m, &o).unwrap();
+        assert!((s.final_state()[0] - (-1.0f64).exp()).abs() < 1e-9, "{m:?}");
+    }
+    for m in [Method::Sdirk4, Method::Auto] {
+        match solve(&RhsOnly, &[1.0], &t, m, &o) {
+            Err(SolveError::InvalidOption {
+                field: "method",
+                allowed,
+                ..
+            }) => assert!(allowed.contains("ImplicitSystem"), "{allowed}"),
+            other => panic!("{m:?}: expected a refusal, got {other:?}"),
+        }
+    }
 }

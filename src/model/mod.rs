@@ -19,6 +19,10 @@
 //! prints /S1), Q2 uses d2 (eq. 12 prints d1), λ_i ≡ Ψ_i, V2 uses φ2max − φ20 − x1 (eq. 19
 //! prints the V1 expression twice), and √Δ is the signed root ([`orifice`]).
 //!
+//! The model knows nothing of the solvers: how [`Model`] is integrated (its
+//! `OdeSystem`/`ImplicitSystem` implementations and the end-stop check) lives on the solver
+//! side, in `solver::model_system`.
+//!
 //! Everything is written once, generic over [`Scalar`] (any num-dual number with `f64`
 //! as primitive), so `f64`, `Dual64`, `DualSVec64<N>`, `HyperDual64` … all run the same
 //! physics. Work that depends only on the parameters and the condition (Γ, Q_i, A…D,
@@ -26,18 +30,14 @@
 
 pub mod orifice;
 
-use num_dual::{Derivative, DualNum, DualSVec64};
+use num_dual::{Derivative, DualSVec64};
 
 use crate::condition::Condition;
-use crate::error::{Error, SolveError};
+use crate::error::Error;
 use crate::params::{AuxId, N_AUX, N_PARAMS, ParamId, Params};
-use crate::solver::{ImplicitSystem, OdeSystem};
+pub use crate::scalar::Scalar;
 
 pub use orifice::OrificeLaw;
-
-/// The number types the model runs on: `f64` and every num-dual number over `f64`.
-pub trait Scalar: DualNum<Primitive = f64> + Copy {}
-impl<T: DualNum<Primitive = f64> + Copy> Scalar for T {}
 
 /// Dimension of the state.
 pub const N_STATES: usize = 6;
@@ -381,7 +381,9 @@ impl Coefficients<f64> {
     }
 }
 
-/// The HHRA closed loop for one parameter set and one condition: an [`OdeSystem`].
+/// The HHRA closed loop for one parameter set and one condition. The solvers see it as an
+/// [`crate::solver::OdeSystem`] (module `solver::model_system`); the model itself knows
+/// nothing of them.
 #[derive(Debug, Clone)]
 pub struct Model {
     alpha: [f64; N_PARAMS],
@@ -479,65 +481,4 @@ impl Model {
 /// and p_s for the pressures.
 pub fn state_scale(p_s: f64) -> [f64; N_STATES] {
     [1.0, 10.0, 1e-4, 1e-2, p_s, p_s]
-}
-
-impl OdeSystem for Model {
-    fn dim(&self) -> usize {
-        N_STATES
-    }
-
-    /// f(y); a `y` or `dy` not of length 6 (which [`crate::solver::solve`] refuses before
-    /// it calls this) gets NaN in `dy`, which every solver rejects as a non-finite state.
-    fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) {
-        match (
-            y.first_chunk::<N_STATES>().filter(|_| y.len() == N_STATES),
-            dy.len() == N_STATES,
-        ) {
-            (Some(x), true) => dy.copy_from_slice(&self.coefficients.rhs(x)),
-            _ => dy.fill(f64::NAN),
-        }
-    }
-
-    fn scale(&self) -> Vec<f64> {
-        state_scale(self.coefficients.p_s).to_vec()
-    }
-
-    /// The piston's stroke ends where a chamber is empty: φ20 + φ2 must stay in [0, φ2max]
-    /// (V1 and V2 then keep at least their channel volumes V_g1, V_g2).
-    fn check_state(&self, t: f64, y: &[f64]) -> Result<(), SolveError> {
-        check_stroke(&self.coefficients, t, y[0])
-    }
-}
-
-impl ImplicitSystem for Model {
-    fn jacobian_pattern(&self) -> Vec<(usize, usize)> {
-        JACOBIAN_PATTERN.to_vec()
-    }
-
-    fn jacobian(&self, _t: f64, y: &[f64], values: &mut [f64]) {
-        let Some(x) = y.first_chunk::<N_STATES>().filter(|_| y.len() == N_STATES) else {
-            values.fill(f64::NAN);
-            return;
-        };
-        let j = self.jacobian_x(x);
-        for (v, &(r, c)) in values.iter_mut().zip(JACOBIAN_PATTERN.iter()) {
-            *v = j[r][c];
-        }
-    }
-}
-
-/// The end-stop check of [`Model`]: φ20 + φ2 ∈ [0, φ2max].
-pub fn check_stroke(c: &Coefficients<f64>, t: f64, phi2: f64) -> Result<(), SolveError> {
-    let angle = c.phi20 + phi2;
-    if !(0.0..=c.phi2max).contains(&angle) {
-        return Err(SolveError::NonPhysical {
-            t,
-            what: format!(
-                "the piston reached an end stop: φ20 + φ2 = {:.2}° is outside [0, φ2max = {:.2}°]",
-                angle.to_degrees(),
-                c.phi2max.to_degrees()
-            ),
-        });
-    }
-    Ok(())
 }

@@ -12,8 +12,9 @@
 
 use super::{Sensitivities, SensitivityOptions};
 use crate::error::SolveError;
-use crate::model::{Model, N_STATES, check_stroke, state_scale};
+use crate::model::{Model, N_STATES, state_scale};
 use crate::params::ParamId;
+use crate::solver::check_stroke;
 use crate::solver::{ImplicitSystem, OdeSystem, solve, solve_explicit};
 
 /// The pair (α + h e_j, α − h e_j) in difference coordinates, and the index quadrature.
@@ -62,6 +63,9 @@ impl OdeSystem for Pair {
     fn check_state(&self, t: f64, y: &[f64]) -> Result<(), SolveError> {
         check_stroke(self.plus.coefficients(), t, y[0])?;
         check_stroke(self.minus.coefficients(), t, y[0] - y[N_STATES])
+    }
+    fn implicit(&self) -> Option<&dyn ImplicitSystem> {
+        Some(self)
     }
 }
 

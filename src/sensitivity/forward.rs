@@ -28,9 +28,10 @@ use num_dual::{Derivative, DualSVec64};
 
 use super::jacobian::{ModelJacobians, Seeding};
 use super::{ErrorControl, RhsEvaluation};
-use crate::model::{Coefficients, Model, N_ACTIVE, N_STATES, check_stroke, state_scale};
+use crate::model::{Coefficients, Model, N_ACTIVE, N_STATES, state_scale};
 use crate::params::{N_PARAMS, ParamId};
 use crate::solver::OdeSystem;
+use crate::solver::check_stroke;
 
 /// Directions of the directional evaluation in α: one per parameter.
 pub(crate) type Dual23 = DualSVec64<N_PARAMS>;

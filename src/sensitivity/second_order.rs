@@ -80,9 +80,10 @@ use super::chain::Chain;
 use super::forward::ForwardSystem;
 use super::{Sensitivities, SensitivityOptions, first_order, resimulate_delta_phi2};
 use crate::error::SolveError;
-use crate::model::{Model, N_ACTIVE, N_STATES, check_stroke};
+use crate::model::{Model, N_ACTIVE, N_STATES};
 use crate::params::{N_PARAMS, ParamId};
 use crate::solver::abs_quadrature::hermite_abs_integral;
+use crate::solver::check_stroke;
 use crate::solver::{Method, OdeSystem, Stats, StepEnds, solve_explicit};
 
 /// Options of a second-order solve.

@@ -22,7 +22,7 @@
 //! the sensitivities are evaluated).
 
 use super::OdeSystem;
-use crate::model::Scalar;
+use crate::scalar::Scalar;
 
 /// [`abs_cubic_integral`] with a fast path: where l0 and l1 share a sign and
 /// min(|l0|, |l1|) > 4/27 (|m0| + |m1|), a bound on the derivative terms of the Hermite

@@ -33,7 +33,7 @@ use super::{
     initial_step,
 };
 use crate::error::SolveError;
-use crate::model::Scalar;
+use crate::scalar::Scalar;
 
 /// Stages (0-based here, 1-based in Hairer's code): 0-11 the step's, 12 f(t + h, y_{n+1}),
 /// 13-15 the dense output's.

@@ -9,7 +9,7 @@ use super::{
     check_step, initial_step,
 };
 use crate::error::SolveError;
-use crate::model::Scalar;
+use crate::scalar::Scalar;
 
 const C: [f64; 7] = [0.0, 0.2, 0.3, 0.8, 8.0 / 9.0, 1.0, 1.0];
 const A: [[f64; 6]; 7] = [

@@ -57,16 +57,18 @@
 pub(crate) mod abs_quadrature;
 pub(crate) mod dop853;
 pub(crate) mod dopri5;
+mod model_system;
 mod rk4;
 pub(crate) mod sdirk4;
 mod sparse_lu;
 mod stage_sum;
 
+pub use model_system::check_stroke;
 pub use sparse_lu::NewtonMatrix;
 pub(crate) use sparse_lu::csc_pattern;
 
 use crate::error::SolveError;
-use crate::model::Scalar;
+use crate::scalar::Scalar;
 
 /// A first-order system y' = f(t, y) of fixed dimension, over numbers of type `T`
 /// (`f64`, or a dual number for discretize-then-differentiate).
@@ -124,6 +126,14 @@ pub trait OdeSystem<T: Scalar = f64> {
         unreachable!("abs_integrand without abs_integrands")
     }
 
+    /// The system's ∂f/∂y, if it supplies one: the implicit methods (SDIRK4 and Auto) need
+    /// it, and [`solve`] refuses them with a typed error for a system without. A system that
+    /// implements [`ImplicitSystem`] returns `Some(self)`; the explicit methods never ask.
+    /// Default: `None`.
+    fn implicit(&self) -> Option<&dyn ImplicitSystem> {
+        None
+    }
+
     /// Called by every method once per accepted step [t0, t1], with the states and their
     /// derivatives f at both ends (after the step's quadrature corrections), in order. For
     /// functionals a system accumulates on the steps itself instead of as quadrature
@@ -142,7 +152,8 @@ pub struct StepEnds<'a, T = f64> {
     pub f: (&'a [T], &'a [T]),
 }
 
-/// A system the implicit method can solve: it also supplies ∂f/∂y.
+/// A system the implicit methods can solve: it also supplies ∂f/∂y. Its
+/// [`OdeSystem::implicit`] returns `Some(self)`, so that [`solve`] finds the Jacobian.
 pub trait ImplicitSystem: OdeSystem<f64> {
     /// Structurally non-zero entries (row, col) of ∂f/∂y. Default: dense.
     fn jacobian_pattern(&self) -> Vec<(usize, usize)> {
@@ -169,13 +180,13 @@ pub trait NewtonSolve {
 
 /// [`NewtonSolve`] of an [`ImplicitSystem`]: its Jacobian pattern and values as a `faer`
 /// sparse [`NewtonMatrix`].
-pub struct SparseNewton<'a, S> {
+pub struct SparseNewton<'a, S: ?Sized> {
     system: &'a S,
     jacobian: Vec<f64>,
     matrix: NewtonMatrix,
 }
 
-impl<'a, S: ImplicitSystem> SparseNewton<'a, S> {
+impl<'a, S: ImplicitSystem + ?Sized> SparseNewton<'a, S> {
     /// The Newton matrix on the system's pattern (symbolic LU computed here, once); a
     /// pattern with an entry outside the system's dimension is refused.
     pub fn new(system: &'a S) -> Result<Self, SolveError> {
@@ -193,7 +204,7 @@ impl<'a, S: ImplicitSystem> SparseNewton<'a, S> {
     }
 }
 
-impl<S: ImplicitSystem> NewtonSolve for SparseNewton<'_, S> {
+impl<S: ImplicitSystem + ?Sized> NewtonSolve for SparseNewton<'_, S> {
     fn jacobian(&mut self, t: f64, y: &[f64]) {
         self.system.jacobian(t, y, &mut self.jacobian);
     }
@@ -358,23 +369,34 @@ impl<T: Copy> Solution<T> {
 
 /// Integrates `system` from `y0` at `t_out[0]` and returns the states at every `t_out`.
 ///
-/// `t_out` must be finite and strictly increasing with at least one entry.
+/// `t_out` must be finite and strictly increasing with at least one entry. The explicit
+/// methods need only the right-hand side; SDIRK4 and Auto also need ∂f/∂y, from the
+/// system's [`OdeSystem::implicit`] (a system without one gets
+/// [`SolveError::InvalidOption`] for them).
 pub fn solve(
-    system: &impl ImplicitSystem,
+    system: &impl OdeSystem,
     y0: &[f64],
     t_out: &[f64],
     method: Method,
     options: &SolveOptions,
 ) -> Result<Solution, SolveError> {
     match method {
-        Method::Sdirk4 | Method::Auto => solve_implicit(
-            system,
-            &mut SparseNewton::new(system)?,
-            y0,
-            t_out,
-            method,
-            options,
-        ),
+        Method::Sdirk4 | Method::Auto => {
+            let implicit = system.implicit().ok_or(SolveError::InvalidOption {
+                field: "method",
+                value: f64::NAN,
+                allowed: "rk4, dopri5 or dop853: this system supplies no Jacobian \
+                          (implement ImplicitSystem and OdeSystem::implicit for sdirk4 and auto)",
+            })?;
+            solve_implicit(
+                system,
+                &mut SparseNewton::new(implicit)?,
+                y0,
+                t_out,
+                method,
+                options,
+            )
+        }
         _ => solve_explicit(system, y0, t_out, method, options),
     }
 }
@@ -765,6 +787,9 @@ mod tests {
         fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) {
             dy[0] = self.0 * y[0];
         }
+        fn implicit(&self) -> Option<&dyn ImplicitSystem> {
+            Some(self)
+        }
     }
     impl ImplicitSystem for Decay {
         fn jacobian(&self, _t: f64, _y: &[f64], v: &mut [f64]) {
@@ -832,6 +857,9 @@ mod tests {
             let v = |x: &[f64]| x.to_vec();
             let s = (e.t.0, e.t.1, v(e.y.0), v(e.y.1), v(e.f.0), v(e.f.1));
             self.steps.borrow_mut().push(s);
+        }
+        fn implicit(&self) -> Option<&dyn ImplicitSystem> {
+            Some(self)
         }
     }
     impl ImplicitSystem for Recorder {

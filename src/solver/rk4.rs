@@ -3,7 +3,7 @@
 use super::abs_quadrature::AbsQuadratures;
 use super::{OdeSystem, Output, SolveOptions, Stats, StepEnds, check_state};
 use crate::error::SolveError;
-use crate::model::Scalar;
+use crate::scalar::Scalar;
 
 /// RK4's quadrature: Simpson's rule, the midpoint taken twice.
 const NODES: [f64; 4] = [0.0, 0.5, 0.5, 1.0];

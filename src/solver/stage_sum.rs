@@ -1,7 +1,7 @@
 //! The stage sums of the explicit Runge–Kutta methods, out = y + h Σ_j w_j k_j, in one pass
 //! over the components.
 
-use crate::model::Scalar;
+use crate::scalar::Scalar;
 
 /// Most terms a sum may have (DOP853's dense output has 12 per coefficient row).
 const MAX_TERMS: usize = 12;
