@@ -139,6 +139,21 @@ pub enum SolveError {
         /// The limit.
         max_steps: usize,
     },
+    /// An explicit method's steps are held so small (by a fast, stiff mode) that the horizon
+    /// is out of reach within `max_steps`.
+    #[error(
+        "the explicit method's steps average {mean_step:e} s near t = {t:e} s: reaching the horizon needs about {projected:.1e} steps, more than max_steps = {max_steps} allows. The system is stiff there (a very large β_e, ω or K_d puts a fast mode into it): an implicit method steps over it, use `--method auto` (or `sdirk4`)"
+    )]
+    TooStiff {
+        /// Time reached.
+        t: f64,
+        /// Mean step of the last window of accepted steps (s).
+        mean_step: f64,
+        /// Projected number of accepted steps to the horizon.
+        projected: f64,
+        /// The limit.
+        max_steps: usize,
+    },
     /// The implicit method's Newton iteration failed repeatedly.
     #[error("Newton iteration failed at t = {t:e} s even with h = {h:e} s")]
     NewtonFailure {

@@ -191,8 +191,11 @@ fn rejects_non_positive_areas() {
 }
 
 #[test]
-fn rejects_non_positive_bulk_modulus() {
-    out_of_range("beta_e = -6.85e8", "beta_e", 1, "(0, ∞) Pa");
+fn rejects_non_positive_or_unphysically_stiff_bulk_modulus() {
+    out_of_range("beta_e = -6.85e8", "beta_e", 1, "(0, 1e10] Pa");
+    // beta_e = 1e20 was accepted, and `hhra sensitivity` ground 30 s before giving up
+    out_of_range("beta_e = 1e20", "beta_e", 1, "(0, 1e10] Pa");
+    assert!(Params::from_toml_str("beta_e = 1e10").is_ok());
 }
 
 #[test]

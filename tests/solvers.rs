@@ -326,3 +326,42 @@ fn explicit_methods_need_no_jacobian_and_implicit_ones_say_so() {
         }
     }
 }
+
+#[test]
+fn a_too_stiff_explicit_solve_stops_early_and_suggests_auto() {
+    // β_e = 1e20 (refused in a parameter file, built here unvalidated) puts the hydraulic
+    // mode at ~6e9 rad/s: the explicit methods must stop within their first window of
+    // steps with TooStiff, not grind through max_steps; Auto steps over it.
+    let c = Condition::table2(9).unwrap();
+    let p = Params::paper();
+    let mut alpha = p.alpha_si();
+    alpha[hhra::params::ParamId::BetaE.index()] = 1e20;
+    let m = Model::from_alpha(alpha, p.aux_si(), &c, OrificeLaw::SignedRoot);
+    let o = SolveOptions::default();
+    for method in [Method::Dopri5, Method::Dop853] {
+        match solve(&m, &m.initial_state(), &c.output_times(), method, &o) {
+            Err(e @ SolveError::TooStiff { .. }) => {
+                let SolveError::TooStiff { t, projected, .. } = &e else {
+                    unreachable!()
+                };
+                assert!(*t < 1e-3 && *projected > 2e7, "{method:?}: {e}");
+                assert!(e.to_string().contains("--method auto"), "{e}");
+            }
+            other => panic!("{method:?}: expected TooStiff, got {other:?}"),
+        }
+    }
+    // the nominal actuator, whose Δ = 0 crossings collapse the step briefly, is not stiff
+    // by this test at any of the nine conditions
+    for n in 1..=9 {
+        let c = Condition::table2(n).unwrap();
+        let m = Model::new(&p, &c, OrificeLaw::SignedRoot).unwrap();
+        let o = SolveOptions::with_rtol(1e-11);
+        for method in [Method::Dopri5, Method::Dop853] {
+            let r = solve(&m, &m.initial_state(), &c.output_times(), method, &o);
+            assert!(
+                !matches!(r, Err(SolveError::TooStiff { .. })),
+                "condition {n}, {method:?}: {r:?}"
+            );
+        }
+    }
+}

@@ -161,6 +161,8 @@ pub enum Rule {
     NonNegative,
     /// `(lo, hi)`, both open.
     Open(f64, f64),
+    /// `(0, hi]`: positive, with a physical upper bound.
+    PositiveAtMost(f64),
 }
 
 impl Rule {
@@ -169,6 +171,7 @@ impl Rule {
             Rule::Positive => v > 0.0,
             Rule::NonNegative => v >= 0.0,
             Rule::Open(lo, hi) => v > lo && v < hi,
+            Rule::PositiveAtMost(hi) => v > 0.0 && v <= hi,
         }
     }
 
@@ -178,6 +181,7 @@ impl Rule {
             Rule::Positive => "(0, ∞)".to_string(),
             Rule::NonNegative => "[0, ∞)".to_string(),
             Rule::Open(lo, hi) => format!("({lo}, {hi})"),
+            Rule::PositiveAtMost(hi) => format!("(0, {hi:e}]"),
         };
         if unit == "-" {
             r

@@ -302,7 +302,10 @@ pub const PARAMS: [ParamInfo; 23] = [
         "Effective bulk modulus of system",
         6.85e8,
         Operating,
-        Positive,
+        // at most 1e10 Pa: no hydraulic fluid comes near (mineral oils 1.4-2 GPa, water
+        // 2.2 GPa; entrained air only lowers it), and each tenfold stiffens the hydraulic
+        // mode √10-fold for the explicit solvers
+        PositiveAtMost(1e10),
     ),
     p(
         "C_ip",

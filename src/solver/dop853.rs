@@ -29,8 +29,8 @@
 use super::abs_quadrature::AbsQuadratures;
 use super::stage_sum::combine;
 use super::{
-    OdeSystem, Output, SolveOptions, Stats, StepEnds, Tolerances, check_state, check_step,
-    initial_step,
+    OdeSystem, Output, SolveOptions, Stats, StepEnds, StiffnessWatch, Tolerances, check_state,
+    check_step, initial_step,
 };
 use crate::error::SolveError;
 use crate::scalar::Scalar;
@@ -286,8 +286,10 @@ pub(super) fn integrate<T: Scalar>(
     let mut next_out = 1;
     let mut last_rejected = false;
 
+    let mut watch = StiffnessWatch::new(t);
     while next_out < t_out.len() {
         check_step(&stats, options, t, h)?;
+        watch.check(&stats, options, t, t_end)?;
         let last = t + h >= t_end;
         if last {
             h = t_end - t;

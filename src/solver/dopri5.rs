@@ -5,8 +5,8 @@
 use super::abs_quadrature::AbsQuadratures;
 use super::stage_sum::combine;
 use super::{
-    Handover, OdeSystem, Output, SolveOptions, Stats, StepEnds, Tolerances, check_state,
-    check_step, initial_step,
+    Handover, OdeSystem, Output, SolveOptions, Stats, StepEnds, StiffnessWatch, Tolerances,
+    check_state, check_step, initial_step,
 };
 use crate::error::SolveError;
 use crate::scalar::Scalar;
@@ -132,8 +132,13 @@ pub(crate) fn integrate_until_stiff<T: Scalar>(
     let mut next_out = 1;
     let mut last_rejected = false;
 
+    let mut watch = StiffnessWatch::new(t);
     while next_out < t_out.len() {
         check_step(&stats, options, t, h)?;
+        // Auto's DOPRI5 phase hands a stiff stretch over to SDIRK4 instead
+        if stop_when_stiff.is_none() {
+            watch.check(&stats, options, t, t_end)?;
+        }
         let last = t + h >= t_end;
         if last {
             h = t_end - t;

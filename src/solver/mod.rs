@@ -735,6 +735,58 @@ fn check_step(stats: &Stats, options: &SolveOptions, t: f64, h: f64) -> Result<(
     Ok(())
 }
 
+/// Stops an explicit solve early when it cannot finish within `max_steps`: every
+/// [`StiffnessWatch::WINDOW`] accepted steps it projects the steps still needed from the
+/// mean step of that window, and a projection beyond twice `max_steps` is
+/// [`SolveError::TooStiff`]. Where an explicit method's steps are held at its stability
+/// limit by a fast mode (β_e = 1e20 puts the hydraulic mode at 6e9 rad/s), this answers
+/// in a millisecond instead of grinding through 10⁷ steps. A window takes the mean over a
+/// thousand steps, so the brief step collapses at the flow law's Δ = 0 crossings (a few
+/// dozen steps each) do not trigger it.
+pub(crate) struct StiffnessWatch {
+    t_mark: f64,
+    steps_mark: usize,
+}
+
+impl StiffnessWatch {
+    /// Accepted steps per projection.
+    pub(crate) const WINDOW: usize = 1000;
+
+    pub(crate) fn new(t0: f64) -> Self {
+        Self {
+            t_mark: t0,
+            steps_mark: 0,
+        }
+    }
+
+    /// Checks the projection once per window of accepted steps.
+    pub(crate) fn check(
+        &mut self,
+        stats: &Stats,
+        options: &SolveOptions,
+        t: f64,
+        t_end: f64,
+    ) -> Result<(), SolveError> {
+        let done = stats.steps.saturating_sub(self.steps_mark);
+        if done < Self::WINDOW {
+            return Ok(());
+        }
+        let mean_step = (t - self.t_mark) / done as f64;
+        let projected = stats.steps as f64 + (t_end - t) / mean_step;
+        (self.t_mark, self.steps_mark) = (t, stats.steps);
+        // NaN (no progress at all in the window) counts as out of reach too
+        if projected.is_nan() || projected > 2.0 * options.max_steps as f64 {
+            return Err(SolveError::TooStiff {
+                t,
+                mean_step,
+                projected,
+                max_steps: options.max_steps,
+            });
+        }
+        Ok(())
+    }
+}
+
 /// Hairer's initial step estimate (Solving ODEs I, II.4) for a method of order `order`,
 /// from the real parts of the controlled components.
 #[allow(clippy::too_many_arguments)]
