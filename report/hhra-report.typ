@@ -1,5 +1,6 @@
-// hhra design-review report. Rendered by `cargo xtask report`, which builds the tables
-// (CSV, from the library's results, with polars) and the figures, then runs
+// hhra design-review report. Rendered by `cargo xtask report`, which computes the study
+// through the library, builds the tables from its results with polars (CSV for this
+// template, Parquet for everyone else) and draws the figures, then runs
 //   typst compile --root / --ignore-system-fonts --font-path assets/fonts ...
 // Inputs (typst --input): tables, figures (directories), params, hash, version, date, paper.
 
@@ -20,7 +21,8 @@
 #show heading: set text(weight: "bold")
 #show heading.where(level: 1): it => { pagebreak(weak: true); v(0.3em); text(size: 14pt, it) ; v(0.3em) }
 
-// A table from a CSV file written by the xtask: the first row is the header.
+// A table from a CSV file written by the xtask: the first row is the header. The template
+// states no conclusion of its own: every sentence about the results comes from a table.
 #let csv-table(name, size: 7.5pt, widths: auto, left: (0,)) = {
   let rows = csv(tables + "/" + name + ".csv")
   let header = rows.at(0)
@@ -67,7 +69,10 @@
 
 #csv-table("summary_sensitive", size: 8pt, left: (0, 2))
 
-K#sub[d], K#sub[axv] and K#sub[p] enter only as a product: their effects are identical, and a 10% error in any of them (the valve's flow gain, its current gain, the controller gain) is the largest single influence on the response. Structural parameters of the helical pairs (Ψ#sub[i], d#sub[i]) matter only under load.
+K#sub[d], K#sub[axv] and K#sub[p] (the valve's flow gain, its current gain, the controller gain) enter the model only as a product, so their indices are equal for every parameter set. What the results of this file say:
+
+#for row in csv(tables + "/findings.csv").slice(1) [- #row.at(0)
+]
 
 *Where first order is not enough.* Each verified parameter was changed by ±10% and ±20% under all nine conditions and the model re-simulated. The table gives the worst integrated error of each prediction, $integral |delta phi_2 - "prediction"| d t$, in percent of $integral |delta phi_2| d t$. Above about 10%, use the second-order prediction (or re-simulate).
 

@@ -11,14 +11,18 @@
 //!   `cargo test -p hhra`, the report's checks ([`report::check`]) and the notebooks
 //!   (executed headless; stale stored outputs fail).
 //! - `notebooks [--write]`: execute the evcxr notebooks, installing what is missing.
+//! - `lab`: open the notebooks in JupyterLab with the Rust kernel, installing what is missing.
 //!
-//! polars lives here (for the report's tables), never in the library.
+//! The xtask reaches the library as a crate (`hhra` is a dependency): it computes the study
+//! once and presents it; it never runs the `hhra` binary. polars lives here (for the
+//! report's tables), never in the library.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
 use std::time::Instant;
 
 mod report;
+mod tables;
 
 pub(crate) fn project_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -56,13 +60,6 @@ pub(crate) fn run(step: &str, mut cmd: Command) -> Result<(), String> {
     }
 }
 
-pub(crate) fn hhra(args: &[&str]) -> Command {
-    let mut c = cargo();
-    c.args(["run", "--quiet", "--release", "--bin", "hhra", "--"])
-        .args(args);
-    c
-}
-
 fn reproduce(args: &[String]) -> Result<(), String> {
     let mut params: Vec<String> = Vec::new();
     let mut it = args.iter();
@@ -85,32 +82,38 @@ fn reproduce(args: &[String]) -> Result<(), String> {
     Ok(())
 }
 
+/// `cargo xtask figures`: every figure of the paper (and the second-order ones unless
+/// `--first-order-only`), drawn by the library from one study.
 fn figures(args: &[String]) -> Result<(), String> {
-    let mut fig: Vec<String> = vec!["figures".into()];
-    let mut out = false;
+    let (mut params, mut out, mut measured) = (None, None, Vec::new());
+    let mut second_order = true;
     let mut it = args.iter();
     while let Some(a) = it.next() {
+        let mut value = || it.next().ok_or(format!("{a} needs a value")).cloned();
         match a.as_str() {
-            "--params" | "--out" | "--measured" => {
-                out |= a == "--out";
-                fig.push(a.clone());
-                fig.push(it.next().ok_or(format!("{a} needs a value"))?.clone());
+            "--params" => params = Some(PathBuf::from(value()?)),
+            "--out" => out = Some(PathBuf::from(value()?)),
+            "--measured" => {
+                let m = value()?;
+                let (n, file) = m
+                    .split_once('=')
+                    .ok_or_else(|| format!("--measured takes N=FILE, not `{m}`"))?;
+                let n: usize = n
+                    .parse()
+                    .map_err(|_| format!("--measured: `{n}` is not a condition number"))?;
+                measured.push(
+                    hhra::plot::MeasuredResponse::load(n, Path::new(file))
+                        .map_err(|e| e.to_string())?,
+                );
             }
-            "--first-order-only" => fig.push(a.clone()),
+            "--first-order-only" => second_order = false,
             other => return Err(format!("figures: unknown argument `{other}`")),
         }
     }
-    if !out {
-        fig.push("--out".into());
-        fig.push(
-            project_root()
-                .join("report/figures")
-                .to_string_lossy()
-                .to_string(),
-        );
-    }
-    let refs: Vec<&str> = fig.iter().map(String::as_str).collect();
-    run("figures of the paper", hhra(&refs))
+    let params = report::load_params(params.as_deref())?;
+    let out = out.unwrap_or_else(|| project_root().join("report/figures"));
+    let study = report::analyse(&params, second_order)?;
+    report::figures(&study, &out, &measured)
 }
 
 fn ci() -> Result<(), String> {
@@ -127,13 +130,11 @@ fn ci() -> Result<(), String> {
         "warnings",
     ]);
     run("2/5 clippy", clippy)?;
-    // the library's tests (xtask has none: its checks need the release binary, below)
+    // the library's tests (xtask's own checks are the report's, below)
     let mut test = cargo();
     test.args(["test", "-p", "hhra"]);
     run("3/5 tests", test)?;
-    let mut build = cargo();
-    build.args(["build", "--release", "--bin", "hhra"]);
-    run("4/5 report: build", build)?;
+    eprintln!("\n==> [4/5 report] the report's checks, through the library");
     report::check()?;
     eprintln!("\n==> [5/5 notebooks] executed headless, outputs compared with the stored ones");
     notebooks(&[])?;
@@ -154,6 +155,8 @@ tasks:
                               the design-review PDF (default report/hhra-report.pdf)
   notebooks [--write]         execute the notebooks headless (installs nbclient and
                               evcxr_jupyter if missing); fails on errors or stale outputs
+  lab [ARGS...]               open the notebooks in JupyterLab with the Rust kernel
+                              (installs JupyterLab and evcxr_jupyter if missing)
   ci                          fmt check, clippy -D warnings, all tests";
 
 fn main() -> ExitCode {
@@ -165,6 +168,7 @@ fn main() -> ExitCode {
         Some("report") => report::report(&args[1..]).map(|_| ()),
         Some("report-check") => report::check(),
         Some("notebooks") => notebooks(&args[1..]),
+        Some("lab") => lab(&args[1..]),
         Some("help" | "--help" | "-h") | None => {
             println!("{USAGE}");
             Ok(())
@@ -180,17 +184,18 @@ fn main() -> ExitCode {
     }
 }
 
-/// `cargo xtask notebooks [--write]`: installs what is missing (nbclient in a project-local
-/// virtual environment, evcxr_jupyter with cargo, the kernel registration), executes every
-/// notebook headless, and fails with the notebook, cell and error if one fails, or (without
-/// `--write`) if a notebook's stored outputs are stale.
-fn notebooks(args: &[String]) -> Result<(), String> {
+/// The notebooks' environment, installed where missing: nbclient (and, for `lab`,
+/// JupyterLab) in the project-local virtual environment `.venv-notebooks/`, evcxr_jupyter
+/// with cargo, and the Rust kernel's registration. Returns the environment's python and a
+/// PATH with cargo's bin directory first.
+struct NotebookEnv {
+    python: PathBuf,
+    path: std::ffi::OsString,
+}
+
+fn notebook_env(with_lab: bool) -> Result<NotebookEnv, String> {
     const EVCXR_VERSION: &str = "0.22.0";
-    let write = match args {
-        [] => false,
-        [w] if w == "--write" => true,
-        _ => return Err("notebooks takes only --write".into()),
-    };
+    const JUPYTERLAB_VERSION: &str = "4.6.6";
     let root = project_root();
     let venv = root.join(".venv-notebooks");
     let python = venv.join("bin/python");
@@ -203,11 +208,13 @@ fn notebooks(args: &[String]) -> Result<(), String> {
         c.args(["-m", "venv"]).arg(&venv);
         run("python venv", c)?;
     }
-    let has_nbclient = Command::new(&python)
-        .args(["-c", "import nbclient, nbformat"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if !has_nbclient {
+    let imports = |modules: &str| {
+        Command::new(&python)
+            .args(["-c", &format!("import {modules}")])
+            .output()
+            .is_ok_and(|o| o.status.success())
+    };
+    if !imports("nbclient, nbformat") {
         let mut c = Command::new(&python);
         c.args([
             "-m",
@@ -218,6 +225,12 @@ fn notebooks(args: &[String]) -> Result<(), String> {
             "nbformat==5.11.1",
         ]);
         run("pip install nbclient", c)?;
+    }
+    if with_lab && !imports("jupyterlab") {
+        let mut c = Command::new(&python);
+        c.args(["-m", "pip", "install", "--quiet"])
+            .arg(format!("jupyterlab=={JUPYTERLAB_VERSION}"));
+        run("pip install jupyterlab", c)?;
     }
     let cargo_bin = std::env::var_os("CARGO_HOME")
         .map(PathBuf::from)
@@ -248,21 +261,48 @@ fn notebooks(args: &[String]) -> Result<(), String> {
     let mut reg = Command::new(&evcxr);
     reg.arg("--install");
     run("register the Rust kernel", reg)?;
+    let mut path = std::ffi::OsString::from(cargo_bin.as_os_str());
+    path.push(":");
+    path.push(venv.join("bin").as_os_str());
+    path.push(":");
+    path.push(std::env::var_os("PATH").unwrap_or_default());
+    Ok(NotebookEnv { python, path })
+}
+
+/// `cargo xtask lab`: opens the notebooks in JupyterLab with the Rust kernel, both installed
+/// into the project's environment (`.venv-notebooks/`, evcxr_jupyter) if missing. Extra
+/// arguments go to `jupyter lab` (e.g. `--no-browser --port 8890`).
+fn lab(args: &[String]) -> Result<(), String> {
+    let env = notebook_env(true)?;
+    let mut c = Command::new(&env.python);
+    c.args(["-m", "jupyter", "lab", "--notebook-dir"])
+        .arg(project_root().join("notebooks"))
+        .args(args)
+        .env("PATH", &env.path);
+    run("jupyter lab", c)
+}
+
+/// `cargo xtask notebooks [--write]`: installs what is missing ([`notebook_env`]), executes
+/// every notebook headless, and fails with the notebook, cell and error if one fails, or
+/// (without `--write`) if a notebook's stored outputs are stale.
+fn notebooks(args: &[String]) -> Result<(), String> {
+    let write = match args {
+        [] => false,
+        [w] if w == "--write" => true,
+        _ => return Err("notebooks takes only --write".into()),
+    };
+    let root = project_root();
+    let env = notebook_env(false)?;
     let mut books: Vec<PathBuf> = std::fs::read_dir(root.join("notebooks"))
         .map_err(|e| e.to_string())?
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| p.extension().is_some_and(|x| x == "ipynb"))
         .collect();
     books.sort();
-    let mut c = Command::new(&python);
+    let mut c = Command::new(&env.python);
     c.arg(root.join("xtask/run_notebooks.py"))
         .arg(if write { "write" } else { "check" })
         .args(&books)
-        .env("PATH", {
-            let mut p = std::ffi::OsString::from(cargo_bin.as_os_str());
-            p.push(":");
-            p.push(std::env::var_os("PATH").unwrap_or_default());
-            p
-        });
+        .env("PATH", &env.path);
     run("execute the notebooks", c)
 }
