@@ -36,14 +36,25 @@
 //! ```
 //!
 //! ## The pieces
+//! The library computes every result; the `hhra` CLI and `cargo xtask` only present them.
 //! - [`params`]: α1..α23 of Table 1 and the auxiliary values, files, validation.
 //! - [`condition`]: Table 2's nine conditions and users' own.
+//! - [`scalar`]: the number types everything runs on (`f64` and num-dual numbers).
 //! - [`model`]: eq. (19), written once, generic over num-dual numbers; the orifice laws.
-//! - [`solver`]: RK4 (fixed step), DOPRI5 (adaptive, dense output) and SDIRK4 (L-stable,
-//!   sparse Newton with `faer`), behind one [`solver::solve`].
+//!   It knows nothing of the solvers.
+//! - [`solver`]: RK4 (fixed step), DOPRI5 and DOP853 (adaptive, dense output), SDIRK4
+//!   (L-stable, sparse Newton with `faer`) and Auto (DOPRI5, then SDIRK4 where stiff), behind
+//!   one [`solver::solve`]; the model as an ODE system.
+//! - [`sensitivity`]: first-order trajectory sensitivities and the index I_E (eqs. 20-23),
+//!   by several methods, and the second order (the Hessian of the trajectory).
+//! - [`study`]: the paper's whole study for one parameter set, computed once for the
+//!   figures, the tables, the notebooks and the report.
+//! - [`metrics`]: rise time, overshoot, settling, final error, peak pressures, and the rise
+//!   time's first-order sensitivity.
 //! - [`paper`]: the paper's printed numbers that hhra is checked against.
-//! - [`metrics`]: rise time, overshoot, settling, final error, peak pressures.
-//! - [`io`]: CSV output.
+//! - [`plot`] (feature `plot`): every figure of the paper.
+//! - [`tables`]: plain-text tables for terminals and notebooks.
+//! - [`io`]: one CSV writer per file the CLI and the xtask write.
 pub mod condition;
 pub mod error;
 pub mod io;

@@ -1,19 +1,20 @@
 //! The chain rule from the active coefficients c of [`Coefficients`] to the parameters α,
 //! to second order, and the parameter groups that share a Hessian column.
 //!
-//! f reads α only through c (eq. 19 written in the coefficients of eqs. 16-18), and x(0)
+//! f reads α only through c (eq. 19 written in the coefficients Q_i, A, B, C, D of eq. 12,
+//! see [`Coefficients`]), and x(0)
 //! does not depend on α, so with σ_d = ∂x/∂c_d and M_de = ∂²x/∂c_d∂c_e,
 //! $$λ_i = \sum_d σ_d J_{di},\qquad
 //! μ_{ij} = \sum_{d,e} J_{di} M_{de} J_{ej} + \sum_d σ_d H_{d,ij},\qquad
 //! J_{di} = \frac{∂c_d}{∂α_i},\quad H_{d,ij} = \frac{∂^2 c_d}{∂α_i∂α_j}.$$
 //! J and H are constants of a solve, taken from hyper-dual evaluations of
-//! [`Coefficients::new`] (smooth algebra: products, quotients, the helix factors of
-//! eq. 8), one per pair.
+//! [`Coefficients::new`] (smooth algebra: products, quotients, the helix factors Q_i of
+//! eq. 12), one per pair.
 //!
 //! **Groups.** The second sum over e only needs the directional derivative of σ along the
 //! column J_{·j}: Σ_e M_de J_ej = D_{J_{·j}} σ_d. Parameters whose columns J_{·j} are
 //! parallel share it up to the factor κ_j of J_{·j} = κ_j v: J_1, J_2 and m_1 enter only
-//! through A (eq. 16), ψ_1, μ_1 and D_1 only through the helix factor of the first screw
+//! through A (eq. 12), ψ_1, μ_1 and D_1 only through the helix factor of the first screw
 //! pair, ψ_2, μ_2 and D_2 through the second's, K_p and K_axv only through their product.
 //! The paper's 23 parameters fall into 16 groups under load (14 without, where A is the
 //! only coefficient the nine screw and inertia parameters move), and one Hessian column

@@ -99,7 +99,8 @@ pub enum Approach {
     /// Integrate the sensitivity equations (default).
     #[default]
     SensitivityEquations,
-    /// Dual numbers through an explicit integrator (RK4 or DOPRI5 only).
+    /// Dual numbers through an explicit integrator (RK4, DOPRI5 or DOP853; the implicit
+    /// methods are refused).
     DiscreteDual,
 }
 
