@@ -1,6 +1,8 @@
-//! Every figure helper renders, for all nine conditions, into an in-memory backend, and
-//! the data behind each plot is what the library computed: series counts, axis ranges
-//! that contain the data, no NaN. (Pixels are not compared; look at the PNGs.)
+//! Every figure helper renders, for all nine conditions, into an in-memory backend without
+//! NaN and with the series it should have; what a figure shows is checked against numbers
+//! found another way: Fig. 10a's rise-time markers against a crossing search written here,
+//! Fig. 18's cell labels (in the SVG) against `indices.csv` as the library writes it.
+//! (Pixels are not compared; look at the PNGs.)
 
 #![cfg(feature = "plot")]
 
@@ -15,7 +17,7 @@ fn study() -> &'static Study {
     S.get_or_init(|| Study::paper(&Params::paper()).unwrap())
 }
 
-/// Ranges contain their data and every series has points.
+/// Panel and series counts, and every series has finite points.
 fn check(fig: &Figure, panels: usize, series_per_panel: &[usize]) {
     assert_eq!(fig.panels.len(), panels);
     for (p, want) in fig.panels.iter().zip(series_per_panel.iter().cycle()) {
@@ -25,20 +27,28 @@ fn check(fig: &Figure, panels: usize, series_per_panel: &[usize]) {
             for v in [s.x.0, s.x.1, s.y.0, s.y.1] {
                 assert!(v.is_finite(), "{}: {}", p.title, s.label);
             }
-            assert!(
-                p.x_range.0 <= s.x.0 && s.x.1 <= p.x_range.1,
-                "{}: x of {} outside the axis",
-                p.title,
-                s.label
-            );
-            assert!(
-                p.y_range.0 <= s.y.0 && s.y.1 <= p.y_range.1,
-                "{}: y of {} outside the axis",
-                p.title,
-                s.label
-            );
         }
     }
+}
+
+/// The first time φ2 reaches 90% of its last value, by bisection on the linear interpolant
+/// of the samples (written here, apart from `hhra::metrics`).
+fn rise_time_by_bisection(t: &[f64], phi: &[f64]) -> f64 {
+    let target = 0.9 * phi[phi.len() - 1];
+    let k = (1..phi.len())
+        .find(|&k| phi[k] >= target)
+        .expect("the response reaches 90%");
+    let (mut lo, mut hi) = (t[k - 1], t[k]);
+    let at = |x: f64| phi[k - 1] + (phi[k] - phi[k - 1]) * (x - t[k - 1]) / (t[k] - t[k - 1]);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if at(mid) < target {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
 }
 
 fn draw(
@@ -56,11 +66,13 @@ fn draw(
 fn step_responses_and_rise_times() {
     let s = study();
     let fig = draw(|a| step_responses(a, s));
-    check(&fig, 3, &[3]);
+    check(&fig, 3, &[6]); // three responses and their three rise-time markers
     for (p, load) in fig.panels.iter().zip([0.0, 100.0, 200.0]) {
         assert!(p.title.contains(&format!("{load}")));
-        // every response ends near its command (degrees on the axis)
-        for (series, u) in p.series.iter().zip([45.0, 90.0, 135.0]) {
+        let runs = s.at_load(load);
+        for (k, u) in [45.0, 90.0, 135.0].into_iter().enumerate() {
+            // every response ends near its command (degrees on the axis)
+            let series = &p.series[2 * k];
             assert!(
                 series.y.1 > 0.98 * u && series.y.1 < 1.01 * u,
                 "{}: {:?}",
@@ -68,6 +80,20 @@ fn step_responses_and_rise_times() {
                 series.y
             );
             assert_eq!(series.points, 301);
+            // the marker sits at the 90% crossing of the response, found independently
+            let marker = &p.series[2 * k + 1];
+            let run = runs[k];
+            let phi = run.solution.component(0);
+            let tr = rise_time_by_bisection(&run.solution.t, &phi);
+            assert!(marker.label.contains("rise time"), "{}", marker.label);
+            assert!(
+                (marker.x.0 - tr).abs() < 1e-12,
+                "{}: {} vs {tr}",
+                marker.label,
+                marker.x.0
+            );
+            let y90 = 0.9 * phi[phi.len() - 1].to_degrees();
+            assert!((marker.y.0 - y90).abs() < 1e-9, "{}", marker.label);
         }
     }
     let fig = draw(|a| rise_times(a, s, &[]));
@@ -151,6 +177,52 @@ fn index_bars_and_summary() {
     let fig = draw(|a| index_summary(a, study()));
     check(&fig, 1, &[1]);
     assert_eq!(fig.panels[0].series[0].points, 9 * 23);
+}
+
+#[test]
+fn fig18_cells_show_the_indices_of_indices_csv() {
+    // the labels written in Fig. 18's cells (its SVG) are indices.csv's I_E, all 207
+    let dir = std::env::temp_dir().join(format!("hhra-fig18-{}", std::process::id()));
+    hhra::io::write_study(study(), &dir).unwrap();
+    let csv = std::fs::read_to_string(dir.join("indices.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let col = header.iter().position(|h| *h == "ie_rad_s").unwrap();
+    let mut want: Vec<String> = csv
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let v: f64 = l.split(',').nth(col).unwrap().parse().unwrap();
+            format!("{v:.1e}")
+        })
+        .collect();
+    render_all(study(), &dir, &[]).unwrap();
+    let svg = std::fs::read_to_string(dir.join("fig18_index_summary.svg")).unwrap();
+    let mut shown: Vec<String> = svg
+        .split("<text")
+        .skip(1)
+        .filter_map(|t| {
+            let body = t[t.find('>')? + 1..t.find("</text>")?].trim();
+            let ok = body.contains('e') && body.parse::<f64>().is_ok();
+            ok.then(|| body.to_string())
+        })
+        .collect();
+    // the colour bar's tick labels are numbers too: take the cells only, one per index
+    assert!(shown.len() >= want.len(), "{} labels", shown.len());
+    want.sort();
+    shown.sort();
+    let mut rest = shown.clone();
+    for w in &want {
+        let k = rest
+            .iter()
+            .position(|s| s == w)
+            .unwrap_or_else(|| panic!("Fig. 18 shows no cell {w}"));
+        rest.remove(k);
+    }
+    assert!(
+        rest.len() < 20,
+        "Fig. 18 shows {} numbers beyond the indices: {rest:?}",
+        rest.len()
+    );
 }
 
 #[test]

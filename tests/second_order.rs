@@ -176,8 +176,13 @@ fn hessian_matches_central_differences_of_first_order_sensitivities() {
             && refs_agree.iter().cloned().fold(0.0, f64::max) <= 1e-2,
         "{table}"
     );
-    assert!(median(errs.clone()) <= 1e-3, "{table}");
-    assert!(errs.iter().cloned().fold(0.0, f64::max) <= 1e-2, "{table}");
+    // the README's figures for condition 9 (measured: median 1.08e-4, max 2.95e-3); the
+    // issue's criterion, median 1e-3 and max 1e-2, is ten and three times looser
+    assert!(median(errs.clone()) <= 1.1e-4, "{table}");
+    assert!(
+        errs.iter().cloned().fold(0.0, f64::max) <= 3.0e-3,
+        "{table}"
+    );
 }
 
 #[test]
@@ -201,8 +206,12 @@ fn hessian_matches_second_differences_of_resimulations() {
         errs.push(e);
     }
     println!("{table}");
-    assert!(median(errs.clone()) <= 1e-3, "{table}");
-    assert!(errs.iter().cloned().fold(0.0, f64::max) <= 1e-2, "{table}");
+    // the README's figures (measured: median 5.5e-6, max 2.38e-4, A_p–A_p)
+    assert!(median(errs.clone()) <= 6e-6, "{table}");
+    assert!(
+        errs.iter().cloned().fold(0.0, f64::max) <= 2.4e-4,
+        "{table}"
+    );
 }
 
 #[test]
@@ -385,7 +394,8 @@ fn indices_match_quadratures_of_the_reference_hessian() {
         );
     }
     println!("{table}");
-    assert!(worst <= 5e-4, "{table}");
+    // the README's figure (measured: 2.3e-4, I of A_p–A_p, the error of μ(A_p, A_p) itself)
+    assert!(worst <= 2.5e-4, "{table}");
 }
 
 #[test]

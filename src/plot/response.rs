@@ -139,6 +139,10 @@ pub fn step_responses<DB: DrawingBackend>(
                     c.stroke_width(1),
                 ))?;
                 chart.draw_series(std::iter::once(Circle::new((tr, y90), 5, c.filled())))?;
+                panel.series.push(record(
+                    &format!("{}°: 90% rise time marker", r.condition.amplitude_deg),
+                    &[(tr, y90)],
+                )?);
             }
         }
         draw_legend(&mut chart, SeriesLabelPosition::LowerRight, TICK)?;
