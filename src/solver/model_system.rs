@@ -14,13 +14,14 @@ impl OdeSystem for Model {
     /// f(y); a `y` or `dy` not of length 6 (which [`crate::solver::solve`] refuses before
     /// it calls this) gets NaN in `dy`, which every solver rejects as a non-finite state.
     fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) {
-        match (
-            y.first_chunk::<N_STATES>().filter(|_| y.len() == N_STATES),
-            dy.len() == N_STATES,
+        if let (Ok(x), Ok(out)) = (
+            <&[f64; N_STATES]>::try_from(y),
+            <&mut [f64; N_STATES]>::try_from(&mut *dy),
         ) {
-            (Some(x), true) => dy.copy_from_slice(&self.coefficients().rhs(x)),
-            _ => dy.fill(f64::NAN),
+            *out = self.coefficients().rhs(x);
+            return;
         }
+        dy.fill(f64::NAN);
     }
 
     fn scale(&self) -> Vec<f64> {
