@@ -360,15 +360,7 @@ fn figures(
         .map_err(|e| e.to_string())?;
     let measured = measured
         .iter()
-        .map(|m| {
-            let (n, file) = m
-                .split_once('=')
-                .ok_or_else(|| format!("--measured takes N=FILE, not `{m}`"))?;
-            let n: usize = n
-                .parse()
-                .map_err(|_| format!("--measured: `{n}` is not a condition number"))?;
-            MeasuredResponse::load(n, Path::new(file)).map_err(|e| e.to_string())
-        })
+        .map(|m| MeasuredResponse::from_spec(m))
         .collect::<Result<Vec<_>, _>>()?;
     let start = std::time::Instant::now();
     let second = SecondOrderOptions::default();

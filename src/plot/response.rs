@@ -54,6 +54,18 @@ impl MeasuredResponse {
         Ok(Self { condition, t, phi2 })
     }
 
+    /// The command lines' `N=FILE.csv` (`--measured 5=rig.csv`): Table 2's condition N and
+    /// the file [`MeasuredResponse::load`] reads.
+    pub fn from_spec(spec: &str) -> Result<Self, String> {
+        let (n, file) = spec
+            .split_once('=')
+            .ok_or_else(|| format!("--measured takes N=FILE, not `{spec}`"))?;
+        let n: usize = n
+            .parse()
+            .map_err(|_| format!("--measured: `{n}` is not a condition number"))?;
+        Self::load(n, std::path::Path::new(file)).map_err(|e| e.to_string())
+    }
+
     /// Reads [`MeasuredResponse::from_csv`] from a file.
     pub fn load(condition: usize, path: &std::path::Path) -> Result<Self, Error> {
         let text = std::fs::read_to_string(path).map_err(|source| Error::Io {

@@ -94,17 +94,7 @@ fn figures(args: &[String]) -> Result<(), String> {
             "--params" => params = Some(PathBuf::from(value()?)),
             "--out" => out = Some(PathBuf::from(value()?)),
             "--measured" => {
-                let m = value()?;
-                let (n, file) = m
-                    .split_once('=')
-                    .ok_or_else(|| format!("--measured takes N=FILE, not `{m}`"))?;
-                let n: usize = n
-                    .parse()
-                    .map_err(|_| format!("--measured: `{n}` is not a condition number"))?;
-                measured.push(
-                    hhra::plot::MeasuredResponse::load(n, Path::new(file))
-                        .map_err(|e| e.to_string())?,
-                );
+                measured.push(hhra::plot::MeasuredResponse::from_spec(&value()?)?);
             }
             "--first-order-only" => second_order = false,
             other => return Err(format!("figures: unknown argument `{other}`")),

@@ -337,12 +337,7 @@ impl Frames {
 
     fn step_metrics(&self) -> R<Table> {
         let data = self.metrics.clone();
-        let f3 = |c: &str| -> R<Vec<String>> {
-            Ok(f64s(&data, c)?
-                .into_iter()
-                .map(|v| format!("{v:.3}"))
-                .collect())
-        };
+        let f3 = |c: &str| fixed(&data, c, 3, 1.0);
         let display = df!(
             "condition" => strs(&data, "condition")?,
             "rise time [ms]" => f3("rise_time_ms")?,
@@ -611,18 +606,8 @@ impl Frames {
 
     fn verification_table(&self) -> R<Table> {
         let data = self.verification_with_shares().collect().map_err(err)?;
-        let mrad = |c: &str| -> R<Vec<String>> {
-            Ok(f64s(&data, c)?
-                .into_iter()
-                .map(|v| format!("{:.3}", v * 1e3))
-                .collect())
-        };
-        let pct = |c: &str| -> R<Vec<String>> {
-            Ok(f64s(&data, c)?
-                .into_iter()
-                .map(|v| format!("{v:.1}"))
-                .collect())
-        };
+        let mrad = |c: &str| fixed(&data, c, 3, 1e3);
+        let pct = |c: &str| fixed(&data, c, 1, 1.0);
         let display = df!(
             "condition" => strs(&data, "condition")?,
             "parameter" => strs(&data, "param")?,
@@ -664,12 +649,7 @@ impl Frames {
             ])
             .collect()
             .map_err(err)?;
-        let pct = |c: &str| -> R<Vec<String>> {
-            Ok(f64s(&data, c)?
-                .into_iter()
-                .map(|v| format!("{v:.1}"))
-                .collect())
-        };
+        let pct = |c: &str| fixed(&data, c, 1, 1.0);
         let display = df!(
             "parameter" => strs(&data, "param")?,
             "±10%: 1st order [%]" => pct("int_error_first_pct_10")?,
@@ -834,6 +814,14 @@ fn strs(df: &DataFrame, name: &str) -> R<Vec<String>> {
         .map_err(err)?
         .iter()
         .map(|v| v.unwrap_or("").to_string())
+        .collect())
+}
+
+/// A float column times `scale`, with `decimals` decimals.
+fn fixed(df: &DataFrame, name: &str, decimals: usize, scale: f64) -> R<Vec<String>> {
+    Ok(f64s(df, name)?
+        .into_iter()
+        .map(|v| format!("{:.*}", decimals, v * scale))
         .collect())
 }
 
