@@ -215,6 +215,7 @@ mod tests {
             "{e}"
         );
         assert!(e.to_string().contains("at most 10⁷ output points"), "{e}");
+        assert!(e.to_string().contains("`output_dt_s` = 1e-300 is"), "{e}");
         // the bound itself is allowed
         assert_eq!(
             c.with_grid(1.0, 1e-7).unwrap().output_times().len(),

@@ -17,6 +17,22 @@ impl fmt::Display for At {
     }
 }
 
+/// A number as a refusal shows it: as written for ordinary magnitudes (`-0.07`, `6.85e8`
+/// stays `685000000`), in scientific notation below 1e-4 or from 1e12 on, so that
+/// `1e-300` is not printed as 300 digits.
+struct Num(f64);
+
+impl fmt::Display for Num {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let a = self.0.abs();
+        if a != 0.0 && a.is_finite() && !(1e-4..1e12).contains(&a) {
+            write!(f, "{:e}", self.0)
+        } else {
+            write!(f, "{}", self.0)
+        }
+    }
+}
+
 fn did_you_mean(s: &Option<String>) -> String {
     s.as_ref()
         .map(|k| format!(" (did you mean `{k}`?)"))
@@ -55,7 +71,7 @@ pub enum ParamError {
         line: Option<usize>,
     },
     /// NaN or ±∞.
-    #[error("{}`{key}` = {value} is not a finite number", At(*line))]
+    #[error("{}`{key}` = {} is not a finite number", At(*line), Num(*value))]
     NotFinite {
         /// The key.
         key: String,
@@ -65,7 +81,7 @@ pub enum ParamError {
         line: Option<usize>,
     },
     /// A finite value outside the physical range.
-    #[error("{}`{key}` = {value} is out of range: allowed {allowed}", At(*line))]
+    #[error("{}`{key}` = {} is out of range: allowed {allowed}", At(*line), Num(*value))]
     OutOfRange {
         /// The key.
         key: String,
@@ -109,7 +125,7 @@ pub enum ConditionError {
     #[error("condition {0} does not exist: Table 2 has conditions 1 to 9")]
     UnknownCondition(usize),
     /// A field outside its allowed range.
-    #[error("condition field `{field}` = {value} is out of range: allowed {allowed}")]
+    #[error("condition field `{field}` = {} is out of range: allowed {allowed}", Num(*value))]
     OutOfRange {
         /// The field.
         field: &'static str,
@@ -205,7 +221,7 @@ pub enum SolveError {
         reason: String,
     },
     /// The options cannot be used.
-    #[error("invalid solver option `{field}` = {value}: allowed {allowed}")]
+    #[error("invalid solver option `{field}` = {}: allowed {allowed}", Num(*value))]
     InvalidOption {
         /// The option.
         field: &'static str,

@@ -195,6 +195,11 @@ fn rejects_non_positive_or_unphysically_stiff_bulk_modulus() {
     out_of_range("beta_e = -6.85e8", "beta_e", 1, "(0, 1e10] Pa");
     // beta_e = 1e20 was accepted, and `hhra sensitivity` ground 30 s before giving up
     out_of_range("beta_e = 1e20", "beta_e", 1, "(0, 1e10] Pa");
+    // and the refused value is shown as 1e20, not as 21 digits
+    assert_eq!(
+        reject("beta_e = 1e20").to_string(),
+        "line 1: `beta_e` = 1e20 is out of range: allowed (0, 1e10] Pa"
+    );
     assert!(Params::from_toml_str("beta_e = 1e10").is_ok());
 }
 
