@@ -255,6 +255,38 @@ pub fn params_csv(p: &Params) -> String {
     s
 }
 
+/// Header of `indices2.csv`: `indices.csv`'s and the second-order index.
+pub fn indices2_header() -> String {
+    format!("{INDICES_HEADER},ie_second_order_rad_s")
+}
+
+/// Rows of `indices2.csv` for one condition: `indices.csv`'s row of each parameter and its
+/// I_E2.
+pub fn indices2_rows(condition: &Condition, so: &SecondOrder) -> Vec<String> {
+    indices_rows(condition, &so.first)
+        .into_iter()
+        .zip(&so.ie2)
+        .map(|(row, ie2)| format!("{row},{ie2:e}"))
+        .collect()
+}
+
+/// Writes the per-condition second-order files into `dir`: `interactions_<N>.csv` and
+/// `verify_<N>.csv`.
+pub fn write_second_order_files(
+    dir: &Path,
+    condition: &Condition,
+    so: &SecondOrder,
+    checks: &[Check],
+) -> Result<(), Error> {
+    let id = condition.id();
+    let mut rows = vec![INTERACTIONS_HEADER.to_string()];
+    rows.extend(interaction_rows(so));
+    write_lines(&dir.join(format!("interactions_{id}.csv")), &rows)?;
+    let mut rows = vec![VERIFY_HEADER.to_string()];
+    rows.extend(verify_rows(&so.first.t, checks));
+    write_lines(&dir.join(format!("verify_{id}.csv")), &rows)
+}
+
 /// Writes every file of a study into `dir` (created if missing): `params.csv`,
 /// `metrics.csv`, `sim_<N>.csv`, `indices.csv`, `dphi2_<N>.csv`,
 /// `rise_time_sensitivity.csv`, and with second order `interactions_<N>.csv`,
@@ -269,7 +301,7 @@ pub fn write_study(study: &Study, dir: &Path) -> Result<(), Error> {
     let mut metrics = vec![METRICS_HEADER.to_string()];
     let mut indices = vec![INDICES_HEADER.to_string()];
     let mut rise = vec![RISE_TIME_HEADER.to_string()];
-    let mut indices2 = vec![format!("{INDICES_HEADER},ie_second_order_rad_s")];
+    let mut indices2 = vec![indices2_header()];
     let mut summary = vec![VERIFY_SUMMARY_HEADER.to_string()];
     let mut hessian = vec![HESSIAN_CHECK_HEADER.to_string()];
     for r in &study.runs {
@@ -285,15 +317,8 @@ pub fn write_study(study: &Study, dir: &Path) -> Result<(), Error> {
         })?;
         if let Some(second) = &r.second {
             let so = &second.hessian;
-            let mut rows = vec![INTERACTIONS_HEADER.to_string()];
-            rows.extend(interaction_rows(so));
-            write_lines(&file(&format!("interactions_{id}.csv")), &rows)?;
-            for (row, ie2) in indices_rows(c, &so.first).into_iter().zip(&so.ie2) {
-                indices2.push(format!("{row},{ie2:e}"));
-            }
-            let mut rows = vec![VERIFY_HEADER.to_string()];
-            rows.extend(verify_rows(&so.first.t, &second.checks));
-            write_lines(&file(&format!("verify_{id}.csv")), &rows)?;
+            write_second_order_files(dir, c, so, &second.checks)?;
+            indices2.extend(indices2_rows(c, so));
             summary.extend(verify_summary_rows(c, &second.checks));
             hessian.push(hessian_check_row(c, so));
         }

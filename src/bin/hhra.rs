@@ -388,9 +388,8 @@ fn figures(
 
 fn second_order(args: &SensitivityArgs) -> Result<(), String> {
     use hhra::io::{
-        HESSIAN_CHECK_HEADER, INDICES_HEADER, INTERACTIONS_HEADER, VERIFY_HEADER,
-        VERIFY_SUMMARY_HEADER, hessian_check_row, indices_rows, interaction_rows, verify_rows,
-        verify_summary_rows, write_lines,
+        HESSIAN_CHECK_HEADER, VERIFY_SUMMARY_HEADER, hessian_check_row, indices2_header,
+        indices2_rows, verify_summary_rows, write_lines, write_second_order_files,
     };
     use hhra::params::ParamId;
     use hhra::sensitivity::second_order::{
@@ -406,7 +405,7 @@ fn second_order(args: &SensitivityArgs) -> Result<(), String> {
     };
     let models = common.models(&params, &conditions)?;
     let verified = hhra::study::VERIFIED_SECOND_ORDER;
-    let mut indices = vec![format!("{INDICES_HEADER},ie_second_order_rad_s")];
+    let mut indices = vec![indices2_header()];
     let mut summary = vec![VERIFY_SUMMARY_HEADER.to_string()];
     let mut hessian_check = vec![HESSIAN_CHECK_HEADER.to_string()];
     for (n, (c, model)) in conditions.iter().zip(&models).enumerate() {
@@ -429,20 +428,10 @@ fn second_order(args: &SensitivityArgs) -> Result<(), String> {
                 so.asymmetry
             );
         }
-        let name = c.id();
-        let mut rows = vec![INTERACTIONS_HEADER.to_string()];
-        rows.extend(interaction_rows(&so));
-        write_lines(&args.out.join(format!("interactions_{name}.csv")), &rows)
-            .map_err(|e| e.to_string())?;
-        for (row, ie2) in indices_rows(c, &so.first).into_iter().zip(&so.ie2) {
-            indices.push(format!("{row},{ie2:e}"));
-        }
+        indices.extend(indices2_rows(c, &so));
         let checks = verify(model, &so, &verified, &hhra::study::FRACTIONS, &first)
             .map_err(|e| format!("{}: {e}", c.label()))?;
-        let mut vrows = vec![VERIFY_HEADER.to_string()];
-        vrows.extend(verify_rows(&so.first.t, &checks));
-        write_lines(&args.out.join(format!("verify_{name}.csv")), &vrows)
-            .map_err(|e| e.to_string())?;
+        write_second_order_files(&args.out, c, &so, &checks).map_err(|e| e.to_string())?;
         summary.extend(verify_summary_rows(c, &checks));
         println!(
             "\n{} — strongest interactions I_ij = ∫|μ₁ δα_i δα_j| dt ({} Hessian steps in {} columns; columns agree to {:.1e})",

@@ -544,13 +544,18 @@ pub struct Check {
     pub integrated_abs_direct: f64,
 }
 
-/// ∫|a − b| dt by the trapezoid rule on `t`.
-fn integrated_abs_difference(t: &[f64], a: &[f64], b: &[f64]) -> f64 {
-    let d: Vec<f64> = a.iter().zip(b).map(|(x, y)| (x - y).abs()).collect();
+/// ∫|v| dt by the trapezoid rule on `t`.
+fn integrated_abs(t: &[f64], v: impl Iterator<Item = f64>) -> f64 {
+    let d: Vec<f64> = v.map(f64::abs).collect();
     t.windows(2)
         .zip(d.windows(2))
         .map(|(t, d)| 0.5 * (t[1] - t[0]) * (d[0] + d[1]))
         .sum()
+}
+
+/// ∫|a − b| dt by the trapezoid rule on `t`.
+fn integrated_abs_difference(t: &[f64], a: &[f64], b: &[f64]) -> f64 {
+    integrated_abs(t, a.iter().zip(b).map(|(x, y)| x - y))
 }
 
 /// Re-simulates `model` with each of `params` changed by each of `fractions` and compares
@@ -594,7 +599,7 @@ pub fn verify(
                 max_error_second: max(&second_order),
                 integrated_error_first: integrated_abs_difference(t, &direct, &first_order),
                 integrated_error_second: integrated_abs_difference(t, &direct, &second_order),
-                integrated_abs_direct: integrated_abs_difference(t, &direct, &vec![0.0; t.len()]),
+                integrated_abs_direct: integrated_abs(t, direct.iter().copied()),
                 direct,
                 first_order,
                 second_order,
