@@ -1,7 +1,7 @@
 //! Dormand–Prince 8(5,3) with its seventh-order dense output (Hairer, Nørsett & Wanner,
 //! Solving ODEs I, II.5 and II.10; the coefficients are those of their code DOP853, as
 //! Numerical Recipes, 3rd ed., `stepperdopr853.h`, also prints them; the error estimate is
-//! not, see below).
+//! not, see below). The step loop is [`explicit_rk`]'s.
 //!
 //! Twelve stages per step (eleven plus f(y_{n+1}), which is the next step's first), and
 //! three more on a step that has an output time inside it.
@@ -26,12 +26,9 @@
 // the coefficients as Hairer's DOP853 prints them, to 30 digits
 #![allow(clippy::excessive_precision)]
 
-use super::abs_quadrature::AbsQuadratures;
+use super::explicit_rk::{self, EmbeddedPair};
 use super::stage_sum::combine;
-use super::{
-    OdeSystem, Output, SolveOptions, Stats, StepEnds, StiffnessWatch, Tolerances, check_state,
-    check_step, initial_step,
-};
+use super::{OdeSystem, Output, SolveOptions, Stats, Tolerances};
 use crate::error::SolveError;
 use crate::scalar::Scalar;
 
@@ -261,145 +258,107 @@ pub(super) fn integrate<T: Scalar>(
     out: &mut Output<T>,
 ) -> Result<Stats, SolveError> {
     let n = system.dim();
-    let tol = Tolerances::new(system, options);
-    let m = tol.atol.len();
-    let mut stats = Stats::default();
-    let t_end = *t_out.last().expect("checked non-empty");
-    let mut t = t_out[0];
-    let mut y = y0.to_vec();
-    let mut k: Vec<Vec<T>> = vec![vec![T::zero(); n]; STAGES];
-    system.rhs(t, &y, &mut k[0]);
-    stats.rhs_evals += 1;
-    let h_max = options.max_step.unwrap_or(t_end - t);
-    let mut h = options
-        .initial_step
-        .unwrap_or_else(|| initial_step(system, t, &y, &k[0], 8, &tol, &mut stats))
-        .min(h_max);
-    let mut y1 = vec![T::zero(); n];
-    let mut tmp = vec![T::zero(); n];
-    let mut e5 = vec![T::zero(); m];
-    let zeros = vec![T::zero(); n];
-    let mut dense: [Vec<T>; 4] = std::array::from_fn(|_| vec![T::zero(); n]);
-    // the quadratures of the stage values are never read
-    let unread = n - system.quadratures();
-    let mut abs_quadratures = AbsQuadratures::new(system, &y, (&C, &B));
-    let mut next_out = 1;
-    let mut last_rejected = false;
-
-    let mut watch = StiffnessWatch::new(t);
-    while next_out < t_out.len() {
-        check_step(&stats, options, t, h)?;
-        watch.check(&stats, options, t, t_end)?;
-        let last = t + h >= t_end;
-        if last {
-            h = t_end - t;
-        }
-        for s in 1..12 {
-            let (done, rest) = k.split_at_mut(s);
-            combine(&mut tmp[..unread], &y, done, &A[s][..s], h);
-            if B[s] == 0.0 {
-                // stages 2-5: no weight in y_{n+1} or the dense output
-                system.rhs_without_quadratures(t + C[s] * h, &tmp, &mut rest[0]);
-            } else {
-                system.rhs(t + C[s] * h, &tmp, &mut rest[0]);
-            }
-        }
-
-        stats.rhs_evals += 11;
-        combine(&mut e5, &zeros, &k[..12], &E5, 1.0);
-        combine(&mut y1, &y, &k[..12], &B, h);
-        let e = h * tol.norm(&e5, &y, &y1);
-        if !e.is_finite() {
-            stats.rejected_steps += 1;
-            h *= 0.1;
-            last_rejected = true;
-            continue;
-        }
-        let fac11 = e.max(1e-300).powf(-0.125);
-        let fac = (fac11 * SAFETY).clamp(FAC_MIN, FAC_MAX);
-        if e > 1.0 {
-            stats.rejected_steps += 1;
-            h *= (fac11 * SAFETY).max(FAC_MIN);
-            last_rejected = true;
-            continue;
-        }
-        let t_new = if last { t_end } else { t + h };
-        check_state(system, t_new, &y1)?;
-        system.rhs(t_new, &y1, &mut k[12]);
-        stats.rhs_evals += 1;
-        if let Some(abs) = &mut abs_quadratures {
-            abs.refine(system, h, &k[0], (&mut y1, &k[12]));
-        }
-        system.step_accepted(StepEnds {
-            t: (t, t_new),
-            y: (&y, &y1),
-            f: (&k[0], &k[12]),
-        });
-        let interior = next_out < t_out.len() && t_out[next_out] < t_new;
-        if interior {
-            prepare_dense(
-                system,
-                t,
-                h,
-                (&y, &zeros),
-                &mut k,
-                (&mut tmp, unread),
-                &mut dense,
-            );
-            stats.rhs_evals += 3;
-        }
-        while next_out < t_out.len() && t_out[next_out] <= t_new {
-            let to = t_out[next_out];
-            if to == t_new {
-                out.push(&y1);
-            } else {
-                let th = (to - t) / h;
-                let th1 = 1.0 - th;
-                let [r5, r6, r7, r8] = &dense;
-                for i in 0..n {
-                    let r2 = y1[i] - y[i];
-                    let r3 = k[0][i] * h - r2;
-                    let r4 = r2 - k[12][i] * h - r3;
-                    let inner = r5[i] + (r6[i] + (r7[i] + r8[i] * th) * th1) * th;
-                    tmp[i] = y[i] + (r2 + (r3 + (r4 + inner * th1) * th) * th1) * th;
-                }
-                out.push(&tmp);
-            }
-            next_out += 1;
-        }
-        y.copy_from_slice(&y1);
-        k.swap(0, 12); // FSAL
-        t = t_new;
-        stats.steps += 1;
-        let mut h_new = (h * fac).min(h_max);
-        if last_rejected {
-            h_new = h_new.min(h);
-        }
-        last_rejected = false;
-        h = h_new;
-    }
-    Ok(stats)
+    let controlled = Tolerances::new(system, options).atol.len();
+    let mut pair = Dop853 {
+        tmp: vec![T::zero(); n],
+        e5: vec![T::zero(); controlled],
+        zeros: vec![T::zero(); n],
+        dense: std::array::from_fn(|_| vec![T::zero(); n]),
+        unread: n - system.quadratures(),
+    };
+    explicit_rk::integrate(system, &mut pair, y0, t_out, options, out).map(|(stats, _)| stats)
 }
 
-/// The three extra stages of the dense output and its coefficient rows r5..r8 (Hairer's
-/// rcont5..rcont8, each h·Σ d_j k_j). The stage values need only the `unread` leading
-/// components of `stage`.
-fn prepare_dense<T: Scalar>(
-    system: &impl OdeSystem<T>,
-    t: f64,
-    h: f64,
-    (y, zeros): (&[T], &[T]),
-    k: &mut [Vec<T>],
-    (stage, unread): (&mut [T], usize),
-    dense: &mut [Vec<T>; 4],
-) {
-    for s in 13..STAGES {
-        let (done, rest) = k.split_at_mut(s);
-        combine(&mut stage[..unread], y, done, &A[s][..s], h);
-        system.rhs(t + C[s] * h, stage, &mut rest[0]);
+/// DOP853's scratch: a stage value, the error estimate and the dense output's rows.
+struct Dop853<T> {
+    tmp: Vec<T>,
+    e5: Vec<T>,
+    zeros: Vec<T>,
+    /// r5..r8 of the step being output (Hairer's rcont5..rcont8, each h·Σ d_j k_j).
+    dense: [Vec<T>; 4],
+    /// The components before the quadratures: the stage values need only these.
+    unread: usize,
+}
+
+impl<T: Scalar> EmbeddedPair<T> for Dop853<T> {
+    const STAGES: usize = STAGES;
+    const FSAL: usize = 12;
+    const ORDER: i32 = 8;
+    const NODES: &'static [f64] = &C;
+    const WEIGHTS: &'static [f64] = &B;
+
+    fn attempt(
+        &mut self,
+        system: &impl OdeSystem<T>,
+        t: f64,
+        h: f64,
+        tol: &Tolerances,
+        (y, y1): (&[T], &mut [T]),
+        k: &mut [Vec<T>],
+        stats: &mut Stats,
+    ) -> f64 {
+        for s in 1..12 {
+            let (done, rest) = k.split_at_mut(s);
+            combine(&mut self.tmp[..self.unread], y, done, &A[s][..s], h);
+            if B[s] == 0.0 {
+                // stages 2-5: no weight in y_{n+1} or the dense output
+                system.rhs_without_quadratures(t + C[s] * h, &self.tmp, &mut rest[0]);
+            } else {
+                system.rhs(t + C[s] * h, &self.tmp, &mut rest[0]);
+            }
+        }
+        stats.rhs_evals += 11;
+        combine(&mut self.e5, &self.zeros, &k[..12], &E5, 1.0);
+        combine(y1, y, &k[..12], &B, h);
+        h * tol.norm(&self.e5, y, y1)
     }
-    for (row, d) in dense.iter_mut().zip(&D) {
-        combine(row, zeros, k, d, h);
+
+    fn rejected(&self, h: f64, err: f64) -> f64 {
+        h * (err.max(1e-300).powf(-0.125) * SAFETY).max(FAC_MIN)
+    }
+
+    fn accepted(&mut self, h: f64, err: f64) -> f64 {
+        h * (err.max(1e-300).powf(-0.125) * SAFETY).clamp(FAC_MIN, FAC_MAX)
+    }
+
+    fn complete(
+        &mut self,
+        system: &impl OdeSystem<T>,
+        t_new: f64,
+        y1: &[T],
+        k: &mut [Vec<T>],
+        stats: &mut Stats,
+    ) {
+        system.rhs(t_new, y1, &mut k[12]);
+        stats.rhs_evals += 1;
+    }
+
+    /// The three extra stages of the dense output and its coefficient rows r5..r8.
+    fn prepare_dense(
+        &mut self,
+        system: &impl OdeSystem<T>,
+        t: f64,
+        h: f64,
+        y: &[T],
+        k: &mut [Vec<T>],
+        stats: &mut Stats,
+    ) {
+        for s in 13..STAGES {
+            let (done, rest) = k.split_at_mut(s);
+            combine(&mut self.tmp[..self.unread], y, done, &A[s][..s], h);
+            system.rhs(t + C[s] * h, &self.tmp, &mut rest[0]);
+        }
+        stats.rhs_evals += 3;
+        for (row, d) in self.dense.iter_mut().zip(&D) {
+            combine(row, &self.zeros, k, d, h);
+        }
+    }
+
+    #[inline]
+    fn dense_tail(&self, i: usize, th: f64, _h: f64, _k: &[Vec<T>]) -> T {
+        let [r5, r6, r7, r8] = &self.dense;
+        let th1 = 1.0 - th;
+        r5[i] + (r6[i] + (r7[i] + r8[i] * th) * th1) * th
     }
 }
 

@@ -1,13 +1,10 @@
 //! Dormand–Prince 5(4) with PI step control and fourth-order dense output
 //! (Hairer, Nørsett & Wanner, Solving ODEs I, II.5 and II.6; the coefficients are those of
-//! their code DOPRI5).
+//! their code DOPRI5). The step loop is [`explicit_rk`]'s.
 
-use super::abs_quadrature::AbsQuadratures;
+use super::explicit_rk::{self, EmbeddedPair};
 use super::stage_sum::combine;
-use super::{
-    Handover, OdeSystem, Output, SolveOptions, Stats, StepEnds, StiffnessWatch, Tolerances,
-    check_state, check_step, initial_step,
-};
+use super::{Handover, OdeSystem, Output, SolveOptions, Stats, Tolerances};
 use crate::error::SolveError;
 use crate::scalar::Scalar;
 
@@ -103,135 +100,130 @@ pub(crate) fn integrate_until_stiff<T: Scalar>(
     stop_when_stiff: Option<usize>,
 ) -> Result<(Stats, Option<Handover<T>>), SolveError> {
     let n = system.dim();
-    let tol = Tolerances::new(system, options);
-    let mut stats = Stats::default();
-    let t_end = *t_out.last().expect("checked non-empty");
-    let mut t = t_out[0];
-    let mut y = y0.to_vec();
-    let mut k: Vec<Vec<T>> = vec![vec![T::zero(); n]; 7];
-    system.rhs(t, &y, &mut k[0]);
-    stats.rhs_evals += 1;
-    let h_max = options.max_step.unwrap_or(t_end - t);
-    let mut h = options
-        .initial_step
-        .unwrap_or_else(|| initial_step(system, t, &y, &k[0], 5, &tol, &mut stats))
-        .min(h_max);
-    let (mut y1, mut tmp, mut err) = (vec![T::zero(); n], vec![T::zero(); n], vec![T::zero(); n]);
-    let zeros = vec![T::zero(); n];
-    let unread = n - system.quadratures();
-    let mut abs_quadratures = AbsQuadratures::new(system, &y, (&C, &B));
-    // Y_6 for the stiffness test, which reads the controlled components only
-    let mut y_stage6 = if stop_when_stiff.is_some() {
-        vec![T::zero(); tol.atol.len()]
-    } else {
-        Vec::new()
+    let controlled = Tolerances::new(system, options).atol.len();
+    let mut pair = Dopri5 {
+        tmp: vec![T::zero(); n],
+        err: vec![T::zero(); n],
+        zeros: vec![T::zero(); n],
+        unread: n - system.quadratures(),
+        fac_old: 1e-4,
+        stiffness: stop_when_stiff.map(|min_tests| StiffnessTest {
+            min_tests,
+            y_stage6: vec![T::zero(); controlled],
+            h_rho_mean: 0.0,
+            tests: 0,
+            stiff: false,
+        }),
     };
-    let (mut h_rho_mean, mut tests) = (0.0_f64, 0usize);
-    let mut stiff = false;
-    let mut fac_old = 1e-4_f64;
-    let mut next_out = 1;
-    let mut last_rejected = false;
+    explicit_rk::integrate(system, &mut pair, y0, t_out, options, out)
+}
 
-    let mut watch = StiffnessWatch::new(t);
-    while next_out < t_out.len() {
-        check_step(&stats, options, t, h)?;
-        // Auto's DOPRI5 phase hands a stiff stretch over to SDIRK4 instead
-        if stop_when_stiff.is_none() {
-            watch.check(&stats, options, t, t_end)?;
-        }
-        let last = t + h >= t_end;
-        if last {
-            h = t_end - t;
-        }
+/// DOPRI5's scratch and the state of its step-size and stiffness control.
+struct Dopri5<T> {
+    tmp: Vec<T>,
+    err: Vec<T>,
+    zeros: Vec<T>,
+    /// The components before the quadratures (the intermediate stages need only these).
+    unread: usize,
+    /// The previous accepted step's error, for the PI controller.
+    fac_old: f64,
+    stiffness: Option<StiffnessTest<T>>,
+}
+
+/// The running stiffness test (see [`STIFF_H_RHO`]).
+struct StiffnessTest<T> {
+    min_tests: usize,
+    /// Y_6, which the test compares with y_{n+1}; the controlled components only.
+    y_stage6: Vec<T>,
+    h_rho_mean: f64,
+    tests: usize,
+    stiff: bool,
+}
+
+/// The PI controller's error exponent, 1/5 − 3β/4 (Hairer's DOPRI5).
+const EXPONENT: f64 = 0.2 - BETA * 0.75;
+
+impl<T: Scalar> EmbeddedPair<T> for Dopri5<T> {
+    const STAGES: usize = 7;
+    const FSAL: usize = 6;
+    const ORDER: i32 = 5;
+    const NODES: &'static [f64] = &C;
+    const WEIGHTS: &'static [f64] = &B;
+
+    fn attempt(
+        &mut self,
+        system: &impl OdeSystem<T>,
+        t: f64,
+        h: f64,
+        tol: &Tolerances,
+        (y, y1): (&[T], &mut [T]),
+        k: &mut [Vec<T>],
+        stats: &mut Stats,
+    ) -> f64 {
+        let m = tol.atol.len();
         for s in 1..7 {
             let (done, rest) = k.split_at_mut(s);
             // the quadratures of the intermediate stages are never read
-            let len = if s == 6 { n } else { unread };
-            combine(&mut tmp[..len], &y, done, &A[s][..s], h);
+            let len = if s == 6 { y.len() } else { self.unread };
+            combine(&mut self.tmp[..len], y, done, &A[s][..s], h);
             if s == 6 {
-                y1.copy_from_slice(&tmp);
-            } else if s == 5 && stop_when_stiff.is_some() {
-                y_stage6.copy_from_slice(&tmp[..tol.atol.len()]);
+                y1.copy_from_slice(&self.tmp);
+            } else if s == 5
+                && let Some(test) = &mut self.stiffness
+            {
+                test.y_stage6.copy_from_slice(&self.tmp[..m]);
             }
             if s < 6 && B[s] == 0.0 {
                 // stage 2: no weight in y_{n+1} or the dense output
-                system.rhs_without_quadratures(t + C[s] * h, &tmp, &mut rest[0]);
+                system.rhs_without_quadratures(t + C[s] * h, &self.tmp, &mut rest[0]);
             } else {
-                system.rhs(t + C[s] * h, &tmp, &mut rest[0]);
+                system.rhs(t + C[s] * h, &self.tmp, &mut rest[0]);
             }
         }
         stats.rhs_evals += 6;
-        let m = tol.atol.len();
-        combine(&mut err[..m], &zeros[..m], &k, &E, h);
-        let e = tol.norm(&err[..m], &y, &y1);
-        if !e.is_finite() {
-            stats.rejected_steps += 1;
-            h *= 0.1;
-            last_rejected = true;
-            continue;
-        }
-        let expo = 0.2 - BETA * 0.75;
-        let fac11 = e.max(1e-300).powf(expo);
-        if e <= 1.0 {
-            let fac = (fac11 / fac_old.powf(BETA) / SAFETY).clamp(0.2, 10.0);
-            fac_old = e.max(1e-4);
-            let t_new = if last { t_end } else { t + h };
-            check_state(system, t_new, &y1)?;
-            if let Some(abs) = &mut abs_quadratures {
-                abs.refine(system, h, &k[0], (&mut y1, &k[6]));
-            }
-            system.step_accepted(StepEnds {
-                t: (t, t_new),
-                y: (&y, &y1),
-                f: (&k[0], &k[6]),
-            });
-            if let Some(min_tests) = stop_when_stiff
-                && stats.steps % STIFF_EVERY == 0
-            {
-                let h_rho = h * tol.ratio(&k[6], &k[5], &y1, &y_stage6, &y);
-                h_rho_mean += (h_rho.min(4.0) - h_rho_mean) / 8.0;
-                tests += 1;
-                stiff = tests >= min_tests.max(STIFF_TESTS) && h_rho_mean > STIFF_H_RHO;
-            }
-            // dense output for every output time in (t, t_new]
-            while next_out < t_out.len() && t_out[next_out] <= t_new {
-                let to = t_out[next_out];
-                if to == t_new {
-                    out.push(&y1);
-                } else {
-                    let th = (to - t) / h;
-                    let th1 = 1.0 - th;
-                    for i in 0..n {
-                        let r2 = y1[i] - y[i];
-                        let r3 = k[0][i] * h - r2;
-                        let r4 = r2 - k[6][i] * h - r3;
-                        let r5 =
-                            (1..7).fold(k[0][i] * (h * D[0]), |acc, s| acc + k[s][i] * (h * D[s]));
-                        tmp[i] = y[i] + (r2 + (r3 + (r4 + r5 * th1) * th) * th1) * th;
-                    }
-                    out.push(&tmp);
-                }
-                next_out += 1;
-            }
-            y.copy_from_slice(&y1);
-            k.swap(0, 6); // FSAL
-            t = t_new;
-            stats.steps += 1;
-            let mut h_new = (h / fac).min(h_max);
-            if last_rejected {
-                h_new = h_new.min(h);
-            }
-            last_rejected = false;
-            h = h_new;
-            if stiff && next_out < t_out.len() {
-                let handover = Handover { t, y, h, next_out };
-                return Ok((stats, Some(handover)));
-            }
-        } else {
-            stats.rejected_steps += 1;
-            h /= (fac11 / SAFETY).min(5.0);
-            last_rejected = true;
-        }
+        combine(&mut self.err[..m], &self.zeros[..m], k, &E, h);
+        tol.norm(&self.err[..m], y, y1)
     }
-    Ok((stats, None))
+
+    fn rejected(&self, h: f64, err: f64) -> f64 {
+        let fac11 = err.max(1e-300).powf(EXPONENT);
+        h / (fac11 / SAFETY).min(5.0)
+    }
+
+    fn accepted(&mut self, h: f64, err: f64) -> f64 {
+        let fac11 = err.max(1e-300).powf(EXPONENT);
+        let fac = (fac11 / self.fac_old.powf(BETA) / SAFETY).clamp(0.2, 10.0);
+        self.fac_old = err.max(1e-4);
+        h / fac
+    }
+
+    fn hands_over_when_stiff(&self) -> bool {
+        self.stiffness.is_some()
+    }
+
+    fn stiff(
+        &mut self,
+        steps: usize,
+        h: f64,
+        tol: &Tolerances,
+        (y, y1): (&[T], &[T]),
+        k: &[Vec<T>],
+    ) -> bool {
+        let Some(test) = &mut self.stiffness else {
+            return false;
+        };
+        if steps.is_multiple_of(STIFF_EVERY) {
+            let h_rho = h * tol.ratio(&k[6], &k[5], y1, &test.y_stage6, y);
+            test.h_rho_mean += (h_rho.min(4.0) - test.h_rho_mean) / 8.0;
+            test.tests += 1;
+            test.stiff =
+                test.tests >= test.min_tests.max(STIFF_TESTS) && test.h_rho_mean > STIFF_H_RHO;
+        }
+        test.stiff
+    }
+
+    #[inline]
+    fn dense_tail(&self, i: usize, _th: f64, h: f64, k: &[Vec<T>]) -> T {
+        (1..7).fold(k[0][i] * (h * D[0]), |acc, s| acc + k[s][i] * (h * D[s]))
+    }
 }

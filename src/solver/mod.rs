@@ -57,6 +57,7 @@
 pub(crate) mod abs_quadrature;
 pub(crate) mod dop853;
 pub(crate) mod dopri5;
+mod explicit_rk;
 mod model_system;
 mod rk4;
 pub(crate) mod sdirk4;
