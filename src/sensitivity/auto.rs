@@ -27,7 +27,7 @@ use crate::error::SolveError;
 use crate::model::{Model, N_STATES};
 use crate::solver::abs_quadrature::step_correction;
 use crate::solver::sdirk4::{
-    B, C, GAMMA, StageExtension, error_sum, hermite, integrate_with, stage_base,
+    B, C, GAMMA, StageExtension, StaggeredEnds, error_sum, integrate_with, stage_base,
 };
 use crate::solver::{
     Handover, ImplicitPhase, Method, NewtonSolve, OdeSystem, Output, Solution, SolveOptions, Stats,
@@ -161,11 +161,9 @@ struct Tail<'s, 'a> {
     k: usize,
     /// The sensitivities' tolerances (state-major 6×K), if they steer the step size.
     tol: Option<Tolerances>,
-    /// S_n, its derivative, q_n, and q_{n+1} of the step being tried.
-    sens: Vec<f64>,
-    dsens: Vec<f64>,
-    q: Vec<f64>,
-    q_next: Vec<f64>,
+    /// S_n and Ṡ_n (state-major 6×K), q_n and q_{n+1} of the step being tried, and
+    /// [S, q] at every output time, in order.
+    ends: StaggeredEnds,
     /// Stage derivatives K_i, and the last stage value Σ_5 = S_{n+1}.
     stage_k: [Vec<f64>; 5],
     last: Vec<f64>,
@@ -177,8 +175,6 @@ struct Tail<'s, 'a> {
     rates: Vec<f64>,
     /// Signed index integrands at the step's ends and their rates.
     integrands: [Vec<f64>; 4],
-    /// [S, q] at every output time, in order.
-    out: Vec<f64>,
 }
 
 impl<'s, 'a> Tail<'s, 'a> {
@@ -191,10 +187,11 @@ impl<'s, 'a> Tail<'s, 'a> {
             system,
             k,
             tol,
-            sens: y[N_STATES..N_STATES + m].to_vec(),
-            dsens: daug[N_STATES..N_STATES + m].to_vec(),
-            q: y[N_STATES + m..].to_vec(),
-            q_next: y[N_STATES + m..].to_vec(),
+            ends: StaggeredEnds::new(
+                y[N_STATES..N_STATES + m].to_vec(),
+                daug[N_STATES..N_STATES + m].to_vec(),
+                y[N_STATES + m..].to_vec(),
+            ),
             stage_k: std::array::from_fn(|_| vec![0.0; m]),
             last: vec![0.0; m],
             s: vec![0.0; m],
@@ -203,18 +200,17 @@ impl<'s, 'a> Tail<'s, 'a> {
             daug,
             rates: vec![0.0; n - N_STATES - m],
             integrands: std::array::from_fn(|_| vec![0.0; n - N_STATES - m]),
-            out: Vec::new(),
         }
     }
 
     fn m(&self) -> usize {
-        self.sens.len()
+        self.ends.start.len()
     }
 }
 
 impl<'m> StageExtension<StateNewton<'m>> for Tail<'_, '_> {
     fn begin_step(&mut self) {
-        self.q_next.copy_from_slice(&self.q);
+        self.ends.q_next.copy_from_slice(&self.ends.q);
     }
 
     fn stage(
@@ -227,7 +223,7 @@ impl<'m> StageExtension<StateNewton<'m>> for Tail<'_, '_> {
         stats: &mut Stats,
     ) -> bool {
         let (hg, m, k) = (h * GAMMA, self.m(), self.k);
-        stage_base(&mut self.s, &self.sens, &self.stage_k, i, h);
+        stage_base(&mut self.s, &self.ends.start, &self.stage_k, i, h);
         // F(Y_i): the directional derivative at σ = 0
         self.aug[..N_STATES].copy_from_slice(y_stage);
         self.aug[N_STATES..N_STATES + m].fill(0.0);
@@ -255,7 +251,7 @@ impl<'m> StageExtension<StateNewton<'m>> for Tail<'_, '_> {
             self.last.copy_from_slice(sigma);
         }
         self.system.index_rates(&self.aug, &mut self.rates);
-        for (qn, r) in self.q_next.iter_mut().zip(&self.rates) {
+        for (qn, r) in self.ends.q_next.iter_mut().zip(&self.rates) {
             *qn += h * B[i] * r;
         }
         true
@@ -268,14 +264,14 @@ impl<'m> StageExtension<StateNewton<'m>> for Tail<'_, '_> {
         error_sum(&mut self.scratch, &self.stage_k, h);
         apply_rows(&newton.inverse, &self.scratch, &mut self.s, self.k);
         stats.lu_solves += 1;
-        tol.norm(&self.s, &self.sens, &self.last)
+        tol.norm(&self.s, &self.ends.start, &self.last)
     }
 
     fn accept(&mut self, h: f64) {
         // the increments of the quadratures whose λ_{1,j} changes sign over the step
         let [g0, g1, d0, d1] = &mut self.integrands;
         let system = self.system;
-        system.signed_index_rates(&self.sens, g0);
+        system.signed_index_rates(&self.ends.start, g0);
         system.signed_index_rates(&self.last, g1);
         // the rates, all at once on the first sign change (the padded sums are cheaper
         // than one plain sum per entry)
@@ -283,37 +279,21 @@ impl<'m> StageExtension<StateNewton<'m>> for Tail<'_, '_> {
         for j in 0..g0.len() {
             let rates = || {
                 if !have_rates {
-                    system.signed_index_rates(&self.dsens, d0);
+                    system.signed_index_rates(&self.ends.rate, d0);
                     system.signed_index_rates(&self.stage_k[4], d1);
                     have_rates = true;
                 }
                 (d0[j], d1[j])
             };
             if let Some(c) = step_correction(h, (g0[j], g1[j]), rates, (&C, &B)) {
-                self.q_next[j] += c;
+                self.ends.q_next[j] += c;
             }
         }
-        self.sens.copy_from_slice(&self.last);
-        self.dsens.copy_from_slice(&self.stage_k[4]);
-        self.q.copy_from_slice(&self.q_next);
+        self.ends.accept((&self.last, &self.stage_k[4]));
     }
 
     fn output(&mut self, theta: f64, h: f64) {
-        if theta == 1.0 {
-            self.out.extend_from_slice(&self.last);
-            self.out.extend_from_slice(&self.q_next);
-            return;
-        }
-        let w = hermite(theta);
-        for q in 0..self.m() {
-            let v = self.sens[q]
-                + w[2] * (self.last[q] - self.sens[q])
-                + h * (w[1] * self.dsens[q] + w[3] * self.stage_k[4][q]);
-            self.out.push(v);
-        }
-        for (q, qn) in self.q.iter().zip(&self.q_next) {
-            self.out.push(q + theta * (qn - q));
-        }
+        self.ends.output(theta, h, (&self.last, &self.stage_k[4]));
     }
 }
 
@@ -360,14 +340,14 @@ impl ImplicitPhase for StaggeredPhase<'_, '_> {
             Some(stop_below),
         )?;
         let rest = system.dim() - N_STATES;
-        for (x, r) in states.y.chunks(N_STATES).zip(tail.out.chunks(rest)) {
+        for (x, r) in states.y.chunks(N_STATES).zip(tail.ends.out.chunks(rest)) {
             out.push(x);
             out.push(r);
         }
         let back = back.map(|b| {
             let mut y = b.y;
-            y.extend_from_slice(&tail.sens);
-            y.extend_from_slice(&tail.q);
+            y.extend_from_slice(&tail.ends.start);
+            y.extend_from_slice(&tail.ends.q);
             Handover { y, ..b }
         });
         Ok((stats, back))

@@ -17,7 +17,7 @@ use crate::model::{Model, N_STATES};
 use crate::params::ParamId;
 use crate::solver::abs_quadrature::step_correction;
 use crate::solver::sdirk4::{
-    B, C, GAMMA, StageExtension, error_sum, hermite, integrate_with, stage_base,
+    B, C, GAMMA, StageExtension, StaggeredEnds, error_sum, integrate_with, stage_base,
 };
 use crate::solver::{Output, SparseNewton, Stats, check_inputs};
 
@@ -32,18 +32,14 @@ struct Staggered {
     atol: Vec<f64>,
     kappa: f64,
     controlled: bool,
-    /// Λ_n, column-major 6×P, its derivative Λ̇_n, and the index quadratures q_n.
-    lambda: Vec<f64>,
-    dlambda: Vec<f64>,
-    q: Vec<f64>,
-    /// q_{n+1} of the step being accepted.
-    q_next: Vec<f64>,
+    /// Λ_n (column-major 6×P) and Λ̇_n, the index quadratures q_n and q_{n+1}, and the
+    /// outputs.
+    ends: StaggeredEnds,
     /// Stage derivatives K_i and stage values Λ_i.
     k: Vec<Vec<f64>>,
     stage: Vec<Vec<f64>>,
     s: Vec<f64>,
     r: Vec<f64>,
-    out: Vec<f64>,
 }
 
 impl Staggered {
@@ -80,7 +76,7 @@ impl<'m> StageExtension<SparseNewton<'m, Model>> for Staggered {
         stats: &mut Stats,
     ) -> bool {
         let hg = h * GAMMA;
-        stage_base(&mut self.s, &self.lambda, &self.k, i, h);
+        stage_base(&mut self.s, &self.ends.start, &self.k, i, h);
         self.jac.evaluate(&y_stage[..N_STATES]);
         stats.jacobian_evals += 1;
         stats.rhs_evals += 1;
@@ -120,7 +116,7 @@ impl<'m> StageExtension<SparseNewton<'m, Model>> for Staggered {
                 let quad: f64 = (0..5)
                     .map(|s| B[s] * self.stage[s][j * N_STATES].abs())
                     .sum();
-                self.q_next[j] = self.q[j] + h * quad * self.delta[j];
+                self.ends.q_next[j] = self.ends.q[j] + h * quad * self.delta[j];
             }
         }
         converged
@@ -140,35 +136,17 @@ impl<'m> StageExtension<SparseNewton<'m, Model>> for Staggered {
         // the increments of the quadratures whose λ_{1,j} changes sign over the step
         for j in 0..self.p {
             let r = j * N_STATES;
-            let ends = (self.lambda[r], self.stage[4][r]);
-            let rates = || (self.dlambda[r], self.k[4][r]);
+            let ends = (self.ends.start[r], self.stage[4][r]);
+            let rates = || (self.ends.rate[r], self.k[4][r]);
             if let Some(c) = step_correction(h, ends, rates, (&C, &B)) {
-                self.q_next[j] += c * self.delta[j];
+                self.ends.q_next[j] += c * self.delta[j];
             }
         }
-        self.q.copy_from_slice(&self.q_next);
-        self.lambda.copy_from_slice(&self.stage[4]);
-        self.dlambda.copy_from_slice(&self.k[4]);
+        self.ends.accept((&self.stage[4], &self.k[4]));
     }
 
     fn output(&mut self, theta: f64, h: f64) {
-        if theta == 1.0 {
-            self.out.extend_from_slice(&self.stage[4]);
-            self.out.extend_from_slice(&self.q_next);
-            return;
-        }
-        let w = hermite(theta);
-        for q in 0..self.lambda.len() {
-            let v = self.lambda[q]
-                + w[2] * (self.stage[4][q] - self.lambda[q])
-                + h * (w[1] * self.dlambda[q] + w[3] * self.k[4][q]);
-            self.out.push(v);
-        }
-        // q is monotone: linear between steps
-        for j in 0..self.p {
-            self.out
-                .push(self.q[j] + theta * (self.q_next[j] - self.q[j]));
-        }
+        self.ends.output(theta, h, (&self.stage[4], &self.k[4]));
     }
 }
 
@@ -191,8 +169,13 @@ pub(super) fn solve(
     )?;
     let rtol = options.solve.rtol;
     let scale = augmented_scale(model, params);
+    // t = 0: λ = 0, q = 0, and λ̇(0) = ∂f/∂α at x(0) for the first interpolant
+    let mut jac = ModelJacobians::new(model, params, Seeding::Coloured);
+    jac.evaluate(&model.initial_state());
+    let mut rate = vec![0.0; m];
+    jac.sensitivity_rhs(&vec![0.0; m], &mut rate);
     let mut ext = Staggered {
-        jac: ModelJacobians::new(model, params, Seeding::Coloured),
+        jac,
         p,
         delta: delta.to_vec(),
         rtol,
@@ -202,20 +185,14 @@ pub(super) fn solve(
             .collect(),
         kappa: (10.0 * f64::EPSILON / rtol).max(0.03_f64.min(rtol.sqrt())),
         controlled: options.error_control == ErrorControl::Full,
-        lambda: vec![0.0; m],
-        dlambda: vec![0.0; m],
-        q: vec![0.0; p],
-        q_next: vec![0.0; p],
+        ends: StaggeredEnds::new(vec![0.0; m], rate, vec![0.0; p]),
         k: vec![vec![0.0; m]; 5],
         stage: vec![vec![0.0; m]; 5],
         s: vec![0.0; m],
         r: vec![0.0; m],
-        out: Vec::with_capacity((m + p) * t_out.len()),
     };
-    // t = 0: λ = 0, q = 0, and λ̇(0) = ∂f/∂α at x(0) for the first interpolant
-    ext.out.extend(std::iter::repeat_n(0.0, m + p));
-    ext.jac.evaluate(&model.initial_state());
-    ext.jac.sensitivity_rhs(&vec![0.0; m], &mut ext.dlambda);
+    ext.ends.out.reserve((m + p) * t_out.len());
+    ext.ends.out.extend(std::iter::repeat_n(0.0, m + p));
     let mut out = Output::new(N_STATES, t_out.len());
     out.push(&model.initial_state());
     let stats = integrate_with(
@@ -234,7 +211,7 @@ pub(super) fn solve(
     let mut y = Vec::with_capacity(n * t_out.len());
     for k in 0..t_out.len() {
         y.extend_from_slice(&out.y[k * N_STATES..(k + 1) * N_STATES]);
-        y.extend_from_slice(&ext.out[k * (m + p)..(k + 1) * (m + p)]);
+        y.extend_from_slice(&ext.ends.out[k * (m + p)..(k + 1) * (m + p)]);
     }
     Ok(unpack(&y, n, p, t_out.len(), stats))
 }

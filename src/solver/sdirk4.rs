@@ -92,6 +92,72 @@ pub(crate) fn hermite(th: f64) -> [f64; 4] {
     ]
 }
 
+/// u(θ) = y_n + w₂ (y_{n+1} − y_n) + h (w₁ f_n + w₃ f_{n+1}) into `dst`: the cubic
+/// Hermite interpolant between the step's ends ([`hermite`]'s weights at θ).
+pub(crate) fn hermite_into(
+    dst: &mut [f64],
+    th: f64,
+    h: f64,
+    (y0, f0): (&[f64], &[f64]),
+    (y1, f1): (&[f64], &[f64]),
+) {
+    let w = hermite(th);
+    for q in 0..dst.len() {
+        dst[q] = y0[q] + w[2] * (y1[q] - y0[q]) + h * (w[1] * f0[q] + w[3] * f1[q]);
+    }
+}
+
+/// The staggered unknowns of a [`StageExtension`] at the start of the step being tried
+/// (S_n, Ṡ_n and the index quadratures q_n), the quadratures q_{n+1} it accumulates, and
+/// the outputs [S, q] written so far. The extension keeps S_{n+1} and Ṡ_{n+1} (its last
+/// stage value and derivative, SDIRK4 being stiffly accurate) and hands them in.
+pub(crate) struct StaggeredEnds {
+    pub(crate) start: Vec<f64>,
+    pub(crate) rate: Vec<f64>,
+    pub(crate) q: Vec<f64>,
+    pub(crate) q_next: Vec<f64>,
+    pub(crate) out: Vec<f64>,
+}
+
+impl StaggeredEnds {
+    /// Starts at S_n = `start` with rate Ṡ_n = `rate` and quadratures q_n = `q`, no outputs
+    /// written yet.
+    pub(crate) fn new(start: Vec<f64>, rate: Vec<f64>, q: Vec<f64>) -> Self {
+        Self {
+            start,
+            rate,
+            q_next: q.clone(),
+            q,
+            out: Vec::new(),
+        }
+    }
+
+    /// Writes [S, q] at t_n + θh (θ ∈ (0, 1]), with `end` = (S_{n+1}, Ṡ_{n+1}): S cubic
+    /// Hermite, the monotone quadratures linear.
+    pub(crate) fn output(&mut self, theta: f64, h: f64, end: (&[f64], &[f64])) {
+        if theta == 1.0 {
+            self.out.extend_from_slice(end.0);
+            self.out.extend_from_slice(&self.q_next);
+            return;
+        }
+        let at = self.out.len();
+        self.out.resize(at + self.start.len(), 0.0);
+        let start = (&self.start[..], &self.rate[..]);
+        hermite_into(&mut self.out[at..], theta, h, start, end);
+        for (q, qn) in self.q.iter().zip(&self.q_next) {
+            self.out.push(q + theta * (qn - q));
+        }
+    }
+
+    /// The step was accepted: its end, `end` = (S_{n+1}, Ṡ_{n+1}) and q_{n+1}, is the next
+    /// one's start.
+    pub(crate) fn accept(&mut self, (s, rate): (&[f64], &[f64])) {
+        self.start.copy_from_slice(s);
+        self.rate.copy_from_slice(rate);
+        self.q.copy_from_slice(&self.q_next);
+    }
+}
+
 impl<N> StageExtension<N> for () {
     fn stage(&mut self, _: usize, _: f64, _: f64, _: &[f64], _: &mut N, _: &mut Stats) -> bool {
         true
@@ -279,11 +345,7 @@ pub(crate) fn integrate_with<N: NewtonSolve>(
                     ext.output(1.0, h);
                 } else {
                     let th = (to - t) / h;
-                    let w = hermite(th);
-                    for q in 0..n {
-                        delta[q] =
-                            y[q] + w[2] * (yi[q] - y[q]) + h * (w[1] * f0[q] + w[3] * k[4][q]);
-                    }
+                    hermite_into(&mut delta, th, h, (&y, &f0), (&yi, &k[4]));
                     out.push(&delta);
                     ext.output(th, h);
                 }
