@@ -22,6 +22,8 @@
 //! weights b on the stage values. Outputs between steps are cubic Hermite (state and
 //! sensitivities) and linear (the monotone quadratures).
 
+use nalgebra::{Const, Dyn, MatrixViewMut, SMatrix, U1};
+
 use super::forward::ForwardSystem;
 use crate::error::SolveError;
 use crate::model::{Model, N_STATES};
@@ -45,50 +47,16 @@ fn newton_matrix(jacobian: &Matrix6, h_gamma: f64) -> Matrix6 {
 }
 
 /// Solves M X = B in place for B state-major 6×K (row r of B, the K directions of x_r,
-/// contiguous), by Gaussian elimination with partial pivoting on [M | B]: every operation
-/// on B is on whole K-rows. `false` if M is singular or X is not finite.
-fn solve_rows(mut m: Matrix6, b: &mut [f64], k: usize) -> bool {
-    for c in 0..N_STATES {
-        let p = (c..N_STATES)
-            .max_by(|&i, &j| m[i][c].abs().total_cmp(&m[j][c].abs()))
-            .expect("non-empty range");
-        if !(m[p][c] != 0.0 && m[p][c].is_finite()) {
-            return false;
-        }
-        if p != c {
-            m.swap(p, c);
-            let (top, bottom) = b.split_at_mut(p * k);
-            top[c * k..(c + 1) * k].swap_with_slice(&mut bottom[..k]);
-        }
-        for r in c + 1..N_STATES {
-            let l = m[r][c] / m[c][c];
-            if l != 0.0 {
-                let pivot_row = m[c];
-                for (a, p) in m[r].iter_mut().zip(&pivot_row).skip(c + 1) {
-                    *a -= l * p;
-                }
-                let (top, bottom) = b.split_at_mut(r * k);
-                for (o, s) in bottom[..k].iter_mut().zip(&top[c * k..(c + 1) * k]) {
-                    *o -= l * s;
-                }
-            }
-        }
-    }
-    for c in (0..N_STATES).rev() {
-        let (top, bottom) = b.split_at_mut((c + 1) * k);
-        let row = &mut top[c * k..];
-        for (j, below) in bottom.chunks_exact(k).enumerate() {
-            let a = m[c][c + 1 + j];
-            if a != 0.0 {
-                for (o, s) in row.iter_mut().zip(below) {
-                    *o -= a * s;
-                }
-            }
-        }
-        let pivot = m[c][c];
-        row.iter_mut().for_each(|v| *v /= pivot);
-    }
-    b.iter().all(|v| v.is_finite())
+/// contiguous) with nalgebra's LU with partial pivoting, B seen as a 6×K view of row
+/// stride K. `false` if M is singular or X is not finite.
+fn solve_rows(m: Matrix6, b: &mut [f64], k: usize) -> bool {
+    let lu = SMatrix::<f64, N_STATES, N_STATES>::from_fn(|r, c| m[r][c]).lu();
+    let solved = {
+        let (rows, cols) = (Const::<N_STATES>, Dyn(k));
+        let mut x = MatrixViewMut::from_slice_with_strides_generic(b, rows, cols, Dyn(k), U1);
+        lu.solve_mut(&mut x)
+    };
+    solved && b.iter().all(|v| v.is_finite())
 }
 
 /// `dst = m · src` for state-major 6×K blocks.
