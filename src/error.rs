@@ -118,6 +118,91 @@ impl ParamError {
     }
 }
 
+/// A review file (tolerances, requirements, Monte Carlo settings) that hhra refuses.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum ReviewError {
+    /// The file is not valid TOML.
+    #[error("{}invalid TOML: {message}", At(*line))]
+    Syntax {
+        /// The parser's message.
+        message: String,
+        /// Line of the error.
+        line: Option<usize>,
+    },
+    /// A key or section hhra does not know.
+    #[error("{}unknown key `{key}` in {section}{}", At(*line), did_you_mean(suggestion))]
+    UnknownKey {
+        /// The key as written.
+        key: String,
+        /// Where it stands (`[tolerances]`, the top level, …).
+        section: String,
+        /// Line of the key.
+        line: Option<usize>,
+        /// The closest known key.
+        suggestion: Option<String>,
+    },
+    /// A value of the wrong TOML type.
+    #[error("{}`{key}` must be {expected}, found a {found}", At(*line))]
+    WrongType {
+        /// The key.
+        key: String,
+        /// What is allowed.
+        expected: &'static str,
+        /// TOML type found.
+        found: &'static str,
+        /// Line of the key.
+        line: Option<usize>,
+    },
+    /// A required key is missing.
+    #[error("{}`{key}` is missing: {what}", At(*line))]
+    Missing {
+        /// The key.
+        key: String,
+        /// What it should hold.
+        what: &'static str,
+        /// Line of the table that lacks it.
+        line: Option<usize>,
+    },
+    /// A value outside its allowed range.
+    #[error("{}`{key}` = {value} is out of range: allowed {allowed}", At(*line))]
+    OutOfRange {
+        /// The key.
+        key: String,
+        /// The value as written.
+        value: String,
+        /// The allowed range.
+        allowed: String,
+        /// Line of the key.
+        line: Option<usize>,
+    },
+    /// A tolerance whose band reaches a non-physical value.
+    #[error("{}the tolerance of `{key}` reaches {} at its band's edge, which is not physical: {reason}", At(*line), Num(*edge))]
+    NonPhysicalEdge {
+        /// The parameter (or the pair of parameters) the band is of.
+        key: String,
+        /// The value at the edge, in the parameter file's unit.
+        edge: f64,
+        /// The rule it breaks.
+        reason: String,
+        /// Line of the tolerance.
+        line: Option<usize>,
+    },
+}
+
+impl ReviewError {
+    /// The file line the error is about, if known.
+    pub fn line(&self) -> Option<usize> {
+        match self {
+            ReviewError::Syntax { line, .. }
+            | ReviewError::UnknownKey { line, .. }
+            | ReviewError::WrongType { line, .. }
+            | ReviewError::Missing { line, .. }
+            | ReviewError::OutOfRange { line, .. }
+            | ReviewError::NonPhysicalEdge { line, .. } => *line,
+        }
+    }
+}
+
 /// An operating condition that cannot be simulated.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum ConditionError {
@@ -243,6 +328,15 @@ pub enum Error {
         /// Why.
         #[source]
         source: ParamError,
+    },
+    /// A review file was refused.
+    #[error("{}: {source}", path.display())]
+    ReviewFile {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: ReviewError,
     },
     /// A parameter value was refused.
     #[error(transparent)]

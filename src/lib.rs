@@ -64,6 +64,7 @@ pub mod paper;
 pub mod params;
 #[cfg(feature = "plot")]
 pub mod plot;
+pub mod review;
 pub mod scalar;
 pub mod sensitivity;
 pub mod solver;

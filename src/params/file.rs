@@ -149,11 +149,28 @@ fn suggest(name: &str) -> Option<String> {
         .iter()
         .map(|p| p.key)
         .chain(AUX.iter().map(|a| a.key));
+    closest_key(name, keys)
+}
+
+/// The key of `keys` closest to `name` (case-insensitive): at most two edits away, or one
+/// that `name` (three letters or more) begins (`rise_time` for `rise_time_ms`).
+pub(crate) fn closest_key<'a>(name: &str, keys: impl Iterator<Item = &'a str>) -> Option<String> {
     let lower = name.to_lowercase();
-    keys.map(|k| (edit_distance(&lower, &k.to_lowercase()), k))
-        .filter(|(d, _)| *d <= 2)
-        .min()
-        .map(|(_, k)| k.to_string())
+    keys.map(|k| {
+        let key = k.to_lowercase();
+        let prefix = lower.chars().count() >= 3 && key.starts_with(&lower);
+        (
+            if prefix {
+                0
+            } else {
+                edit_distance(&lower, &key)
+            },
+            k,
+        )
+    })
+    .filter(|(d, _)| *d <= 2)
+    .min()
+    .map(|(_, k)| k.to_string())
 }
 
 fn edit_distance(a: &str, b: &str) -> usize {

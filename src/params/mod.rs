@@ -16,6 +16,7 @@
 //! ```
 
 mod file;
+pub(crate) use file::closest_key;
 mod table;
 
 pub use table::{AUX, AuxId, AuxInfo, Group, PARAMS, ParamId, ParamInfo};
@@ -66,6 +67,12 @@ impl Params {
         next.validate()?;
         *self = next;
         Ok(())
+    }
+
+    /// Sets a parameter without validation (crate-internal: band edges and samples are
+    /// validated by their callers).
+    pub(crate) fn set_unchecked(&mut self, id: ParamId, value: f64) {
+        self.alpha[id.index()] = value;
     }
 
     /// Sets an auxiliary parameter and re-validates; on error nothing changes.

@@ -1,0 +1,601 @@
+//! Review files: the tolerances of a design's parameters, the requirements on its step
+//! metrics and the Monte Carlo settings, in TOML (`data/reviews/paper.toml` is the example).
+//!
+//! ```toml
+//! [tolerances]            # half-width of each parameter's band; keys of data/params/paper.toml
+//! S1 = "0.2%"             # relative to the nominal value; uniform by default
+//! d1 = 0.0003             # absolute, in the parameter file's unit
+//! beta_e = { tol = "20%", dist = "normal" }   # normal: the half-width is `sigmas` σ (default 3)
+//!
+//! [requirements]          # limits on the step metrics, for every condition
+//! rise_time_ms = { max = 125 }
+//!
+//! [requirements.condition-9]            # per-condition overrides
+//! rise_time_ms = { max = 130 }
+//!
+//! [monte-carlo]
+//! samples = 10000
+//! seed = 1
+//! ```
+//!
+//! Every refusal is a [`ReviewError`] naming the key, the value and the line.
+
+use std::path::Path;
+
+use super::metric::Metric;
+use crate::error::{Error, ReviewError};
+use crate::params::{N_PARAMS, ParamId, Params, closest_key};
+
+/// How a parameter is distributed within its band.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Distribution {
+    /// Uniform on [α − w, α + w]: σ = w/√3.
+    Uniform,
+    /// Normal with the half-width w at `sigmas` standard deviations: σ = w/sigmas.
+    Normal {
+        /// How many σ the half-width is (3 by default).
+        sigmas: f64,
+    },
+}
+
+/// One parameter's tolerance: a band of half-width `half_width` about the nominal value.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Tolerance {
+    /// Half-width of the band, in the parameter file's unit (degrees for angles).
+    pub half_width: f64,
+    /// The half-width as the file wrote it (`"0.2%"`, `0.0003`).
+    pub written: String,
+    /// The distribution.
+    pub dist: Distribution,
+}
+
+impl Tolerance {
+    /// The standard deviation, in the parameter file's unit.
+    pub fn sigma(&self) -> f64 {
+        match self.dist {
+            Distribution::Uniform => self.half_width / 3f64.sqrt(),
+            Distribution::Normal { sigmas } => self.half_width / sigmas,
+        }
+    }
+}
+
+/// A limit on one metric: a minimum, a maximum or both.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Limit {
+    /// Lowest acceptable value, in the metric's unit.
+    pub min: Option<f64>,
+    /// Highest acceptable value, in the metric's unit.
+    pub max: Option<f64>,
+}
+
+impl Limit {
+    /// Whether `value` meets the limit (NaN never does).
+    pub fn accepts(&self, value: f64) -> bool {
+        !value.is_nan()
+            && self.min.is_none_or(|lo| value >= lo)
+            && self.max.is_none_or(|hi| value <= hi)
+    }
+
+    /// Whether the limit constrains anything.
+    pub fn is_set(&self) -> bool {
+        self.min.is_some() || self.max.is_some()
+    }
+}
+
+/// Monte Carlo settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MonteCarlo {
+    /// Samples per condition.
+    pub samples: usize,
+    /// Seed: a sample's draw depends on it and the sample's index only.
+    pub seed: u64,
+}
+
+impl Default for MonteCarlo {
+    fn default() -> Self {
+        Self {
+            samples: 10_000,
+            seed: 1,
+        }
+    }
+}
+
+/// Most Monte Carlo samples a review may ask for per condition.
+pub const MAX_SAMPLES: usize = 10_000_000;
+
+/// A parsed review file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Review {
+    /// The tolerance of each parameter (by [`ParamId::index`]); `None` holds it nominal.
+    pub tolerances: [Option<Tolerance>; N_PARAMS],
+    /// Limits for every condition, by [`Metric::index`].
+    pub requirements: [Limit; Metric::COUNT],
+    /// Per-condition overrides (condition number 1-9, metric, limit), in file order.
+    pub overrides: Vec<(usize, Metric, Limit)>,
+    /// Monte Carlo settings.
+    pub monte_carlo: MonteCarlo,
+}
+
+impl Review {
+    /// The limit on `metric` at Table 2's condition `condition` (an override if any).
+    pub fn limit(&self, condition: usize, metric: Metric) -> Limit {
+        self.overrides
+            .iter()
+            .rev()
+            .find(|(c, m, _)| *c == condition && *m == metric)
+            .map_or(self.requirements[metric.index()], |(_, _, l)| *l)
+    }
+
+    /// The σ of every parameter in SI units (radians for angles), 0 where held.
+    pub fn sigma_si(&self) -> [f64; N_PARAMS] {
+        std::array::from_fn(|i| {
+            self.tolerances[i].as_ref().map_or(0.0, |t| {
+                let s = t.sigma();
+                if ParamId::ALL[i].info().degrees {
+                    s.to_radians()
+                } else {
+                    s
+                }
+            })
+        })
+    }
+
+    /// The parameters with a tolerance, in Table 1's order.
+    pub fn toleranced(&self) -> Vec<ParamId> {
+        ParamId::ALL
+            .into_iter()
+            .filter(|p| self.tolerances[p.index()].is_some())
+            .collect()
+    }
+
+    /// Reads a review file for the design `params`.
+    pub fn load(path: impl AsRef<Path>, params: &Params) -> Result<Self, Error> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_toml_str(&text, params).map_err(|source| Error::ReviewFile {
+            path: path.to_path_buf(),
+            source,
+        })
+    }
+
+    /// Parses a review file's text for the design `params` (relative tolerances are of its
+    /// values; every band's edges are checked against the physical ranges).
+    pub fn from_toml_str(text: &str, params: &Params) -> Result<Self, ReviewError> {
+        let root: toml::Table = toml::from_str(text).map_err(|e| ReviewError::Syntax {
+            message: e.message().trim().to_string(),
+            line: e.span().map(|s| line_at(text, s.start)),
+        })?;
+        let lines = Lines(text);
+        let mut review = Review {
+            tolerances: std::array::from_fn(|_| None),
+            requirements: [Limit::default(); Metric::COUNT],
+            overrides: Vec::new(),
+            monte_carlo: MonteCarlo::default(),
+        };
+        for (section, value) in &root {
+            let table = value.as_table().ok_or_else(|| ReviewError::WrongType {
+                key: section.clone(),
+                expected: "a table, e.g. [tolerances]",
+                found: value.type_str(),
+                line: lines.key(None, section),
+            })?;
+            match section.as_str() {
+                "tolerances" => parse_tolerances(table, params, &lines, &mut review)?,
+                "requirements" => parse_requirements(table, &lines, &mut review)?,
+                "monte-carlo" => review.monte_carlo = parse_monte_carlo(table, &lines)?,
+                other => {
+                    return Err(ReviewError::UnknownKey {
+                        key: other.to_string(),
+                        section: "the top level".into(),
+                        line: lines.key(None, other),
+                        suggestion: closest_key(other, SECTIONS.into_iter()),
+                    });
+                }
+            }
+        }
+        check_edges(&review, params, &lines)?;
+        Ok(review)
+    }
+}
+
+const SECTIONS: [&str; 3] = ["tolerances", "requirements", "monte-carlo"];
+
+fn line_at(text: &str, offset: usize) -> usize {
+    text[..offset.min(text.len())].matches('\n').count() + 1
+}
+
+/// Finds the line of a key in its section by reading the text (the TOML parser keeps no
+/// spans below the top level): the first `key =` line after the section's header.
+struct Lines<'a>(&'a str);
+
+impl Lines<'_> {
+    fn key(&self, section: Option<&str>, key: &str) -> Option<usize> {
+        let mut current: Option<String> = None;
+        for (i, raw) in self.0.lines().enumerate() {
+            let line = raw.trim();
+            if let Some(header) = line.strip_prefix('[') {
+                let name = header.split(']').next().unwrap_or("").trim();
+                if section.is_none() && name == key {
+                    return Some(i + 1);
+                }
+                current = Some(name.to_string());
+                continue;
+            }
+            let here = current.as_deref() == section;
+            let named = line
+                .strip_prefix(key)
+                .is_some_and(|rest| rest.trim_start().starts_with('='));
+            if here && named {
+                return Some(i + 1);
+            }
+        }
+        section.and_then(|s| self.key(None, s))
+    }
+}
+
+fn number(value: &toml::Value) -> Option<f64> {
+    match value {
+        toml::Value::Float(f) => Some(*f),
+        toml::Value::Integer(i) => Some(*i as f64),
+        _ => None,
+    }
+}
+
+fn parse_tolerances(
+    table: &toml::Table,
+    params: &Params,
+    lines: &Lines,
+    review: &mut Review,
+) -> Result<(), ReviewError> {
+    let section = Some("tolerances");
+    for (key, value) in table {
+        let line = lines.key(section, key);
+        let id = ParamId::from_key(key).ok_or_else(|| ReviewError::UnknownKey {
+            key: key.clone(),
+            section: "[tolerances]".into(),
+            line,
+            suggestion: closest_key(key, ParamId::ALL.iter().map(|p| p.info().key)),
+        })?;
+        let (tol, dist) = match value {
+            toml::Value::Table(t) => {
+                for k in t.keys() {
+                    if !["tol", "dist", "sigmas"].contains(&k.as_str()) {
+                        return Err(ReviewError::UnknownKey {
+                            key: format!("{key}.{k}"),
+                            section: "[tolerances]".into(),
+                            line,
+                            suggestion: closest_key(k, ["tol", "dist", "sigmas"].into_iter())
+                                .map(|s| format!("{key}.{s}")),
+                        });
+                    }
+                }
+                let tol = t.get("tol").ok_or_else(|| ReviewError::Missing {
+                    key: format!("{key}.tol"),
+                    what: "the half-width, e.g. { tol = \"20%\", dist = \"normal\" }",
+                    line,
+                })?;
+                let dist = parse_distribution(key, t, line)?;
+                (tol, dist)
+            }
+            other => (other, Distribution::Uniform),
+        };
+        let nominal = params.get(id);
+        let (half_width, written) = parse_half_width(key, tol, nominal, line)?;
+        review.tolerances[id.index()] = Some(Tolerance {
+            half_width,
+            written,
+            dist,
+        });
+    }
+    Ok(())
+}
+
+fn parse_distribution(
+    key: &str,
+    t: &toml::Table,
+    line: Option<usize>,
+) -> Result<Distribution, ReviewError> {
+    let sigmas = match t.get("sigmas") {
+        None => 3.0,
+        Some(v) => {
+            let s = number(v).ok_or_else(|| ReviewError::WrongType {
+                key: format!("{key}.sigmas"),
+                expected: "a number",
+                found: v.type_str(),
+                line,
+            })?;
+            if !(s.is_finite() && s > 0.0 && s <= 10.0) {
+                return Err(ReviewError::OutOfRange {
+                    key: format!("{key}.sigmas"),
+                    value: s.to_string(),
+                    allowed: "(0, 10] standard deviations".into(),
+                    line,
+                });
+            }
+            s
+        }
+    };
+    match t.get("dist") {
+        Some(toml::Value::String(d)) if d == "uniform" => {
+            if t.contains_key("sigmas") {
+                return Err(ReviewError::OutOfRange {
+                    key: format!("{key}.sigmas"),
+                    value: sigmas.to_string(),
+                    allowed: "only with dist = \"normal\"".into(),
+                    line,
+                });
+            }
+            Ok(Distribution::Uniform)
+        }
+        None if !t.contains_key("sigmas") => Ok(Distribution::Uniform),
+        None => Err(ReviewError::OutOfRange {
+            key: format!("{key}.sigmas"),
+            value: sigmas.to_string(),
+            allowed: "only with dist = \"normal\" (the default is uniform)".into(),
+            line,
+        }),
+        Some(toml::Value::String(d)) if d == "normal" => Ok(Distribution::Normal { sigmas }),
+        Some(other) => Err(ReviewError::OutOfRange {
+            key: format!("{key}.dist"),
+            value: other.to_string(),
+            allowed: "\"uniform\" or \"normal\"".into(),
+            line,
+        }),
+    }
+}
+
+/// A half-width: `"x%"` of the nominal value, or a number in the file's unit.
+fn parse_half_width(
+    key: &str,
+    value: &toml::Value,
+    nominal: f64,
+    line: Option<usize>,
+) -> Result<(f64, String), ReviewError> {
+    let refuse = |written: String, allowed: &str| ReviewError::OutOfRange {
+        key: key.to_string(),
+        value: written,
+        allowed: allowed.to_string(),
+        line,
+    };
+    match value {
+        toml::Value::String(s) => {
+            let pct = s
+                .trim()
+                .strip_suffix('%')
+                .and_then(|p| p.trim().parse::<f64>().ok())
+                .ok_or_else(|| refuse(format!("\"{s}\""), "a percentage such as \"0.2%\""))?;
+            if !(pct.is_finite() && (0.0..100.0).contains(&pct)) {
+                return Err(refuse(
+                    format!("\"{s}\""),
+                    "[0%, 100%) of the nominal value",
+                ));
+            }
+            Ok((pct / 100.0 * nominal.abs(), s.trim().to_string()))
+        }
+        other => {
+            let w = number(other).ok_or_else(|| ReviewError::WrongType {
+                key: key.to_string(),
+                expected: "a number (absolute) or a string such as \"0.2%\"",
+                found: other.type_str(),
+                line,
+            })?;
+            if !(w.is_finite() && w >= 0.0) {
+                return Err(refuse(w.to_string(), "[0, ∞) in the parameter file's unit"));
+            }
+            Ok((w, w.to_string()))
+        }
+    }
+}
+
+fn parse_limit(
+    key: &str,
+    section: &str,
+    value: &toml::Value,
+    line: Option<usize>,
+) -> Result<Limit, ReviewError> {
+    let t = value.as_table().ok_or_else(|| ReviewError::WrongType {
+        key: key.to_string(),
+        expected: "a table such as { max = 125 }",
+        found: value.type_str(),
+        line,
+    })?;
+    let mut limit = Limit::default();
+    for (k, v) in t {
+        let x = number(v).ok_or_else(|| ReviewError::WrongType {
+            key: format!("{key}.{k}"),
+            expected: "a number",
+            found: v.type_str(),
+            line,
+        })?;
+        if !x.is_finite() {
+            return Err(ReviewError::OutOfRange {
+                key: format!("{key}.{k}"),
+                value: x.to_string(),
+                allowed: "a finite number".into(),
+                line,
+            });
+        }
+        match k.as_str() {
+            "min" => limit.min = Some(x),
+            "max" => limit.max = Some(x),
+            _ => {
+                return Err(ReviewError::UnknownKey {
+                    key: format!("{key}.{k}"),
+                    section: section.to_string(),
+                    line,
+                    suggestion: closest_key(k, ["min", "max"].into_iter())
+                        .map(|s| format!("{key}.{s}")),
+                });
+            }
+        }
+    }
+    if let (Some(lo), Some(hi)) = (limit.min, limit.max)
+        && lo > hi
+    {
+        return Err(ReviewError::OutOfRange {
+            key: format!("{key}.min"),
+            value: lo.to_string(),
+            allowed: format!("at most {key}.max = {hi}"),
+            line,
+        });
+    }
+    Ok(limit)
+}
+
+fn parse_requirements(
+    table: &toml::Table,
+    lines: &Lines,
+    review: &mut Review,
+) -> Result<(), ReviewError> {
+    for (key, value) in table {
+        if let Some(n) = key.strip_prefix("condition-") {
+            let header = format!("requirements.{key}");
+            let line = lines.key(None, &header);
+            let condition = n
+                .parse::<usize>()
+                .ok()
+                .filter(|c| (1..=9).contains(c))
+                .ok_or_else(|| ReviewError::OutOfRange {
+                    key: format!("[{header}]"),
+                    value: n.to_string(),
+                    allowed: "conditions 1 to 9 of Table 2".into(),
+                    line,
+                })?;
+            let inner = value.as_table().ok_or_else(|| ReviewError::WrongType {
+                key: header.clone(),
+                expected: "a table of limits",
+                found: value.type_str(),
+                line,
+            })?;
+            for (k, v) in inner {
+                let line = lines.key(Some(&header), k);
+                let metric = metric_key(k, &format!("[{header}]"), line)?;
+                let limit = parse_limit(k, &format!("[{header}]"), v, line)?;
+                review.overrides.push((condition, metric, limit));
+            }
+            continue;
+        }
+        let line = lines.key(Some("requirements"), key);
+        let metric = metric_key(key, "[requirements]", line)?;
+        review.requirements[metric.index()] = parse_limit(key, "[requirements]", value, line)?;
+    }
+    Ok(())
+}
+
+fn metric_key(key: &str, section: &str, line: Option<usize>) -> Result<Metric, ReviewError> {
+    Metric::from_key(key).ok_or_else(|| ReviewError::UnknownKey {
+        key: key.to_string(),
+        section: section.to_string(),
+        line,
+        suggestion: closest_key(key, Metric::ALL.iter().map(|m| m.key())),
+    })
+}
+
+fn parse_monte_carlo(table: &toml::Table, lines: &Lines) -> Result<MonteCarlo, ReviewError> {
+    let mut mc = MonteCarlo::default();
+    for (key, value) in table {
+        let line = lines.key(Some("monte-carlo"), key);
+        let toml::Value::Integer(i) = value else {
+            if !["samples", "seed"].contains(&key.as_str()) {
+                return Err(unknown_mc_key(key, line));
+            }
+            return Err(ReviewError::WrongType {
+                key: key.clone(),
+                expected: "a whole number",
+                found: value.type_str(),
+                line,
+            });
+        };
+        match key.as_str() {
+            "samples" => {
+                mc.samples = usize::try_from(*i)
+                    .ok()
+                    .filter(|n| (2..=MAX_SAMPLES).contains(n))
+                    .ok_or_else(|| ReviewError::OutOfRange {
+                        key: "samples".into(),
+                        value: i.to_string(),
+                        allowed: format!("2 to {MAX_SAMPLES}"),
+                        line,
+                    })?;
+            }
+            "seed" => {
+                mc.seed = u64::try_from(*i).map_err(|_| ReviewError::OutOfRange {
+                    key: "seed".into(),
+                    value: i.to_string(),
+                    allowed: "[0, 2^63)".into(),
+                    line,
+                })?;
+            }
+            _ => return Err(unknown_mc_key(key, line)),
+        }
+    }
+    Ok(mc)
+}
+
+fn unknown_mc_key(key: &str, line: Option<usize>) -> ReviewError {
+    ReviewError::UnknownKey {
+        key: key.to_string(),
+        section: "[monte-carlo]".into(),
+        line,
+        suggestion: closest_key(key, ["samples", "seed"].into_iter()),
+    }
+}
+
+/// Every band's edges must be physical: each parameter alone at either edge, and the pairs
+/// that share a rule (μ_i < tan Ψ_i, φ20 < φ2max, p_s > p_0) at their worst corner.
+fn check_edges(review: &Review, params: &Params, lines: &Lines) -> Result<(), ReviewError> {
+    let half = |id: ParamId| review.tolerances[id.index()].as_ref().map(|t| t.half_width);
+    let line = |id: ParamId| lines.key(Some("tolerances"), id.info().key);
+    let with = |moves: &[(ParamId, f64)]| {
+        let mut p = params.clone();
+        for &(id, v) in moves {
+            // the rule check below reports an out-of-range value
+            p.set_unchecked(id, v);
+        }
+        p.validate()
+    };
+    for id in ParamId::ALL {
+        let Some(w) = half(id) else { continue };
+        for edge in [params.get(id) - w, params.get(id) + w] {
+            if let Err(e) = with(&[(id, edge)]) {
+                return Err(ReviewError::NonPhysicalEdge {
+                    key: id.info().key.to_string(),
+                    edge,
+                    reason: e.to_string(),
+                    line: line(id),
+                });
+            }
+        }
+    }
+    // (raised, lowered): the rule fails first with the first raised and the second lowered
+    let pairs = [
+        (ParamId::Mu1, ParamId::Psi1),
+        (ParamId::Mu2, ParamId::Psi2),
+        (ParamId::Phi20, ParamId::Phi2Max),
+        (ParamId::P0, ParamId::Ps),
+    ];
+    for (up, down) in pairs {
+        let (Some(wu), Some(wd)) = (half(up), half(down)) else {
+            continue;
+        };
+        let corner = [(up, params.get(up) + wu), (down, params.get(down) - wd)];
+        if let Err(e) = with(&corner) {
+            return Err(ReviewError::NonPhysicalEdge {
+                key: format!("{} and {}", up.info().key, down.info().key),
+                edge: corner[0].1,
+                reason: format!(
+                    "at {} = {} with {} = {}: {e}",
+                    up.info().key,
+                    corner[0].1,
+                    down.info().key,
+                    corner[1].1
+                ),
+                line: line(up).or(line(down)),
+            });
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,457 @@
+//! The step metrics a review judges, read off the response between its output points, and
+//! their derivatives with respect to the parameters.
+//!
+//! **Reading the metrics.** The state is solved on a fine grid ([`METRIC_DT`]) and every
+//! crossing and extremum is located inside its interval on the quintic Hermite interpolant
+//! of the state, its derivative f(x) and its second derivative J(x) f(x) at both ends (exact
+//! to O(h⁶), so at 10 µs the 2.6 kHz pressure ringing is resolved to a part in 10⁵):
+//! - rise time t_r: the first time φ2 = 0.9 φ2(T) (the paper's, section 4.1);
+//! - settling time t_s: the last exit from φ2(T)(1 ± 0.02);
+//! - overshoot 100 (P − |φ2(T)|)/|φ2(T)|, P the largest sgn(φ2(T)) φ2;
+//! - final error |u − φ2(T)| (degrees);
+//! - peak and minimum pressure: the largest and smallest of p1, p2 over [0, T] (MPa).
+//!
+//! **Their derivatives** from the trajectory sensitivities λ = ∂x/∂α at the located times
+//! (solved with those times among the outputs, on the solver's dense output):
+//! - a crossing of φ2(t*) = c φ2(T) moves by the implicit-function theorem,
+//!   $\partial t^*/\partial α = (c\,λ_1(T) − λ_1(t^*)) / \dot φ_2(t^*)$;
+//! - an interior extremum of x_j (ẋ_j(t*) = 0) changes by λ_j(t*) (the envelope theorem);
+//! - the final error by −sgn(u − φ2(T)) λ_1(T).
+//!
+//! Where a metric has no derivative it is flagged instead: an overshoot of exactly zero
+//! (the maximum is the end point), a settling time that would jump to another oscillation
+//! peak (an excursion within 10% of the band's edge), a crossing at a standstill, two
+//! extrema within 0.1% of each other (the metric is their maximum: a kink).
+
+use crate::condition::Condition;
+use crate::error::SolveError;
+use crate::model::{Model, N_STATES};
+use crate::solver::{Method, Solution, SolveOptions, solve};
+
+/// Output spacing of the solve the metrics are read from (s).
+pub const METRIC_DT: f64 = 1e-5;
+
+/// The metrics a review judges; [`Metric::key`] names them in review files and tables.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Metric {
+    /// 0 → 90% of φ2(T) (ms).
+    RiseTime,
+    /// (max φ2 − φ2(T)) / |φ2(T)| (%).
+    Overshoot,
+    /// Last exit from ±2% of φ2(T) (ms).
+    SettlingTime,
+    /// |u − φ2(T)| (deg).
+    FinalError,
+    /// max over t of p1 and p2 (MPa).
+    PeakPressure,
+    /// min over t of p1 and p2 (MPa).
+    MinPressure,
+}
+
+impl Metric {
+    /// How many metrics there are.
+    pub const COUNT: usize = 6;
+    /// All, in table order.
+    pub const ALL: [Metric; Metric::COUNT] = [
+        Metric::RiseTime,
+        Metric::Overshoot,
+        Metric::SettlingTime,
+        Metric::FinalError,
+        Metric::PeakPressure,
+        Metric::MinPressure,
+    ];
+
+    /// The key in review files and the `metric` column of the tables.
+    pub fn key(self) -> &'static str {
+        match self {
+            Metric::RiseTime => "rise_time_ms",
+            Metric::Overshoot => "overshoot_pct",
+            Metric::SettlingTime => "settling_time_ms",
+            Metric::FinalError => "final_error_deg",
+            Metric::PeakPressure => "peak_pressure_mpa",
+            Metric::MinPressure => "min_pressure_mpa",
+        }
+    }
+
+    /// The unit.
+    pub fn unit(self) -> &'static str {
+        match self {
+            Metric::RiseTime | Metric::SettlingTime => "ms",
+            Metric::Overshoot => "%",
+            Metric::FinalError => "deg",
+            Metric::PeakPressure | Metric::MinPressure => "MPa",
+        }
+    }
+
+    /// Position in [`Metric::ALL`].
+    pub fn index(self) -> usize {
+        self as usize
+    }
+
+    /// The metric of a key, if any.
+    pub fn from_key(key: &str) -> Option<Metric> {
+        Metric::ALL.into_iter().find(|m| m.key() == key)
+    }
+}
+
+/// How a metric's derivative follows from λ at its time ([`MetricReading::gradient`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Reading {
+    /// 1000 t*, where φ2(t*) = c φ2(T) (the rise and settling times, in ms).
+    Crossing {
+        /// The level as a fraction of φ2(T).
+        c: f64,
+    },
+    /// 100 (s φ2(t*) − |φ2(T)|)/|φ2(T)|, s = sgn φ2(T), t* an interior maximum.
+    Overshoot,
+    /// (180/π) |u − φ2(T)|.
+    FinalError,
+    /// x_j(t*)/10⁶, t* an extremum of the pressure x_j (interior, or t = 0).
+    Extremum {
+        /// The state component.
+        component: usize,
+    },
+}
+
+/// One metric as read off a response.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MetricReading {
+    /// The metric.
+    pub metric: Metric,
+    /// Its value in [`Metric::unit`] (NaN if it does not exist, e.g. never reaching 90%).
+    pub value: f64,
+    /// The time it is read at (s).
+    pub t: f64,
+    /// How its derivative is formed.
+    pub reading: Reading,
+    /// Why it has no derivative, if it has none.
+    pub flag: Option<&'static str>,
+}
+
+impl MetricReading {
+    /// ∂m/∂α_j from the state x(t*) at the metric's time, x(T), λ_j(t*) and λ_j(T) (SI per
+    /// SI unit of α_j); NaN where the metric is flagged or does not exist.
+    pub fn gradient(
+        &self,
+        amplitude_rad: f64,
+        (x_at, x_end): (&[f64; N_STATES], &[f64; N_STATES]),
+        (l_at, l_end): (&[f64; N_STATES], &[f64; N_STATES]),
+    ) -> f64 {
+        if self.flag.is_some() || !self.value.is_finite() {
+            return f64::NAN;
+        }
+        let f = x_end[0];
+        match self.reading {
+            Reading::Crossing { c } => 1e3 * (c * l_end[0] - l_at[0]) / x_at[1],
+            Reading::Overshoot => {
+                let s = f.signum();
+                let (peak, dpeak, df) = (s * x_at[0], s * l_at[0], s * l_end[0]);
+                100.0 * (dpeak * f.abs() - peak * df) / (f * f)
+            }
+            Reading::FinalError => -(amplitude_rad - f).signum() * l_end[0].to_degrees(),
+            Reading::Extremum { component } => l_at[component] / 1e6,
+        }
+    }
+}
+
+/// A state trajectory on a grid with its first and second time derivatives, for reading
+/// metrics between the points.
+struct Trajectory<'a> {
+    t: &'a [f64],
+    x: Vec<[f64; N_STATES]>,
+    f: Vec<[f64; N_STATES]>,
+    g: Vec<[f64; N_STATES]>,
+}
+
+impl<'a> Trajectory<'a> {
+    fn new(model: &Model, solution: &'a Solution) -> Self {
+        let x: Vec<[f64; N_STATES]> = (0..solution.t.len())
+            .map(|k| std::array::from_fn(|i| solution.state(k)[i]))
+            .collect();
+        let f: Vec<[f64; N_STATES]> = x.iter().map(|x| model.rhs(x)).collect();
+        let g = x
+            .iter()
+            .zip(&f)
+            .map(|(x, f)| {
+                let j = model.jacobian_x(x);
+                std::array::from_fn(|r| (0..N_STATES).map(|c| j[r][c] * f[c]).sum())
+            })
+            .collect();
+        Self {
+            t: &solution.t,
+            x,
+            f,
+            g,
+        }
+    }
+
+    /// The quintic Hermite interpolant of component `i` on interval `k` (t_k, t_{k+1}), as
+    /// polynomial coefficients in θ ∈ [0, 1].
+    fn quintic(&self, k: usize, i: usize) -> [f64; 6] {
+        let h = self.t[k + 1] - self.t[k];
+        let (y0, y1) = (self.x[k][i], self.x[k + 1][i]);
+        let (d0, d1) = (h * self.f[k][i], h * self.f[k + 1][i]);
+        let (s0, s1) = (h * h * self.g[k][i], h * h * self.g[k + 1][i]);
+        // p(θ) = y0 + d0 θ + s0/2 θ² + a θ³ + b θ⁴ + c θ⁵ matching y1, d1, s1 at θ = 1
+        let r0 = y1 - y0 - d0 - s0 / 2.0;
+        let r1 = d1 - d0 - s0;
+        let r2 = s1 - s0;
+        let a = 10.0 * r0 - 4.0 * r1 + r2 / 2.0;
+        let b = -15.0 * r0 + 7.0 * r1 - r2;
+        let c = 6.0 * r0 - 3.0 * r1 + r2 / 2.0;
+        [y0, d0, s0 / 2.0, a, b, c]
+    }
+
+    /// Root of `p − level` on interval `k` (a sign change at its ends), by bisection: the
+    /// time and θ.
+    fn crossing(&self, k: usize, i: usize, level: f64) -> f64 {
+        let p = self.quintic(k, i);
+        let root = bisect(|th| eval(&p, th) - level);
+        self.t[k] + root * (self.t[k + 1] - self.t[k])
+    }
+
+    /// The value of x_i where it turns inside interval `k` (its extremum there).
+    fn extremum_on(&self, k: usize, i: usize) -> f64 {
+        let p = self.quintic(k, i);
+        let dp = derivative(&p);
+        let s0 = eval(&dp, 0.0).signum();
+        eval(&p, bisect(|th| eval(&dp, th) * s0))
+    }
+
+    /// The largest s·x_i over [t_0, t_end] (s = ±1: maximum or minimum): value (as s·x_i)
+    /// and time, refined on the two intervals about the largest grid value.
+    fn extremum(&self, i: usize, s: f64) -> (f64, f64) {
+        let n = self.t.len();
+        let k = (0..n)
+            .max_by(|&a, &b| (s * self.x[a][i]).total_cmp(&(s * self.x[b][i])))
+            .expect("non-empty grid");
+        let mut best = (s * self.x[k][i], self.t[k]);
+        for interval in [k.checked_sub(1), (k + 1 < n).then_some(k)]
+            .into_iter()
+            .flatten()
+        {
+            let p = self.quintic(interval, i).map(|c| s * c);
+            let dp = derivative(&p);
+            if eval(&dp, 0.0).signum() * eval(&dp, 1.0).signum() < 0.0 {
+                let th = bisect(|th| eval(&dp, th) * eval(&dp, 0.0).signum());
+                let v = eval(&p, th);
+                if v > best.0 {
+                    let h = self.t[interval + 1] - self.t[interval];
+                    best = (v, self.t[interval] + th * h);
+                }
+            }
+        }
+        best
+    }
+}
+
+fn eval(p: &[f64], th: f64) -> f64 {
+    p.iter().rev().fold(0.0, |acc, c| acc * th + c)
+}
+
+fn derivative(p: &[f64; 6]) -> [f64; 5] {
+    std::array::from_fn(|k| (k + 1) as f64 * p[k + 1])
+}
+
+/// The root in [0, 1] of a function positive at 0 and negative at 1 or the reverse.
+fn bisect(f: impl Fn(f64) -> f64) -> f64 {
+    let (mut lo, mut hi) = (0.0, 1.0);
+    let s0 = f(0.0).signum();
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        if f(mid).signum() == s0 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// The metrics' fine grid for `condition`: [0, T] at [`METRIC_DT`] (the horizon included).
+pub fn metric_grid(condition: &Condition) -> Vec<f64> {
+    let t_end = condition.horizon_s;
+    let n = (t_end / METRIC_DT).round() as usize;
+    (0..=n).map(|k| t_end * k as f64 / n as f64).collect()
+}
+
+/// Solves the state of `model` on [`metric_grid`] and reads the metrics off it, in
+/// [`Metric::ALL`]'s order.
+pub fn read_metrics(
+    model: &Model,
+    condition: &Condition,
+    method: Method,
+    options: &SolveOptions,
+) -> Result<Vec<MetricReading>, SolveError> {
+    let grid = metric_grid(condition);
+    let solution = solve(model, &model.initial_state(), &grid, method, options)?;
+    Ok(metrics_of(model, condition, &solution))
+}
+
+/// The metrics of a solution on a fine grid (e.g. [`metric_grid`]), in [`Metric::ALL`]'s
+/// order.
+pub fn metrics_of(model: &Model, condition: &Condition, solution: &Solution) -> Vec<MetricReading> {
+    let tr = Trajectory::new(model, solution);
+    let n = tr.t.len();
+    let t_end = tr.t[n - 1];
+    let f = tr.x[n - 1][0];
+    let s = f.signum();
+    let reading = |metric, value, t, reading, flag| MetricReading {
+        metric,
+        value,
+        t,
+        reading,
+        flag,
+    };
+
+    // rise time: the first time s·φ2 reaches 0.9 |F|
+    let target = 0.9 * f;
+    let rise = (0..n - 1)
+        .find(|&k| s * (tr.x[k][0] - target) < 0.0 && s * (tr.x[k + 1][0] - target) >= 0.0)
+        .map(|k| tr.crossing(k, 0, target));
+    let rise = match rise {
+        Some(t) => reading(
+            Metric::RiseTime,
+            1e3 * t,
+            t,
+            Reading::Crossing { c: 0.9 },
+            None,
+        ),
+        None => reading(
+            Metric::RiseTime,
+            f64::NAN,
+            t_end,
+            Reading::Crossing { c: 0.9 },
+            Some("never reaches 90% of the final value"),
+        ),
+    };
+
+    // overshoot: the largest s·φ2 against |F|
+    let (peak, t_peak) = tr.extremum(0, s);
+    let overshoot = if peak > f.abs() && t_peak < t_end {
+        reading(
+            Metric::Overshoot,
+            100.0 * (peak - f.abs()) / f.abs(),
+            t_peak,
+            Reading::Overshoot,
+            None,
+        )
+    } else {
+        reading(
+            Metric::Overshoot,
+            0.0,
+            t_end,
+            Reading::Overshoot,
+            Some("no overshoot: the maximum is the end point, where 0 has no derivative"),
+        )
+    };
+
+    // settling time: the last exit from F(1 ± 0.02)
+    let band = 0.02 * f.abs();
+    let outside = |k: usize| (tr.x[k][0] - f).abs() > band;
+    let settling = match (0..n).rev().find(|&k| outside(k)) {
+        Some(k) if k + 1 < n => {
+            let side = (tr.x[k][0] - f).signum();
+            let level = f + side * band;
+            let t = tr.crossing(k, 0, level);
+            // the excursion it exits from, and the largest one after it
+            let excursion_before = (0..=k)
+                .rev()
+                .take_while(|&j| outside(j))
+                .map(|j| (tr.x[j][0] - f).abs())
+                .fold(0.0, f64::max);
+            // the later turning points of φ2 (inside the band)
+            let after = (k + 1..n - 1)
+                .filter(|&j| tr.f[j][0] * tr.f[j + 1][0] <= 0.0)
+                .map(|j| tr.extremum_on(j, 0))
+                .fold(0.0, |a: f64, v| a.max((v - f).abs()));
+            let flag = if excursion_before < 1.1 * band {
+                Some(
+                    "the last excursion is within 10% of the band's edge: the settling time may jump to an earlier peak",
+                )
+            } else if after > 0.9 * band {
+                Some(
+                    "a later peak is within 10% of the band's edge: the settling time may jump to it",
+                )
+            } else if tr.f[k][0] * tr.f[k + 1][0] <= 0.0 {
+                Some("φ2 turns at the band's edge")
+            } else {
+                None
+            };
+            reading(
+                Metric::SettlingTime,
+                1e3 * t,
+                t,
+                Reading::Crossing { c: level / f },
+                flag,
+            )
+        }
+        _ => reading(
+            Metric::SettlingTime,
+            0.0,
+            0.0,
+            Reading::Crossing { c: 1.0 },
+            Some("φ2 never leaves ±2% of its final value"),
+        ),
+    };
+
+    let error = condition.amplitude_rad() - f;
+    let final_error = reading(
+        Metric::FinalError,
+        error.abs().to_degrees(),
+        t_end,
+        Reading::FinalError,
+        (error == 0.0).then_some("zero final error: |u − φ2(T)| has no derivative there"),
+    );
+
+    let pressure = |metric, s: f64| {
+        let [(a, ta), (b, tb)] = [4, 5].map(|j| tr.extremum(j, s));
+        let (v, t, component, other) = if a >= b { (a, ta, 4, b) } else { (b, tb, 5, a) };
+        // both at t = 0 is the initial state, the same for every α: no kink
+        let tie = (v - other).abs() <= 1e-3 * v.abs().max(1.0) && ta.max(tb) > 0.0;
+        reading(
+            metric,
+            s * v / 1e6,
+            t,
+            Reading::Extremum { component },
+            tie.then_some("p1 and p2 reach it within 0.1% of each other: a kink"),
+        )
+    };
+    vec![
+        rise,
+        overshoot,
+        settling,
+        final_error,
+        pressure(Metric::PeakPressure, 1.0),
+        pressure(Metric::MinPressure, -1.0),
+    ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The quintic reproduces a quintic polynomial exactly from its values and first two
+    /// derivatives at the ends.
+    #[test]
+    fn quintic_hermite_is_exact_for_quintics() {
+        let q = |t: f64| {
+            0.3 - 1.1 * t + 0.7 * t * t + 2.0 * t.powi(3) - 1.3 * t.powi(4) + 0.4 * t.powi(5)
+        };
+        let dq = |t: f64| -1.1 + 1.4 * t + 6.0 * t * t - 5.2 * t.powi(3) + 2.0 * t.powi(4);
+        let ddq = |t: f64| 1.4 + 12.0 * t - 15.6 * t * t + 8.0 * t.powi(3);
+        let t = [0.5, 1.25];
+        let row = |v: f64| [v, 0.0, 0.0, 0.0, 0.0, 0.0];
+        let tr = Trajectory {
+            t: &t,
+            x: t.iter().map(|&s| row(q(s))).collect(),
+            f: t.iter().map(|&s| row(dq(s))).collect(),
+            g: t.iter().map(|&s| row(ddq(s))).collect(),
+        };
+        let p = tr.quintic(0, 0);
+        for th in [0.0, 0.2, 0.5, 0.9, 1.0] {
+            let s = t[0] + th * (t[1] - t[0]);
+            assert!((eval(&p, th) - q(s)).abs() < 1e-13, "θ = {th}");
+        }
+    }
+}

@@ -1,0 +1,88 @@
+//! Design review: does an actuator meet its requirements once every part is built within
+//! its tolerances?
+//!
+//! A review file ([`Review`], module `file`) gives each parameter's tolerance band and
+//! distribution, the limits on the step metrics ([`Metric`]) and the Monte Carlo settings.
+//! This module reads the metrics off the response and differentiates them with respect
+//! to the parameters (module `metric`: the implicit-function derivative at crossings, the
+//! envelope theorem at extrema), the first step of propagating the tolerances: to first
+//! order a metric m has variance
+//! $$σ_m^2 = \sum_i \Bigl(\frac{\partial m}{\partial α_i}\Bigr)^2 σ_i^2,$$
+//! σ_i = w_i/√3 for a uniform band of half-width w_i, w_i/k for a normal one whose
+//! half-width is k σ.
+
+mod file;
+mod metric;
+
+pub use file::{Distribution, Limit, MAX_SAMPLES, MonteCarlo, Review, Tolerance};
+pub use metric::{
+    METRIC_DT, Metric, MetricReading, Reading, metric_grid, metrics_of, read_metrics,
+};
+
+use crate::condition::Condition;
+use crate::error::SolveError;
+use crate::model::Model;
+use crate::params::ParamId;
+use crate::sensitivity::{Sensitivities, SensitivityOptions, first_order};
+
+/// The metrics of one condition and their derivatives.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MetricSensitivities {
+    /// The metrics as read off the nominal response, in [`Metric::ALL`]'s order.
+    pub readings: Vec<MetricReading>,
+    /// The parameters, in the order of the gradients.
+    pub params: Vec<ParamId>,
+    /// ∂m/∂α_j in the metric's unit per SI unit of α_j (per radian for angles):
+    /// `gradient[metric][j]`; NaN where the metric is flagged.
+    pub gradient: Vec<Vec<f64>>,
+    /// The trajectory sensitivities on `grid` ∪ the metrics' times.
+    pub sensitivities: Sensitivities,
+}
+
+impl MetricSensitivities {
+    /// α_j ∂m/∂α_j (the metric's unit), α in SI units.
+    pub fn relative(&self, metric: Metric, j: usize, model: &Model) -> f64 {
+        self.gradient[metric.index()][j] * model.alpha()[self.params[j].index()]
+    }
+}
+
+/// Reads the metrics of `model` under `condition` and differentiates them with respect to
+/// `params`: the state on [`metric_grid`] locates each metric's time, and one sensitivity
+/// solve on `grid` with those times added gives λ there (`grid` is what the caller wants
+/// the trajectory sensitivities on, e.g. the condition's output times).
+pub fn metric_sensitivities(
+    model: &Model,
+    condition: &Condition,
+    params: &[ParamId],
+    grid: &[f64],
+    options: &SensitivityOptions,
+) -> Result<MetricSensitivities, SolveError> {
+    let readings = read_metrics(model, condition, options.method, &options.solve)?;
+    let mut times = grid.to_vec();
+    times.extend(readings.iter().map(|r| r.t));
+    times.sort_by(f64::total_cmp);
+    times.dedup();
+    let sensitivities = first_order(model, params, &times, options)?;
+    let end = times.len() - 1;
+    let at = |t: f64| times.partition_point(|&s| s < t).min(end);
+    let amplitude = condition.amplitude_rad();
+    let gradient = readings
+        .iter()
+        .map(|r| {
+            let k = at(r.t);
+            let x = (&sensitivities.x[k], &sensitivities.x[end]);
+            (0..params.len())
+                .map(|j| {
+                    let l = &sensitivities.lambda[j];
+                    r.gradient(amplitude, x, (&l[k], &l[end]))
+                })
+                .collect()
+        })
+        .collect();
+    Ok(MetricSensitivities {
+        readings,
+        params: params.to_vec(),
+        gradient,
+        sensitivities,
+    })
+}

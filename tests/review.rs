@@ -1,0 +1,272 @@
+//! The design review: metric derivatives against re-simulation, review files refused rule
+//! by rule.
+
+use hhra::condition::Condition;
+use hhra::model::{Model, OrificeLaw};
+use hhra::params::{ParamId, Params};
+use hhra::review::{Metric, metric_sensitivities, read_metrics};
+use hhra::sensitivity::SensitivityOptions;
+use hhra::solver::SolveOptions;
+
+fn model(n: usize) -> (Model, Condition) {
+    let c = Condition::table2(n).unwrap();
+    (
+        Model::new(&Params::paper(), &c, OrificeLaw::SignedRoot).unwrap(),
+        c,
+    )
+}
+
+/// ∂m/∂α from the trajectory sensitivities against central differences of re-simulated
+/// metrics (rtol 1e-10, α(1 ± 1e-3)), within 1e-3 relative for every (metric, parameter)
+/// whose α ∂m/∂α is at least 1e-3 of the metric's largest, at conditions 1, 5 and 9.
+#[test]
+fn metric_derivatives_match_central_differences_of_resimulations() {
+    let options = SensitivityOptions {
+        solve: SolveOptions::with_rtol(1e-10),
+        ..Default::default()
+    };
+    let eps = 1e-3;
+    let mut checked = 0;
+    for n in [1, 5, 9] {
+        let (m, c) = model(n);
+        let ms = metric_sensitivities(&m, &c, &ParamId::ALL, &c.output_times(), &options).unwrap();
+        let fd: Vec<Vec<f64>> = ParamId::ALL
+            .iter()
+            .map(|p| {
+                let read = |f: f64| {
+                    let mut alpha = *m.alpha();
+                    alpha[p.index()] *= 1.0 + f;
+                    let pm = Model::from_alpha(alpha, *m.aux(), m.condition(), m.law());
+                    read_metrics(&pm, &c, options.method, &options.solve).unwrap()
+                };
+                let (up, down) = (read(eps), read(-eps));
+                let h = 2.0 * eps * m.alpha()[p.index()];
+                (0..Metric::COUNT)
+                    .map(|i| (up[i].value - down[i].value) / h)
+                    .collect()
+            })
+            .collect();
+        for metric in Metric::ALL {
+            let i = metric.index();
+            let r = &ms.readings[i];
+            if let Some(flag) = r.flag {
+                eprintln!("condition {n} {}: flagged ({flag})", metric.key());
+                continue;
+            }
+            let rel: Vec<f64> = (0..23).map(|j| ms.relative(metric, j, &m)).collect();
+            let largest = rel.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+            let mut worst = (0.0_f64, 0usize);
+            for j in 0..23 {
+                if rel[j].abs() < 1e-3 * largest {
+                    continue;
+                }
+                let (a, f) = (ms.gradient[i][j], fd[j][i]);
+                let err = (a - f).abs() / f.abs();
+                if err > worst.0 {
+                    worst = (err, j);
+                }
+            }
+            eprintln!(
+                "condition {n} {} = {:.6}: worst {:.2e} at {}",
+                metric.key(),
+                r.value,
+                worst.0,
+                ParamId::ALL[worst.1].info().key
+            );
+            assert!(worst.0 < 1e-3, "condition {n} {}: {worst:?}", metric.key());
+            checked += 1;
+        }
+    }
+    // flags are for the genuinely non-differentiable: no overshoot under load (5, 9), the
+    // p1 = p2 tie of the peak pressure without load (1)
+    assert!(
+        checked >= 15,
+        "only {checked} of 18 metrics have a derivative"
+    );
+}
+
+mod review_file {
+    use hhra::error::ReviewError;
+    use hhra::params::{ParamId, Params};
+    use hhra::review::{Distribution, Metric, Review};
+
+    fn parse(text: &str) -> Result<Review, ReviewError> {
+        Review::from_toml_str(text, &Params::paper())
+    }
+
+    /// The refusal's message, which must name `key` and stand at `line`.
+    fn refused(text: &str, key: &str, line: usize) -> String {
+        let e = parse(text).expect_err("must be refused");
+        let msg = e.to_string();
+        assert!(msg.contains(key), "`{msg}` does not name `{key}`");
+        assert_eq!(e.line(), Some(line), "`{msg}`");
+        msg
+    }
+
+    #[test]
+    fn the_example_file_parses_with_its_meaning() {
+        let text = std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/data/reviews/paper.toml"
+        ))
+        .unwrap();
+        let r = parse(&text).unwrap();
+        let p = Params::paper();
+        let s1 = r.tolerances[ParamId::S1.index()].as_ref().unwrap();
+        assert!((s1.half_width - 0.002 * p.get(ParamId::S1)).abs() < 1e-15);
+        assert!((s1.sigma() - s1.half_width / 3f64.sqrt()).abs() < 1e-18);
+        let beta = r.tolerances[ParamId::BetaE.index()].as_ref().unwrap();
+        assert_eq!(beta.dist, Distribution::Normal { sigmas: 3.0 });
+        assert!((beta.sigma() - 0.2 * p.get(ParamId::BetaE) / 3.0).abs() < 1e-3);
+        // ψ1 ± 0.05° absolute, σ in radians
+        let sigma = r.sigma_si()[ParamId::Psi1.index()];
+        assert!((sigma - 0.05f64.to_radians() / 3f64.sqrt()).abs() < 1e-15);
+        assert!(r.tolerances[ParamId::Phi20.index()].is_none());
+        assert_eq!(r.limit(1, Metric::RiseTime).max, Some(125.0));
+        assert_eq!(r.limit(9, Metric::RiseTime).max, Some(130.0));
+        assert_eq!(r.limit(9, Metric::MinPressure).min, Some(0.0));
+        assert_eq!((r.monte_carlo.samples, r.monte_carlo.seed), (10_000, 1));
+    }
+
+    #[test]
+    fn refuses_invalid_toml() {
+        refused("[tolerances]\nS1 = \n", "invalid TOML", 2);
+    }
+
+    #[test]
+    fn refuses_an_unknown_section() {
+        let msg = refused("[tolerance]\nS1 = \"1%\"\n", "tolerance", 1);
+        assert!(msg.contains("did you mean `tolerances`"), "{msg}");
+    }
+
+    #[test]
+    fn refuses_an_unknown_parameter() {
+        let msg = refused("[tolerances]\nS1 = \"1%\"\nAp = \"1%\"\n", "Ap", 3);
+        assert!(msg.contains("did you mean `A_p`"), "{msg}");
+    }
+
+    #[test]
+    fn refuses_a_malformed_percentage() {
+        refused("[tolerances]\nS1 = \"two%\"\n", "S1", 2);
+        refused("[tolerances]\nS1 = \"120%\"\n", "S1", 2);
+    }
+
+    #[test]
+    fn refuses_a_negative_or_non_finite_half_width() {
+        refused("[tolerances]\nd1 = -0.001\n", "d1", 2);
+        refused("[tolerances]\nd1 = nan\n", "d1", 2);
+    }
+
+    #[test]
+    fn refuses_a_half_width_of_the_wrong_type() {
+        refused("[tolerances]\nd1 = true\n", "d1", 2);
+    }
+
+    #[test]
+    fn refuses_an_unknown_distribution_and_bad_sigmas() {
+        refused(
+            "[tolerances]\nbeta_e = { tol = \"20%\", dist = \"gauss\" }\n",
+            "beta_e.dist",
+            2,
+        );
+        refused(
+            "[tolerances]\nbeta_e = { tol = \"20%\", dist = \"normal\", sigmas = 0 }\n",
+            "beta_e.sigmas",
+            2,
+        );
+        refused(
+            "[tolerances]\nbeta_e = { tol = \"20%\", sigmas = 2 }\n",
+            "beta_e.sigmas",
+            2,
+        );
+    }
+
+    #[test]
+    fn refuses_a_table_without_tol_or_with_unknown_keys() {
+        refused("[tolerances]\nmu1 = { dist = \"uniform\" }\n", "mu1.tol", 2);
+        refused(
+            "[tolerances]\nmu1 = { tol = \"5%\", width = 2 }\n",
+            "mu1.width",
+            2,
+        );
+    }
+
+    #[test]
+    fn refuses_a_band_that_leaves_the_physical_range() {
+        // d1 ± 0.07 m reaches a negative diameter
+        let msg = refused("[tolerances]\nd1 = 0.07\n", "d1", 2);
+        assert!(msg.contains("not physical"), "{msg}");
+        // μ1 up to 0.58 is beyond tan Ψ1 = 0.562 (self-locking)
+        refused("\n[tolerances]\nmu1 = 0.575\n", "mu1", 3);
+    }
+
+    #[test]
+    fn refuses_a_corner_of_two_bands_that_breaks_a_shared_rule() {
+        // p_0 up to 1.99e5 Pa alone and p_s down to 1.5e5 Pa alone are physical; together
+        // the supply is below the return pressure
+        let p = Params::paper();
+        let (p0, ps) = (p.get(ParamId::P0), p.get(ParamId::Ps));
+        let (w0, ws) = (0.99e5, ps - 1.5e5);
+        assert!(p0 + w0 < ps && p0 < ps - ws && p0 + w0 > ps - ws);
+        let text = format!("[tolerances]\np_0 = {w0}\np_s = {ws}\n");
+        let msg = refused(&text, "p_0 and p_s", 2);
+        assert!(msg.contains("p_s = 150000"), "{msg}");
+    }
+
+    #[test]
+    fn refuses_an_unknown_metric() {
+        let msg = refused("[requirements]\nrise_time = { max = 1 }\n", "rise_time", 2);
+        assert!(msg.contains("did you mean `rise_time_ms`"), "{msg}");
+    }
+
+    #[test]
+    fn refuses_a_malformed_limit() {
+        refused("[requirements]\nrise_time_ms = 125\n", "rise_time_ms", 2);
+        refused(
+            "[requirements]\nrise_time_ms = { most = 125 }\n",
+            "rise_time_ms.most",
+            2,
+        );
+        refused(
+            "[requirements]\nrise_time_ms = { max = \"125\" }\n",
+            "rise_time_ms.max",
+            2,
+        );
+        refused(
+            "[requirements]\nrise_time_ms = { max = inf }\n",
+            "rise_time_ms.max",
+            2,
+        );
+    }
+
+    #[test]
+    fn refuses_a_minimum_above_the_maximum() {
+        refused(
+            "[requirements]\novershoot_pct = { min = 3, max = 2 }\n",
+            "overshoot_pct",
+            2,
+        );
+    }
+
+    #[test]
+    fn refuses_an_override_for_a_condition_table_2_lacks() {
+        refused(
+            "[requirements.condition-10]\nrise_time_ms = { max = 1 }\n",
+            "condition-10",
+            1,
+        );
+    }
+
+    #[test]
+    fn refuses_bad_monte_carlo_settings() {
+        refused("[monte-carlo]\nsamples = 1\n", "samples", 2);
+        refused("[monte-carlo]\nsamples = 2.5\n", "samples", 2);
+        refused("[monte-carlo]\nseed = -1\n", "seed", 2);
+        refused("[monte-carlo]\nsample = 10\n", "sample", 2);
+    }
+
+    #[test]
+    fn refuses_a_section_that_is_not_a_table() {
+        refused("tolerances = 3\n", "tolerances", 1);
+    }
+}
