@@ -55,6 +55,19 @@ fn metric_derivatives_match_central_differences_of_resimulations() {
             }
             let rel: Vec<f64> = (0..23).map(|j| ms.relative(metric, j, &m)).collect();
             let largest = rel.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+            if largest == 0.0 {
+                // a metric no parameter moves (the minimum pressure p(0) = 0 without load)
+                for (j, p) in ParamId::ALL.iter().enumerate() {
+                    let moved = fd[j][i] * m.alpha()[p.index()];
+                    assert!(
+                        moved.abs() < 1e-9,
+                        "condition {n} {}: {moved}",
+                        metric.key()
+                    );
+                }
+                checked += 1;
+                continue;
+            }
             let mut worst = (0.0_f64, 0usize);
             for j in 0..23 {
                 if rel[j].abs() < 1e-3 * largest {
@@ -268,5 +281,116 @@ mod review_file {
     #[test]
     fn refuses_a_section_that_is_not_a_table() {
         refused("tolerances = 3\n", "tolerances", 1);
+    }
+}
+
+mod propagation {
+    use super::model;
+    use hhra::params::{ParamId, Params};
+    use hhra::review::{
+        Metric, Review, Summary, first_order_bands, metric_sensitivities, monte_carlo,
+    };
+    use hhra::sensitivity::SensitivityOptions;
+
+    /// Every parameter with a uniform ±`tol` band, `samples` samples.
+    fn review(tol: &str, samples: usize, seed: u64) -> Review {
+        let mut text = String::from("[tolerances]\n");
+        for p in ParamId::ALL {
+            // the initial angle and the stroke are of the test rig, not of the actuator
+            if !matches!(p, ParamId::Phi20 | ParamId::Phi2Max) {
+                text.push_str(&format!("{} = \"{tol}\"\n", p.info().key));
+            }
+        }
+        text.push_str(&format!(
+            "[monte-carlo]\nsamples = {samples}\nseed = {seed}\n"
+        ));
+        Review::from_toml_str(&text, &Params::paper()).unwrap()
+    }
+
+    /// With every tolerance at 0.1% the response is linear over the band: first order's σ
+    /// of φ2(t) and of every differentiable metric lies in the 95% interval of a
+    /// 10⁴-sample Monte Carlo's σ (a wrong σ_i, √3 or λ fails it), at condition 9.
+    #[test]
+    fn first_order_sigma_agrees_with_monte_carlo_for_small_tolerances() {
+        let (m, c) = model(9);
+        let r = review("0.1%", 10_000, 7);
+        let options = SensitivityOptions::default();
+        let grid = c.output_times();
+        let ms = metric_sensitivities(&m, &c, &ParamId::ALL, &grid, &options).unwrap();
+        let bands = first_order_bands(&ms, &r.sigma_si(), &grid);
+        let mc = monte_carlo::run(
+            &Params::paper(),
+            &r,
+            &c,
+            m.law(),
+            (options.method, &options.solve),
+            &|| {},
+        );
+        assert!(mc.failed.is_empty(), "{:?}", mc.failed.first());
+        for metric in Metric::ALL {
+            let i = metric.index();
+            if ms.readings[i].flag.is_some() {
+                continue;
+            }
+            let s = Summary::of(mc.metrics.iter().map(|v| v[i]));
+            let (lo, hi) = s.sigma_interval();
+            let first = bands.metric_sigma[i];
+            eprintln!(
+                "{}: first {first:.4e}, MC {:.4e} [{lo:.4e}, {hi:.4e}]",
+                metric.key(),
+                s.sigma
+            );
+            assert!(
+                lo <= first && first <= hi,
+                "{}: first order {first}, MC [{lo}, {hi}]",
+                metric.key()
+            );
+        }
+        let mut outside = 0;
+        for (k, &t) in grid.iter().enumerate().skip(1) {
+            let s = Summary::of(mc.phi2.iter().map(|phi| phi[k]));
+            let (lo, hi) = s.sigma_interval();
+            let first = bands.phi2_sigma[k];
+            if !(lo <= first && first <= hi) {
+                outside += 1;
+                eprintln!("t = {t}: first {first:.4e}, MC [{lo:.4e}, {hi:.4e}]");
+            }
+        }
+        // 300 correlated 95% intervals: a handful may miss by chance, a wrong factor misses all
+        assert!(
+            outside <= 30,
+            "{outside} of 300 times outside Monte Carlo's interval"
+        );
+    }
+
+    /// A sample's draw depends on the seed and its index only: 1 and 2 threads, and two
+    /// runs, give the same bits; another seed does not.
+    #[test]
+    fn monte_carlo_is_reproducible_whatever_the_threads() {
+        let (m, c) = model(5);
+        let r = review("5%", 64, 3);
+        let options = SensitivityOptions::default();
+        let run = |threads: usize, r: &Review| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| {
+                    monte_carlo::run(
+                        &Params::paper(),
+                        r,
+                        &c,
+                        m.law(),
+                        (options.method, &options.solve),
+                        &|| {},
+                    )
+                })
+        };
+        let one = run(1, &r);
+        assert_eq!(one.phi2.len(), 64);
+        assert_eq!(one, run(2, &r));
+        assert_eq!(one, run(2, &r));
+        let other = review("5%", 64, 4);
+        assert_ne!(one.metrics, run(2, &other).metrics);
     }
 }

@@ -154,52 +154,44 @@ impl MetricReading {
     }
 }
 
-/// A state trajectory on a grid with its first and second time derivatives, for reading
-/// metrics between the points.
+/// A state trajectory on a grid, for reading metrics between the points; the first and
+/// second time derivatives f(x) and J(x) f(x) are evaluated only at the few points whose
+/// intervals are refined (φ̇2 is itself a state).
 struct Trajectory<'a> {
+    model: &'a Model,
     t: &'a [f64],
     x: Vec<[f64; N_STATES]>,
-    f: Vec<[f64; N_STATES]>,
-    g: Vec<[f64; N_STATES]>,
 }
 
 impl<'a> Trajectory<'a> {
-    fn new(model: &Model, solution: &'a Solution) -> Self {
-        let x: Vec<[f64; N_STATES]> = (0..solution.t.len())
+    fn new(model: &'a Model, solution: &'a Solution) -> Self {
+        let x = (0..solution.t.len())
             .map(|k| std::array::from_fn(|i| solution.state(k)[i]))
             .collect();
-        let f: Vec<[f64; N_STATES]> = x.iter().map(|x| model.rhs(x)).collect();
-        let g = x
-            .iter()
-            .zip(&f)
-            .map(|(x, f)| {
-                let j = model.jacobian_x(x);
-                std::array::from_fn(|r| (0..N_STATES).map(|c| j[r][c] * f[c]).sum())
-            })
-            .collect();
         Self {
+            model,
             t: &solution.t,
             x,
-            f,
-            g,
         }
+    }
+
+    /// f(x_k) and J(x_k) f(x_k).
+    fn derivatives(&self, k: usize) -> ([f64; N_STATES], [f64; N_STATES]) {
+        let f = self.model.rhs(&self.x[k]);
+        let j = self.model.jacobian_x(&self.x[k]);
+        let g = std::array::from_fn(|r| (0..N_STATES).map(|c| j[r][c] * f[c]).sum());
+        (f, g)
     }
 
     /// The quintic Hermite interpolant of component `i` on interval `k` (t_k, t_{k+1}), as
     /// polynomial coefficients in θ ∈ [0, 1].
     fn quintic(&self, k: usize, i: usize) -> [f64; 6] {
         let h = self.t[k + 1] - self.t[k];
+        let ((f0, g0), (f1, g1)) = (self.derivatives(k), self.derivatives(k + 1));
         let (y0, y1) = (self.x[k][i], self.x[k + 1][i]);
-        let (d0, d1) = (h * self.f[k][i], h * self.f[k + 1][i]);
-        let (s0, s1) = (h * h * self.g[k][i], h * h * self.g[k + 1][i]);
-        // p(θ) = y0 + d0 θ + s0/2 θ² + a θ³ + b θ⁴ + c θ⁵ matching y1, d1, s1 at θ = 1
-        let r0 = y1 - y0 - d0 - s0 / 2.0;
-        let r1 = d1 - d0 - s0;
-        let r2 = s1 - s0;
-        let a = 10.0 * r0 - 4.0 * r1 + r2 / 2.0;
-        let b = -15.0 * r0 + 7.0 * r1 - r2;
-        let c = 6.0 * r0 - 3.0 * r1 + r2 / 2.0;
-        [y0, d0, s0 / 2.0, a, b, c]
+        let (d0, d1) = (h * f0[i], h * f1[i]);
+        let (s0, s1) = (h * h * g0[i], h * h * g1[i]);
+        quintic_coefficients((y0, y1), (d0, d1), (s0, s1))
     }
 
     /// Root of `p − level` on interval `k` (a sign change at its ends), by bisection: the
@@ -243,6 +235,22 @@ impl<'a> Trajectory<'a> {
         }
         best
     }
+}
+
+/// p(θ) = y0 + d0 θ + s0/2 θ² + a θ³ + b θ⁴ + c θ⁵ with p(1) = y1, p'(1) = d1, p''(1) = s1
+/// (d, s: the derivatives scaled by h and h²).
+fn quintic_coefficients(
+    (y0, y1): (f64, f64),
+    (d0, d1): (f64, f64),
+    (s0, s1): (f64, f64),
+) -> [f64; 6] {
+    let r0 = y1 - y0 - d0 - s0 / 2.0;
+    let r1 = d1 - d0 - s0;
+    let r2 = s1 - s0;
+    let a = 10.0 * r0 - 4.0 * r1 + r2 / 2.0;
+    let b = -15.0 * r0 + 7.0 * r1 - r2;
+    let c = 6.0 * r0 - 3.0 * r1 + r2 / 2.0;
+    [y0, d0, s0 / 2.0, a, b, c]
 }
 
 fn eval(p: &[f64], th: f64) -> f64 {
@@ -362,7 +370,7 @@ pub fn metrics_of(model: &Model, condition: &Condition, solution: &Solution) -> 
                 .fold(0.0, f64::max);
             // the later turning points of φ2 (inside the band)
             let after = (k + 1..n - 1)
-                .filter(|&j| tr.f[j][0] * tr.f[j + 1][0] <= 0.0)
+                .filter(|&j| tr.x[j][1] * tr.x[j + 1][1] <= 0.0)
                 .map(|j| tr.extremum_on(j, 0))
                 .fold(0.0, |a: f64, v| a.max((v - f).abs()));
             let flag = if excursion_before < 1.1 * band {
@@ -373,7 +381,7 @@ pub fn metrics_of(model: &Model, condition: &Condition, solution: &Solution) -> 
                 Some(
                     "a later peak is within 10% of the band's edge: the settling time may jump to it",
                 )
-            } else if tr.f[k][0] * tr.f[k + 1][0] <= 0.0 {
+            } else if tr.x[k][1] * tr.x[k + 1][1] <= 0.0 {
                 Some("φ2 turns at the band's edge")
             } else {
                 None
@@ -440,17 +448,15 @@ mod tests {
         };
         let dq = |t: f64| -1.1 + 1.4 * t + 6.0 * t * t - 5.2 * t.powi(3) + 2.0 * t.powi(4);
         let ddq = |t: f64| 1.4 + 12.0 * t - 15.6 * t * t + 8.0 * t.powi(3);
-        let t = [0.5, 1.25];
-        let row = |v: f64| [v, 0.0, 0.0, 0.0, 0.0, 0.0];
-        let tr = Trajectory {
-            t: &t,
-            x: t.iter().map(|&s| row(q(s))).collect(),
-            f: t.iter().map(|&s| row(dq(s))).collect(),
-            g: t.iter().map(|&s| row(ddq(s))).collect(),
-        };
-        let p = tr.quintic(0, 0);
+        let (a, b) = (0.5, 1.25);
+        let h = b - a;
+        let p = quintic_coefficients(
+            (q(a), q(b)),
+            (h * dq(a), h * dq(b)),
+            (h * h * ddq(a), h * h * ddq(b)),
+        );
         for th in [0.0, 0.2, 0.5, 0.9, 1.0] {
-            let s = t[0] + th * (t[1] - t[0]);
+            let s = a + th * h;
             assert!((eval(&p, th) - q(s)).abs() < 1e-13, "θ = {th}");
         }
     }

@@ -13,11 +13,14 @@
 
 mod file;
 mod metric;
+pub mod monte_carlo;
+mod statistics;
 
 pub use file::{Distribution, Limit, MAX_SAMPLES, MonteCarlo, Review, Tolerance};
 pub use metric::{
     METRIC_DT, Metric, MetricReading, Reading, metric_grid, metrics_of, read_metrics,
 };
+pub use statistics::{Summary, Z95, wilson};
 
 use crate::condition::Condition;
 use crate::error::SolveError;
@@ -85,4 +88,59 @@ pub fn metric_sensitivities(
         gradient,
         sensitivities,
     })
+}
+
+/// First-order tolerance bands of one condition (eq. above): σ of φ2 on the grid, σ of each
+/// metric, and each parameter's share of each metric's variance.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FirstOrderBands {
+    /// The grid φ2's σ is on.
+    pub t: Vec<f64>,
+    /// σ of φ2(t) (rad).
+    pub phi2_sigma: Vec<f64>,
+    /// σ of each metric ([`Metric::ALL`]'s order, its unit); NaN where it is flagged.
+    pub metric_sigma: [f64; Metric::COUNT],
+    /// (∂m/∂α_j σ_j)² / σ_m², `share[metric][j]` over [`MetricSensitivities::params`].
+    pub share: Vec<Vec<f64>>,
+}
+
+/// First-order bands from the metric and trajectory sensitivities, for the σ of each
+/// parameter in SI units (`sigma_si`, indexed by [`ParamId::index`]; 0 for held ones), on
+/// `grid` (times of `ms.sensitivities`).
+pub fn first_order_bands(
+    ms: &MetricSensitivities,
+    sigma_si: &[f64; crate::params::N_PARAMS],
+    grid: &[f64],
+) -> FirstOrderBands {
+    let s = &ms.sensitivities;
+    let sigma: Vec<f64> = ms.params.iter().map(|p| sigma_si[p.index()]).collect();
+    let phi2_sigma = grid
+        .iter()
+        .map(|&t| {
+            let k = s.t.partition_point(|&u| u < t).min(s.t.len() - 1);
+            let var: f64 = (0..ms.params.len())
+                .map(|j| (s.lambda[j][k][0] * sigma[j]).powi(2))
+                .sum();
+            var.sqrt()
+        })
+        .collect();
+    let parts: Vec<Vec<f64>> = ms
+        .gradient
+        .iter()
+        .map(|g| g.iter().zip(&sigma).map(|(g, s)| (g * s).powi(2)).collect())
+        .collect();
+    let metric_sigma = std::array::from_fn(|i| parts[i].iter().sum::<f64>().sqrt());
+    let share = parts
+        .iter()
+        .map(|p| {
+            let total: f64 = p.iter().sum();
+            p.iter().map(|v| v / total).collect()
+        })
+        .collect();
+    FirstOrderBands {
+        t: grid.to_vec(),
+        phi2_sigma,
+        metric_sigma,
+        share,
+    }
 }

@@ -1,0 +1,132 @@
+//! Summaries of samples and of Taylor bands: moments, percentiles, yields.
+
+/// Mean, standard deviation (n − 1) and the 1st and 99th percentiles of a sample.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Summary {
+    /// How many finite values the summary is of.
+    pub n: usize,
+    /// Mean.
+    pub mean: f64,
+    /// Standard deviation with Bessel's correction.
+    pub sigma: f64,
+    /// 1st percentile (linear between order statistics, numpy's default).
+    pub p01: f64,
+    /// 99th percentile.
+    pub p99: f64,
+}
+
+impl Summary {
+    /// The summary of the finite entries of `values` (NaN fields for fewer than two).
+    pub fn of(values: impl IntoIterator<Item = f64>) -> Self {
+        let mut v: Vec<f64> = values.into_iter().filter(|x| x.is_finite()).collect();
+        let n = v.len();
+        if n < 2 {
+            let only = v.first().copied().unwrap_or(f64::NAN);
+            return Self {
+                n,
+                mean: only,
+                sigma: f64::NAN,
+                p01: only,
+                p99: only,
+            };
+        }
+        let mean = v.iter().sum::<f64>() / n as f64;
+        let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
+        v.sort_by(f64::total_cmp);
+        Self {
+            n,
+            mean,
+            sigma: var.sqrt(),
+            p01: percentile(&v, 0.01),
+            p99: percentile(&v, 0.99),
+        }
+    }
+
+    /// The 95% interval of σ (χ² with n − 1 degrees of freedom, by the Wilson–Hilferty
+    /// approximation, within 0.1% of the exact quantiles from n = 30 on).
+    pub fn sigma_interval(&self) -> (f64, f64) {
+        let k = (self.n - 1) as f64;
+        let chi2 = |z: f64| k * (1.0 - 2.0 / (9.0 * k) + z * (2.0 / (9.0 * k)).sqrt()).powi(3);
+        (
+            self.sigma * (k / chi2(Z95)).sqrt(),
+            self.sigma * (k / chi2(-Z95)).sqrt(),
+        )
+    }
+
+    /// The 95% interval of the mean (normal, σ/√n).
+    pub fn mean_interval(&self) -> (f64, f64) {
+        let half = Z95 * self.sigma / (self.n as f64).sqrt();
+        (self.mean - half, self.mean + half)
+    }
+}
+
+/// The two-sided 95% normal quantile.
+pub const Z95: f64 = 1.959_963_984_540_054;
+
+/// The p-quantile of sorted values, linear between order statistics at (n − 1) p.
+fn percentile(sorted: &[f64], p: f64) -> f64 {
+    let h = (sorted.len() - 1) as f64 * p;
+    let (lo, w) = (h.floor() as usize, h - h.floor());
+    let hi = (lo + 1).min(sorted.len() - 1);
+    sorted[lo] + w * (sorted[hi] - sorted[lo])
+}
+
+/// The Wilson score interval (95%) of a proportion of `successes` in `n` trials.
+pub fn wilson(successes: usize, n: usize) -> (f64, f64) {
+    if n == 0 {
+        return (0.0, 1.0);
+    }
+    let (n, p) = (n as f64, successes as f64 / n as f64);
+    let z2 = Z95 * Z95;
+    let centre = (p + z2 / (2.0 * n)) / (1.0 + z2 / n);
+    let half = Z95 * (p * (1.0 - p) / n + z2 / (4.0 * n * n)).sqrt() / (1.0 + z2 / n);
+    ((centre - half).max(0.0), (centre + half).min(1.0))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// numpy.percentile([1..=10], [1, 99]) = 1.09, 9.91; numpy.std(ddof=1) of 1..=10 is
+    /// 3.0276503540974917.
+    #[test]
+    fn summary_matches_numpy() {
+        let s = Summary::of((1..=10).map(f64::from));
+        assert_eq!(s.n, 10);
+        assert!((s.mean - 5.5).abs() < 1e-15);
+        assert!((s.sigma - 3.027_650_354_097_491_7).abs() < 1e-14);
+        assert!((s.p01 - 1.09).abs() < 1e-12 && (s.p99 - 9.91).abs() < 1e-12);
+    }
+
+    /// Wilson's interval for 81 of 263 (Newcombe 1998, Table I, example: 0.2553-0.3662)
+    /// and at the edges.
+    #[test]
+    fn wilson_interval_matches_newcombe() {
+        let (lo, hi) = wilson(81, 263);
+        assert!(
+            (lo - 0.2553).abs() < 5e-5 && (hi - 0.3662).abs() < 5e-5,
+            "{lo} {hi}"
+        );
+        let (lo, hi) = wilson(10, 10);
+        assert!(
+            (hi - 1.0).abs() < 1e-15 && (lo - 0.7225).abs() < 5e-5,
+            "{lo} {hi}"
+        );
+    }
+
+    /// scipy.stats.chi2.ppf([0.025, 0.975], 99) = 73.361, 128.422: σ's interval for
+    /// n = 100 is σ·(0.8780, 1.1617).
+    #[test]
+    fn sigma_interval_matches_chi_square_quantiles() {
+        let s = Summary {
+            n: 100,
+            mean: 0.0,
+            sigma: 1.0,
+            p01: 0.0,
+            p99: 0.0,
+        };
+        let (lo, hi) = s.sigma_interval();
+        assert!((lo - (99.0f64 / 128.422).sqrt()).abs() < 1e-3, "{lo}");
+        assert!((hi - (99.0f64 / 73.361).sqrt()).abs() < 1e-3, "{hi}");
+    }
+}
