@@ -393,4 +393,67 @@ mod propagation {
         let other = review("5%", 64, 4);
         assert_ne!(one.metrics, run(2, &other).metrics);
     }
+
+    /// A requirement set far above, just above and below the nominal rise time: pass with
+    /// a full yield, at risk with a yield near Φ(0.5) = 69%, fail with a yield near 0; the
+    /// files carry the contract's columns.
+    #[test]
+    fn verdicts_and_yields_of_limits_about_the_nominal() {
+        use hhra::review::{Verdict, csv, review_condition};
+        let base = "[tolerances]\nbeta_e = \"10%\"\nK_axv = \"5%\"\nK_p = \"2%\"\n\
+                    [monte-carlo]\nsamples = 400\nseed = 11\n";
+        let p = Params::paper();
+        let options = SensitivityOptions::default();
+        let law = hhra::model::OrificeLaw::SignedRoot;
+        let r0 = Review::from_toml_str(base, &p).unwrap();
+        let first = review_condition(&p, &r0, 5, law, &options, &|| {}).unwrap();
+        let rise = &first.metrics[Metric::RiseTime.index()];
+        let (nominal, sigma) = (rise.nominal, rise.sigma_first);
+        assert!(sigma > 0.0 && rise.verdict == Verdict::NotJudged);
+        let judged = |max: f64| {
+            let text = format!("{base}[requirements]\nrise_time_ms = {{ max = {max} }}\n");
+            let r = Review::from_toml_str(&text, &p).unwrap();
+            review_condition(&p, &r, 5, law, &options, &|| {}).unwrap()
+        };
+        let far = judged(nominal + 10.0 * sigma);
+        let m = &far.metrics[Metric::RiseTime.index()];
+        assert_eq!((m.verdict, m.yield_mc.unwrap().0), (Verdict::Pass, 1.0));
+        assert!((m.margin - 10.0 * sigma).abs() < 1e-9 * nominal);
+        let near = judged(nominal + 0.5 * sigma);
+        let m = &near.metrics[Metric::RiseTime.index()];
+        let (y, lo, hi) = m.yield_mc.unwrap();
+        assert_eq!(m.verdict, Verdict::AtRisk);
+        assert!(
+            lo < 0.69 && 0.69 < hi + 0.05 && (0.55..0.8).contains(&y),
+            "{y} [{lo}, {hi}]"
+        );
+        let below = judged(nominal - 0.01);
+        let m = &below.metrics[Metric::RiseTime.index()];
+        assert_eq!(m.verdict, Verdict::Fail);
+        assert!(m.yield_mc.unwrap().0 < 0.55);
+
+        let dir = std::env::temp_dir().join(format!("hhra-review-{}", std::process::id()));
+        csv::write_review(&dir, &[near]).unwrap();
+        let head = |f: &str| {
+            let text = std::fs::read_to_string(dir.join(f)).unwrap();
+            text.lines().next().unwrap().to_string()
+        };
+        assert!(
+            head("metric_sensitivities.csv")
+                .starts_with("condition,metric,param,nominal,d_metric_d_alpha,relative,flag")
+        );
+        assert!(head("tolerance.csv").starts_with("condition,metric,nominal,sigma_first,mean_second,sigma_second,mc_mean,mc_sigma,mc_p01,mc_p99,worst_low,worst_high,limit_min,limit_max,verdict,yield_mc,yield_mc_lo,yield_mc_hi"));
+        assert!(head("band_5.csv").starts_with("t_s,nominal_rad,sigma_first_rad,mean_second_rad,sigma_second_rad,mc_mean_rad,mc_sigma_rad,mc_p01_rad,mc_p99_rad"));
+        assert_eq!(
+            head("contributions.csv"),
+            "condition,metric,param,share_pct"
+        );
+        let tolerance = std::fs::read_to_string(dir.join("tolerance.csv")).unwrap();
+        assert!(
+            tolerance
+                .lines()
+                .any(|l| l.starts_with("5,rise_time_ms,") && l.contains(",at risk,"))
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }

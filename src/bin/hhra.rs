@@ -54,6 +54,10 @@ enum Command {
     /// indices2.csv, verify_N.csv (re-simulations at ±10% and ±20%) and hessian_check.csv
     /// (per condition, whether the columns' two estimates of μ agree).
     SecondOrder(SensitivityArgs),
+    /// Design review: tolerances and requirements of a review file (data/reviews/paper.toml)
+    /// against the step responses: metric_sensitivities.csv, tolerance.csv (bands, Monte
+    /// Carlo, worst cases, verdicts, yields), band_N.csv and contributions.csv.
+    Review(ReviewArgs),
     /// Prints the full parameter set (the paper's, or a file's on top of it) as TOML.
     Params {
         /// Parameter file on top of the paper's set.
@@ -63,6 +67,28 @@ enum Command {
         #[arg(long)]
         csv: bool,
     },
+}
+
+#[derive(Args)]
+struct ReviewArgs {
+    /// Parameter file (TOML, Table 1's units) on top of the paper's set.
+    #[arg(long)]
+    params: Option<PathBuf>,
+    /// Review file: tolerances, requirements, Monte Carlo settings.
+    #[arg(long)]
+    review: PathBuf,
+    /// Table 2 condition 1..9, or `all`.
+    #[arg(long)]
+    condition: String,
+    /// Monte Carlo samples per condition [default: the review file's].
+    #[arg(long)]
+    samples: Option<usize>,
+    /// Relative tolerance of the solves [default: 1e-8].
+    #[arg(long)]
+    rtol: Option<f64>,
+    /// Output directory; created (with its parents) if missing.
+    #[arg(long)]
+    out: PathBuf,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -469,12 +495,121 @@ fn second_order(args: &SensitivityArgs) -> Result<(), String> {
     Ok(())
 }
 
+fn review(args: &ReviewArgs) -> Result<(), String> {
+    use hhra::review::{MAX_SAMPLES, Review, review_condition};
+    use hhra::sensitivity::SensitivityOptions;
+    let params = args
+        .params
+        .as_ref()
+        .map_or(Ok(Params::paper()), Params::load)
+        .map_err(|e| e.to_string())?;
+    let mut file = Review::load(&args.review, &params).map_err(|e| e.to_string())?;
+    if let Some(n) = args.samples {
+        if !(2..=MAX_SAMPLES).contains(&n) {
+            return Err(format!(
+                "--samples {n} is out of range: allowed 2 to {MAX_SAMPLES}"
+            ));
+        }
+        file.monte_carlo.samples = n;
+    }
+    let numbers: Vec<usize> = match args.condition.as_str() {
+        "all" => (1..=9).collect(),
+        n => vec![
+            n.parse::<usize>()
+                .ok()
+                .filter(|n| (1..=9).contains(n))
+                .ok_or_else(|| format!("--condition `{n}`: allowed 1 to 9 or `all`"))?,
+        ],
+    };
+    let mut options = SensitivityOptions::default();
+    if let Some(rtol) = args.rtol {
+        options.solve = SolveOptions::with_rtol(rtol);
+    }
+    let total = (numbers.len() * file.monte_carlo.samples) as u64;
+    let bar = progress_bar(total);
+    let mut reviews = Vec::new();
+    for &n in &numbers {
+        bar.set_message(format!("condition {n}"));
+        let on_sample = || bar.inc(1);
+        let r = review_condition(
+            &params,
+            &file,
+            n,
+            OrificeLaw::SignedRoot,
+            &options,
+            &on_sample,
+        )
+        .map_err(|e| format!("condition {n}: {e}"))?;
+        reviews.push(r);
+    }
+    bar.finish_and_clear();
+    hhra::review::csv::write_review(&args.out, &reviews).map_err(|e| e.to_string())?;
+    println!(
+        "{:<4} {:<18} {:>10} {:>10} {:>10} {:>8}  verdict",
+        "cond", "metric", "nominal", "σ (1st)", "margin", "yield"
+    );
+    for r in &reviews {
+        for m in &r.metrics {
+            println!(
+                "{:<4} {:<18} {:>10.4} {:>10.3e} {:>10.4} {:>8}  {}{}",
+                r.number,
+                m.metric.key(),
+                m.nominal,
+                m.sigma_first,
+                m.margin,
+                m.yield_mc
+                    .map_or(String::new(), |(y, _, _)| format!("{:.2}%", 100.0 * y)),
+                m.verdict.name(),
+                m.flag.map_or(String::new(), |f| format!(" ({f})"))
+            );
+        }
+        if r.negative_pressure {
+            println!(
+                "     condition {}: a chamber pressure goes below zero; the model has no \
+                 cavitation, so the prediction there is not physical",
+                r.number
+            );
+        }
+        if !r.failed.is_empty() {
+            println!(
+                "     condition {}: {} of {} samples failed, e.g. sample {}: {}",
+                r.number,
+                r.failed.len(),
+                file.monte_carlo.samples,
+                r.failed[0].0,
+                r.failed[0].1
+            );
+        }
+    }
+    println!(
+        "\nwrote metric_sensitivities.csv, tolerance.csv, contributions.csv and band_N.csv to {}",
+        args.out.display()
+    );
+    Ok(())
+}
+
+/// A progress bar on a terminal; hidden when stderr is not one, or under CI.
+fn progress_bar(total: u64) -> indicatif::ProgressBar {
+    use std::io::IsTerminal;
+    if !std::io::stderr().is_terminal() || std::env::var_os("CI").is_some() {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new(total);
+    if let Ok(style) = indicatif::ProgressStyle::with_template(
+        "{msg:>12} [{bar:40}] {pos}/{len} samples, {elapsed} (eta {eta})",
+    ) {
+        bar.set_style(style.progress_chars("=> "));
+    }
+    bar
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Simulate(args) => simulate(args),
         Command::Sensitivity(args) => sensitivity(args),
         Command::SecondOrder(args) => second_order(args),
+        Command::Review(args) => review(args),
         Command::Figures {
             params,
             out,

@@ -113,6 +113,66 @@ pub enum Reading {
     },
 }
 
+/// Why a metric has no derivative.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Flag {
+    /// φ2 never reaches 90% of its final value: no rise time.
+    NeverRises,
+    /// The maximum is the end point: an overshoot of 0, where it has no derivative.
+    NoOvershoot,
+    /// φ2 never leaves ±2% of its final value: a settling time of 0.
+    NeverLeavesBand,
+    /// The last excursion out of the band is within 10% of its edge: the settling time may
+    /// jump to an earlier peak.
+    SettlingJumpsEarlier,
+    /// A later peak is within 10% of the band's edge: the settling time may jump to it.
+    SettlingJumpsLater,
+    /// φ2 turns at the band's edge.
+    TurnsAtEdge,
+    /// u = φ2(T): |u − φ2(T)| has no derivative at 0.
+    ZeroError,
+    /// p1 and p2 reach the extremum within 0.1% of each other: their maximum has a kink.
+    Tie,
+}
+
+impl Flag {
+    /// The code in the tables' `flag` column.
+    pub fn code(self) -> &'static str {
+        match self {
+            Flag::NeverRises => "never_rises",
+            Flag::NoOvershoot => "no_overshoot",
+            Flag::NeverLeavesBand => "never_leaves_band",
+            Flag::SettlingJumpsEarlier => "settling_may_jump_earlier",
+            Flag::SettlingJumpsLater => "settling_may_jump_later",
+            Flag::TurnsAtEdge => "turns_at_band_edge",
+            Flag::ZeroError => "zero_error",
+            Flag::Tie => "p1_p2_tie",
+        }
+    }
+}
+
+impl std::fmt::Display for Flag {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Flag::NeverRises => "φ2 never reaches 90% of its final value",
+            Flag::NoOvershoot => {
+                "no overshoot: the maximum is the end point, where 0 has no derivative"
+            }
+            Flag::NeverLeavesBand => "φ2 never leaves ±2% of its final value",
+            Flag::SettlingJumpsEarlier => {
+                "the last excursion is within 10% of the band's edge: the settling time may \
+                 jump to an earlier peak"
+            }
+            Flag::SettlingJumpsLater => {
+                "a later peak is within 10% of the band's edge: the settling time may jump to it"
+            }
+            Flag::TurnsAtEdge => "φ2 turns at the band's edge",
+            Flag::ZeroError => "zero final error: |u − φ2(T)| has no derivative there",
+            Flag::Tie => "p1 and p2 reach it within 0.1% of each other: a kink",
+        })
+    }
+}
+
 /// One metric as read off a response.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MetricReading {
@@ -125,7 +185,7 @@ pub struct MetricReading {
     /// How its derivative is formed.
     pub reading: Reading,
     /// Why it has no derivative, if it has none.
-    pub flag: Option<&'static str>,
+    pub flag: Option<Flag>,
 }
 
 impl MetricReading {
@@ -330,7 +390,7 @@ pub fn metrics_of(model: &Model, condition: &Condition, solution: &Solution) -> 
             f64::NAN,
             t_end,
             Reading::Crossing { c: 0.9 },
-            Some("never reaches 90% of the final value"),
+            Some(Flag::NeverRises),
         ),
     };
 
@@ -350,7 +410,7 @@ pub fn metrics_of(model: &Model, condition: &Condition, solution: &Solution) -> 
             0.0,
             t_end,
             Reading::Overshoot,
-            Some("no overshoot: the maximum is the end point, where 0 has no derivative"),
+            Some(Flag::NoOvershoot),
         )
     };
 
@@ -374,15 +434,11 @@ pub fn metrics_of(model: &Model, condition: &Condition, solution: &Solution) -> 
                 .map(|j| tr.extremum_on(j, 0))
                 .fold(0.0, |a: f64, v| a.max((v - f).abs()));
             let flag = if excursion_before < 1.1 * band {
-                Some(
-                    "the last excursion is within 10% of the band's edge: the settling time may jump to an earlier peak",
-                )
+                Some(Flag::SettlingJumpsEarlier)
             } else if after > 0.9 * band {
-                Some(
-                    "a later peak is within 10% of the band's edge: the settling time may jump to it",
-                )
+                Some(Flag::SettlingJumpsLater)
             } else if tr.x[k][1] * tr.x[k + 1][1] <= 0.0 {
-                Some("φ2 turns at the band's edge")
+                Some(Flag::TurnsAtEdge)
             } else {
                 None
             };
@@ -399,7 +455,7 @@ pub fn metrics_of(model: &Model, condition: &Condition, solution: &Solution) -> 
             0.0,
             0.0,
             Reading::Crossing { c: 1.0 },
-            Some("φ2 never leaves ±2% of its final value"),
+            Some(Flag::NeverLeavesBand),
         ),
     };
 
@@ -409,7 +465,7 @@ pub fn metrics_of(model: &Model, condition: &Condition, solution: &Solution) -> 
         error.abs().to_degrees(),
         t_end,
         Reading::FinalError,
-        (error == 0.0).then_some("zero final error: |u − φ2(T)| has no derivative there"),
+        (error == 0.0).then_some(Flag::ZeroError),
     );
 
     let pressure = |metric, s: f64| {
@@ -422,7 +478,7 @@ pub fn metrics_of(model: &Model, condition: &Condition, solution: &Solution) -> 
             s * v / 1e6,
             t,
             Reading::Extremum { component },
-            tie.then_some("p1 and p2 reach it within 0.1% of each other: a kink"),
+            tie.then_some(Flag::Tie),
         )
     };
     vec![

@@ -11,14 +11,19 @@
 //! σ_i = w_i/√3 for a uniform band of half-width w_i, w_i/k for a normal one whose
 //! half-width is k σ.
 
+mod assess;
+pub mod csv;
 mod file;
 mod metric;
 pub mod monte_carlo;
 mod statistics;
 
+pub use assess::{
+    ConditionReview, MetricReview, Trust, Verdict, YIELD_AT_RISK, param_keys, review_condition,
+};
 pub use file::{Distribution, Limit, MAX_SAMPLES, MonteCarlo, Review, Tolerance};
 pub use metric::{
-    METRIC_DT, Metric, MetricReading, Reading, metric_grid, metrics_of, read_metrics,
+    Flag, METRIC_DT, Metric, MetricReading, Reading, metric_grid, metrics_of, read_metrics,
 };
 pub use statistics::{Summary, Z95, wilson};
 

@@ -1,0 +1,346 @@
+//! One condition's review: the metrics, their first-order bands, the Monte Carlo reference,
+//! the worst cases and the verdict on each requirement.
+//!
+//! **Worst case.** For metric m and each direction, the vertex of the tolerance box that the
+//! signs of ∂m/∂α_i choose (every toleranced parameter at the edge of its band that moves m
+//! that way), re-simulated. A normal band's edge is its half-width (`sigmas` σ).
+//!
+//! **Verdict** of a requirement (a limit on m at this condition):
+//! - *fail*: the nominal design misses it;
+//! - *at risk*: the nominal meets it, but the Monte Carlo yield is below 99.73% (3σ of a
+//!   normal), or the first-order band nominal ± 3σ or a worst case crosses the limit;
+//! - *pass* otherwise.
+//!
+//! **Which propagation to trust** is judged against the Monte Carlo: first order when its σ
+//! is within 10% of Monte Carlo's (or inside Monte Carlo's 95% interval) and the nominal
+//! lies within 10% of σ (or inside the 95% interval) of Monte Carlo's mean; otherwise only
+//! Monte Carlo.
+
+use super::file::{Limit, Review};
+use super::metric::{Flag, Metric, metric_grid, metrics_of};
+use super::monte_carlo;
+use super::statistics::{Summary, wilson};
+use super::{FirstOrderBands, MetricSensitivities, first_order_bands, metric_sensitivities};
+use crate::condition::Condition;
+use crate::error::Error;
+use crate::model::{Model, OrificeLaw};
+use crate::params::{ParamId, Params};
+use crate::sensitivity::SensitivityOptions;
+use crate::solver::solve;
+
+/// The yield below which a requirement is at risk: 99.73%, the mass of ±3σ of a normal.
+pub const YIELD_AT_RISK: f64 = 0.9973;
+
+/// A requirement's verdict.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Verdict {
+    /// Met by the nominal design and, with margin, by the built ones.
+    Pass,
+    /// Met by the nominal design, but not by enough of the built ones.
+    AtRisk,
+    /// Missed by the nominal design.
+    Fail,
+    /// No limit on this metric: reported, not judged.
+    NotJudged,
+}
+
+impl Verdict {
+    /// As the `verdict` column writes it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Verdict::Pass => "pass",
+            Verdict::AtRisk => "at risk",
+            Verdict::Fail => "fail",
+            Verdict::NotJudged => "",
+        }
+    }
+}
+
+/// Which tolerance propagation agrees with the Monte Carlo reference.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Trust {
+    /// First order's mean and σ agree with Monte Carlo's.
+    FirstOrder,
+    /// Only Monte Carlo (first order's σ or mean is off, or the metric has no derivative).
+    MonteCarloOnly,
+}
+
+impl Trust {
+    /// As the tables write it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Trust::FirstOrder => "first order",
+            Trust::MonteCarloOnly => "monte carlo only",
+        }
+    }
+}
+
+/// One metric's review at one condition.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MetricReview {
+    /// The metric.
+    pub metric: Metric,
+    /// Its nominal value (its unit).
+    pub nominal: f64,
+    /// Why it has no derivative, if so.
+    pub flag: Option<Flag>,
+    /// First-order σ (NaN where flagged).
+    pub sigma_first: f64,
+    /// The Monte Carlo samples' summary.
+    pub mc: Summary,
+    /// The re-simulated worst cases (low, high); NaN where flagged.
+    pub worst: (f64, f64),
+    /// The requirement.
+    pub limit: Limit,
+    /// Nominal distance to the nearest limit, positive inside (NaN without a limit).
+    pub margin: f64,
+    /// Fraction of the samples that meet the limit and its 95% Wilson interval (`None`
+    /// without a limit). A sample that failed to solve counts as missing it.
+    pub yield_mc: Option<(f64, f64, f64)>,
+    /// The verdict.
+    pub verdict: Verdict,
+    /// Which propagation to trust.
+    pub trust: Trust,
+}
+
+/// The review of one condition.
+#[derive(Debug, Clone)]
+pub struct ConditionReview {
+    /// Table 2's condition number.
+    pub number: usize,
+    /// The condition.
+    pub condition: Condition,
+    /// The metrics, in [`Metric::ALL`]'s order.
+    pub metrics: Vec<MetricReview>,
+    /// The metric and trajectory sensitivities of the toleranced parameters.
+    pub sensitivities: MetricSensitivities,
+    /// First-order bands on the condition's grid.
+    pub bands: FirstOrderBands,
+    /// φ2 of the nominal design on the grid (rad).
+    pub nominal_phi2: Vec<f64>,
+    /// Monte Carlo's summary of φ2 at each grid time.
+    pub mc_phi2: Vec<Summary>,
+    /// The nominal design's model under the condition.
+    pub model: Model,
+    /// How many Monte Carlo samples were solved.
+    pub samples: usize,
+    /// The samples that failed: index and why.
+    pub failed: Vec<(usize, String)>,
+    /// Whether a chamber pressure goes below zero: the model has no cavitation, so the
+    /// prediction there is not physical, whatever the requirements say.
+    pub negative_pressure: bool,
+}
+
+/// Reviews `params` under Table 2's condition `number` against `review`, calling
+/// `on_sample` as each Monte Carlo sample finishes.
+pub fn review_condition(
+    params: &Params,
+    review: &Review,
+    number: usize,
+    law: OrificeLaw,
+    options: &SensitivityOptions,
+    on_sample: &(dyn Fn() + Sync),
+) -> Result<ConditionReview, Error> {
+    let condition = Condition::table2(number)?;
+    let model = Model::new(params, &condition, law)?;
+    let grid = condition.output_times();
+    let toleranced = review.toleranced();
+    let ms = metric_sensitivities(&model, &condition, &toleranced, &grid, options)?;
+    let bands = first_order_bands(&ms, &review.sigma_si(), &grid);
+    let mc = monte_carlo::run(
+        params,
+        review,
+        &condition,
+        law,
+        (options.method, &options.solve),
+        on_sample,
+    );
+    let nominal_phi2: Vec<f64> = grid
+        .iter()
+        .map(|&t| {
+            let s = &ms.sensitivities;
+            s.x[s.t.partition_point(|&u| u < t).min(s.t.len() - 1)][0]
+        })
+        .collect();
+    let mc_phi2 = (0..grid.len())
+        .map(|k| Summary::of(mc.phi2.iter().map(|phi| phi[k])))
+        .collect();
+    let total = review.monte_carlo.samples;
+    let mut metrics = Vec::with_capacity(Metric::COUNT);
+    for metric in Metric::ALL {
+        let i = metric.index();
+        let reading = &ms.readings[i];
+        let summary = Summary::of(mc.metrics.iter().map(|m| m[i]));
+        let limit = review.limit(number, metric);
+        let worst = if reading.flag.is_some() {
+            (f64::NAN, f64::NAN)
+        } else {
+            let vertex =
+                |s: f64| worst_case(params, review, &ms, metric, s, &condition, law, options);
+            (vertex(-1.0)?, vertex(1.0)?)
+        };
+        let sigma_first = bands.metric_sigma[i];
+        let yield_mc = limit.is_set().then(|| {
+            let met = mc.metrics.iter().filter(|m| limit.accepts(m[i])).count();
+            let (lo, hi) = wilson(met, total);
+            (met as f64 / total as f64, lo, hi)
+        });
+        let margin = margin(&limit, reading.value);
+        let verdict = verdict(&limit, reading.value, sigma_first, worst, yield_mc);
+        let trust = trust(reading.flag, reading.value, sigma_first, &summary);
+        metrics.push(MetricReview {
+            metric,
+            nominal: reading.value,
+            flag: reading.flag,
+            sigma_first,
+            mc: summary,
+            worst,
+            limit,
+            margin,
+            yield_mc,
+            verdict,
+            trust,
+        });
+    }
+    let negative_pressure = ms.readings[Metric::MinPressure.index()].value < 0.0;
+    Ok(ConditionReview {
+        number,
+        condition,
+        metrics,
+        sensitivities: ms,
+        bands,
+        nominal_phi2,
+        mc_phi2,
+        model,
+        samples: mc.phi2.len(),
+        failed: mc.failed,
+        negative_pressure,
+    })
+}
+
+/// The metric at the vertex of the tolerance box that moves it in direction `s` (±1).
+#[allow(clippy::too_many_arguments)]
+fn worst_case(
+    params: &Params,
+    review: &Review,
+    ms: &MetricSensitivities,
+    metric: Metric,
+    s: f64,
+    condition: &Condition,
+    law: OrificeLaw,
+    options: &SensitivityOptions,
+) -> Result<f64, Error> {
+    let mut vertex = params.clone();
+    for (j, id) in ms.params.iter().enumerate() {
+        let g = ms.gradient[metric.index()][j];
+        if let Some(t) = &review.tolerances[id.index()]
+            && g != 0.0
+        {
+            vertex.set_unchecked(*id, params.get(*id) + s * g.signum() * t.half_width);
+        }
+    }
+    // the edges were checked physical when the review was read
+    let model = Model::new(&vertex, condition, law)?;
+    let grid = metric_grid(condition);
+    let sol = solve(
+        &model,
+        &model.initial_state(),
+        &grid,
+        options.method,
+        &options.solve,
+    )?;
+    Ok(metrics_of(&model, condition, &sol)[metric.index()].value)
+}
+
+fn margin(limit: &Limit, value: f64) -> f64 {
+    let above = limit.min.map(|lo| value - lo);
+    let below = limit.max.map(|hi| hi - value);
+    match (above, below) {
+        (Some(a), Some(b)) => a.min(b),
+        (Some(m), None) | (None, Some(m)) => m,
+        (None, None) => f64::NAN,
+    }
+}
+
+fn verdict(
+    limit: &Limit,
+    nominal: f64,
+    sigma: f64,
+    (low, high): (f64, f64),
+    yield_mc: Option<(f64, f64, f64)>,
+) -> Verdict {
+    if !limit.is_set() {
+        return Verdict::NotJudged;
+    }
+    if !limit.accepts(nominal) {
+        return Verdict::Fail;
+    }
+    let band_crosses = sigma.is_finite()
+        && !(limit.accepts(nominal - 3.0 * sigma) && limit.accepts(nominal + 3.0 * sigma));
+    let worst_crosses = [low, high]
+        .iter()
+        .any(|v| v.is_finite() && !limit.accepts(*v));
+    let low_yield = yield_mc.is_some_and(|(y, _, _)| y < YIELD_AT_RISK);
+    if band_crosses || worst_crosses || low_yield {
+        Verdict::AtRisk
+    } else {
+        Verdict::Pass
+    }
+}
+
+fn trust(flag: Option<Flag>, nominal: f64, sigma: f64, mc: &Summary) -> Trust {
+    if flag.is_some() || mc.n < 30 || !sigma.is_finite() {
+        return Trust::MonteCarloOnly;
+    }
+    let (slo, shi) = mc.sigma_interval();
+    let (mlo, mhi) = mc.mean_interval();
+    let sigma_ok = (sigma - mc.sigma).abs() <= 0.1 * mc.sigma || (slo..=shi).contains(&sigma);
+    let mean_ok = (nominal - mc.mean).abs() <= 0.1 * mc.sigma || (mlo..=mhi).contains(&nominal);
+    if sigma_ok && mean_ok {
+        Trust::FirstOrder
+    } else {
+        Trust::MonteCarloOnly
+    }
+}
+
+/// The parameters' keys in the order of a review's sensitivities (for tables).
+pub fn param_keys(params: &[ParamId]) -> Vec<&'static str> {
+    params.iter().map(|p| p.info().key).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn limit(min: Option<f64>, max: Option<f64>) -> Limit {
+        Limit { min, max }
+    }
+
+    /// A limit just above and just below the nominal value: pass with margin, at risk when
+    /// the band crosses, fail when the nominal misses.
+    #[test]
+    fn verdict_and_margin_of_limits_about_the_nominal() {
+        let l = limit(None, Some(100.0));
+        let y = Some((1.0, 0.9996, 1.0));
+        assert_eq!(verdict(&l, 90.0, 1.0, (88.0, 92.0), y), Verdict::Pass);
+        assert_eq!(margin(&l, 90.0), 10.0);
+        // 3σ crosses
+        assert_eq!(verdict(&l, 99.0, 1.0, (98.5, 99.5), y), Verdict::AtRisk);
+        // worst case crosses
+        assert_eq!(verdict(&l, 99.0, 0.1, (98.0, 100.5), y), Verdict::AtRisk);
+        // yield too low
+        let low = Some((0.99, 0.988, 0.992));
+        assert_eq!(verdict(&l, 90.0, 1.0, (88.0, 92.0), low), Verdict::AtRisk);
+        // the nominal misses
+        assert_eq!(verdict(&l, 100.5, 0.1, (100.4, 100.6), y), Verdict::Fail);
+        assert!(margin(&l, 100.5) < 0.0);
+        // a minimum
+        let l = limit(Some(0.0), None);
+        assert_eq!(verdict(&l, -1.0, 0.1, (-1.1, -0.9), y), Verdict::Fail);
+        assert_eq!(margin(&l, 2.0), 2.0);
+        assert_eq!(
+            verdict(&limit(None, None), 1.0, 0.1, (0.9, 1.1), None),
+            Verdict::NotJudged
+        );
+    }
+}

@@ -1,0 +1,166 @@
+//! The review's CSV files (`hhra review --out DIR`): one writer per file, the headers are
+//! contracts with the programs that read them. Numbers are written in full precision
+//! (`{:e}`), a quantity not computed is an empty field.
+
+use std::fmt::Write as _;
+use std::io::Write;
+use std::path::Path;
+
+use super::assess::ConditionReview;
+use super::metric::Metric;
+use crate::error::Error;
+use crate::io::with_file;
+
+/// Header of `metric_sensitivities.csv`.
+pub const METRIC_SENSITIVITIES_HEADER: &str =
+    "condition,metric,param,nominal,d_metric_d_alpha,relative,flag";
+/// Header of `tolerance.csv`.
+pub const TOLERANCE_HEADER: &str = "condition,metric,nominal,sigma_first,mean_second,sigma_second,mc_mean,mc_sigma,mc_p01,mc_p99,worst_low,worst_high,limit_min,limit_max,verdict,yield_mc,yield_mc_lo,yield_mc_hi,margin,trust,flag";
+/// Header of `band_<N>.csv`.
+pub const BAND_HEADER: &str = "t_s,nominal_rad,sigma_first_rad,mean_second_rad,sigma_second_rad,mc_mean_rad,mc_sigma_rad,mc_p01_rad,mc_p99_rad";
+/// Header of `contributions.csv`.
+pub const CONTRIBUTIONS_HEADER: &str = "condition,metric,param,share_pct";
+
+/// A number, or an empty field for NaN.
+fn num(v: f64) -> String {
+    if v.is_nan() {
+        String::new()
+    } else {
+        format!("{v:e}")
+    }
+}
+
+fn opt(v: Option<f64>) -> String {
+    v.map_or(String::new(), num)
+}
+
+/// Rows of `metric_sensitivities.csv` for one condition: ∂m/∂α per unit of the parameter
+/// file (per degree for angles) and α ∂m/∂α in the metric's unit.
+pub fn metric_sensitivity_rows(r: &ConditionReview) -> Vec<String> {
+    let ms = &r.sensitivities;
+    let mut rows = Vec::new();
+    for (i, reading) in ms.readings.iter().enumerate() {
+        for (j, p) in ms.params.iter().enumerate() {
+            let g = ms.gradient[i][j];
+            let per_file_unit = if p.info().degrees { g.to_radians() } else { g };
+            rows.push(format!(
+                "{},{},{},{},{},{},{}",
+                r.number,
+                reading.metric.key(),
+                p.info().key,
+                num(reading.value),
+                num(per_file_unit),
+                num(ms.relative(reading.metric, j, &r.model)),
+                reading.flag.map_or("", |f| f.code())
+            ));
+        }
+    }
+    rows
+}
+
+/// Rows of `tolerance.csv` for one condition (the second-order columns are empty until
+/// second-order propagation lands).
+pub fn tolerance_rows(r: &ConditionReview) -> Vec<String> {
+    r.metrics
+        .iter()
+        .map(|m| {
+            let (y, lo, hi) = m.yield_mc.map_or((None, None, None), |(y, lo, hi)| {
+                (Some(y), Some(lo), Some(hi))
+            });
+            let mut row = format!("{},{}", r.number, m.metric.key());
+            for v in [m.nominal, m.sigma_first, f64::NAN, f64::NAN] {
+                let _ = write!(row, ",{}", num(v));
+            }
+            for v in [
+                m.mc.mean, m.mc.sigma, m.mc.p01, m.mc.p99, m.worst.0, m.worst.1,
+            ] {
+                let _ = write!(row, ",{}", num(v));
+            }
+            let _ = write!(
+                row,
+                ",{},{},{},{},{},{},{},{},{}",
+                opt(m.limit.min),
+                opt(m.limit.max),
+                m.verdict.name(),
+                opt(y),
+                opt(lo),
+                opt(hi),
+                num(m.margin),
+                m.trust.name(),
+                m.flag.map_or("", |f| f.code())
+            );
+            row
+        })
+        .collect()
+}
+
+/// Writes `band_<N>.csv`: φ2's nominal, first-order σ and Monte Carlo summary per time.
+pub fn write_band(mut w: impl Write, r: &ConditionReview) -> std::io::Result<()> {
+    writeln!(w, "{BAND_HEADER}")?;
+    for (k, t) in r.bands.t.iter().enumerate() {
+        let mc = &r.mc_phi2[k];
+        writeln!(
+            w,
+            "{t:e},{},{},,,{},{},{},{}",
+            num(r.nominal_phi2[k]),
+            num(r.bands.phi2_sigma[k]),
+            num(mc.mean),
+            num(mc.sigma),
+            num(mc.p01),
+            num(mc.p99)
+        )?;
+    }
+    Ok(())
+}
+
+/// Rows of `contributions.csv` for one condition: each toleranced parameter's share of
+/// each differentiable metric's first-order variance, in percent.
+pub fn contribution_rows(r: &ConditionReview) -> Vec<String> {
+    let ms = &r.sensitivities;
+    let mut rows = Vec::new();
+    for metric in Metric::ALL {
+        let share = &r.bands.share[metric.index()];
+        if ms.readings[metric.index()].flag.is_some() {
+            continue;
+        }
+        for (j, p) in ms.params.iter().enumerate() {
+            rows.push(format!(
+                "{},{},{},{}",
+                r.number,
+                metric.key(),
+                p.info().key,
+                num(100.0 * share[j])
+            ));
+        }
+    }
+    rows
+}
+
+/// Writes every file of a review into `dir`: the tables of all conditions' `reviews` and
+/// a band file per condition.
+pub fn write_review(dir: &Path, reviews: &[ConditionReview]) -> Result<(), Error> {
+    let table = |name: &str, header: &str, rows: fn(&ConditionReview) -> Vec<String>| {
+        with_file(&dir.join(name), |w| {
+            writeln!(w, "{header}")?;
+            for r in reviews {
+                for row in rows(r) {
+                    writeln!(w, "{row}")?;
+                }
+            }
+            Ok(())
+        })
+    };
+    table(
+        "metric_sensitivities.csv",
+        METRIC_SENSITIVITIES_HEADER,
+        metric_sensitivity_rows,
+    )?;
+    table("tolerance.csv", TOLERANCE_HEADER, tolerance_rows)?;
+    table("contributions.csv", CONTRIBUTIONS_HEADER, contribution_rows)?;
+    for r in reviews {
+        with_file(&dir.join(format!("band_{}.csv", r.number)), |w| {
+            write_band(w, r)
+        })?;
+    }
+    Ok(())
+}
