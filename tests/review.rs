@@ -456,4 +456,55 @@ mod propagation {
         );
         std::fs::remove_dir_all(&dir).unwrap();
     }
+
+    /// With the example review file (β_e ±20%, μ and C_ip ±50%, valve data ±10%), where
+    /// first order's mean or σ of φ2(t) is outside Monte Carlo's 95% interval, second
+    /// order's is closer to Monte Carlo's (condition 9, 4000 samples).
+    #[test]
+    fn second_order_band_improves_on_first_where_first_is_off() {
+        use hhra::review::review_condition;
+        let p = Params::paper();
+        let text = std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/data/reviews/paper.toml"
+        ))
+        .unwrap();
+        let mut r = Review::from_toml_str(&text, &p).unwrap();
+        r.monte_carlo.samples = 4000;
+        let law = hhra::model::OrificeLaw::SignedRoot;
+        let c = review_condition(&p, &r, 9, law, &SensitivityOptions::default(), &|| {}).unwrap();
+        let second = c.second.as_ref().unwrap();
+        let (mut off, mut worse) = (0, Vec::new());
+        for k in 1..c.bands.t.len() {
+            let mc = &c.mc_phi2[k];
+            let (mlo, mhi) = mc.mean_interval();
+            let (slo, shi) = mc.sigma_interval();
+            let first_mean = c.nominal_phi2[k];
+            if !(mlo..=mhi).contains(&first_mean) {
+                off += 1;
+                if (second.mean[k] - mc.mean).abs() >= (first_mean - mc.mean).abs() {
+                    worse.push((k, "mean"));
+                }
+            }
+            let first_sigma = c.bands.phi2_sigma[k];
+            if !(slo..=shi).contains(&first_sigma) {
+                off += 1;
+                if (second.sigma[k] - mc.sigma).abs() >= (first_sigma - mc.sigma).abs() {
+                    worse.push((k, "sigma"));
+                }
+            }
+        }
+        eprintln!(
+            "{off} (time, moment) where first order is off; second order not closer at {worse:?}"
+        );
+        assert!(
+            off > 100,
+            "the example's tolerances must be wide enough for first order to miss"
+        );
+        let late: Vec<_> = worse
+            .iter()
+            .filter(|(k, _)| c.bands.t[*k] >= 0.01)
+            .collect();
+        assert!(late.is_empty(), "{late:?}");
+    }
 }

@@ -20,12 +20,16 @@ use super::file::{Limit, Review};
 use super::metric::{Flag, Metric, metric_grid, metrics_of};
 use super::monte_carlo;
 use super::statistics::{Summary, wilson};
-use super::{FirstOrderBands, MetricSensitivities, first_order_bands, metric_sensitivities};
+use super::{
+    FirstOrderBands, MetricSensitivities, SecondOrderBand, first_order_bands, metric_sensitivities,
+    second_order_band,
+};
 use crate::condition::Condition;
 use crate::error::Error;
 use crate::model::{Model, OrificeLaw};
 use crate::params::{ParamId, Params};
 use crate::sensitivity::SensitivityOptions;
+use crate::sensitivity::second_order::{SecondOrderOptions, second_order};
 use crate::solver::solve;
 
 /// The yield below which a requirement is at risk: 99.73%, the mass of ±3σ of a normal.
@@ -116,6 +120,8 @@ pub struct ConditionReview {
     pub sensitivities: MetricSensitivities,
     /// First-order bands on the condition's grid.
     pub bands: FirstOrderBands,
+    /// φ2's second-order band on the grid (`None` without toleranced parameters).
+    pub second: Option<SecondOrderBand>,
     /// φ2 of the nominal design on the grid (rad).
     pub nominal_phi2: Vec<f64>,
     /// Monte Carlo's summary of φ2 at each grid time.
@@ -147,6 +153,12 @@ pub fn review_condition(
     let toleranced = review.toleranced();
     let ms = metric_sensitivities(&model, &condition, &toleranced, &grid, options)?;
     let bands = first_order_bands(&ms, &review.sigma_si(), &grid);
+    let second = if toleranced.is_empty() {
+        None
+    } else {
+        let so = second_order(&model, &toleranced, &grid, &SecondOrderOptions::default())?;
+        Some(second_order_band(&so, review))
+    };
     let mc = monte_carlo::run(
         params,
         review,
@@ -209,6 +221,7 @@ pub fn review_condition(
         metrics,
         sensitivities: ms,
         bands,
+        second,
         nominal_phi2,
         mc_phi2,
         model,

@@ -94,16 +94,23 @@ pub fn tolerance_rows(r: &ConditionReview) -> Vec<String> {
         .collect()
 }
 
-/// Writes `band_<N>.csv`: φ2's nominal, first-order σ and Monte Carlo summary per time.
+/// Writes `band_<N>.csv`: φ2's nominal, first-order σ, second-order mean and σ, and Monte
+/// Carlo summary per time.
 pub fn write_band(mut w: impl Write, r: &ConditionReview) -> std::io::Result<()> {
     writeln!(w, "{BAND_HEADER}")?;
     for (k, t) in r.bands.t.iter().enumerate() {
         let mc = &r.mc_phi2[k];
+        let (mean2, sigma2) = r
+            .second
+            .as_ref()
+            .map_or((f64::NAN, f64::NAN), |s| (s.mean[k], s.sigma[k]));
         writeln!(
             w,
-            "{t:e},{},{},,,{},{},{},{}",
+            "{t:e},{},{},{},{},{},{},{},{}",
             num(r.nominal_phi2[k]),
             num(r.bands.phi2_sigma[k]),
+            num(mean2),
+            num(sigma2),
             num(mc.mean),
             num(mc.sigma),
             num(mc.p01),

@@ -149,3 +149,63 @@ pub fn first_order_bands(
         share,
     }
 }
+
+/// The second-order band of φ2: mean and σ of its second-order Taylor polynomial in the
+/// parameters under their distributions, on the Hessian's grid.
+///
+/// For independent, symmetric deviations x_i with variance σ_i² and fourth moment m4_i
+/// (3σ⁴ normal, 9σ⁴/5 uniform), Q = Σ λ_i x_i + ½ Σ_ij μ_ij x_i x_j has
+/// $$E[Q] = \tfrac12 \sum_i μ_{ii} σ_i^2,\qquad
+/// \operatorname{Var} Q = \sum_i λ_i^2 σ_i^2 + \tfrac14 \sum_i μ_{ii}^2 (m_{4,i} − σ_i^4)
+///   + \sum_{i<j} μ_{ij}^2 σ_i^2 σ_j^2$$
+/// (the odd moments vanish, so first and second order do not correlate).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SecondOrderBand {
+    /// E[φ2] to second order (rad).
+    pub mean: Vec<f64>,
+    /// σ of φ2 to second order (rad).
+    pub sigma: Vec<f64>,
+}
+
+/// [`SecondOrderBand`] of φ2 from the Hessian `so` of the toleranced parameters of
+/// `review` (in `so`'s parameter order).
+pub fn second_order_band(
+    so: &crate::sensitivity::second_order::SecondOrder,
+    review: &Review,
+) -> SecondOrderBand {
+    let p = so.p();
+    let sigma_si = review.sigma_si();
+    let params = &so.first.params;
+    let s2: Vec<f64> = params.iter().map(|q| sigma_si[q.index()].powi(2)).collect();
+    // Var(x²) = m4 − σ⁴
+    let var_sq: Vec<f64> = params
+        .iter()
+        .zip(&s2)
+        .map(
+            |(q, s2)| match review.tolerances[q.index()].as_ref().map(|t| t.dist) {
+                Some(Distribution::Normal { .. }) => 2.0 * s2 * s2,
+                Some(Distribution::Uniform) => 0.8 * s2 * s2,
+                None => 0.0,
+            },
+        )
+        .collect();
+    let n = so.first.t.len();
+    let mut mean = Vec::with_capacity(n);
+    let mut sigma = Vec::with_capacity(n);
+    for k in 0..n {
+        let (mut shift, mut var) = (0.0, 0.0);
+        for i in 0..p {
+            let l = so.first.lambda[i][k][0];
+            let mii = so.mu(i, i)[k][0];
+            shift += 0.5 * mii * s2[i];
+            var += l * l * s2[i] + 0.25 * mii * mii * var_sq[i];
+            for j in i + 1..p {
+                let mij = so.mu(i, j)[k][0];
+                var += mij * mij * s2[i] * s2[j];
+            }
+        }
+        mean.push(so.first.x[k][0] + shift);
+        sigma.push(var.sqrt());
+    }
+    SecondOrderBand { mean, sigma }
+}
