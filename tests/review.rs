@@ -508,3 +508,74 @@ mod propagation {
         assert!(late.is_empty(), "{late:?}");
     }
 }
+
+/// `hhra review --baseline`: the candidate's and the baseline's files, and a comparison whose
+/// differences are those of the two tolerance tables; a bad review file fails with its name.
+#[test]
+fn the_review_command_writes_both_designs_and_their_comparison() {
+    let exe = env!("CARGO_BIN_EXE_hhra");
+    let root = env!("CARGO_MANIFEST_DIR");
+    let dir = std::env::temp_dir().join(format!("hhra-review-cli-{}", std::process::id()));
+    let out = std::process::Command::new(exe)
+        .args(["review", "--params"])
+        .arg(format!("{root}/data/params/example-actuator.toml"))
+        .arg("--review")
+        .arg(format!("{root}/data/reviews/paper.toml"))
+        .arg("--baseline")
+        .arg(format!("{root}/data/params/paper.toml"))
+        .args(["--condition", "5", "--samples", "40", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let read = |f: &str| std::fs::read_to_string(dir.join(f)).unwrap();
+    let nominal = |table: &str, metric: &str| -> f64 {
+        let line = table
+            .lines()
+            .find(|l| l.starts_with(&format!("5,{metric},")))
+            .unwrap();
+        line.split(',').nth(2).unwrap().parse().unwrap()
+    };
+    let (candidate, baseline) = (read("tolerance.csv"), read("baseline/tolerance.csv"));
+    let comparison = read("comparison.csv");
+    assert_eq!(comparison.lines().count(), 1 + 6);
+    let row: Vec<&str> = comparison
+        .lines()
+        .find(|l| l.starts_with("5,rise_time_ms,"))
+        .unwrap()
+        .split(',')
+        .collect();
+    let delta: f64 = row[4].parse().unwrap();
+    let expected = nominal(&candidate, "rise_time_ms") - nominal(&baseline, "rise_time_ms");
+    assert!(expected != 0.0 && (delta - expected).abs() <= 1e-12 * expected.abs());
+    for f in [
+        "metric_sensitivities.csv",
+        "contributions.csv",
+        "band_5.csv",
+    ] {
+        assert!(
+            dir.join(f).exists() && dir.join("baseline").join(f).exists(),
+            "{f}"
+        );
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+
+    let bad = std::process::Command::new(exe)
+        .args([
+            "review",
+            "--review",
+            "no-such-review.toml",
+            "--condition",
+            "1",
+            "--out",
+        ])
+        .arg(std::env::temp_dir())
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("no-such-review.toml"));
+}

@@ -77,6 +77,10 @@ struct ReviewArgs {
     /// Review file: tolerances, requirements, Monte Carlo settings.
     #[arg(long)]
     review: PathBuf,
+    /// Parameter file of a baseline design to compare with: reviewed with the same review
+    /// file into DIR/baseline/, and DIR/comparison.csv beside.
+    #[arg(long)]
+    baseline: Option<PathBuf>,
     /// Table 2 condition 1..9, or `all`.
     #[arg(long)]
     condition: String,
@@ -525,25 +529,43 @@ fn review(args: &ReviewArgs) -> Result<(), String> {
     if let Some(rtol) = args.rtol {
         options.solve = SolveOptions::with_rtol(rtol);
     }
-    let total = (numbers.len() * file.monte_carlo.samples) as u64;
+    let baseline = match &args.baseline {
+        Some(path) => {
+            let p = Params::load(path).map_err(|e| e.to_string())?;
+            let mut r = Review::load(&args.review, &p).map_err(|e| e.to_string())?;
+            r.monte_carlo = file.monte_carlo;
+            Some((p, r))
+        }
+        None => None,
+    };
+    let designs = 1 + usize::from(baseline.is_some());
+    let total = (designs * numbers.len() * file.monte_carlo.samples) as u64;
     let bar = progress_bar(total);
-    let mut reviews = Vec::new();
-    for &n in &numbers {
-        bar.set_message(format!("condition {n}"));
-        let on_sample = || bar.inc(1);
-        let r = review_condition(
-            &params,
-            &file,
-            n,
-            OrificeLaw::SignedRoot,
-            &options,
-            &on_sample,
-        )
-        .map_err(|e| format!("condition {n}: {e}"))?;
-        reviews.push(r);
-    }
+    let run = |params: &Params, review: &Review, name: &str| {
+        let mut reviews = Vec::new();
+        for &n in &numbers {
+            bar.set_message(format!("{name} {n}"));
+            let on_sample = || bar.inc(1);
+            let law = OrificeLaw::SignedRoot;
+            let r = review_condition(params, review, n, law, &options, &on_sample)
+                .map_err(|e| format!("{name} {n}: {e}"))?;
+            reviews.push(r);
+        }
+        Ok::<_, String>(reviews)
+    };
+    let reviews = run(&params, &file, "condition")?;
+    let base_reviews = match &baseline {
+        Some((p, r)) => Some(run(p, r, "baseline")?),
+        None => None,
+    };
     bar.finish_and_clear();
     hhra::review::csv::write_review(&args.out, &reviews).map_err(|e| e.to_string())?;
+    if let Some(base) = &base_reviews {
+        hhra::review::csv::write_review(&args.out.join("baseline"), base)
+            .map_err(|e| e.to_string())?;
+        hhra::review::csv::write_comparison(&args.out.join("comparison.csv"), &reviews, base)
+            .map_err(|e| e.to_string())?;
+    }
     println!(
         "{:<4} {:<18} {:>10} {:>10} {:>10} {:>8}  verdict",
         "cond", "metric", "nominal", "σ (1st)", "margin", "yield"
@@ -581,8 +603,28 @@ fn review(args: &ReviewArgs) -> Result<(), String> {
             );
         }
     }
+    if let Some(base) = &base_reviews {
+        println!("\nagainst the baseline (candidate − baseline):");
+        for (c, b) in reviews.iter().zip(base) {
+            for (m, mb) in c.metrics.iter().zip(&b.metrics) {
+                println!(
+                    "{:<4} {:<18} {:>+10.4}  {} → {}",
+                    c.number,
+                    m.metric.key(),
+                    m.nominal - mb.nominal,
+                    mb.verdict.name(),
+                    m.verdict.name()
+                );
+            }
+        }
+    }
+    let also = if base_reviews.is_some() {
+        " (the baseline's in baseline/, and comparison.csv)"
+    } else {
+        ""
+    };
     println!(
-        "\nwrote metric_sensitivities.csv, tolerance.csv, contributions.csv and band_N.csv to {}",
+        "\nwrote metric_sensitivities.csv, tolerance.csv, contributions.csv and band_N.csv{also} to {}",
         args.out.display()
     );
     Ok(())

@@ -18,6 +18,8 @@ pub const METRIC_SENSITIVITIES_HEADER: &str =
 pub const TOLERANCE_HEADER: &str = "condition,metric,nominal,sigma_first,mean_second,sigma_second,mc_mean,mc_sigma,mc_p01,mc_p99,worst_low,worst_high,limit_min,limit_max,verdict,yield_mc,yield_mc_lo,yield_mc_hi,margin,trust,flag";
 /// Header of `band_<N>.csv`.
 pub const BAND_HEADER: &str = "t_s,nominal_rad,sigma_first_rad,mean_second_rad,sigma_second_rad,mc_mean_rad,mc_sigma_rad,mc_p01_rad,mc_p99_rad";
+/// Header of `comparison.csv` (`--baseline`).
+pub const COMPARISON_HEADER: &str = "condition,metric,nominal,baseline_nominal,delta_nominal,sigma_first,baseline_sigma_first,mc_sigma,baseline_mc_sigma,yield_mc,baseline_yield_mc,delta_yield_mc,verdict,baseline_verdict";
 /// Header of `contributions.csv`.
 pub const CONTRIBUTIONS_HEADER: &str = "condition,metric,param,share_pct";
 
@@ -92,6 +94,54 @@ pub fn tolerance_rows(r: &ConditionReview) -> Vec<String> {
             row
         })
         .collect()
+}
+
+/// Rows of `comparison.csv`: the candidate design's metrics, bands and yields beside the
+/// baseline's at the same condition, and the differences (candidate − baseline).
+pub fn comparison_rows(candidate: &ConditionReview, baseline: &ConditionReview) -> Vec<String> {
+    candidate
+        .metrics
+        .iter()
+        .zip(&baseline.metrics)
+        .map(|(c, b)| {
+            let y = |m: &super::assess::MetricReview| m.yield_mc.map_or(f64::NAN, |y| y.0);
+            format!(
+                "{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+                candidate.number,
+                c.metric.key(),
+                num(c.nominal),
+                num(b.nominal),
+                num(c.nominal - b.nominal),
+                num(c.sigma_first),
+                num(b.sigma_first),
+                num(c.mc.sigma),
+                num(b.mc.sigma),
+                num(y(c)),
+                num(y(b)),
+                num(y(c) - y(b)),
+                c.verdict.name(),
+                b.verdict.name()
+            )
+        })
+        .collect()
+}
+
+/// Writes `comparison.csv` for the candidate's and the baseline's reviews of the same
+/// conditions.
+pub fn write_comparison(
+    path: &Path,
+    candidate: &[ConditionReview],
+    baseline: &[ConditionReview],
+) -> Result<(), Error> {
+    with_file(path, |w| {
+        writeln!(w, "{COMPARISON_HEADER}")?;
+        for (c, b) in candidate.iter().zip(baseline) {
+            for row in comparison_rows(c, b) {
+                writeln!(w, "{row}")?;
+            }
+        }
+        Ok(())
+    })
 }
 
 /// Writes `band_<N>.csv`: φ2's nominal, first-order σ, second-order mean and σ, and Monte
