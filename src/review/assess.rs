@@ -17,7 +17,7 @@
 //! Monte Carlo.
 
 use super::file::{Limit, Review};
-use super::metric::{Flag, Metric, metric_grid, metrics_of};
+use super::metric::{Flag, Metric, SAMPLE_DT, metric_grid, metrics_of};
 use super::monte_carlo;
 use super::statistics::{Summary, wilson};
 use super::{
@@ -254,7 +254,7 @@ fn worst_case(
     }
     // the edges were checked physical when the review was read
     let model = Model::new(&vertex, condition, law)?;
-    let grid = metric_grid(condition);
+    let grid = metric_grid(condition, SAMPLE_DT);
     let sol = solve(
         &model,
         &model.initial_state(),

@@ -31,6 +31,15 @@ use crate::solver::{Method, Solution, SolveOptions, solve};
 /// Output spacing of the solve the metrics are read from (s).
 pub const METRIC_DT: f64 = 1e-5;
 
+/// Output spacing of the Monte Carlo samples' and the worst cases' solves (s), which need
+/// the metrics' values only: an error δt in a located time moves a value at an extremum by
+/// O(δt²) but the derivative there by O(δt). At 50 µs the values at condition 9 differ
+/// from 10 µs ones by at most 7e-7 relative (the minimum pressure), while the derivative of
+/// the minimum pressure would be off by up to 7.5e-4 against re-simulation (condition 5;
+/// so the nominal's stay at [`METRIC_DT`]); a sample costs half as much (1.3 against
+/// 2.6 ms).
+pub const SAMPLE_DT: f64 = 5e-5;
+
 /// The metrics a review judges; [`Metric::key`] names them in review files and tables.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Metric {
@@ -336,14 +345,15 @@ fn bisect(f: impl Fn(f64) -> f64) -> f64 {
     0.5 * (lo + hi)
 }
 
-/// The metrics' fine grid for `condition`: [0, T] at [`METRIC_DT`] (the horizon included).
-pub fn metric_grid(condition: &Condition) -> Vec<f64> {
+/// A fine grid for reading metrics under `condition`: [0, T] at about `dt` (the horizon
+/// included), e.g. [`METRIC_DT`] or [`SAMPLE_DT`].
+pub fn metric_grid(condition: &Condition, dt: f64) -> Vec<f64> {
     let t_end = condition.horizon_s;
-    let n = (t_end / METRIC_DT).round() as usize;
+    let n = ((t_end / dt).round() as usize).max(1);
     (0..=n).map(|k| t_end * k as f64 / n as f64).collect()
 }
 
-/// Solves the state of `model` on [`metric_grid`] and reads the metrics off it, in
+/// Solves the state of `model` on [`metric_grid`] at [`METRIC_DT`] and reads the metrics off it, in
 /// [`Metric::ALL`]'s order.
 pub fn read_metrics(
     model: &Model,
@@ -351,7 +361,7 @@ pub fn read_metrics(
     method: Method,
     options: &SolveOptions,
 ) -> Result<Vec<MetricReading>, SolveError> {
-    let grid = metric_grid(condition);
+    let grid = metric_grid(condition, METRIC_DT);
     let solution = solve(model, &model.initial_state(), &grid, method, options)?;
     Ok(metrics_of(model, condition, &solution))
 }

@@ -23,7 +23,8 @@ pub use assess::{
 };
 pub use file::{Distribution, Limit, MAX_SAMPLES, MonteCarlo, Review, Tolerance};
 pub use metric::{
-    Flag, METRIC_DT, Metric, MetricReading, Reading, metric_grid, metrics_of, read_metrics,
+    Flag, METRIC_DT, Metric, MetricReading, Reading, SAMPLE_DT, metric_grid, metrics_of,
+    read_metrics,
 };
 pub use statistics::{Summary, Z95, wilson};
 
@@ -55,7 +56,7 @@ impl MetricSensitivities {
 }
 
 /// Reads the metrics of `model` under `condition` and differentiates them with respect to
-/// `params`: the state on [`metric_grid`] locates each metric's time, and one sensitivity
+/// `params`: the state on [`metric_grid`] at [`METRIC_DT`] locates each metric's time, and one sensitivity
 /// solve on `grid` with those times added gives λ there (`grid` is what the caller wants
 /// the trajectory sensitivities on, e.g. the condition's output times).
 pub fn metric_sensitivities(

@@ -9,7 +9,7 @@
 use rayon::prelude::*;
 
 use super::file::{Distribution, Review};
-use super::metric::{Metric, metric_grid, metrics_of};
+use super::metric::{Metric, SAMPLE_DT, metric_grid, metrics_of};
 use crate::condition::Condition;
 use crate::model::{Model, OrificeLaw};
 use crate::params::{ParamId, Params};
@@ -80,7 +80,7 @@ pub fn run(
     (method, options): (Method, &SolveOptions),
     on_sample: &(dyn Fn() + Sync),
 ) -> Samples {
-    let grid = metric_grid(condition);
+    let grid = metric_grid(condition, SAMPLE_DT);
     let t = condition.output_times();
     let results: Vec<SampleResult> = (0..review.monte_carlo.samples)
         .into_par_iter()
