@@ -288,9 +288,11 @@ mod propagation {
     use super::model;
     use hhra::params::{ParamId, Params};
     use hhra::review::{
-        Metric, Review, Summary, first_order_bands, metric_sensitivities, monte_carlo,
+        Metric, Review, Summary, first_order_bands, metric_second_order, metric_sensitivities,
+        monte_carlo, second_order_band,
     };
     use hhra::sensitivity::SensitivityOptions;
+    use hhra::sensitivity::second_order::{SecondOrderOptions, second_order};
 
     /// Every parameter with a uniform ±`tol` band, `samples` samples.
     fn review(tol: &str, samples: usize, seed: u64) -> Review {
@@ -346,6 +348,25 @@ mod propagation {
                 metric.key()
             );
         }
+        // second order, the same bar
+        let (_, sigma2) = metric_second_order(&m, &c, &ms, &r, &options).unwrap();
+        for metric in Metric::ALL {
+            let i = metric.index();
+            if ms.readings[i].flag.is_some() {
+                continue;
+            }
+            let s = Summary::of(mc.metrics.iter().map(|v| v[i]));
+            let (lo, hi) = s.sigma_interval();
+            eprintln!("{}: second {:.4e}", metric.key(), sigma2[i]);
+            assert!(
+                lo <= sigma2[i] && sigma2[i] <= hi,
+                "{}: second order {}, MC [{lo}, {hi}]",
+                metric.key(),
+                sigma2[i]
+            );
+        }
+        let so = second_order(&m, &ParamId::ALL, &grid, &SecondOrderOptions::default()).unwrap();
+        let band2 = second_order_band(&so, &r);
         let mut outside = 0;
         for (k, &t) in grid.iter().enumerate().skip(1) {
             let s = Summary::of(mc.phi2.iter().map(|phi| phi[k]));
@@ -355,11 +376,17 @@ mod propagation {
                 outside += 1;
                 eprintln!("t = {t}: first {first:.4e}, MC [{lo:.4e}, {hi:.4e}]");
             }
+            let second = band2.sigma[k];
+            if !(lo <= second && second <= hi) {
+                outside += 1;
+                eprintln!("t = {t}: second {second:.4e}, MC [{lo:.4e}, {hi:.4e}]");
+            }
         }
-        // 300 correlated 95% intervals: a handful may miss by chance, a wrong factor misses all
+        // 2 × 300 correlated 95% intervals: a handful may miss by chance, a wrong factor
+        // misses all
         assert!(
-            outside <= 30,
-            "{outside} of 300 times outside Monte Carlo's interval"
+            outside <= 60,
+            "{outside} of 600 outside Monte Carlo's interval"
         );
     }
 
@@ -459,7 +486,14 @@ mod propagation {
 
     /// With the example review file (β_e ±20%, μ and C_ip ±50%, valve data ±10%), where
     /// first order's mean or σ of φ2(t) is outside Monte Carlo's 95% interval, second
-    /// order's is closer to Monte Carlo's (condition 9, 4000 samples).
+    /// order's is closer to Monte Carlo's (condition 9, 4000 samples), from 10 ms on. In
+    /// the first 9 ms (the valve opening, p2 ringing through p0: the flow law's Δ = 0
+    /// crossings, where the response is not twice differentiable over these bands) it is
+    /// not, measured: that stretch is Monte Carlo's alone. For the metrics, second order is
+    /// at least as close (within 0.1%): closer for the rise time's mean and the final
+    /// error's mean and σ; level for the minimum pressure, whose Hessian is negligible and
+    /// whose σ both miss by 30% (its minimum jumps between ringing troughs across the
+    /// bands), which the review marks `monte carlo only`.
     #[test]
     fn second_order_band_improves_on_first_where_first_is_off() {
         use hhra::review::review_condition;
@@ -497,6 +531,36 @@ mod propagation {
         eprintln!(
             "{off} (time, moment) where first order is off; second order not closer at {worse:?}"
         );
+        let mut metrics_worse = Vec::new();
+        for m in &c.metrics {
+            let (mlo, mhi) = m.mc.mean_interval();
+            let (slo, shi) = m.mc.sigma_interval();
+            eprintln!(
+                "{}: nominal {:.5} mean2 {:.5} MC {:.5} [{mlo:.5}, {mhi:.5}]; sigma1 {:.4e} sigma2 {:.4e} MC {:.4e} [{slo:.4e}, {shi:.4e}] -> {}",
+                m.metric.key(),
+                m.nominal,
+                m.mean_second,
+                m.mc.mean,
+                m.sigma_first,
+                m.sigma_second,
+                m.mc.sigma,
+                m.trust.name()
+            );
+            if m.flag.is_some() {
+                continue;
+            }
+            if !(mlo..=mhi).contains(&m.nominal)
+                && (m.mean_second - m.mc.mean).abs() > (1.0 + 1e-3) * (m.nominal - m.mc.mean).abs()
+            {
+                metrics_worse.push((m.metric.key(), "mean"));
+            }
+            if !(slo..=shi).contains(&m.sigma_first)
+                && (m.sigma_second - m.mc.sigma).abs()
+                    > (1.0 + 1e-3) * (m.sigma_first - m.mc.sigma).abs()
+            {
+                metrics_worse.push((m.metric.key(), "sigma"));
+            }
+        }
         assert!(
             off > 100,
             "the example's tolerances must be wide enough for first order to miss"
@@ -506,6 +570,7 @@ mod propagation {
             .filter(|(k, _)| c.bands.t[*k] >= 0.01)
             .collect();
         assert!(late.is_empty(), "{late:?}");
+        assert!(metrics_worse.is_empty(), "{metrics_worse:?}");
     }
 }
 

@@ -13,16 +13,17 @@
 //!
 //! **Which propagation to trust** is judged against the Monte Carlo: first order when its σ
 //! is within 10% of Monte Carlo's (or inside Monte Carlo's 95% interval) and the nominal
-//! lies within 10% of σ (or inside the 95% interval) of Monte Carlo's mean; otherwise only
-//! Monte Carlo.
+//! lies within 10% of σ (or inside the 95% interval) of Monte Carlo's mean; else second
+//! order when its σ is within 3% (or inside the interval) and its mean as close; otherwise
+//! only Monte Carlo.
 
 use super::file::{Limit, Review};
 use super::metric::{Flag, Metric, SAMPLE_DT, metric_grid, metrics_of};
 use super::monte_carlo;
 use super::statistics::{Summary, wilson};
 use super::{
-    FirstOrderBands, MetricSensitivities, SecondOrderBand, first_order_bands, metric_sensitivities,
-    second_order_band,
+    FirstOrderBands, MetricSensitivities, SecondOrderBand, first_order_bands, metric_second_order,
+    metric_sensitivities, second_order_band,
 };
 use crate::condition::Condition;
 use crate::error::Error;
@@ -65,6 +66,8 @@ impl Verdict {
 pub enum Trust {
     /// First order's mean and σ agree with Monte Carlo's.
     FirstOrder,
+    /// First order's do not, second order's do.
+    SecondOrder,
     /// Only Monte Carlo (first order's σ or mean is off, or the metric has no derivative).
     MonteCarloOnly,
 }
@@ -74,6 +77,7 @@ impl Trust {
     pub fn name(self) -> &'static str {
         match self {
             Trust::FirstOrder => "first order",
+            Trust::SecondOrder => "second order",
             Trust::MonteCarloOnly => "monte carlo only",
         }
     }
@@ -90,6 +94,10 @@ pub struct MetricReview {
     pub flag: Option<Flag>,
     /// First-order σ (NaN where flagged).
     pub sigma_first: f64,
+    /// Second-order mean (NaN where flagged or without toleranced parameters).
+    pub mean_second: f64,
+    /// Second-order σ (NaN likewise).
+    pub sigma_second: f64,
     /// The Monte Carlo samples' summary.
     pub mc: Summary,
     /// The re-simulated worst cases (low, high); NaN where flagged.
@@ -153,11 +161,12 @@ pub fn review_condition(
     let toleranced = review.toleranced();
     let ms = metric_sensitivities(&model, &condition, &toleranced, &grid, options)?;
     let bands = first_order_bands(&ms, &review.sigma_si(), &grid);
-    let second = if toleranced.is_empty() {
-        None
+    let (second, (mean_second, sigma_second)) = if toleranced.is_empty() {
+        (None, ([f64::NAN; Metric::COUNT], [f64::NAN; Metric::COUNT]))
     } else {
         let so = second_order(&model, &toleranced, &grid, &SecondOrderOptions::default())?;
-        Some(second_order_band(&so, review))
+        let metrics = metric_second_order(&model, &condition, &ms, review, options)?;
+        (Some(second_order_band(&so, review)), metrics)
     };
     let mc = monte_carlo::run(
         params,
@@ -199,12 +208,15 @@ pub fn review_condition(
         });
         let margin = margin(&limit, reading.value);
         let verdict = verdict(&limit, reading.value, sigma_first, worst, yield_mc);
-        let trust = trust(reading.flag, reading.value, sigma_first, &summary);
+        let second = (mean_second[i], sigma_second[i]);
+        let trust = trust(reading.flag, (reading.value, sigma_first), second, &summary);
         metrics.push(MetricReview {
             metric,
             nominal: reading.value,
             flag: reading.flag,
             sigma_first,
+            mean_second: mean_second[i],
+            sigma_second: sigma_second[i],
             mc: summary,
             worst,
             limit,
@@ -301,16 +313,26 @@ fn verdict(
     }
 }
 
-fn trust(flag: Option<Flag>, nominal: f64, sigma: f64, mc: &Summary) -> Trust {
-    if flag.is_some() || mc.n < 30 || !sigma.is_finite() {
+fn trust(
+    flag: Option<Flag>,
+    (nominal, sigma): (f64, f64),
+    (mean2, sigma2): (f64, f64),
+    mc: &Summary,
+) -> Trust {
+    if flag.is_some() || mc.n < 30 {
         return Trust::MonteCarloOnly;
     }
     let (slo, shi) = mc.sigma_interval();
     let (mlo, mhi) = mc.mean_interval();
-    let sigma_ok = (sigma - mc.sigma).abs() <= 0.1 * mc.sigma || (slo..=shi).contains(&sigma);
-    let mean_ok = (nominal - mc.mean).abs() <= 0.1 * mc.sigma || (mlo..=mhi).contains(&nominal);
-    if sigma_ok && mean_ok {
+    let agrees = |mean: f64, s: f64, within: f64| {
+        let sigma_ok = (s - mc.sigma).abs() <= within * mc.sigma || (slo..=shi).contains(&s);
+        let mean_ok = (mean - mc.mean).abs() <= 0.1 * mc.sigma || (mlo..=mhi).contains(&mean);
+        s.is_finite() && sigma_ok && mean_ok
+    };
+    if agrees(nominal, sigma, 0.1) {
         Trust::FirstOrder
+    } else if agrees(mean2, sigma2, 0.03) {
+        Trust::SecondOrder
     } else {
         Trust::MonteCarloOnly
     }

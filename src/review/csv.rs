@@ -60,8 +60,8 @@ pub fn metric_sensitivity_rows(r: &ConditionReview) -> Vec<String> {
     rows
 }
 
-/// Rows of `tolerance.csv` for one condition (the second-order columns are empty until
-/// second-order propagation lands).
+/// Rows of `tolerance.csv` for one condition (empty fields where a quantity does not exist,
+/// e.g. the σ of a flagged metric).
 pub fn tolerance_rows(r: &ConditionReview) -> Vec<String> {
     r.metrics
         .iter()
@@ -70,7 +70,7 @@ pub fn tolerance_rows(r: &ConditionReview) -> Vec<String> {
                 (Some(y), Some(lo), Some(hi))
             });
             let mut row = format!("{},{}", r.number, m.metric.key());
-            for v in [m.nominal, m.sigma_first, f64::NAN, f64::NAN] {
+            for v in [m.nominal, m.sigma_first, m.mean_second, m.sigma_second] {
                 let _ = write!(row, ",{}", num(v));
             }
             for v in [

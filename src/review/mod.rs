@@ -174,39 +174,110 @@ pub fn second_order_band(
     so: &crate::sensitivity::second_order::SecondOrder,
     review: &Review,
 ) -> SecondOrderBand {
-    let p = so.p();
-    let sigma_si = review.sigma_si();
-    let params = &so.first.params;
-    let s2: Vec<f64> = params.iter().map(|q| sigma_si[q.index()].powi(2)).collect();
-    // Var(x²) = m4 − σ⁴
-    let var_sq: Vec<f64> = params
-        .iter()
-        .zip(&s2)
-        .map(
-            |(q, s2)| match review.tolerances[q.index()].as_ref().map(|t| t.dist) {
-                Some(Distribution::Normal { .. }) => 2.0 * s2 * s2,
-                Some(Distribution::Uniform) => 0.8 * s2 * s2,
-                None => 0.0,
-            },
-        )
-        .collect();
-    let n = so.first.t.len();
-    let mut mean = Vec::with_capacity(n);
-    let mut sigma = Vec::with_capacity(n);
-    for k in 0..n {
-        let (mut shift, mut var) = (0.0, 0.0);
-        for i in 0..p {
-            let l = so.first.lambda[i][k][0];
-            let mii = so.mu(i, i)[k][0];
-            shift += 0.5 * mii * s2[i];
-            var += l * l * s2[i] + 0.25 * mii * mii * var_sq[i];
-            for j in i + 1..p {
-                let mij = so.mu(i, j)[k][0];
-                var += mij * mij * s2[i] * s2[j];
-            }
-        }
+    let moments = Moments::new(&so.first.params, review);
+    let (mut mean, mut sigma) = (Vec::new(), Vec::new());
+    for k in 0..so.first.t.len() {
+        let (shift, var) = moments.of(|i| so.first.lambda[i][k][0], |i, j| so.mu(i, j)[k][0]);
         mean.push(so.first.x[k][0] + shift);
         sigma.push(var.sqrt());
     }
     SecondOrderBand { mean, sigma }
+}
+
+/// The moments of the toleranced parameters that the second-order formulas (above) need:
+/// σ_i² and Var(x_i²) = m4_i − σ_i⁴ (2σ⁴ normal, 4σ⁴/5 uniform), in a parameter order.
+struct Moments {
+    s2: Vec<f64>,
+    var_sq: Vec<f64>,
+}
+
+impl Moments {
+    fn new(params: &[ParamId], review: &Review) -> Self {
+        let sigma_si = review.sigma_si();
+        let s2: Vec<f64> = params.iter().map(|q| sigma_si[q.index()].powi(2)).collect();
+        let var_sq = params
+            .iter()
+            .zip(&s2)
+            .map(
+                |(q, s2)| match review.tolerances[q.index()].as_ref().map(|t| t.dist) {
+                    Some(Distribution::Normal { .. }) => 2.0 * s2 * s2,
+                    Some(Distribution::Uniform) => 0.8 * s2 * s2,
+                    None => 0.0,
+                },
+            )
+            .collect();
+        Self { s2, var_sq }
+    }
+
+    /// (E[Q] − Q(0), Var Q) of Q = Σ g_i x_i + ½ Σ_ij H_ij x_i x_j.
+    fn of(&self, g: impl Fn(usize) -> f64, h: impl Fn(usize, usize) -> f64) -> (f64, f64) {
+        let (s2, p) = (&self.s2, self.s2.len());
+        let (mut shift, mut var) = (0.0, 0.0);
+        for i in 0..p {
+            let (l, hii) = (g(i), h(i, i));
+            shift += 0.5 * hii * s2[i];
+            var += l * l * s2[i] + 0.25 * hii * hii * self.var_sq[i];
+            for j in i + 1..p {
+                let hij = h(i, j);
+                var += hij * hij * s2[i] * s2[j];
+            }
+        }
+        (shift, var)
+    }
+}
+
+/// Relative step of the central differences of the metric gradients that give the metrics'
+/// Hessian ([`metric_second_order`]).
+pub const METRIC_HESSIAN_STEP: f64 = 1e-3;
+
+/// Second-order mean and σ of each metric ([`Metric::ALL`]'s order; NaN where the metric or
+/// a perturbed one is flagged), by the formulas above with the metrics' Hessian from
+/// central differences of their gradients,
+/// $$\frac{\partial^2 m}{\partial α_i \partial α_j} ≈
+///   \frac{g_i(α + h_j e_j) − g_i(α − h_j e_j)}{2 h_j},\qquad h_j = η|α_j|,$$
+/// η = [`METRIC_HESSIAN_STEP`], symmetrised: 2P metric-sensitivity solves for P toleranced
+/// parameters.
+pub fn metric_second_order(
+    model: &Model,
+    condition: &Condition,
+    ms: &MetricSensitivities,
+    review: &Review,
+    options: &SensitivityOptions,
+) -> Result<([f64; Metric::COUNT], [f64; Metric::COUNT]), SolveError> {
+    let p = ms.params.len();
+    let mut columns = Vec::with_capacity(p);
+    for id in &ms.params {
+        let h = METRIC_HESSIAN_STEP * model.alpha()[id.index()].abs();
+        let at = |s: f64| {
+            let mut alpha = *model.alpha();
+            alpha[id.index()] += s * h;
+            let m = Model::from_alpha(alpha, *model.aux(), model.condition(), model.law());
+            metric_sensitivities(&m, condition, &ms.params, &[0.0], options)
+        };
+        let (up, down) = (at(1.0)?, at(-1.0)?);
+        let flagged: Vec<bool> = (0..Metric::COUNT)
+            .map(|m| up.readings[m].flag.is_some() || down.readings[m].flag.is_some())
+            .collect();
+        let column: Vec<Vec<f64>> = (0..Metric::COUNT)
+            .map(|m| {
+                (0..p)
+                    .map(|i| (up.gradient[m][i] - down.gradient[m][i]) / (2.0 * h))
+                    .collect()
+            })
+            .collect();
+        columns.push((column, flagged));
+    }
+    let moments = Moments::new(&ms.params, review);
+    let mut mean = [f64::NAN; Metric::COUNT];
+    let mut sigma = [f64::NAN; Metric::COUNT];
+    for m in 0..Metric::COUNT {
+        if ms.readings[m].flag.is_some() || columns.iter().any(|(_, f)| f[m]) {
+            continue;
+        }
+        let hess = |i: usize, j: usize| 0.5 * (columns[j].0[m][i] + columns[i].0[m][j]);
+        let (shift, var) = moments.of(|i| ms.gradient[m][i], hess);
+        mean[m] = ms.readings[m].value + shift;
+        sigma[m] = var.sqrt();
+    }
+    Ok((mean, sigma))
 }
