@@ -553,7 +553,9 @@ fn review(args: &ReviewArgs) -> Result<(), String> {
         }
         Ok::<_, String>(reviews)
     };
+    let started = std::time::Instant::now();
     let reviews = run(&params, &file, "condition")?;
+    let elapsed = started.elapsed().as_secs_f64();
     let base_reviews = match &baseline {
         Some((p, r)) => Some(run(p, r, "baseline")?),
         None => None,
@@ -618,6 +620,14 @@ fn review(args: &ReviewArgs) -> Result<(), String> {
             }
         }
     }
+    println!(
+        "\n{} condition(s), {} Monte Carlo samples each, in {elapsed:.1} s ({:.2} ms a sample \
+         including the nominal, worst-case and second-order solves, on {} threads)",
+        numbers.len(),
+        file.monte_carlo.samples,
+        1e3 * elapsed / (numbers.len() * file.monte_carlo.samples) as f64,
+        rayon::current_num_threads()
+    );
     let also = if base_reviews.is_some() {
         " (the baseline's in baseline/, and comparison.csv)"
     } else {
