@@ -1,5 +1,6 @@
 //! Bad input never panics: the parameter-file parser and the condition checks fed 10⁵
-//! random inputs (random bytes; random TOML with the real keys and extreme values: 0, −0,
+//! random inputs, and the review-file parser 4000 random files of real and near-miss
+//! sections, keys and values (random bytes; random TOML with the real keys and extreme values: 0, −0,
 //! subnormals, ±∞, NaN, ±1e308, very long strings, wrong types; random condition fields).
 //! Every input is either accepted as a valid, finite set or refused with an error that
 //! names the key (or, for TOML that does not parse, the line).
@@ -174,6 +175,93 @@ proptest! {
         match Condition::table2(number).and_then(|c| c.with_grid(horizon, dt)) {
             Ok(c) => prop_assert!(c.horizon_s / c.output_dt_s <= Condition::MAX_OUTPUT_POINTS),
             Err(e) => refused(&e)?,
+        }
+    }
+}
+
+mod review_files {
+    use hhra::params::{ParamId, Params};
+    use hhra::review::{Metric, Review};
+    use proptest::prelude::*;
+
+    /// A line of a review file: a section header or a key with a value, from the real
+    /// names, near misses and extreme values.
+    fn line() -> impl Strategy<Value = String> {
+        let section = prop_oneof![
+            Just("[tolerances]".to_string()),
+            Just("[requirements]".to_string()),
+            Just("[monte-carlo]".to_string()),
+            Just("[requirements.condition-9]".to_string()),
+            Just("[requirements.condition-0]".to_string()),
+            Just("[requirements.condition-x]".to_string()),
+            Just("[tolerance]".to_string()),
+        ];
+        let key = prop_oneof![
+            proptest::sample::select(
+                ParamId::ALL
+                    .iter()
+                    .map(|p| p.info().key.to_string())
+                    .collect::<Vec<_>>()
+            ),
+            proptest::sample::select(
+                Metric::ALL
+                    .iter()
+                    .map(|m| m.key().to_string())
+                    .collect::<Vec<_>>()
+            ),
+            Just("samples".to_string()),
+            Just("seed".to_string()),
+            "[a-z_]{1,8}",
+        ];
+        let number = prop_oneof![
+            any::<f64>().prop_map(|v| format!("{v:e}")),
+            any::<i64>().prop_map(|v| v.to_string()),
+            Just("nan".to_string()),
+            Just("-inf".to_string()),
+            Just("1e308".to_string()),
+        ];
+        let value = prop_oneof![
+            number.clone(),
+            number.clone().prop_map(|v| format!("\"{v}%\"")),
+            "\"[0-9.%a-z-]{0,6}\"",
+            number
+                .clone()
+                .prop_map(|v| format!("{{ tol = \"{v}%\", dist = \"normal\", sigmas = {v} }}")),
+            number
+                .clone()
+                .prop_map(|v| format!("{{ min = {v}, max = 1 }}")),
+            number.prop_map(|v| format!("{{ max = {v} }}")),
+            Just("{ tol = \"5%\", dist = \"cauchy\" }".to_string()),
+            Just("true".to_string()),
+            Just("[1, 2]".to_string()),
+        ];
+        prop_oneof![
+            section,
+            (key, value).prop_map(|(k, v)| format!("{k} = {v}")),
+        ]
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(4000))]
+
+        /// Every random review file is accepted with finite, physical bands or refused
+        /// with a message, never a panic.
+        #[test]
+        fn random_review_files_never_panic(lines in proptest::collection::vec(line(), 0..12)) {
+            let text = lines.join("\n");
+            let params = Params::paper();
+            match Review::from_toml_str(&text, &params) {
+                Ok(r) => {
+                    for (i, t) in r.tolerances.iter().enumerate() {
+                        if let Some(t) = t {
+                            prop_assert!(t.half_width.is_finite() && t.half_width >= 0.0);
+                            prop_assert!(t.sigma().is_finite(), "{} {t:?}", ParamId::ALL[i].info().key);
+                        }
+                    }
+                    prop_assert!(r.monte_carlo.samples >= 2);
+                }
+                Err(e) => prop_assert!(!e.to_string().is_empty()),
+            }
         }
     }
 }
