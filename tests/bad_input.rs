@@ -1,7 +1,8 @@
 //! Bad input never panics: the parameter-file parser and the condition checks fed 10⁵
-//! random inputs, and the review-file parser 4000 random files of real and near-miss
-//! sections, keys and values (random bytes; random TOML with the real keys and extreme values: 0, −0,
-//! subnormals, ±∞, NaN, ±1e308, very long strings, wrong types; random condition fields).
+//! random inputs (random bytes; random TOML with the real keys and extreme values: 0, −0,
+//! subnormals, ±∞, NaN, ±1e308, very long strings, wrong types; random condition fields),
+//! and the review-file parser 4000 random files of real and near-miss sections, keys and
+//! values.
 //! Every input is either accepted as a valid, finite set or refused with an error that
 //! names the key (or, for TOML that does not parse, the line).
 
