@@ -288,7 +288,8 @@ impl<T: Scalar> EmbeddedPair<T> for Dop853<T> {
     const WEIGHTS: &'static [f64] = &B;
 
     // kept out of the step loop: inlined there, the sensitivity systems' stage loop
-    // ran 4-6% slower than before the shared driver (cargo bench --bench sensitivity)
+    // ran 4-6% slower than before the shared driver (cargo bench --bench sensitivity);
+    // DOPRI5's, whose step response paid for an out-of-line loop, stays inlined
     #[inline(never)]
     fn attempt(
         &mut self,

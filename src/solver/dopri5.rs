@@ -150,9 +150,8 @@ impl<T: Scalar> EmbeddedPair<T> for Dopri5<T> {
     const NODES: &'static [f64] = &C;
     const WEIGHTS: &'static [f64] = &B;
 
-    // kept out of the step loop: inlined there, the sensitivity systems' stage loop
-    // ran 4-6% slower than before the shared driver (cargo bench --bench sensitivity)
-    #[inline(never)]
+    // inlined into the step loop (unlike DOP853's): kept apart, the six-state step
+    // response ran 3.9% slower than before the shared driver (cargo bench --bench solve)
     fn attempt(
         &mut self,
         system: &impl OdeSystem<T>,
