@@ -28,7 +28,7 @@ use super::{
 use crate::condition::Condition;
 use crate::error::Error;
 use crate::model::{Model, OrificeLaw};
-use crate::params::{ParamId, Params};
+use crate::params::Params;
 use crate::sensitivity::SensitivityOptions;
 use crate::sensitivity::second_order::{SecondOrderOptions, second_order};
 use crate::solver::solve;
@@ -178,10 +178,7 @@ pub fn review_condition(
     );
     let nominal_phi2: Vec<f64> = grid
         .iter()
-        .map(|&t| {
-            let s = &ms.sensitivities;
-            s.x[s.t.partition_point(|&u| u < t).min(s.t.len() - 1)][0]
-        })
+        .map(|&t| ms.sensitivities.x[ms.index_of(t)][0])
         .collect();
     let mc_phi2 = (0..grid.len())
         .map(|k| Summary::of(mc.phi2.iter().map(|phi| phi[k])))
@@ -336,11 +333,6 @@ fn trust(
     } else {
         Trust::MonteCarloOnly
     }
-}
-
-/// The parameters' keys in the order of a review's sensitivities (for tables).
-pub fn param_keys(params: &[ParamId]) -> Vec<&'static str> {
-    params.iter().map(|p| p.info().key).collect()
 }
 
 #[cfg(test)]

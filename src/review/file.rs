@@ -244,6 +244,20 @@ fn number(value: &toml::Value) -> Option<f64> {
     }
 }
 
+/// `value` as a number, or the refusal naming `key`.
+fn expect_number(
+    key: String,
+    value: &toml::Value,
+    line: Option<usize>,
+) -> Result<f64, ReviewError> {
+    number(value).ok_or_else(|| ReviewError::WrongType {
+        key,
+        expected: "a number",
+        found: value.type_str(),
+        line,
+    })
+}
+
 fn parse_tolerances(
     table: &toml::Table,
     params: &Params,
@@ -298,15 +312,23 @@ fn parse_distribution(
     t: &toml::Table,
     line: Option<usize>,
 ) -> Result<Distribution, ReviewError> {
+    let normal = match t.get("dist") {
+        None => false,
+        Some(toml::Value::String(d)) if d == "uniform" => false,
+        Some(toml::Value::String(d)) if d == "normal" => true,
+        Some(other) => {
+            return Err(ReviewError::OutOfRange {
+                key: format!("{key}.dist"),
+                value: other.to_string(),
+                allowed: "\"uniform\" or \"normal\"".into(),
+                line,
+            });
+        }
+    };
     let sigmas = match t.get("sigmas") {
         None => 3.0,
         Some(v) => {
-            let s = number(v).ok_or_else(|| ReviewError::WrongType {
-                key: format!("{key}.sigmas"),
-                expected: "a number",
-                found: v.type_str(),
-                line,
-            })?;
+            let s = expect_number(format!("{key}.sigmas"), v, line)?;
             if !(s.is_finite() && s > 0.0 && s <= 10.0) {
                 return Err(ReviewError::OutOfRange {
                     key: format!("{key}.sigmas"),
@@ -315,36 +337,22 @@ fn parse_distribution(
                     line,
                 });
             }
-            s
-        }
-    };
-    match t.get("dist") {
-        Some(toml::Value::String(d)) if d == "uniform" => {
-            if t.contains_key("sigmas") {
+            if !normal {
                 return Err(ReviewError::OutOfRange {
                     key: format!("{key}.sigmas"),
-                    value: sigmas.to_string(),
-                    allowed: "only with dist = \"normal\"".into(),
+                    value: s.to_string(),
+                    allowed: "only with dist = \"normal\" (the default is uniform)".into(),
                     line,
                 });
             }
-            Ok(Distribution::Uniform)
+            s
         }
-        None if !t.contains_key("sigmas") => Ok(Distribution::Uniform),
-        None => Err(ReviewError::OutOfRange {
-            key: format!("{key}.sigmas"),
-            value: sigmas.to_string(),
-            allowed: "only with dist = \"normal\" (the default is uniform)".into(),
-            line,
-        }),
-        Some(toml::Value::String(d)) if d == "normal" => Ok(Distribution::Normal { sigmas }),
-        Some(other) => Err(ReviewError::OutOfRange {
-            key: format!("{key}.dist"),
-            value: other.to_string(),
-            allowed: "\"uniform\" or \"normal\"".into(),
-            line,
-        }),
-    }
+    };
+    Ok(if normal {
+        Distribution::Normal { sigmas }
+    } else {
+        Distribution::Uniform
+    })
 }
 
 /// A half-width: `"x%"` of the nominal value, or a number in the file's unit.
@@ -404,12 +412,7 @@ fn parse_limit(
     })?;
     let mut limit = Limit::default();
     for (k, v) in t {
-        let x = number(v).ok_or_else(|| ReviewError::WrongType {
-            key: format!("{key}.{k}"),
-            expected: "a number",
-            found: v.type_str(),
-            line,
-        })?;
+        let x = expect_number(format!("{key}.{k}"), v, line)?;
         if !x.is_finite() {
             return Err(ReviewError::OutOfRange {
                 key: format!("{key}.{k}"),

@@ -18,9 +18,7 @@ mod metric;
 pub mod monte_carlo;
 mod statistics;
 
-pub use assess::{
-    ConditionReview, MetricReview, Trust, Verdict, YIELD_AT_RISK, param_keys, review_condition,
-};
+pub use assess::{ConditionReview, MetricReview, Trust, Verdict, YIELD_AT_RISK, review_condition};
 pub use file::{Distribution, Limit, MAX_SAMPLES, MonteCarlo, Review, Tolerance};
 pub use metric::{
     Flag, METRIC_DT, Metric, MetricReading, Reading, SAMPLE_DT, metric_grid, metrics_of,
@@ -53,6 +51,17 @@ impl MetricSensitivities {
     pub fn relative(&self, metric: Metric, j: usize, model: &Model) -> f64 {
         self.gradient[metric.index()][j] * model.alpha()[self.params[j].index()]
     }
+
+    /// The position of output time `t` (one of the grid's or the metrics' times) among the
+    /// solved ones.
+    pub fn index_of(&self, t: f64) -> usize {
+        time_index(&self.sensitivities.t, t)
+    }
+}
+
+/// The position of `t` in the increasing `times` (the last one for t beyond them).
+fn time_index(times: &[f64], t: f64) -> usize {
+    times.partition_point(|&s| s < t).min(times.len() - 1)
 }
 
 /// Reads the metrics of `model` under `condition` and differentiates them with respect to
@@ -73,12 +82,11 @@ pub fn metric_sensitivities(
     times.dedup();
     let sensitivities = first_order(model, params, &times, options)?;
     let end = times.len() - 1;
-    let at = |t: f64| times.partition_point(|&s| s < t).min(end);
     let amplitude = condition.amplitude_rad();
     let gradient = readings
         .iter()
         .map(|r| {
-            let k = at(r.t);
+            let k = time_index(&times, r.t);
             let x = (&sensitivities.x[k], &sensitivities.x[end]);
             (0..params.len())
                 .map(|j| {
@@ -123,7 +131,7 @@ pub fn first_order_bands(
     let phi2_sigma = grid
         .iter()
         .map(|&t| {
-            let k = s.t.partition_point(|&u| u < t).min(s.t.len() - 1);
+            let k = ms.index_of(t);
             let var: f64 = (0..ms.params.len())
                 .map(|j| (s.lambda[j][k][0] * sigma[j]).powi(2))
                 .sum();
