@@ -2,12 +2,15 @@
 // through the library, builds the tables from its results with polars (CSV for this
 // template, Parquet for everyone else) and draws the figures, then runs
 //   typst compile --root / --ignore-system-fonts --font-path assets/fonts ...
-// Inputs (typst --input): tables, figures (directories), params, hash, version, date, paper.
+// Inputs (typst --input): tables, figures (directories), params, hash, version, date, paper,
+// review ("true" puts the design review first), review_file, baseline.
 
 #let inp = sys.inputs
 #let tables = inp.at("tables", default: "/tmp/hhra-tables")
 #let figures = inp.at("figures", default: "/tmp/hhra-figures")
 #let is-paper = inp.at("paper", default: "true") == "true"
+#let has-review = inp.at("review", default: "false") == "true"
+#let baseline = inp.at("baseline", default: "")
 
 #set document(title: "hhra design review", author: "hhra " + inp.at("version", default: "?"))
 #set page(paper: "a4", margin: (x: 1.7cm, y: 1.8cm), numbering: "1",
@@ -28,6 +31,7 @@
   let header = rows.at(0)
   let body = rows.slice(1)
   set text(size: size)
+  set par(justify: false)
   table(
     columns: if widths == auto { header.len() } else { widths },
     stroke: (x, y) => if y == 0 { (bottom: 0.7pt) } else { (bottom: 0.2pt + luma(200)) },
@@ -36,6 +40,28 @@
     inset: (x: 4pt, y: 2.6pt),
     table.header(..header.map(h => strong(h))),
     ..body.flatten(),
+  )
+}
+
+// A table whose cells are coloured by what they say: verdicts (pass, at risk, fail) or
+// which propagation holds (first, second, MC only); `coloured` lists the columns to colour.
+#let cell-colour(s) = if s.starts-with("fail") { rgb("#f2a7a7") } else if s.starts-with("at risk") { rgb("#f9dc8c") } else if s.starts-with("pass") { rgb("#bfe3b8") } else if s.starts-with("first") { rgb("#bfe3b8") } else if s.starts-with("second") { rgb("#c4dcf2") } else if s.starts-with("MC only") { rgb("#f9dc8c") } else { none }
+#let coloured-table(name, size: 7.5pt, coloured: auto, left: (0,)) = {
+  let rows = csv(tables + "/" + name + ".csv")
+  let header = rows.at(0)
+  let body = rows.slice(1)
+  let paint = if coloured == auto { range(1, header.len()) } else { coloured }
+  set text(size: size)
+  set par(justify: false)
+  table(
+    columns: header.len(),
+    stroke: (x, y) => if y == 0 { (bottom: 0.7pt) } else { (bottom: 0.2pt + luma(200)) },
+    fill: (x, y) => if y == 0 { luma(235) } else if x in paint { cell-colour(body.at(y - 1).at(x)) } else { none },
+    align: (x, y) => if x in left { start } else { end },
+    inset: (x: 4pt, y: 3pt),
+    table.header(..header.map(h => strong(h))),
+    // " | " in a cell breaks its line (the verdict above its yield)
+    ..body.flatten().map(c => c.split(" | ").join(linebreak())),
   )
 }
 
@@ -56,11 +82,59 @@
     [content hash (FNV-1a 64):], [#raw(inp.at("hash", default: "?"))],
     [hhra version:], [#inp.at("version", default: "?")],
     [date:], [#inp.at("date", default: "?")],
+    ..if has-review { ([review file:], [#raw(inp.at("review_file", default: "?"))]) },
+    ..if baseline != "" { ([baseline design:], [#raw(baseline)]) },
   )
   #v(1fr)
   #text(size: 8pt, fill: luma(90))[Model: eqs. (1)-(19) of Zhang et al., "Modeling and Parameter Sensitivity Analysis of Valve-Controlled Helical Hydraulic Rotary Actuator System", as fixed by hhra's MODEL.md. Every number in this report is computed by hhra from the parameter file above.]
 ]
 #pagebreak()
+
+// ---------------------------------------------------------------- the review
+#if has-review [
+= Design review: does the design meet its requirements?
+
+The review file gives each part's tolerance (its band and distribution) and the limits the step responses must meet under Table 2's nine conditions. Each requirement is judged on the nominal design, its first-order $plus.minus 3 sigma$ band, the re-simulated worst cases (the vertex of the tolerance box the signs of $partial m \/ partial alpha$ choose) and a Monte Carlo of the built designs: *pass* (met, with margin), *at risk* (the nominal meets it but the yield is below 99.73%, or the $3 sigma$ band or a worst case crosses the limit), *fail* (the nominal misses it). Cells give the verdict and the Monte Carlo yield; #sym.ast marks a metric without a derivative there (judged on the nominal and the samples).
+
+#for row in csv(tables + "/review_findings.csv").slice(1) [- #row.at(0)
+]
+
+#coloured-table("review_verdicts", size: 7pt)
+
+*Which tolerance to tighten.* At each metric's critical condition (its worst verdict, then its smallest margin in σ), the tolerance with the largest share of the first-order variance, and the metric's σ with that tolerance halved:
+
+#csv-table("review_tighten", size: 7.5pt, left: (0, 2, 3))
+
+== Tolerance bands of the response
+
+#fig("review_bands_0Nm", [φ#sub[2] under the tolerances at no load: nominal, first order $plus.minus 3 sigma$, second order's mean $plus.minus 3 sigma$ (from the Hessian), Monte Carlo's 1-99% envelope (a 98% interval, narrower than $plus.minus 3 sigma$ by design); below, relative to the nominal response.])
+#fig("review_bands_100Nm", [The same at 100 N·m.])
+#fig("review_bands_200Nm", [The same at 200 N·m.])
+
+== What moves each metric
+
+#fig("review_tornado", [First-order change of each metric for one σ of each tolerance, at the metric's critical condition; the label is the tolerance's share of the metric's variance.])
+
+== Each requirement in detail
+
+Nominal value, margin to the limit, the first-order $plus.minus 3 sigma$ band, the re-simulated worst cases, Monte Carlo's 1-99% range and its yield with a 95% Wilson interval.
+
+#coloured-table("review_details", size: 6.6pt, coloured: (9,), left: (0,))
+
+== How far the local picture holds
+
+Which propagation agrees with Monte Carlo, per metric and condition: *first* order when its σ is within 10% of Monte Carlo's (or inside Monte Carlo's 95% interval) and its mean as close; else *second* order when within 3%; else only Monte Carlo (*MC only*), as also where the metric has no derivative. In parentheses, first order's σ against Monte Carlo's.
+
+#coloured-table("review_validity", size: 6.2pt)
+
+#if baseline != "" [
+== Against the baseline design
+
+The baseline (#raw(baseline)) reviewed with the same file and the same Monte Carlo samples:
+
+#csv-table("review_comparison", size: 6.3pt, left: (0, 9))
+]
+]
 
 // ---------------------------------------------------------------- summary
 = Design-review summary

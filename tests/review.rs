@@ -644,3 +644,71 @@ fn the_review_command_writes_both_designs_and_their_comparison() {
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr).contains("no-such-review.toml"));
 }
+
+/// The review's presentation helpers on the example file at conditions 1 and 7: the
+/// critical condition of each metric (worst verdict first; a metric flagged at one
+/// condition is judged at the other), the tolerance to tighten (σ with it halved against
+/// first-order bands recomputed with that half-width halved), and the figures' data (the
+/// tornado's longest bar is σ √share of the largest share; the bands' top panel reaches
+/// nominal + 3σ).
+#[test]
+fn critical_condition_tightening_and_review_figures() {
+    use hhra::review::{Review, critical_condition, first_order_bands, review_conditions};
+    let p = Params::paper();
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/data/reviews/paper.toml");
+    let mut r = Review::load(path, &p).unwrap();
+    r.monte_carlo.samples = 40;
+    let law = OrificeLaw::SignedRoot;
+    let options = SensitivityOptions::default();
+    let reviews = review_conditions(&p, &r, &[1, 7], law, &options, &|_| {}, &|| {}).unwrap();
+    // rise time: pass at 1, at risk at 7 (the nominal 118 ms against 125)
+    assert_eq!(critical_condition(&reviews, Metric::RiseTime), Some(1));
+    // overshoot: none at 7 (flagged), so condition 1
+    assert!(reviews[1].metric(Metric::Overshoot).flag.is_some());
+    assert_eq!(critical_condition(&reviews, Metric::Overshoot), Some(0));
+    let c = &reviews[1];
+    let t = c.tightening(Metric::RiseTime).unwrap();
+    assert_eq!(t.param, ParamId::Kaxv);
+    let mut halved = r.clone();
+    halved.tolerances[t.param.index()]
+        .as_mut()
+        .unwrap()
+        .half_width *= 0.5;
+    let bands = first_order_bands(&c.sensitivities, &halved.sigma_si(), &c.bands.t);
+    let again = bands.metric_sigma[Metric::RiseTime.index()];
+    assert!(
+        (t.sigma_halved - again).abs() <= 1e-12 * again,
+        "{} vs {again}",
+        t.sigma_halved
+    );
+    assert!(t.sigma_halved < 0.7 * t.sigma);
+
+    let (_, fig) =
+        hhra::plot::render_rgb((1500, 1400), |a| hhra::plot::tornado(a, &reviews)).unwrap();
+    assert_eq!(fig.panels.len(), Metric::COUNT);
+    let rise = &fig.panels[Metric::RiseTime.index()];
+    assert!(rise.title.contains("condition 7"), "{}", rise.title);
+    let bars = &rise.series[0];
+    assert_eq!(bars.points, hhra::plot::TORNADO_BARS);
+    let m = c.metric(Metric::RiseTime);
+    let longest = m.sigma_first * t.share.sqrt();
+    let drawn = bars.x.0.abs().max(bars.x.1.abs());
+    assert!(
+        (drawn - longest).abs() <= 1e-9 * longest,
+        "{drawn} vs {longest}"
+    );
+    // the largest share is drawn on top (the highest y)
+    assert_eq!(bars.y.1, (hhra::plot::TORNADO_BARS - 1) as f64);
+
+    let at: Vec<_> = reviews.iter().collect();
+    let (_, fig) =
+        hhra::plot::render_rgb((940, 760), |a| hhra::plot::tolerance_bands(a, &at)).unwrap();
+    assert_eq!(fig.panels.len(), 4);
+    let upper = (0..c.bands.t.len())
+        .map(|k| (c.nominal_phi2[k] + 3.0 * c.bands.phi2_sigma[k]).to_degrees())
+        .fold(f64::NEG_INFINITY, f64::max);
+    // the second column's top panel is condition 7's response
+    let first_order = &fig.panels[2].series[0];
+    assert_eq!(first_order.label, "first order ±3σ");
+    assert!((first_order.y.1 - upper).abs() <= 1e-9 * upper);
+}

@@ -500,7 +500,7 @@ fn second_order(args: &SensitivityArgs) -> Result<(), String> {
 }
 
 fn review(args: &ReviewArgs) -> Result<(), String> {
-    use hhra::review::{MAX_SAMPLES, Review, review_condition};
+    use hhra::review::{MAX_SAMPLES, Review, review_conditions};
     use hhra::sensitivity::SensitivityOptions;
     let params = args
         .params
@@ -542,16 +542,23 @@ fn review(args: &ReviewArgs) -> Result<(), String> {
     let total = (designs * numbers.len() * file.monte_carlo.samples) as u64;
     let bar = progress_bar(total);
     let run = |params: &Params, review: &Review, name: &str| {
-        let mut reviews = Vec::new();
-        for &n in &numbers {
+        let current = std::cell::Cell::new(0);
+        let on_condition = |n: usize| {
+            current.set(n);
             bar.set_message(format!("{name} {n}"));
-            let on_sample = || bar.inc(1);
-            let law = OrificeLaw::SignedRoot;
-            let r = review_condition(params, review, n, law, &options, &on_sample)
-                .map_err(|e| format!("{name} {n}: {e}"))?;
-            reviews.push(r);
-        }
-        Ok::<_, String>(reviews)
+        };
+        let on_sample = || bar.inc(1);
+        let law = OrificeLaw::SignedRoot;
+        review_conditions(
+            params,
+            review,
+            &numbers,
+            law,
+            &options,
+            &on_condition,
+            &on_sample,
+        )
+        .map_err(|e| format!("{name} {}: {e}", current.get()))
     };
     let started = std::time::Instant::now();
     let reviews = run(&params, &file, "condition")?;
@@ -562,6 +569,7 @@ fn review(args: &ReviewArgs) -> Result<(), String> {
     };
     bar.finish_and_clear();
     hhra::review::csv::write_review(&args.out, &reviews).map_err(|e| e.to_string())?;
+    let figures = hhra::plot::render_review(&reviews, &args.out).map_err(|e| e.to_string())?;
     if let Some(base) = &base_reviews {
         hhra::review::csv::write_review(&args.out.join("baseline"), base)
             .map_err(|e| e.to_string())?;
@@ -634,7 +642,9 @@ fn review(args: &ReviewArgs) -> Result<(), String> {
         ""
     };
     println!(
-        "\nwrote metric_sensitivities.csv, tolerance.csv, contributions.csv and band_N.csv{also} to {}",
+        "\nwrote metric_sensitivities.csv, tolerance.csv, contributions.csv, band_N.csv and \
+         the figures {}{also} to {}",
+        figures.join(", "),
         args.out.display()
     );
     Ok(())

@@ -16,12 +16,15 @@
 //! | second order: 23×23 interaction heat map | [`interaction_map`] |
 //! | second order: re-simulation vs first and second order at ±20% | [`order_comparison`] |
 //! | second order: integrated errors of both orders, every check | [`order_errors`] |
+//! | review: φ2's tolerance bands per load (first, second order, Monte Carlo) | [`tolerance_bands`] |
+//! | review: tornado chart of every metric | [`tornado`] |
 //!
 //! [`save_svg`] and [`save_png`] write a figure to a file; every text uses the font
 //! shipped in `assets/fonts/` ([`style::FONT`]).
 
 mod index;
 mod response;
+mod review;
 mod second;
 mod sensitivity;
 pub mod style;
@@ -34,6 +37,7 @@ use thiserror::Error;
 
 pub use index::{index_bars, index_summary};
 pub use response::{MeasuredResponse, rise_times, step_responses};
+pub use review::{TORNADO_BARS, tolerance_bands, tornado};
 pub use second::{interaction_map, order_comparison, order_errors};
 pub use sensitivity::{delta_phi2, sensitivity_functions, verification};
 
@@ -493,6 +497,50 @@ pub fn render_all(
         save_png(&dir.join(format!("{stem}.png")), size, |a| png(a))?;
         written.push(stem);
     }
+    Ok(written)
+}
+
+/// The design review's figures as SVG and PNG files in `dir`: `review_bands_<L>Nm` for
+/// each load of `reviews` (its conditions in order of amplitude) and `review_tornado`;
+/// returns the file stems written.
+pub fn render_review(
+    reviews: &[crate::review::ConditionReview],
+    dir: &Path,
+) -> Result<Vec<String>, PlotError> {
+    std::fs::create_dir_all(dir)
+        .map_err(|e| PlotError::Backend(format!("{}: {e}", dir.display())))?;
+    let mut loads: Vec<f64> = reviews.iter().map(|r| r.condition.load_nm).collect();
+    loads.sort_by(f64::total_cmp);
+    loads.dedup();
+    let mut written = Vec::new();
+    for load in loads {
+        let mut at: Vec<&crate::review::ConditionReview> = reviews
+            .iter()
+            .filter(|r| r.condition.load_nm == load)
+            .collect();
+        at.sort_by(|a, b| {
+            a.condition
+                .amplitude_deg
+                .total_cmp(&b.condition.amplitude_deg)
+        });
+        let stem = format!("review_bands_{load}Nm");
+        let size = (430 * at.len() as u32 + 80, 760);
+        save_svg(&dir.join(format!("{stem}.svg")), size, |a| {
+            tolerance_bands(a, &at)
+        })?;
+        save_png(&dir.join(format!("{stem}.png")), size, |a| {
+            tolerance_bands(a, &at)
+        })?;
+        written.push(stem);
+    }
+    let size = (1500, 1400);
+    save_svg(&dir.join("review_tornado.svg"), size, |a| {
+        tornado(a, reviews)
+    })?;
+    save_png(&dir.join("review_tornado.png"), size, |a| {
+        tornado(a, reviews)
+    })?;
+    written.push("review_tornado".into());
     Ok(written)
 }
 

@@ -28,7 +28,7 @@ use super::{
 use crate::condition::Condition;
 use crate::error::Error;
 use crate::model::{Model, OrificeLaw};
-use crate::params::Params;
+use crate::params::{ParamId, Params};
 use crate::sensitivity::SensitivityOptions;
 use crate::sensitivity::second_order::{SecondOrderOptions, second_order};
 use crate::solver::solve;
@@ -57,6 +57,16 @@ impl Verdict {
             Verdict::AtRisk => "at risk",
             Verdict::Fail => "fail",
             Verdict::NotJudged => "",
+        }
+    }
+
+    /// How bad it is: fail 3, at risk 2, pass 1, not judged 0.
+    pub fn severity(self) -> u8 {
+        match self {
+            Verdict::Fail => 3,
+            Verdict::AtRisk => 2,
+            Verdict::Pass => 1,
+            Verdict::NotJudged => 0,
         }
     }
 }
@@ -143,6 +153,100 @@ pub struct ConditionReview {
     /// Whether a chamber pressure goes below zero: the model has no cavitation, so the
     /// prediction there is not physical, whatever the requirements say.
     pub negative_pressure: bool,
+}
+
+/// The tolerance whose tightening buys most for one metric: the toleranced parameter with
+/// the largest share of the metric's first-order variance, and the first-order σ with its
+/// half-width halved, σ √(1 − ¾ share).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tightening {
+    /// The parameter.
+    pub param: ParamId,
+    /// Its share of σ² (0..1).
+    pub share: f64,
+    /// The metric's first-order σ as toleranced.
+    pub sigma: f64,
+    /// The same with this parameter's half-width halved.
+    pub sigma_halved: f64,
+}
+
+impl ConditionReview {
+    /// The review of `metric`.
+    pub fn metric(&self, metric: Metric) -> &MetricReview {
+        &self.metrics[metric.index()]
+    }
+
+    /// The tolerance to tighten for `metric` (`None` where it has no derivative or no
+    /// toleranced parameter moves it).
+    pub fn tightening(&self, metric: Metric) -> Option<Tightening> {
+        let m = self.metric(metric);
+        if m.flag.is_some() || m.sigma_first.is_nan() || m.sigma_first <= 0.0 {
+            return None;
+        }
+        let share = &self.bands.share[metric.index()];
+        let (j, &s) = share
+            .iter()
+            .enumerate()
+            .filter(|(_, s)| s.is_finite())
+            .max_by(|a, b| a.1.total_cmp(b.1))?;
+        Some(Tightening {
+            param: self.sensitivities.params[j],
+            share: s,
+            sigma: m.sigma_first,
+            sigma_halved: m.sigma_first * (1.0 - 0.75 * s).max(0.0).sqrt(),
+        })
+    }
+}
+
+/// The position in `reviews` of the condition where `metric` comes closest to missing its
+/// requirement, among those where it has a derivative: the worst verdict, then the
+/// smallest margin in first-order σ, then the largest σ (for a metric without a limit).
+/// `None` if it has a derivative at none.
+pub fn critical_condition(reviews: &[ConditionReview], metric: Metric) -> Option<usize> {
+    let key = |r: &ConditionReview| {
+        let m = r.metric(metric);
+        let sigmas = m.margin / m.sigma_first;
+        (
+            m.verdict.severity(),
+            if sigmas.is_nan() {
+                f64::INFINITY
+            } else {
+                sigmas
+            },
+            m.sigma_first,
+        )
+    };
+    reviews
+        .iter()
+        .enumerate()
+        .filter(|(_, r)| r.metric(metric).flag.is_none() && r.metric(metric).sigma_first > 0.0)
+        .min_by(|(_, a), (_, b)| {
+            let (ka, kb) = (key(a), key(b));
+            kb.0.cmp(&ka.0)
+                .then(ka.1.total_cmp(&kb.1))
+                .then(kb.2.total_cmp(&ka.2))
+        })
+        .map(|(i, _)| i)
+}
+
+/// Reviews `params` under each of Table 2's conditions `numbers` (in that order), calling
+/// `on_condition` as each starts and `on_sample` as each Monte Carlo sample finishes.
+pub fn review_conditions(
+    params: &Params,
+    review: &Review,
+    numbers: &[usize],
+    law: OrificeLaw,
+    options: &SensitivityOptions,
+    on_condition: &dyn Fn(usize),
+    on_sample: &(dyn Fn() + Sync),
+) -> Result<Vec<ConditionReview>, Error> {
+    numbers
+        .iter()
+        .map(|&n| {
+            on_condition(n);
+            review_condition(params, review, n, law, options, on_sample)
+        })
+        .collect()
 }
 
 /// Reviews `params` under Table 2's condition `number` against `review`, calling

@@ -82,6 +82,18 @@ impl Metric {
         }
     }
 
+    /// Its name in words, for figures and reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Metric::RiseTime => "rise time",
+            Metric::Overshoot => "overshoot",
+            Metric::SettlingTime => "settling time",
+            Metric::FinalError => "final error",
+            Metric::PeakPressure => "peak pressure",
+            Metric::MinPressure => "minimum pressure",
+        }
+    }
+
     /// The unit.
     pub fn unit(self) -> &'static str {
         match self {

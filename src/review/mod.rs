@@ -18,7 +18,10 @@ mod metric;
 pub mod monte_carlo;
 mod statistics;
 
-pub use assess::{ConditionReview, MetricReview, Trust, Verdict, YIELD_AT_RISK, review_condition};
+pub use assess::{
+    ConditionReview, MetricReview, Tightening, Trust, Verdict, YIELD_AT_RISK, critical_condition,
+    review_condition, review_conditions,
+};
 pub use file::{Distribution, Limit, MAX_SAMPLES, MonteCarlo, Review, Tolerance};
 pub use metric::{
     Flag, METRIC_DT, Metric, MetricReading, Reading, SAMPLE_DT, metric_grid, metrics_of,

@@ -2,10 +2,11 @@
 //!
 //! - `reproduce`: the main job, [`report::report`] for the paper's parameters: the nine step
 //!   responses and their metrics, the first-order sensitivity indices and δφ2 curves of all
-//!   23 parameters, the second-order interactions and ±10%/±20% checks (all in
-//!   `data/generated/`), every figure (`report/figures/`) and the design-review PDF
-//!   (`report/hhra-report.pdf`).
-//! - `report`: the same for any parameter file, to any PDF path.
+//!   23 parameters, the second-order interactions and ±10%/±20% checks, the design review of
+//!   `data/reviews/paper.toml` (all in `data/generated/`), every figure (`report/figures/`)
+//!   and the design-review PDF (`report/hhra-report.pdf`).
+//! - `report`: the same for any parameter file (and review file, baseline design), to any
+//!   PDF path.
 //! - `figures`: every figure of the paper (SVG and PNG) into `report/figures/`.
 //! - `ci`: every check, as CI runs it: `cargo fmt --check`, `cargo clippy -D warnings`,
 //!   `cargo test -p hhra`, the report's checks ([`report::check`]) and the notebooks
@@ -22,6 +23,7 @@ use std::process::{Command, ExitCode};
 use std::time::Instant;
 
 mod report;
+mod review_tables;
 mod tables;
 
 pub(crate) fn project_root() -> PathBuf {
@@ -74,7 +76,15 @@ fn reproduce(args: &[String]) -> Result<(), String> {
             other => return Err(format!("reproduce: unknown argument `{other}`")),
         }
     }
-    // the whole analysis, the tables, the figures and the PDF
+    // the example review file's tolerances and requirements
+    params.extend([
+        "--review".into(),
+        project_root()
+            .join("data/reviews/paper.toml")
+            .to_string_lossy()
+            .into_owned(),
+    ]);
+    // the whole analysis, the review, the tables, the figures and the PDF
     report::report(&params)?;
     eprintln!(
         "\nreproduce: done; tables in data/generated/, figures in report/figures/, PDF in report/hhra-report.pdf"
@@ -136,13 +146,16 @@ const USAGE: &str = "usage: cargo xtask <task>
 
 tasks:
   reproduce [--params FILE]   everything: data/generated/ (step responses, metrics,
-                              first- and second-order sensitivities, checks, report
-                              tables), report/figures/ and report/hhra-report.pdf
+                              first- and second-order sensitivities, checks, the review
+                              of data/reviews/paper.toml, report tables), report/figures/
+                              and report/hhra-report.pdf
   figures [--params FILE] [--out DIR] [--measured N=FILE.csv] [--first-order-only]
                               every figure of the paper, SVG and PNG (default
                               report/figures/)
-  report [--params FILE] [--out PDF]
-                              the design-review PDF (default report/hhra-report.pdf)
+  report [--params FILE] [--review FILE [--baseline FILE] [--samples N]] [--out PDF]
+                              the design-review PDF (default report/hhra-report.pdf);
+                              with a review file, the review's verdicts, bands,
+                              tornado charts, worst cases and validity come first
   notebooks [--write]         execute the notebooks headless (installs nbclient and
                               evcxr_jupyter if missing); fails on errors or stale outputs
   lab [ARGS...]               open the notebooks in JupyterLab with the Rust kernel

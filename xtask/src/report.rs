@@ -20,7 +20,10 @@ use hhra::sensitivity::SensitivityOptions;
 use hhra::sensitivity::second_order::SecondOrderOptions;
 use hhra::study::Study;
 
-use crate::tables::{Frames, sci, write_frames, write_table};
+use hhra::review::{Review, review_conditions};
+
+use crate::review_tables::ReviewFrames;
+use crate::tables::{Frames, parquet, sci, write_frames, write_table};
 use crate::{cargo, project_root, run};
 
 /// typst version installed when none is on PATH.
@@ -165,13 +168,32 @@ fn report_date() -> String {
 pub fn report(args: &[String]) -> R<Inputs> {
     let root = project_root();
     let (mut params, mut out): (Option<PathBuf>, Option<PathBuf>) = (None, None);
+    let (mut review, mut baseline, mut samples) = (None, None, None);
     let mut it = args.iter();
     while let Some(a) = it.next() {
+        let mut value = || it.next().ok_or(format!("{a} needs a value")).cloned();
         match a.as_str() {
-            "--params" => params = Some(PathBuf::from(it.next().ok_or("--params needs a file")?)),
-            "--out" => out = Some(PathBuf::from(it.next().ok_or("--out needs a PDF path")?)),
+            "--params" => params = Some(PathBuf::from(value()?)),
+            "--out" => out = Some(PathBuf::from(value()?)),
+            "--review" => review = Some(std::path::absolute(value()?).map_err(err)?),
+            "--baseline" => baseline = Some(std::path::absolute(value()?).map_err(err)?),
+            "--samples" => {
+                let v = value()?;
+                let n = v
+                    .parse::<usize>()
+                    .ok()
+                    .filter(|n| (2..=hhra::review::MAX_SAMPLES).contains(n))
+                    .ok_or(format!(
+                        "--samples `{v}`: allowed 2 to {}",
+                        hhra::review::MAX_SAMPLES
+                    ))?;
+                samples = Some(n);
+            }
             other => return Err(format!("report: unknown argument `{other}`")),
         }
+    }
+    if review.is_none() && (baseline.is_some() || samples.is_some()) {
+        return Err("report: --baseline and --samples need --review FILE".into());
     }
     let params_path = params
         .map(|p| std::path::absolute(p).map_err(err))
@@ -190,8 +212,12 @@ pub fn report(args: &[String]) -> R<Inputs> {
     } else {
         data.join("figures")
     };
-    // a malformed parameter file fails here, before anything is computed or written
+    // a malformed parameter or review file fails here, before anything is computed or written
     let params = load_params(params_path.as_deref())?;
+    let review_plan = review
+        .as_deref()
+        .map(|r| ReviewPlan::load(r, &params, baseline.as_deref(), samples))
+        .transpose()?;
     // find (or install) typst before the analysis, so that a missing tool fails early
     let typst = typst()?;
     eprintln!("\n==> [report 1/4] the study (library): responses, sensitivities, second order");
@@ -203,6 +229,10 @@ pub fn report(args: &[String]) -> R<Inputs> {
     eprintln!("\n==> [report 3/4] tables (polars)");
     let tables = data.join("report");
     let is_paper = build_tables(&study, &tables)?;
+    if let Some(plan) = &review_plan {
+        eprintln!("\n==> [report 3/4] the design review (library), its figures and tables");
+        plan.run(&params, &data.join("review"), &figures_dir, &tables)?;
+    }
     let (name, hash) = match &params_path {
         Some(p) => (
             p.file_name()
@@ -222,11 +252,123 @@ pub fn report(args: &[String]) -> R<Inputs> {
         ("version".into(), hhra::VERSION.into()),
         ("date".into(), report_date()),
         ("paper".into(), is_paper.to_string()),
+        ("review".into(), review_plan.is_some().to_string()),
+        (
+            "review_file".into(),
+            review_plan
+                .as_ref()
+                .map_or(String::new(), |p| p.name.clone()),
+        ),
+        (
+            "baseline".into(),
+            review_plan
+                .as_ref()
+                .and_then(|p| p.baseline.as_ref())
+                .map_or(String::new(), |b| b.name.clone()),
+        ),
     ];
     eprintln!("\n==> [report 4/4] PDF (typst)");
     render(&typst, &inputs, &pdf, "typst compile")?;
     println!("report: {}", pdf.display());
     Ok(inputs)
+}
+
+/// The design review of a report: the review file, and the baseline design's parameters
+/// and review (the same file, read against the baseline's nominal values).
+struct ReviewPlan {
+    name: String,
+    review: Review,
+    baseline: Option<Baseline>,
+}
+
+struct Baseline {
+    name: String,
+    params: Params,
+    review: Review,
+}
+
+fn file_name(p: &Path) -> String {
+    p.file_name()
+        .map_or("?".into(), |n| n.to_string_lossy().to_string())
+}
+
+impl ReviewPlan {
+    /// Reads the review file (and the baseline's parameter file), refusing either with the
+    /// library's error before anything is computed.
+    fn load(
+        path: &Path,
+        params: &Params,
+        baseline: Option<&Path>,
+        samples: Option<usize>,
+    ) -> R<Self> {
+        let refused = |e: hhra::error::Error| format!("the review file was refused: {e}");
+        let mut review = Review::load(path, params).map_err(refused)?;
+        if let Some(n) = samples {
+            review.monte_carlo.samples = n;
+        }
+        let baseline = baseline
+            .map(|b| {
+                let p = Params::load(b)
+                    .map_err(|e| format!("the baseline parameter file was refused: {e}"))?;
+                let mut r = Review::load(path, &p).map_err(refused)?;
+                r.monte_carlo = review.monte_carlo;
+                Ok::<_, String>(Baseline {
+                    name: file_name(b),
+                    params: p,
+                    review: r,
+                })
+            })
+            .transpose()?;
+        Ok(Self {
+            name: file_name(path),
+            review,
+            baseline,
+        })
+    }
+
+    /// Reviews the design (and the baseline) under Table 2's nine conditions through the
+    /// library, writes the review's CSV files into `dir` (the `hhra review` files), its
+    /// figures into `figures` and its tables (polars) into `tables`.
+    fn run(&self, params: &Params, dir: &Path, figures: &Path, tables: &Path) -> R<()> {
+        let numbers: Vec<usize> = (1..=9).collect();
+        let options = SensitivityOptions::default();
+        let law = hhra::model::OrificeLaw::SignedRoot;
+        let review = |name: &str, p: &Params, r: &Review| {
+            let start = Instant::now();
+            let on_condition = |n: usize| eprintln!("  {name}: condition {n} …");
+            let reviews = review_conditions(p, r, &numbers, law, &options, &on_condition, &|| {})
+                .map_err(|e| format!("{name}: {e}"))?;
+            eprintln!(
+                "  {name}: {} conditions, {} Monte Carlo samples each, in {:.1} s",
+                reviews.len(),
+                r.monte_carlo.samples,
+                start.elapsed().as_secs_f64()
+            );
+            Ok::<_, String>(reviews)
+        };
+        let reviews = review("review", params, &self.review)?;
+        let base = match &self.baseline {
+            Some(b) => Some(review("baseline", &b.params, &b.review)?),
+            None => None,
+        };
+        std::fs::create_dir_all(dir).map_err(err)?;
+        hhra::review::csv::write_review(dir, &reviews).map_err(err)?;
+        if let Some(base) = &base {
+            hhra::review::csv::write_review(&dir.join("baseline"), base).map_err(err)?;
+            hhra::review::csv::write_comparison(&dir.join("comparison.csv"), &reviews, base)
+                .map_err(err)?;
+        }
+        let stems = hhra::plot::render_review(&reviews, figures).map_err(err)?;
+        eprintln!("  review figures: {}", stems.join(", "));
+        let frames = ReviewFrames::new(&reviews, base.as_deref(), &self.review)?;
+        for (stem, mut df) in frames.long_tables() {
+            parquet(&tables.join(format!("{stem}.parquet")), &mut df)?;
+        }
+        for mut t in frames.tables()? {
+            write_table(tables, &mut t)?;
+        }
+        Ok(())
+    }
 }
 
 /// The `--input key=value` pairs of one rendering.
@@ -254,8 +396,9 @@ fn render(typst: &Path, inputs: &Inputs, pdf: &Path, step: &str) -> R<()> {
 
 /// CI's checks of the report: a malformed parameter file fails with the library's error
 /// before anything is computed; the report's tables hold the numbers the library computes
-/// (checked against a solve done here, and against the paper's printed ratio); the same
-/// inputs render to a byte-identical PDF.
+/// (checked against a solve and a review of one condition done here, and against the
+/// paper's printed ratio); the same inputs render to a byte-identical PDF, review pages
+/// included.
 pub fn check() -> R<()> {
     let root = project_root();
     let dir = root.join("target/ci-report");
@@ -285,8 +428,51 @@ pub fn check() -> R<()> {
     let pdf = dir.join("hhra-report.pdf");
     // SAFETY of the environment: single-threaded here; fixes the date for reproducibility
     unsafe { std::env::set_var("SOURCE_DATE_EPOCH", "1765584000") };
-    let inputs = report(&["--out".into(), pdf.to_string_lossy().into()])?;
+    let review_file = root.join("data/reviews/paper.toml");
+    const CHECK_SAMPLES: usize = 400;
+    let inputs = report(&[
+        "--out".into(),
+        pdf.to_string_lossy().into(),
+        "--review".into(),
+        review_file.to_string_lossy().into(),
+        "--samples".into(),
+        CHECK_SAMPLES.to_string(),
+    ])?;
     let tables = pdf.with_extension("data").join("report");
+    // the review's verdict table against the library's review of condition 7, done here
+    let mut rv = Review::load(&review_file, &Params::paper()).map_err(err)?;
+    rv.monte_carlo.samples = CHECK_SAMPLES;
+    let law = hhra::model::OrificeLaw::SignedRoot;
+    let c7 = hhra::review::review_condition(
+        &Params::paper(),
+        &rv,
+        7,
+        law,
+        &SensitivityOptions::default(),
+        &|| {},
+    )
+    .map_err(err)?;
+    let rise = c7.metric(hhra::review::Metric::RiseTime);
+    let want_cell = format!(
+        "{} | {:.2}%",
+        rise.verdict.name(),
+        100.0 * rise.yield_mc.map_or(f64::NAN, |y| y.0)
+    );
+    let verdicts = std::fs::read_to_string(tables.join("review_verdicts.csv")).map_err(err)?;
+    let row = verdicts
+        .lines()
+        .find(|l| l.starts_with("rise time"))
+        .ok_or("no rise-time row in review_verdicts.csv")?;
+    // the header is requirement,cond. 1,…,cond. 9
+    let cell = row.split(',').nth(7).unwrap_or("");
+    if cell != want_cell {
+        return Err(format!(
+            "report-check: the review's rise time at condition 7 is `{want_cell}`, the verdict table says `{cell}` (row `{row}`)"
+        ));
+    }
+    eprintln!(
+        "report-check: the verdict table holds the library's review of condition 7: {want_cell}"
+    );
     // the library's own I_E of K_d at condition 9, computed here by a separate solve
     let c = Condition::table2(9).map_err(err)?;
     let m = hhra::model::Model::new(&Params::paper(), &c, hhra::model::OrificeLaw::SignedRoot)

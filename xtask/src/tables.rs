@@ -358,13 +358,6 @@ impl Frames {
     /// I_E of every parameter (rows) under every condition (columns): a polars pivot of
     /// the long table, numbers for Parquet, "I_E (rank)" cells for the report.
     fn indices_wide(&self) -> R<Table> {
-        let conditions = self
-            .indices
-            .column("condition")
-            .map_err(err)?
-            .unique_stable()
-            .map_err(err)?;
-        let on_columns = Arc::new(DataFrame::new_infer_height(vec![conditions]).map_err(err)?);
         // the row label "α12 A_p" and the displayed cell "1.234e-3 (5)", per long row
         let (index, symbol) = (
             i64s(&self.indices, "index")?,
@@ -392,23 +385,7 @@ impl Frames {
                 .collect::<Vec<_>>(),
         ))
         .map_err(err)?;
-        let labelled = long.lazy();
-        let pivot = |values: &str| {
-            labelled
-                .clone()
-                .pivot(
-                    cols(["condition"]),
-                    on_columns.clone(),
-                    cols(["parameter"]),
-                    cols([values]),
-                    element().first(),
-                    true,
-                    "_".into(),
-                    polars::frame::PivotColumnNaming::Auto,
-                )
-                .collect()
-                .map_err(err)
-        };
+        let pivot = |values: &str| pivot_by_condition(&long, "parameter", values);
         let data = pivot("ie_rad_s")?;
         let mut display = pivot("cell")?;
         let names: Vec<String> = display
@@ -737,7 +714,7 @@ impl Frames {
 
 /// An inner join that keeps the left table's row order (the paper's order of its ratio
 /// lists, Table 1's order of ties).
-fn ordered_inner_join() -> JoinArgs {
+pub fn ordered_inner_join() -> JoinArgs {
     let mut args = JoinArgs::new(JoinType::Inner);
     args.maintain_order = MaintainOrderJoin::Left;
     args
@@ -772,13 +749,38 @@ pub fn write_table(dir: &Path, table: &mut Table) -> R<()> {
     )
 }
 
-fn parquet(path: &Path, df: &mut DataFrame) -> R<()> {
+pub fn parquet(path: &Path, df: &mut DataFrame) -> R<()> {
     let f = File::create(path).map_err(|e| format!("{}: {e}", path.display()))?;
     ParquetWriter::new(f).finish(df).map_err(err)?;
     Ok(())
 }
 
-fn f64s(df: &DataFrame, name: &str) -> R<Vec<f64>> {
+/// The long table `long` pivoted wide: a row per value of `index` (in order of first
+/// appearance), a column per condition (named by its number), cells from `values`.
+pub fn pivot_by_condition(long: &DataFrame, index: &str, values: &str) -> R<DataFrame> {
+    let conditions = long
+        .column("condition")
+        .map_err(err)?
+        .unique_stable()
+        .map_err(err)?;
+    let on_columns = Arc::new(DataFrame::new_infer_height(vec![conditions]).map_err(err)?);
+    long.clone()
+        .lazy()
+        .pivot(
+            cols(["condition"]),
+            on_columns,
+            cols([index]),
+            cols([values]),
+            element().first(),
+            true,
+            "_".into(),
+            polars::frame::PivotColumnNaming::Auto,
+        )
+        .collect()
+        .map_err(err)
+}
+
+pub fn f64s(df: &DataFrame, name: &str) -> R<Vec<f64>> {
     let c = df
         .column(name)
         .map_err(err)?
@@ -791,7 +793,7 @@ fn f64s(df: &DataFrame, name: &str) -> R<Vec<f64>> {
         .collect())
 }
 
-fn i64s(df: &DataFrame, name: &str) -> R<Vec<i64>> {
+pub fn i64s(df: &DataFrame, name: &str) -> R<Vec<i64>> {
     let c = df
         .column(name)
         .map_err(err)?
@@ -804,7 +806,7 @@ fn i64s(df: &DataFrame, name: &str) -> R<Vec<i64>> {
         .collect())
 }
 
-fn strs(df: &DataFrame, name: &str) -> R<Vec<String>> {
+pub fn strs(df: &DataFrame, name: &str) -> R<Vec<String>> {
     let c = df
         .column(name)
         .map_err(err)?
