@@ -12,7 +12,9 @@
 use hhra::review::{ConditionReview, Metric, Review, Verdict, critical_condition};
 use polars::prelude::*;
 
-use crate::tables::{Table, f64s, i64s, ordered_inner_join, pivot_by_condition, strs};
+use crate::tables::{
+    Table, condition_headers, f64s, i64s, ordered_inner_join, pivot_by_condition, strs,
+};
 
 type R<T> = Result<T, String>;
 
@@ -213,17 +215,7 @@ impl ReviewFrames {
             .map_err(err)?;
         let data = pivot_by_condition(&long, "requirement", "verdict")?;
         let mut display = pivot_by_condition(&long, "requirement", "cell")?;
-        let names: Vec<String> = display
-            .get_column_names()
-            .iter()
-            .skip(1)
-            .map(|s| s.to_string())
-            .collect();
-        for n in names {
-            display
-                .rename(&n, format!("cond. {n}").into())
-                .map_err(err)?;
-        }
+        condition_headers(&mut display)?;
         Ok(Table {
             stem: "review_verdicts",
             data,
@@ -330,17 +322,7 @@ impl ReviewFrames {
             .map_err(err)?;
         let data = pivot_by_condition(&long, "metric_name", "trust")?;
         let mut display = pivot_by_condition(&long, "metric_name", "cell")?;
-        let names: Vec<String> = display
-            .get_column_names()
-            .iter()
-            .skip(1)
-            .map(|s| s.to_string())
-            .collect();
-        for n in names {
-            display
-                .rename(&n, format!("cond. {n}").into())
-                .map_err(err)?;
-        }
+        condition_headers(&mut display)?;
         display
             .rename("metric_name", "metric".into())
             .map_err(err)?;

@@ -388,17 +388,7 @@ impl Frames {
         let pivot = |values: &str| pivot_by_condition(&long, "parameter", values);
         let data = pivot("ie_rad_s")?;
         let mut display = pivot("cell")?;
-        let names: Vec<String> = display
-            .get_column_names()
-            .iter()
-            .skip(1)
-            .map(|s| s.to_string())
-            .collect();
-        for n in names {
-            display
-                .rename(&n, format!("cond. {n}").into())
-                .map_err(err)?;
-        }
+        condition_headers(&mut display)?;
         Ok(Table {
             stem: "indices_wide",
             data,
@@ -778,6 +768,22 @@ pub fn pivot_by_condition(long: &DataFrame, index: &str, values: &str) -> R<Data
         )
         .collect()
         .map_err(err)
+}
+
+/// Renames the condition columns of a pivot (all but the first) from "N" to "cond. N".
+pub fn condition_headers(display: &mut DataFrame) -> R<()> {
+    let names: Vec<String> = display
+        .get_column_names()
+        .iter()
+        .skip(1)
+        .map(|s| s.to_string())
+        .collect();
+    for n in names {
+        display
+            .rename(&n, format!("cond. {n}").into())
+            .map_err(err)?;
+    }
+    Ok(())
 }
 
 pub fn f64s(df: &DataFrame, name: &str) -> R<Vec<f64>> {
