@@ -2,12 +2,13 @@
 //! same run: the metric sensitivities with the first-order bands (a 10 µs state solve to
 //! locate the metrics, and one sensitivity solve with their times among the outputs), the
 //! second-order band of φ2 (the Hessian of the toleranced parameters), and Monte Carlo
-//! samples (reported per sample). Run with `cargo bench --bench review`.
+//! samples (reported per sample); and the metric sensitivities and bands of all nine
+//! conditions against their first-order solves. Run with `cargo bench --bench review`.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use hhra::prelude::*;
 use hhra::review::{
-    Review, first_order_bands, metric_sensitivities, monte_carlo, second_order_band,
+    Review, first_order_bands, metric_sensitivities, monte_carlo, read_metrics, second_order_band,
 };
 use hhra::sensitivity::second_order::{SecondOrderOptions, second_order};
 use hhra::sensitivity::{SensitivityOptions, first_order};
@@ -24,7 +25,7 @@ fn review(c: &mut Criterion) {
     ))
     .unwrap();
     let mut file = Review::from_toml_str(&text, &params).unwrap();
-    file.monte_carlo.samples = 64;
+    file.monte_carlo.samples = 256;
     let toleranced = file.toleranced();
     let sigma = file.sigma_si();
     let options = SensitivityOptions::default();
@@ -33,6 +34,9 @@ fn review(c: &mut Criterion) {
     group.sample_size(10);
     group.bench_function("baseline_first_order_toleranced_dop853", |b| {
         b.iter(|| first_order(black_box(&model), &toleranced, &t, &options).unwrap())
+    });
+    group.bench_function("read_metrics_10us", |b| {
+        b.iter(|| read_metrics(black_box(&model), &cond, options.method, &options.solve).unwrap())
     });
     group.bench_function("metric_sensitivities_and_first_order_bands", |b| {
         b.iter(|| {
@@ -53,16 +57,50 @@ fn review(c: &mut Criterion) {
             second_order_band(&so, &file)
         })
     });
-    group.bench_function("monte_carlo_64_samples_all_threads", |b| {
+    // as review_condition solves the samples: at the review file's sample tolerance
+    let sample_solve = hhra::solver::SolveOptions {
+        rtol: file.monte_carlo.rtol,
+        ..options.solve.clone()
+    };
+    group.bench_function("monte_carlo_256_samples_all_threads", |b| {
         b.iter(|| {
             monte_carlo::run(
                 black_box(&params),
                 &file,
                 &cond,
                 OrificeLaw::SignedRoot,
-                (options.method, &options.solve),
+                (options.method, &sample_solve),
                 &|| {},
             )
+        })
+    });
+    group.finish();
+
+    // the budget is for all nine conditions: their first-order solves, and the
+    // same with the metric sensitivities and first-order bands
+    let nine: Vec<(Condition, Model, Vec<f64>)> = Condition::all()
+        .into_iter()
+        .map(|c| {
+            let m = Model::new(&params, &c, OrificeLaw::SignedRoot).unwrap();
+            let t = c.output_times();
+            (c, m, t)
+        })
+        .collect();
+    let mut group = c.benchmark_group("review_nine_conditions");
+    group.sample_size(10);
+    group.bench_function("baseline_first_order_toleranced_dop853", |b| {
+        b.iter(|| {
+            for (_, m, t) in &nine {
+                black_box(first_order(m, &toleranced, t, &options).unwrap());
+            }
+        })
+    });
+    group.bench_function("metric_sensitivities_and_first_order_bands", |b| {
+        b.iter(|| {
+            for (c, m, t) in &nine {
+                let ms = metric_sensitivities(m, c, &toleranced, t, &options).unwrap();
+                black_box(first_order_bands(&ms, &sigma, t));
+            }
         })
     });
     group.finish();

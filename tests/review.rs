@@ -276,6 +276,9 @@ mod review_file {
         refused("[monte-carlo]\nsamples = 2.5\n", "samples", 2);
         refused("[monte-carlo]\nseed = -1\n", "seed", 2);
         refused("[monte-carlo]\nsample = 10\n", "sample", 2);
+        refused("[monte-carlo]\nseed = 1\nrtol = 0.01\n", "rtol", 3);
+        refused("[monte-carlo]\nrtol = 0\n", "rtol", 2);
+        refused("[monte-carlo]\nrtol = \"1e-7\"\n", "rtol", 2);
     }
 
     #[test]
@@ -419,6 +422,63 @@ mod propagation {
         assert_eq!(one, run(2, &r));
         let other = review("5%", 64, 4);
         assert_ne!(one.metrics, run(2, &other).metrics);
+    }
+
+    /// Samples solved [`monte_carlo::LANES`] at a time on one step sequence: each sample's
+    /// metrics and φ2 agree with its own solve (the drawn parameters, alone) to the solver's
+    /// accuracy, so no sample reads another's lane; and a sample's result depends on its
+    /// index only, not on how many samples the run has (the last batch is filled).
+    #[test]
+    fn batched_samples_match_their_own_solves_and_depend_on_their_index_only() {
+        use hhra::review::{SAMPLE_DT, metric_grid, metrics_of};
+        use hhra::solver::{SolveOptions, solve};
+        let (m, c) = model(9);
+        let r = review("5%", 13, 7);
+        let options = SensitivityOptions::default();
+        let solve_options = SolveOptions::with_rtol(r.monte_carlo.rtol);
+        let run = |r: &Review| {
+            monte_carlo::run(
+                &Params::paper(),
+                r,
+                &c,
+                m.law(),
+                (options.method, &solve_options),
+                &|| {},
+            )
+        };
+        let thirteen = run(&r);
+        assert_eq!(thirteen.metrics.len(), 13);
+        let mut five = r.clone();
+        five.monte_carlo.samples = 5;
+        let five = run(&five);
+        assert_eq!(five.metrics[..], thirteen.metrics[..5]);
+        assert_eq!(five.phi2[..], thirteen.phi2[..5]);
+        let grid = metric_grid(&c, SAMPLE_DT);
+        for s in [0, 6, 12] {
+            let p = monte_carlo::draw(&Params::paper(), &r, s as u64);
+            let alone = hhra::model::Model::new(&p, &c, m.law()).unwrap();
+            let sol = solve(
+                &alone,
+                &alone.initial_state(),
+                &grid,
+                options.method,
+                &solve_options,
+            )
+            .unwrap();
+            let own = metrics_of(&alone, &c, &sol);
+            for metric in Metric::ALL {
+                let (a, b) = (
+                    own[metric.index()].value,
+                    thirteen.metrics[s][metric.index()],
+                );
+                // the metrics' own scale: 1e-6 of the value, or of 1 MPa / 1 ms / 1% / 1°
+                assert!(
+                    (a - b).abs() <= 1e-6 * a.abs().max(1.0),
+                    "sample {s}, {}: alone {a}, batched {b}",
+                    metric.key()
+                );
+            }
+        }
     }
 
     /// A requirement set far above, just above and below the nominal rise time: pass with

@@ -31,7 +31,7 @@ use crate::model::{Model, OrificeLaw};
 use crate::params::{ParamId, Params};
 use crate::sensitivity::SensitivityOptions;
 use crate::sensitivity::second_order::{SecondOrderOptions, second_order};
-use crate::solver::solve;
+use crate::solver::{SolveOptions, solve};
 
 /// The yield below which a requirement is at risk: 99.73%, the mass of ±3σ of a normal.
 pub const YIELD_AT_RISK: f64 = 0.9973;
@@ -272,12 +272,17 @@ pub fn review_condition(
         let metrics = metric_second_order(&model, &condition, &ms, review, options)?;
         (Some(second_order_band(&so, review)), metrics)
     };
+    // the samples at their own tolerance (file::SAMPLE_RTOL), suited to the statistics
+    let sample_solve = SolveOptions {
+        rtol: review.monte_carlo.rtol,
+        ..options.solve.clone()
+    };
     let mc = monte_carlo::run(
         params,
         review,
         &condition,
         law,
-        (options.method, &options.solve),
+        (options.method, &sample_solve),
         on_sample,
     );
     let nominal_phi2: Vec<f64> = grid

@@ -14,7 +14,8 @@
 //! rise_time_ms = { max = 130 }
 //!
 //! [monte-carlo]
-//! samples = 10000
+//! samples = 10000           # per condition
+//! rtol = 1e-7               # the samples' solves (default: SAMPLE_RTOL)
 //! seed = 1
 //! ```
 //!
@@ -89,13 +90,26 @@ pub struct MonteCarlo {
     pub samples: usize,
     /// Seed: a sample's draw depends on it and the sample's index only.
     pub seed: u64,
+    /// Relative tolerance of the samples' solves ([`SAMPLE_RTOL`] unless given).
+    pub rtol: f64,
 }
+
+/// The samples' relative tolerance: a decade looser than the nominal solve's 1e-8, which
+/// takes a sixth off a sample. Measured with the example file at condition 9 (3000
+/// samples, against the same samples at 1e-8): the means, σ and percentiles of every
+/// metric and of φ2(t) move by at most 1.1e-6 of their σ, four orders below the Monte
+/// Carlo's own standard error (σ/√N = 0.01 σ at 10⁴ samples).
+pub const SAMPLE_RTOL: f64 = 1e-7;
+
+/// The loosest `rtol` a review file may give its samples.
+pub const MAX_SAMPLE_RTOL: f64 = 1e-4;
 
 impl Default for MonteCarlo {
     fn default() -> Self {
         Self {
             samples: 10_000,
             seed: 1,
+            rtol: SAMPLE_RTOL,
         }
     }
 }
@@ -497,12 +511,28 @@ fn metric_key(key: &str, section: &str, line: Option<usize>) -> Result<Metric, R
     })
 }
 
+/// The keys of `[monte-carlo]`.
+const MC_KEYS: [&str; 3] = ["samples", "seed", "rtol"];
+
 fn parse_monte_carlo(table: &toml::Table, lines: &Lines) -> Result<MonteCarlo, ReviewError> {
     let mut mc = MonteCarlo::default();
     for (key, value) in table {
         let line = lines.key(Some("monte-carlo"), key);
+        if key == "rtol" {
+            let r = expect_number(key.clone(), value, line)?;
+            if !(1e-13..=MAX_SAMPLE_RTOL).contains(&r) {
+                return Err(ReviewError::OutOfRange {
+                    key: "rtol".into(),
+                    value: r.to_string(),
+                    allowed: format!("1e-13 to {MAX_SAMPLE_RTOL:e}"),
+                    line,
+                });
+            }
+            mc.rtol = r;
+            continue;
+        }
         let toml::Value::Integer(i) = value else {
-            if !["samples", "seed"].contains(&key.as_str()) {
+            if !MC_KEYS.contains(&key.as_str()) {
                 return Err(unknown_mc_key(key, line));
             }
             return Err(ReviewError::WrongType {
@@ -543,7 +573,7 @@ fn unknown_mc_key(key: &str, line: Option<usize>) -> ReviewError {
         key: key.to_string(),
         section: "[monte-carlo]".into(),
         line,
-        suggestion: closest_key(key, ["samples", "seed"].into_iter()),
+        suggestion: closest_key(key, MC_KEYS.into_iter()),
     }
 }
 

@@ -241,25 +241,40 @@ impl MetricReading {
 struct Trajectory<'a> {
     model: &'a Model,
     t: &'a [f64],
-    x: Vec<[f64; N_STATES]>,
+    /// The solution's states, `dim` a time; this model's start at `first`.
+    y: &'a [f64],
+    dim: usize,
+    first: usize,
 }
 
 impl<'a> Trajectory<'a> {
-    fn new(model: &'a Model, solution: &'a Solution) -> Self {
-        let x = (0..solution.t.len())
-            .map(|k| std::array::from_fn(|i| solution.state(k)[i]))
-            .collect();
+    /// The trajectory of the model whose state is components `6 lane .. 6 lane + 6` of
+    /// `solution` (lane 0 of the model's own solution).
+    fn new(model: &'a Model, solution: &'a Solution, lane: usize) -> Self {
         Self {
             model,
             t: &solution.t,
-            x,
+            y: &solution.y,
+            dim: solution.dim,
+            first: N_STATES * lane,
         }
+    }
+
+    /// Component i of the state at time k.
+    #[inline]
+    fn xi(&self, k: usize, i: usize) -> f64 {
+        self.y[k * self.dim + self.first + i]
+    }
+
+    /// The state at time k.
+    fn x(&self, k: usize) -> [f64; N_STATES] {
+        std::array::from_fn(|i| self.xi(k, i))
     }
 
     /// f(x_k) and J(x_k) f(x_k).
     fn derivatives(&self, k: usize) -> ([f64; N_STATES], [f64; N_STATES]) {
-        let f = self.model.rhs(&self.x[k]);
-        let j = self.model.jacobian_x(&self.x[k]);
+        let f = self.model.rhs(&self.x(k));
+        let j = self.model.jacobian_x(&self.x(k));
         let g = std::array::from_fn(|r| (0..N_STATES).map(|c| j[r][c] * f[c]).sum());
         (f, g)
     }
@@ -269,7 +284,7 @@ impl<'a> Trajectory<'a> {
     fn quintic(&self, k: usize, i: usize) -> [f64; 6] {
         let h = self.t[k + 1] - self.t[k];
         let ((f0, g0), (f1, g1)) = (self.derivatives(k), self.derivatives(k + 1));
-        let (y0, y1) = (self.x[k][i], self.x[k + 1][i]);
+        let (y0, y1) = (self.xi(k, i), self.xi(k + 1, i));
         let (d0, d1) = (h * f0[i], h * f1[i]);
         let (s0, s1) = (h * h * g0[i], h * h * g1[i]);
         quintic_coefficients((y0, y1), (d0, d1), (s0, s1))
@@ -296,9 +311,9 @@ impl<'a> Trajectory<'a> {
     fn extremum(&self, i: usize, s: f64) -> (f64, f64) {
         let n = self.t.len();
         let k = (0..n)
-            .max_by(|&a, &b| (s * self.x[a][i]).total_cmp(&(s * self.x[b][i])))
+            .max_by(|&a, &b| (s * self.xi(a, i)).total_cmp(&(s * self.xi(b, i))))
             .expect("non-empty grid");
-        let mut best = (s * self.x[k][i], self.t[k]);
+        let mut best = (s * self.xi(k, i), self.t[k]);
         for interval in [k.checked_sub(1), (k + 1 < n).then_some(k)]
             .into_iter()
             .flatten()
@@ -381,10 +396,21 @@ pub fn read_metrics(
 /// The metrics of a solution on a fine grid (e.g. [`metric_grid`]), in [`Metric::ALL`]'s
 /// order.
 pub fn metrics_of(model: &Model, condition: &Condition, solution: &Solution) -> Vec<MetricReading> {
-    let tr = Trajectory::new(model, solution);
+    metrics_of_lane(model, condition, solution, 0)
+}
+
+/// [`metrics_of`] for the model whose state is components `6 lane .. 6 lane + 6` of a
+/// solution of several samples on one step sequence (module `monte_carlo`).
+pub(crate) fn metrics_of_lane(
+    model: &Model,
+    condition: &Condition,
+    solution: &Solution,
+    lane: usize,
+) -> Vec<MetricReading> {
+    let tr = Trajectory::new(model, solution, lane);
     let n = tr.t.len();
     let t_end = tr.t[n - 1];
-    let f = tr.x[n - 1][0];
+    let f = tr.xi(n - 1, 0);
     let s = f.signum();
     let reading = |metric, value, t, reading, flag| MetricReading {
         metric,
@@ -397,7 +423,7 @@ pub fn metrics_of(model: &Model, condition: &Condition, solution: &Solution) -> 
     // rise time: the first time s·φ2 reaches 0.9 |F|
     let target = 0.9 * f;
     let rise = (0..n - 1)
-        .find(|&k| s * (tr.x[k][0] - target) < 0.0 && s * (tr.x[k + 1][0] - target) >= 0.0)
+        .find(|&k| s * (tr.xi(k, 0) - target) < 0.0 && s * (tr.xi(k + 1, 0) - target) >= 0.0)
         .map(|k| tr.crossing(k, 0, target));
     let rise = match rise {
         Some(t) => reading(
@@ -438,28 +464,28 @@ pub fn metrics_of(model: &Model, condition: &Condition, solution: &Solution) -> 
 
     // settling time: the last exit from F(1 ± 0.02)
     let band = 0.02 * f.abs();
-    let outside = |k: usize| (tr.x[k][0] - f).abs() > band;
+    let outside = |k: usize| (tr.xi(k, 0) - f).abs() > band;
     let settling = match (0..n).rev().find(|&k| outside(k)) {
         Some(k) if k + 1 < n => {
-            let side = (tr.x[k][0] - f).signum();
+            let side = (tr.xi(k, 0) - f).signum();
             let level = f + side * band;
             let t = tr.crossing(k, 0, level);
             // the excursion it exits from, and the largest one after it
             let excursion_before = (0..=k)
                 .rev()
                 .take_while(|&j| outside(j))
-                .map(|j| (tr.x[j][0] - f).abs())
+                .map(|j| (tr.xi(j, 0) - f).abs())
                 .fold(0.0, f64::max);
             // the later turning points of φ2 (inside the band)
             let after = (k + 1..n - 1)
-                .filter(|&j| tr.x[j][1] * tr.x[j + 1][1] <= 0.0)
+                .filter(|&j| tr.xi(j, 1) * tr.xi(j + 1, 1) <= 0.0)
                 .map(|j| tr.extremum_on(j, 0))
                 .fold(0.0, |a: f64, v| a.max((v - f).abs()));
             let flag = if excursion_before < 1.1 * band {
                 Some(Flag::SettlingJumpsEarlier)
             } else if after > 0.9 * band {
                 Some(Flag::SettlingJumpsLater)
-            } else if tr.x[k][1] * tr.x[k + 1][1] <= 0.0 {
+            } else if tr.xi(k, 1) * tr.xi(k + 1, 1) <= 0.0 {
                 Some(Flag::TurnsAtEdge)
             } else {
                 None

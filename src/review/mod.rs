@@ -22,7 +22,9 @@ pub use assess::{
     ConditionReview, MetricReview, Tightening, Trust, Verdict, YIELD_AT_RISK, critical_condition,
     review_condition, review_conditions,
 };
-pub use file::{Distribution, Limit, MAX_SAMPLES, MonteCarlo, Review, Tolerance};
+pub use file::{
+    Distribution, Limit, MAX_SAMPLE_RTOL, MAX_SAMPLES, MonteCarlo, Review, SAMPLE_RTOL, Tolerance,
+};
 pub use metric::{
     Flag, METRIC_DT, Metric, MetricReading, Reading, SAMPLE_DT, metric_grid, metrics_of,
     read_metrics,

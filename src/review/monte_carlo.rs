@@ -5,15 +5,96 @@
 //! finaliser on a hash of the three), so a sample is the same whatever the number of
 //! threads or the order they run in, and the samples are solved in parallel (rayon) and
 //! collected in index order. A normal draw is Box–Muller on two such uniforms.
+//!
+//! **Several samples per step sequence.** The model has six states, so a solve of one
+//! sample spends more in the method's per-step work (stage sums, error norm, dense output
+//! over six components) than in the right-hand side. The samples are therefore solved
+//! [`LANES`] at a time as one system of 6·[`LANES`] states on one step sequence (the
+//! batch of sample s is ⌊s/LANES⌋, always filled: the samples past the last are solved
+//! and dropped, so a sample's result depends on the seed and its index only). The error
+//! of each sample is controlled on its own ([`crate::solver::OdeSystem::error_groups`]:
+//! the step's error is the largest sample's), so each is solved at least as accurately as
+//! alone. A batch that fails (one sample reaches an end stop, say) is solved again one
+//! sample at a time, so the failure is that sample's alone.
 
 use rayon::prelude::*;
 
 use super::file::{Distribution, Review};
-use super::metric::{Metric, SAMPLE_DT, metric_grid, metrics_of};
+use super::metric::{Metric, SAMPLE_DT, metric_grid, metrics_of_lane};
 use crate::condition::Condition;
-use crate::model::{Model, OrificeLaw};
+use crate::error::SolveError;
+use crate::model::{Model, N_STATES, OrificeLaw};
 use crate::params::{ParamId, Params};
-use crate::solver::{Method, SolveOptions, solve};
+use crate::solver::{Method, OdeSystem, Solution, SolveOptions, solve};
+
+/// Samples solved together on one step sequence.
+pub const LANES: usize = 8;
+
+/// Several samples' models as one system: sample k's state is components 6k..6k+6.
+struct Batch<'a> {
+    models: Vec<&'a Model>,
+}
+
+impl OdeSystem for Batch<'_> {
+    fn dim(&self) -> usize {
+        N_STATES * self.models.len()
+    }
+
+    fn rhs(&self, t: f64, y: &[f64], dy: &mut [f64]) {
+        for ((m, y), dy) in self
+            .models
+            .iter()
+            .zip(y.chunks_exact(N_STATES))
+            .zip(dy.chunks_exact_mut(N_STATES))
+        {
+            OdeSystem::rhs(*m, t, y, dy);
+        }
+    }
+
+    fn scale(&self) -> Vec<f64> {
+        self.models
+            .iter()
+            .flat_map(|m| OdeSystem::scale(*m))
+            .collect()
+    }
+
+    fn error_groups(&self) -> usize {
+        self.models.len()
+    }
+
+    fn check_state(&self, t: f64, y: &[f64]) -> Result<(), SolveError> {
+        for (m, y) in self.models.iter().zip(y.chunks_exact(N_STATES)) {
+            OdeSystem::check_state(*m, t, y)?;
+        }
+        Ok(())
+    }
+}
+
+/// The solutions of `models` on `grid`: one solve on one step sequence (sample k is lane
+/// k), or each sample's own (lane 0) where that fails.
+fn solve_batch(
+    models: &[&Model],
+    grid: &[f64],
+    (method, options): (Method, &SolveOptions),
+) -> Vec<Result<(std::sync::Arc<Solution>, usize), SolveError>> {
+    let y0: Vec<f64> = models.iter().flat_map(|m| m.initial_state()).collect();
+    let batch = Batch {
+        models: models.to_vec(),
+    };
+    match solve(&batch, &y0, grid, method, options) {
+        Ok(sol) => {
+            let sol = std::sync::Arc::new(sol);
+            (0..models.len()).map(|k| Ok((sol.clone(), k))).collect()
+        }
+        Err(_) => models
+            .iter()
+            .map(|m| {
+                solve(*m, &m.initial_state(), grid, method, options)
+                    .map(|s| (std::sync::Arc::new(s), 0))
+            })
+            .collect(),
+    }
+}
 
 /// SplitMix64's output function (Steele, Lea & Flood 2014).
 fn mix(mut z: u64) -> u64 {
@@ -82,24 +163,40 @@ pub fn run(
 ) -> Samples {
     let grid = metric_grid(condition, SAMPLE_DT);
     let t = condition.output_times();
-    let results: Vec<SampleResult> = (0..review.monte_carlo.samples)
+    let n = review.monte_carlo.samples;
+    let results: Vec<SampleResult> = (0..n.div_ceil(LANES))
         .into_par_iter()
-        .map(|s| {
-            let p = draw(params, review, s as u64);
-            let result = Model::new(&p, condition, law)
-                .map_err(|e| e.to_string())
-                .and_then(|model| {
-                    let sol = solve(&model, &model.initial_state(), &grid, method, options)
+        .flat_map_iter(|b| {
+            let models: Vec<Result<Model, String>> = (b * LANES..(b + 1) * LANES)
+                .map(|s| {
+                    let p = draw(params, review, s as u64);
+                    Model::new(&p, condition, law).map_err(|e| e.to_string())
+                })
+                .collect();
+            let valid: Vec<&Model> = models.iter().filter_map(|m| m.as_ref().ok()).collect();
+            let mut solved = solve_batch(&valid, &grid, (method, options)).into_iter();
+            let results: Vec<SampleResult> = models
+                .iter()
+                .map(|m| {
+                    let model = m.as_ref().map_err(Clone::clone)?;
+                    let (sol, lane) = solved
+                        .next()
+                        .ok_or("a sample without a solve")?
                         .map_err(|e| e.to_string())?;
-                    let readings = metrics_of(&model, condition, &sol);
-                    let phi = sol.component(0);
+                    let readings = metrics_of_lane(model, condition, &sol, lane);
+                    let phi = sol.component(N_STATES * lane);
                     Ok((
                         resample(&grid, &phi, &t),
                         std::array::from_fn(|i| readings[i].value),
                     ))
-                });
-            on_sample();
-            result
+                })
+                .collect();
+            // the batch's samples past the last are dropped
+            let keep = n.saturating_sub(b * LANES).min(LANES);
+            for _ in 0..keep {
+                on_sample();
+            }
+            results.into_iter().take(keep)
         })
         .collect();
     let mut samples = Samples {

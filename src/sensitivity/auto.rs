@@ -290,10 +290,8 @@ impl ImplicitPhase for StaggeredPhase<'_, '_> {
             atol: Some(atol[..N_STATES].to_vec()),
             ..options.clone()
         };
-        let sensitivity_tol = (atol.len() > N_STATES).then(|| Tolerances {
-            rtol: options.rtol,
-            atol: atol[N_STATES..N_STATES + m].to_vec(),
-        });
+        let sensitivity_tol = (atol.len() > N_STATES)
+            .then(|| Tolerances::with_atol(options.rtol, atol[N_STATES..N_STATES + m].to_vec()));
         let mut tail = Tail::new(system, y, sensitivity_tol);
         let model = system.model();
         let mut states = Output::new(N_STATES, t_out.len());

@@ -131,6 +131,8 @@ pub(super) fn integrate<T: Scalar, P: EmbeddedPair<T>>(
         .unwrap_or_else(|| initial_step(system, t, &y, &k[0], P::ORDER, &tol, &mut stats))
         .min(h_max);
     let (mut y1, mut dense) = (vec![T::zero(); n], vec![T::zero(); n]);
+    // Hairer's dense-output coefficients r2, r3, r4 of the current step
+    let (mut r2, mut r3, mut r4) = (vec![T::zero(); n], vec![T::zero(); n], vec![T::zero(); n]);
     let mut abs_quadratures = AbsQuadratures::new(system, &y, (P::NODES, P::WEIGHTS));
     let mut watch = (!pair.hands_over_when_stiff()).then(|| StiffnessWatch::new(t));
     let mut next_out = 1;
@@ -173,6 +175,12 @@ pub(super) fn integrate<T: Scalar, P: EmbeddedPair<T>>(
         let stiff = pair.stiff(stats.steps, h, &tol, (&y, &y1), &k);
         if next_out < t_out.len() && t_out[next_out] < t_new {
             pair.prepare_dense(system, t, h, &y, &mut k, &mut stats);
+            // the step's lower coefficients, once for all its output times
+            for i in 0..n {
+                r2[i] = y1[i] - y[i];
+                r3[i] = k[0][i] * h - r2[i];
+                r4[i] = r2[i] - k[P::FSAL][i] * h - r3[i];
+            }
         }
         while next_out < t_out.len() && t_out[next_out] <= t_new {
             let to = t_out[next_out];
@@ -182,11 +190,8 @@ pub(super) fn integrate<T: Scalar, P: EmbeddedPair<T>>(
                 let th = (to - t) / h;
                 let th1 = 1.0 - th;
                 for i in 0..n {
-                    let r2 = y1[i] - y[i];
-                    let r3 = k[0][i] * h - r2;
-                    let r4 = r2 - k[P::FSAL][i] * h - r3;
                     let r5 = pair.dense_tail(i, th, h, &k);
-                    dense[i] = y[i] + (r2 + (r3 + (r4 + r5 * th1) * th) * th1) * th;
+                    dense[i] = y[i] + (r2[i] + (r3[i] + (r4[i] + r5 * th1) * th) * th1) * th;
                 }
                 out.push(&dense);
             }

@@ -100,6 +100,16 @@ pub trait OdeSystem<T: Scalar = f64> {
         self.dim()
     }
 
+    /// Into how many equal, consecutive groups the controlled components fall (default
+    /// one): independent systems integrated on one step sequence (several Monte Carlo
+    /// samples), each of which must meet the tolerances by itself. The error norm is then
+    /// the largest group's weighted RMS norm rather than the RMS over all, which would
+    /// let one group's error hide among the others'. Must divide
+    /// [`OdeSystem::controlled_dim`].
+    fn error_groups(&self) -> usize {
+        1
+    }
+
     /// Rejects a state outside the physical domain. Called after every accepted step.
     fn check_state(&self, _t: f64, _y: &[T]) -> Result<(), SolveError> {
         Ok(())
@@ -659,6 +669,8 @@ impl<T: Copy> Output<T> {
 pub(crate) struct Tolerances {
     pub(crate) rtol: f64,
     pub(crate) atol: Vec<f64>,
+    /// [`OdeSystem::error_groups`].
+    groups: usize,
 }
 
 impl Tolerances {
@@ -673,15 +685,33 @@ impl Tolerances {
                 .map(|s| s * options.rtol)
                 .collect(),
         };
+        let groups = system.error_groups();
         Self {
             rtol: options.rtol,
+            groups: if groups > 1 && m % groups == 0 {
+                groups
+            } else {
+                1
+            },
             atol,
+        }
+    }
+
+    /// Tolerances `rtol` and `atol` over one group of components.
+    pub(crate) fn with_atol(rtol: f64, atol: Vec<f64>) -> Self {
+        Self {
+            rtol,
+            atol,
+            groups: 1,
         }
     }
 
     /// Weighted RMS norm of the real parts of `e` against the tolerances at states `y0`,
     /// `y1`, over the first `atol.len()` components (the controlled ones).
     pub(crate) fn norm<T: Scalar>(&self, e: &[T], y0: &[T], y1: &[T]) -> f64 {
+        if self.groups > 1 {
+            return self.largest_group_norm(e, y0, y1);
+        }
         let sum: f64 = e
             .iter()
             .zip(y0.iter().zip(y1))
@@ -692,6 +722,27 @@ impl Tolerances {
             })
             .sum();
         (sum / self.atol.len() as f64).sqrt()
+    }
+
+    /// The largest of the groups' weighted RMS norms ([`OdeSystem::error_groups`]).
+    fn largest_group_norm<T: Scalar>(&self, e: &[T], y0: &[T], y1: &[T]) -> f64 {
+        let len = self.atol.len() / self.groups;
+        (0..self.groups)
+            .map(|g| {
+                let r = g * len..(g + 1) * len;
+                let sum: f64 = r
+                    .map(|i| (e[i].re() / self.weight(self.atol[i], &y0[i], &y1[i])).powi(2))
+                    .sum();
+                (sum / len as f64).sqrt()
+            })
+            // a NaN group makes the norm NaN, as the RMS over all would (f64::max drops it)
+            .fold(0.0, |a: f64, b| {
+                if a.is_nan() || b.is_nan() {
+                    f64::NAN
+                } else {
+                    a.max(b)
+                }
+            })
     }
 
     /// ‖a − b‖/‖c − d‖ in the tolerance-weighted norm at the states `y0`, `c` (real parts of
@@ -859,6 +910,51 @@ mod tests {
                 assert!((s.y[k] - (-2.0 * tk).exp()).abs() < 1e-9, "{m:?} at {tk}");
             }
         }
+    }
+
+    /// Two decays side by side, their errors controlled per group.
+    struct TwoDecays(usize);
+    impl OdeSystem for TwoDecays {
+        fn dim(&self) -> usize {
+            4
+        }
+        fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) {
+            for i in 0..4 {
+                dy[i] = -y[i];
+            }
+        }
+        fn error_groups(&self) -> usize {
+            self.0
+        }
+    }
+
+    /// With error groups the norm is the largest group's RMS, not the RMS over all
+    /// (which hides one group's error among the others'), and NaN stays NaN.
+    #[test]
+    fn grouped_error_norm_is_the_largest_groups() {
+        let options = SolveOptions::with_rtol(1e-6);
+        let y = [1.0; 4];
+        let e = [2e-6, 2e-6, 0.0, 0.0];
+        let weight = 1e-6 + 1e-6 * 1.0;
+        let whole = Tolerances::new(&TwoDecays(1), &options).norm(&e, &y, &y);
+        let grouped = Tolerances::new(&TwoDecays(2), &options).norm(&e, &y, &y);
+        assert!((whole - (2.0f64).sqrt() / 2.0 * 2e-6 / weight).abs() < 1e-12);
+        assert!((grouped - 2e-6 / weight).abs() < 1e-12, "{grouped}");
+        let nan = [0.0, 0.0, f64::NAN, 0.0];
+        assert!(
+            Tolerances::new(&TwoDecays(2), &options)
+                .norm(&nan, &y, &y)
+                .is_nan()
+        );
+        let nan_first = [f64::NAN, 0.0, 0.0, 0.0];
+        assert!(
+            Tolerances::new(&TwoDecays(2), &options)
+                .norm(&nan_first, &y, &y)
+                .is_nan()
+        );
+        // groups that do not divide the controlled components fall back to one
+        let three = Tolerances::new(&TwoDecays(3), &options).norm(&e, &y, &y);
+        assert_eq!(three, whole);
     }
 
     #[test]
