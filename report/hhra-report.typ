@@ -94,7 +94,7 @@
 #if has-review [
 = Design review: does the design meet its requirements?
 
-The review file gives each part's tolerance (its band and distribution) and the limits the step responses must meet under Table 2's nine conditions. Each requirement is judged on the nominal design, its first-order $plus.minus 3 sigma$ band, the re-simulated worst cases (the vertex of the tolerance box the signs of $partial m \/ partial alpha$ choose) and a Monte Carlo of the built designs: *pass* (met, with margin), *at risk* (the nominal meets it but the yield is below 99.73%, or the $3 sigma$ band or a worst case crosses the limit), *fail* (the nominal misses it). Cells give the verdict and the Monte Carlo yield; #sym.ast marks a metric without a derivative there (judged on the nominal and the samples).
+The review file gives each part's tolerance (its band and distribution) and the limits the step responses must meet under Table 2's nine conditions. Each requirement is judged on the nominal design, its first-order $plus.minus 3 sigma$ band, the re-simulated worst cases (the vertex of the tolerance box the signs of $partial m \/ partial alpha$ choose) and a Monte Carlo of the built designs: *pass* (met, with margin), *at risk* (the nominal meets it but the yield is below 99.73%, or the $3 sigma$ band or a worst case crosses the limit), *fail* (the nominal misses it). Rows name the file's requirement for every condition (a per-condition override shows in the details); cells give the verdict and the Monte Carlo yield; #sym.ast marks a metric without a derivative there (judged on the nominal and the samples).
 
 #for row in csv(tables + "/review_findings.csv").slice(1) [- #row.at(0)
 ]

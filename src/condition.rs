@@ -18,6 +18,29 @@ pub struct Condition {
     pub output_dt_s: f64,
 }
 
+/// `items` grouped by the load torque of their condition (ascending), each group by
+/// increasing amplitude: the panels and files per load of the figures.
+pub fn by_load<T>(items: &[T], condition: impl Fn(&T) -> &Condition) -> Vec<(f64, Vec<&T>)> {
+    let mut loads: Vec<f64> = items.iter().map(|i| condition(i).load_nm).collect();
+    loads.sort_by(f64::total_cmp);
+    loads.dedup();
+    loads
+        .into_iter()
+        .map(|load| {
+            let mut at: Vec<&T> = items
+                .iter()
+                .filter(|i| condition(i).load_nm == load)
+                .collect();
+            at.sort_by(|a, b| {
+                condition(a)
+                    .amplitude_deg
+                    .total_cmp(&condition(b).amplitude_deg)
+            });
+            (load, at)
+        })
+        .collect()
+}
+
 /// Table 2: (amplitude in degrees, load in N·m) for conditions 1..=9.
 pub const TABLE2: [(f64, f64); 9] = [
     (45.0, 0.0),

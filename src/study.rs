@@ -171,24 +171,17 @@ impl Study {
 
     /// The runs at one load torque (N·m), by increasing amplitude.
     pub fn at_load(&self, load_nm: f64) -> Vec<&ConditionRun> {
-        let mut v: Vec<&ConditionRun> = self
-            .runs
-            .iter()
-            .filter(|r| r.condition.load_nm == load_nm)
-            .collect();
-        v.sort_by(|a, b| {
-            a.condition
-                .amplitude_deg
-                .total_cmp(&b.condition.amplitude_deg)
-        });
-        v
+        crate::condition::by_load(&self.runs, |r| &r.condition)
+            .into_iter()
+            .find(|(l, _)| *l == load_nm)
+            .map_or_else(Vec::new, |(_, runs)| runs)
     }
 
     /// The distinct load torques, ascending.
     pub fn loads(&self) -> Vec<f64> {
-        let mut l: Vec<f64> = self.runs.iter().map(|r| r.condition.load_nm).collect();
-        l.sort_by(f64::total_cmp);
-        l.dedup();
-        l
+        crate::condition::by_load(&self.runs, |r| &r.condition)
+            .into_iter()
+            .map(|(l, _)| l)
+            .collect()
     }
 }

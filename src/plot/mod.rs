@@ -509,20 +509,8 @@ pub fn render_review(
 ) -> Result<Vec<String>, PlotError> {
     std::fs::create_dir_all(dir)
         .map_err(|e| PlotError::Backend(format!("{}: {e}", dir.display())))?;
-    let mut loads: Vec<f64> = reviews.iter().map(|r| r.condition.load_nm).collect();
-    loads.sort_by(f64::total_cmp);
-    loads.dedup();
     let mut written = Vec::new();
-    for load in loads {
-        let mut at: Vec<&crate::review::ConditionReview> = reviews
-            .iter()
-            .filter(|r| r.condition.load_nm == load)
-            .collect();
-        at.sort_by(|a, b| {
-            a.condition
-                .amplitude_deg
-                .total_cmp(&b.condition.amplitude_deg)
-        });
+    for (load, at) in crate::condition::by_load(reviews, |r| &r.condition) {
         let stem = format!("review_bands_{load}Nm");
         let size = (430 * at.len() as u32 + 80, 760);
         save_svg(&dir.join(format!("{stem}.svg")), size, |a| {

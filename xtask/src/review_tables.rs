@@ -37,8 +37,8 @@ pub struct ReviewFrames {
     samples: usize,
 }
 
-/// The long table of one design's reviews.
-fn long(reviews: &[ConditionReview]) -> R<DataFrame> {
+/// The long table of one design's reviews against the requirements of `review`.
+fn long(reviews: &[ConditionReview], review: &Review) -> R<DataFrame> {
     let rows: Vec<(&ConditionReview, Metric)> = reviews
         .iter()
         .flat_map(|r| Metric::ALL.into_iter().map(move |m| (r, m)))
@@ -54,6 +54,11 @@ fn long(reviews: &[ConditionReview]) -> R<DataFrame> {
         "metric" => rows.iter().map(|(_, m)| m.key()).collect::<Vec<_>>(),
         "metric_index" => rows.iter().map(|(_, m)| m.index() as i64).collect::<Vec<_>>(),
         "metric_name" => rows.iter().map(|(_, m)| format!("{} [{}]", m.name(), m.unit())).collect::<Vec<_>>(),
+        // the file's requirement for every condition (overrides show in each row's limits)
+        "requirement" => rows.iter().map(|(_, m)| {
+            let l = review.requirements[m.index()];
+            format!("{} [{}] {}", m.name(), m.unit(), limit(opt(l.min), opt(l.max)))
+        }).collect::<Vec<_>>(),
         "nominal" => f(&|_, m| m.nominal),
         "sigma_first" => f(&|_, m| m.sigma_first),
         "mean_second" => f(&|_, m| m.mean_second),
@@ -146,8 +151,8 @@ impl ReviewFrames {
         )
         .map_err(err)?;
         Ok(Self {
-            review: long(reviews)?,
-            baseline: baseline.map(long).transpose()?,
+            review: long(reviews, review)?,
+            baseline: baseline.map(|b| long(b, review)).transpose()?,
             tighten,
             negative: reviews
                 .iter()
@@ -198,20 +203,6 @@ impl ReviewFrames {
             })
             .collect();
         long.with_column(Column::new("cell".into(), cells))
-            .map_err(err)?;
-        let (lo, hi) = (f64s(&long, "limit_min")?, f64s(&long, "limit_max")?);
-        let cond = i64s(&long, "condition")?;
-        let names = strs(&long, "metric_name")?;
-        // the row label carries the limit of the first condition; overrides show in the details
-        let labels: Vec<String> = (0..long.height())
-            .map(|k| {
-                let first = (0..long.height())
-                    .find(|&q| names[q] == names[k] && cond[q] == cond[0])
-                    .unwrap_or(k);
-                format!("{} {}", names[k], limit(lo[first], hi[first]))
-            })
-            .collect();
-        long.with_column(Column::new("requirement".into(), labels))
             .map_err(err)?;
         let data = pivot_by_condition(&long, "requirement", "verdict")?;
         let mut display = pivot_by_condition(&long, "requirement", "cell")?;
