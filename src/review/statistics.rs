@@ -43,8 +43,12 @@ impl Summary {
     }
 
     /// The 95% interval of σ (χ² with n − 1 degrees of freedom, by the Wilson–Hilferty
-    /// approximation, within 0.1% of the exact quantiles from n = 30 on).
+    /// approximation, within 0.1% of the exact quantiles from n = 30 on); NaN for fewer
+    /// than two values (every sample failed, or the metric exists in none).
     pub fn sigma_interval(&self) -> (f64, f64) {
+        if self.n < 2 {
+            return (f64::NAN, f64::NAN);
+        }
         let k = (self.n - 1) as f64;
         let chi2 = |z: f64| k * (1.0 - 2.0 / (9.0 * k) + z * (2.0 / (9.0 * k)).sqrt()).powi(3);
         (
@@ -128,5 +132,16 @@ mod tests {
         let (lo, hi) = s.sigma_interval();
         assert!((lo - (99.0f64 / 128.422).sqrt()).abs() < 1e-3, "{lo}");
         assert!((hi - (99.0f64 / 73.361).sqrt()).abs() < 1e-3, "{hi}");
+    }
+
+    /// A summary of no or one value (every sample failed, a metric that exists in none)
+    /// has no σ interval: NaN, not a panic on n − 1.
+    #[test]
+    fn degenerate_summaries_have_no_sigma_interval() {
+        for values in [vec![], vec![1.0], vec![f64::NAN, 2.0]] {
+            let s = Summary::of(values);
+            let (lo, hi) = s.sigma_interval();
+            assert!(lo.is_nan() && hi.is_nan(), "n = {}", s.n);
+        }
     }
 }
