@@ -279,6 +279,13 @@ mod review_file {
         refused("[monte-carlo]\nseed = 1\nrtol = 0.01\n", "rtol", 3);
         refused("[monte-carlo]\nrtol = 0\n", "rtol", 2);
         refused("[monte-carlo]\nrtol = \"1e-7\"\n", "rtol", 2);
+        // a command line's --samples, by the file's rule
+        let mut r = parse("").unwrap();
+        let e = r.set_samples(1).expect_err("one sample must be refused");
+        assert!(e.to_string().contains("samples"), "{e}");
+        assert_eq!(r.monte_carlo.samples, 10_000);
+        r.set_samples(2).unwrap();
+        assert_eq!(r.monte_carlo.samples, 2);
     }
 
     #[test]

@@ -500,7 +500,7 @@ fn second_order(args: &SensitivityArgs) -> Result<(), String> {
 }
 
 fn review(args: &ReviewArgs) -> Result<(), String> {
-    use hhra::review::{MAX_SAMPLES, Review, review_conditions};
+    use hhra::review::{Review, review_conditions};
     use hhra::sensitivity::SensitivityOptions;
     let params = args
         .params
@@ -509,12 +509,7 @@ fn review(args: &ReviewArgs) -> Result<(), String> {
         .map_err(|e| e.to_string())?;
     let mut file = Review::load(&args.review, &params).map_err(|e| e.to_string())?;
     if let Some(n) = args.samples {
-        if !(2..=MAX_SAMPLES).contains(&n) {
-            return Err(format!(
-                "--samples {n} is out of range: allowed 2 to {MAX_SAMPLES}"
-            ));
-        }
-        file.monte_carlo.samples = n;
+        file.set_samples(n).map_err(|e| format!("--samples: {e}"))?;
     }
     let numbers: Vec<usize> = match args.condition.as_str() {
         "all" => (1..=9).collect(),
@@ -532,8 +527,7 @@ fn review(args: &ReviewArgs) -> Result<(), String> {
     let baseline = match &args.baseline {
         Some(path) => {
             let p = Params::load(path).map_err(|e| e.to_string())?;
-            let mut r = Review::load(&args.review, &p).map_err(|e| e.to_string())?;
-            r.monte_carlo = file.monte_carlo;
+            let r = file.load_for(&args.review, &p).map_err(|e| e.to_string())?;
             Some((p, r))
         }
         None => None,

@@ -162,6 +162,25 @@ impl Review {
             .collect()
     }
 
+    /// Sets the Monte Carlo samples per condition (a command line's `--samples`), refused
+    /// outside 2 to [`MAX_SAMPLES`] as in the file.
+    pub fn set_samples(&mut self, samples: usize) -> Result<(), ReviewError> {
+        if !(2..=MAX_SAMPLES).contains(&samples) {
+            return Err(samples_out_of_range(samples.to_string(), None));
+        }
+        self.monte_carlo.samples = samples;
+        Ok(())
+    }
+
+    /// The review file at `path` read again for another design `params` (a baseline: its
+    /// relative tolerances are of that design's values), with this review's Monte Carlo
+    /// settings, so that both designs are judged on the same samples.
+    pub fn load_for(&self, path: impl AsRef<Path>, params: &Params) -> Result<Self, Error> {
+        let mut other = Self::load(path, params)?;
+        other.monte_carlo = self.monte_carlo;
+        Ok(other)
+    }
+
     /// Reads a review file for the design `params`.
     pub fn load(path: impl AsRef<Path>, params: &Params) -> Result<Self, Error> {
         let path = path.as_ref();
@@ -547,12 +566,7 @@ fn parse_monte_carlo(table: &toml::Table, lines: &Lines) -> Result<MonteCarlo, R
                 mc.samples = usize::try_from(*i)
                     .ok()
                     .filter(|n| (2..=MAX_SAMPLES).contains(n))
-                    .ok_or_else(|| ReviewError::OutOfRange {
-                        key: "samples".into(),
-                        value: i.to_string(),
-                        allowed: format!("2 to {MAX_SAMPLES}"),
-                        line,
-                    })?;
+                    .ok_or_else(|| samples_out_of_range(i.to_string(), line))?;
             }
             "seed" => {
                 mc.seed = u64::try_from(*i).map_err(|_| ReviewError::OutOfRange {
@@ -566,6 +580,15 @@ fn parse_monte_carlo(table: &toml::Table, lines: &Lines) -> Result<MonteCarlo, R
         }
     }
     Ok(mc)
+}
+
+fn samples_out_of_range(value: String, line: Option<usize>) -> ReviewError {
+    ReviewError::OutOfRange {
+        key: "samples".into(),
+        value,
+        allowed: format!("2 to {MAX_SAMPLES}"),
+        line,
+    }
 }
 
 fn unknown_mc_key(key: &str, line: Option<usize>) -> ReviewError {

@@ -181,12 +181,7 @@ pub fn report(args: &[String]) -> R<Inputs> {
                 let v = value()?;
                 let n = v
                     .parse::<usize>()
-                    .ok()
-                    .filter(|n| (2..=hhra::review::MAX_SAMPLES).contains(n))
-                    .ok_or(format!(
-                        "--samples `{v}`: allowed 2 to {}",
-                        hhra::review::MAX_SAMPLES
-                    ))?;
+                    .map_err(|_| format!("--samples `{v}`: a whole number of samples"))?;
                 samples = Some(n);
             }
             other => return Err(format!("report: unknown argument `{other}`")),
@@ -304,14 +299,15 @@ impl ReviewPlan {
         let refused = |e: hhra::error::Error| format!("the review file was refused: {e}");
         let mut review = Review::load(path, params).map_err(refused)?;
         if let Some(n) = samples {
-            review.monte_carlo.samples = n;
+            review
+                .set_samples(n)
+                .map_err(|e| format!("--samples: {e}"))?;
         }
         let baseline = baseline
             .map(|b| {
                 let p = Params::load(b)
                     .map_err(|e| format!("the baseline parameter file was refused: {e}"))?;
-                let mut r = Review::load(path, &p).map_err(refused)?;
-                r.monte_carlo = review.monte_carlo;
+                let r = review.load_for(path, &p).map_err(refused)?;
                 Ok::<_, String>(Baseline {
                     name: file_name(b),
                     params: p,
