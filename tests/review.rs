@@ -488,6 +488,90 @@ mod propagation {
         }
     }
 
+    /// The samples' default tolerance (`SAMPLE_RTOL`, 1e-7) against 1e-8 on the same 3000
+    /// samples of the example file at condition 9: every Monte Carlo mean, σ and
+    /// percentile, of the metrics and of φ2(t), moves by at most 2e-5 of its σ (measured
+    /// 1.1e-5, φ2's percentiles in the first milliseconds, where σ is smallest; the metrics'
+    /// at most 1.1e-6), three orders below the Monte Carlo's own standard error (0.01 σ at
+    /// 10⁴ samples). And the metrics' grid: the minimum pressure read at 100 µs instead of
+    /// `SAMPLE_DT` = 50 µs moves the mean of 300 samples by more than 0.1 σ (measured
+    /// 0.34 σ): the troughs of the 2.6 kHz ringing fall between the points.
+    #[test]
+    fn sample_tolerance_and_grid_are_suited_to_the_statistics() {
+        use hhra::review::{SAMPLE_DT, SAMPLE_RTOL, metric_grid, metrics_of};
+        use hhra::solver::{Method, SolveOptions, solve};
+        let (m, c) = model(9);
+        let text = std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/data/reviews/paper.toml"
+        ))
+        .unwrap();
+        let mut r = Review::from_toml_str(&text, &Params::paper()).unwrap();
+        r.monte_carlo.samples = 3000;
+        let run = |rtol: f64| {
+            let options = SolveOptions::with_rtol(rtol);
+            monte_carlo::run(
+                &Params::paper(),
+                &r,
+                &c,
+                m.law(),
+                (Method::Dop853, &options),
+                &|| {},
+            )
+        };
+        let (loose, tight) = (run(SAMPLE_RTOL), run(1e-8));
+        let mut worst = 0.0_f64;
+        let mut compare = |a: Summary, b: Summary| {
+            if b.sigma > 0.0 {
+                for (x, y) in [
+                    (a.mean, b.mean),
+                    (a.sigma, b.sigma),
+                    (a.p01, b.p01),
+                    (a.p99, b.p99),
+                ] {
+                    worst = worst.max((x - y).abs() / b.sigma);
+                }
+            }
+        };
+        for i in 0..Metric::COUNT {
+            compare(
+                Summary::of(loose.metrics.iter().map(|m| m[i])),
+                Summary::of(tight.metrics.iter().map(|m| m[i])),
+            );
+        }
+        for k in 0..tight.t.len() {
+            compare(
+                Summary::of(loose.phi2.iter().map(|p| p[k])),
+                Summary::of(tight.phi2.iter().map(|p| p[k])),
+            );
+        }
+        eprintln!("rtol {SAMPLE_RTOL:e} against 1e-8: worst {worst:.2e} of sigma");
+        assert!(worst <= 2e-5, "{worst:e}");
+
+        // the minimum pressure of the same 300 samples read off two grids
+        let min_pressure = |dt: f64| {
+            let grid = metric_grid(&c, dt);
+            let options = SolveOptions::with_rtol(SAMPLE_RTOL);
+            Summary::of((0..300).map(|s| {
+                let p = monte_carlo::draw(&Params::paper(), &r, s);
+                let alone = hhra::model::Model::new(&p, &c, m.law()).unwrap();
+                let sol = solve(
+                    &alone,
+                    &alone.initial_state(),
+                    &grid,
+                    Method::Dop853,
+                    &options,
+                )
+                .unwrap();
+                metrics_of(&alone, &c, &sol)[Metric::MinPressure.index()].value
+            }))
+        };
+        let (fine, coarse) = (min_pressure(SAMPLE_DT), min_pressure(1e-4));
+        let shift = (coarse.mean - fine.mean).abs() / fine.sigma;
+        eprintln!("minimum pressure at 100 us: mean moves {shift:.3} sigma");
+        assert!(shift > 0.1, "{shift}");
+    }
+
     /// A requirement set far above, just above and below the nominal rise time: pass with
     /// a full yield, at risk with a yield near Φ(0.5) = 69%, fail with a yield near 0; the
     /// files carry the contract's columns.

@@ -95,10 +95,11 @@ pub struct MonteCarlo {
 }
 
 /// The samples' relative tolerance: a decade looser than the nominal solve's 1e-8, which
-/// takes a sixth off a sample. Measured with the example file at condition 9 (3000
-/// samples, against the same samples at 1e-8): the means, σ and percentiles of every
-/// metric and of φ2(t) move by at most 1.1e-6 of their σ, four orders below the Monte
-/// Carlo's own standard error (σ/√N = 0.01 σ at 10⁴ samples).
+/// takes a sixth off a sample. With the example file at condition 9 (3000 samples,
+/// against the same samples at 1e-8) the means, σ and percentiles of every metric and of
+/// φ2(t) move by at most 2e-5 of their σ (tests/review.rs; measured 1.1e-5, in φ2's
+/// percentiles of the first milliseconds), three orders below the Monte Carlo's own
+/// standard error (σ/√N = 0.01 σ at 10⁴ samples).
 pub const SAMPLE_RTOL: f64 = 1e-7;
 
 /// The loosest `rtol` a review file may give its samples.

@@ -37,9 +37,10 @@ pub const METRIC_DT: f64 = 1e-5;
 /// from 10 µs ones by at most 7e-7 relative (the minimum pressure), while the derivative of
 /// the minimum pressure would be off by up to 7.5e-4 against re-simulation (condition 5;
 /// so the nominal's stay at [`METRIC_DT`]); a sample cost half as much (1.3 against
-/// 2.6 ms, one sample a solve). Coarser is not enough: at 100 µs the Monte Carlo mean of
-/// the minimum pressure at condition 9 moves by 0.35 of its σ (the troughs of the 2.6 kHz
-/// ringing fall between the points).
+/// 2.6 ms, one sample a solve). Coarser is not enough: at 100 µs the mean minimum
+/// pressure of 300 samples of the example review at condition 9 moves by more than 0.1 of
+/// its σ (tests/review.rs; measured 0.34): the troughs of the 2.6 kHz ringing fall
+/// between the points.
 pub const SAMPLE_DT: f64 = 5e-5;
 
 /// The metrics a review judges; [`Metric::key`] names them in review files and tables.

@@ -13,8 +13,8 @@
 //! batch of sample s is ⌊s/LANES⌋, always filled: the samples past the last are solved
 //! and dropped, so a sample's result depends on the seed and its index only). The error
 //! of each sample is controlled on its own ([`crate::solver::OdeSystem::error_groups`]:
-//! the step's error is the largest sample's), so each is solved at least as accurately as
-//! alone. A batch that fails (one sample reaches an end stop, say) is solved again one
+//! the step's error is the largest sample's), so each meets the tolerances as if solved
+//! alone (tests/review.rs: each sample's metrics agree with its own solve to 1e-6). A batch that fails (one sample reaches an end stop, say) is solved again one
 //! sample at a time, so the failure is that sample's alone.
 
 use rayon::prelude::*;
