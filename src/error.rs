@@ -347,6 +347,17 @@ pub enum Error {
     /// An integration failed.
     #[error(transparent)]
     Solve(#[from] SolveError),
+    /// A global analysis's raw file that cannot be read.
+    #[error("{}: {reason}", path.display())]
+    RawFile {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// Shards of a global analysis that do not make one run.
+    #[error("cannot merge the shards: {0}")]
+    Merge(String),
     /// Reading or writing a file failed.
     #[error("{}: {source}", path.display())]
     Io {

@@ -51,12 +51,15 @@
 //!   figures, the tables, the notebooks and the report.
 //! - [`metrics`]: rise time, overshoot, settling, final error, peak pressures, and the rise
 //!   time's first-order sensitivity.
+//! - [`global`]: Sobol indices and DGSM of φ2 over time and of the review's metrics,
+//!   over the review's tolerance box; shardable.
 //! - [`paper`]: the paper's printed numbers that hhra is checked against.
 //! - [`plot`] (feature `plot`): every figure of the paper.
 //! - [`tables`]: plain-text tables for terminals and notebooks.
 //! - [`io`]: one CSV writer per file the CLI and the xtask write.
 pub mod condition;
 pub mod error;
+pub mod global;
 pub mod io;
 pub mod metrics;
 pub mod model;

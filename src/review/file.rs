@@ -17,6 +17,13 @@
 //! samples = 10000           # per condition
 //! rtol = 1e-7               # the samples' solves (default: SAMPLE_RTOL)
 //! seed = 1
+//!
+//! [global]                  # global sensitivity (module `global`); all optional
+//! samples = 1024            # base samples N of the Saltelli design, a power of two
+//! dgsm-samples = 256        # points of the derivative-based measures
+//! resamples = 100           # bootstrap resamples of the intervals
+//! seed = 1                  # the scramble (default: the Monte Carlo seed)
+//! groups = [["K_d", "K_axv", "K_p"]]   # factors that act together (default: below)
 //! ```
 //!
 //! Every refusal is a [`ReviewError`] naming the key, the value and the line.
@@ -118,6 +125,95 @@ impl Default for MonteCarlo {
 /// Most Monte Carlo samples a review may ask for per condition.
 pub const MAX_SAMPLES: usize = 10_000_000;
 
+/// The global sensitivity settings (the `[global]` section).
+#[derive(Debug, Clone, PartialEq)]
+pub struct GlobalSettings {
+    /// Base samples N of the Saltelli design (a power of two, 2 to
+    /// [`crate::global::sequence::MAX_POINTS`]).
+    pub samples: usize,
+    /// Points of the derivative-based measures.
+    pub dgsm_samples: usize,
+    /// Bootstrap resamples of the intervals.
+    pub resamples: usize,
+    /// The scramble's seed (the Monte Carlo seed unless given).
+    pub seed: u64,
+    /// Groups of toleranced parameters that act together, each at least two; by default
+    /// [`GlobalSettings::PHYSICAL_GROUPS`] restricted to the toleranced parameters.
+    pub groups: Vec<Vec<ParamId>>,
+}
+
+impl GlobalSettings {
+    /// The parameters that enter the model only together: the valve-loop gain K_d K_axv K_p
+    /// (eq. 19's flow gain), and each helical pair's S_i, Ψ_i, d_i (its helix factor).
+    pub const PHYSICAL_GROUPS: [&[ParamId]; 3] = [
+        &[ParamId::Kd, ParamId::Kaxv, ParamId::Kp],
+        &[ParamId::S1, ParamId::Psi1, ParamId::D1],
+        &[ParamId::S2, ParamId::Psi2, ParamId::D2],
+    ];
+
+    /// The defaults for a review whose toleranced parameters are `toleranced`.
+    pub fn defaults(toleranced: &[ParamId], seed: u64) -> Self {
+        let groups = Self::PHYSICAL_GROUPS
+            .iter()
+            .map(|g| {
+                g.iter()
+                    .copied()
+                    .filter(|p| toleranced.contains(p))
+                    .collect::<Vec<_>>()
+            })
+            .filter(|g| g.len() >= 2)
+            .collect();
+        Self {
+            samples: 1024,
+            dgsm_samples: 256,
+            resamples: 100,
+            seed,
+            groups,
+        }
+    }
+
+    /// Sets the base samples (a command line's `--samples`): a power of two from 2 to
+    /// [`crate::global::sequence::MAX_POINTS`].
+    pub fn set_samples(&mut self, samples: usize) -> Result<(), ReviewError> {
+        self.samples = base_samples(samples as i64, None)?;
+        Ok(())
+    }
+
+    /// Sets the points of the derivative-based measures (`--dgsm-samples`): 2 to
+    /// [`crate::global::sequence::MAX_POINTS`].
+    pub fn set_dgsm_samples(&mut self, samples: usize) -> Result<(), ReviewError> {
+        self.dgsm_samples = dgsm_samples(samples as i64, None)?;
+        Ok(())
+    }
+}
+
+fn base_samples(n: i64, line: Option<usize>) -> Result<usize, ReviewError> {
+    usize::try_from(n)
+        .ok()
+        .filter(|n| n.is_power_of_two() && (2..=crate::global::sequence::MAX_POINTS).contains(n))
+        .ok_or_else(|| ReviewError::OutOfRange {
+            key: "global.samples".into(),
+            value: n.to_string(),
+            allowed: format!(
+                "a power of two from 2 to {} (the Sobol sequence's balance needs one)",
+                crate::global::sequence::MAX_POINTS
+            ),
+            line,
+        })
+}
+
+fn dgsm_samples(n: i64, line: Option<usize>) -> Result<usize, ReviewError> {
+    usize::try_from(n)
+        .ok()
+        .filter(|n| (2..=crate::global::sequence::MAX_POINTS).contains(n))
+        .ok_or_else(|| ReviewError::OutOfRange {
+            key: "global.dgsm-samples".into(),
+            value: n.to_string(),
+            allowed: format!("2 to {}", crate::global::sequence::MAX_POINTS),
+            line,
+        })
+}
+
 /// A parsed review file.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Review {
@@ -129,6 +225,8 @@ pub struct Review {
     pub overrides: Vec<(usize, Metric, Limit)>,
     /// Monte Carlo settings.
     pub monte_carlo: MonteCarlo,
+    /// Global sensitivity settings.
+    pub global: GlobalSettings,
 }
 
 impl Review {
@@ -208,7 +306,9 @@ impl Review {
             requirements: [Limit::default(); Metric::COUNT],
             overrides: Vec::new(),
             monte_carlo: MonteCarlo::default(),
+            global: GlobalSettings::defaults(&[], 1),
         };
+        let mut global = None;
         for (section, value) in &root {
             let table = value.as_table().ok_or_else(|| ReviewError::WrongType {
                 key: section.clone(),
@@ -220,6 +320,7 @@ impl Review {
                 "tolerances" => parse_tolerances(table, params, &lines, &mut review)?,
                 "requirements" => parse_requirements(table, &lines, &mut review)?,
                 "monte-carlo" => review.monte_carlo = parse_monte_carlo(table, &lines)?,
+                "global" => global = Some(table),
                 other => {
                     return Err(ReviewError::UnknownKey {
                         key: other.to_string(),
@@ -231,11 +332,119 @@ impl Review {
             }
         }
         check_edges(&review, params, &lines)?;
+        review.global = GlobalSettings::defaults(&review.toleranced(), review.monte_carlo.seed);
+        if let Some(table) = global {
+            parse_global(table, &lines, &mut review)?;
+        }
         Ok(review)
     }
 }
 
-const SECTIONS: [&str; 3] = ["tolerances", "requirements", "monte-carlo"];
+const SECTIONS: [&str; 4] = ["tolerances", "requirements", "monte-carlo", "global"];
+
+const GLOBAL_KEYS: [&str; 5] = ["samples", "dgsm-samples", "resamples", "seed", "groups"];
+
+fn parse_global(
+    table: &toml::Table,
+    lines: &Lines,
+    review: &mut Review,
+) -> Result<(), ReviewError> {
+    let g = &mut review.global;
+    for (key, value) in table {
+        let line = lines.key(Some("global"), key);
+        let whole = |value: &toml::Value| match value {
+            toml::Value::Integer(i) => Ok(*i),
+            other => Err(ReviewError::WrongType {
+                key: format!("global.{key}"),
+                expected: "a whole number",
+                found: other.type_str(),
+                line,
+            }),
+        };
+        match key.as_str() {
+            "samples" => g.samples = base_samples(whole(value)?, line)?,
+            "dgsm-samples" => g.dgsm_samples = dgsm_samples(whole(value)?, line)?,
+            "resamples" => {
+                let n = whole(value)?;
+                g.resamples = usize::try_from(n)
+                    .ok()
+                    .filter(|n| (10..=10_000).contains(n))
+                    .ok_or_else(|| ReviewError::OutOfRange {
+                        key: "global.resamples".into(),
+                        value: n.to_string(),
+                        allowed: "10 to 10000".into(),
+                        line,
+                    })?;
+            }
+            "seed" => {
+                let n = whole(value)?;
+                g.seed = u64::try_from(n).map_err(|_| ReviewError::OutOfRange {
+                    key: "global.seed".into(),
+                    value: n.to_string(),
+                    allowed: "[0, 2^63)".into(),
+                    line,
+                })?;
+            }
+            "groups" => {
+                let wrong = |found: &'static str| ReviewError::WrongType {
+                    key: "global.groups".into(),
+                    expected: "a list of lists of parameter keys, e.g. [[\"K_d\", \"K_p\"]]",
+                    found,
+                    line,
+                };
+                let list = value.as_array().ok_or_else(|| wrong(value.type_str()))?;
+                let mut groups: Vec<Vec<ParamId>> = Vec::new();
+                for group in list {
+                    let members = group.as_array().ok_or_else(|| wrong(group.type_str()))?;
+                    let mut ids = Vec::new();
+                    for m in members {
+                        let k = m.as_str().ok_or_else(|| wrong(m.type_str()))?;
+                        let id = ParamId::from_key(k).ok_or_else(|| ReviewError::UnknownKey {
+                            key: k.to_string(),
+                            section: "[global] groups".into(),
+                            line,
+                            suggestion: closest_key(k, ParamId::ALL.iter().map(|p| p.info().key)),
+                        })?;
+                        let refuse = |allowed: &str| ReviewError::OutOfRange {
+                            key: "global.groups".into(),
+                            value: format!("\"{k}\""),
+                            allowed: allowed.to_string(),
+                            line,
+                        };
+                        if review.tolerances[id.index()].is_none() {
+                            return Err(refuse(
+                                "parameters with a tolerance in [tolerances] only (this one is held at its nominal value)",
+                            ));
+                        }
+                        if ids.contains(&id) || groups.iter().any(|g| g.contains(&id)) {
+                            return Err(refuse("each parameter in one group at most, once"));
+                        }
+                        ids.push(id);
+                    }
+                    if ids.len() < 2 {
+                        return Err(ReviewError::OutOfRange {
+                            key: "global.groups".into(),
+                            value: group.to_string(),
+                            allowed: "groups of two parameters or more".into(),
+                            line,
+                        });
+                    }
+                    groups.push(ids);
+                }
+                g.groups = groups;
+            }
+            other => {
+                return Err(ReviewError::UnknownKey {
+                    key: other.to_string(),
+                    section: "[global]".into(),
+                    line,
+                    suggestion: closest_key(other, GLOBAL_KEYS.into_iter()),
+                });
+            }
+        }
+    }
+    Ok(())
+}
 
 fn line_at(text: &str, offset: usize) -> usize {
     text[..offset.min(text.len())].matches('\n').count() + 1

@@ -23,7 +23,8 @@ pub use assess::{
     review_condition, review_conditions,
 };
 pub use file::{
-    Distribution, Limit, MAX_SAMPLE_RTOL, MAX_SAMPLES, MonteCarlo, Review, SAMPLE_RTOL, Tolerance,
+    Distribution, GlobalSettings, Limit, MAX_SAMPLE_RTOL, MAX_SAMPLES, MonteCarlo, Review,
+    SAMPLE_RTOL, Tolerance,
 };
 pub use metric::{
     Flag, METRIC_DT, Metric, MetricReading, Reading, SAMPLE_DT, metric_grid, metrics_of,

@@ -134,7 +134,7 @@ pub fn draw(params: &Params, review: &Review, index: u64) -> Params {
 }
 
 /// φ2 on the condition's grid and the metrics of one solved sample, or why it failed.
-type SampleResult = Result<(Vec<f64>, [f64; Metric::COUNT]), String>;
+pub(crate) type SampleResult = Result<(Vec<f64>, [f64; Metric::COUNT]), String>;
 
 /// The responses of the Monte Carlo samples of one condition.
 #[derive(Debug, Clone, PartialEq)]
@@ -158,20 +158,53 @@ pub fn run(
     review: &Review,
     condition: &Condition,
     law: OrificeLaw,
-    (method, options): (Method, &SolveOptions),
+    solver: (Method, &SolveOptions),
     on_sample: &(dyn Fn() + Sync),
 ) -> Samples {
+    let n = review.monte_carlo.samples;
+    let draw_sample = |s: usize| draw(params, review, s as u64);
+    let results = solve_samples(0..n, &draw_sample, condition, law, solver, on_sample);
+    let mut samples = Samples {
+        t: condition.output_times(),
+        phi2: Vec::with_capacity(results.len()),
+        metrics: Vec::with_capacity(results.len()),
+        failed: Vec::new(),
+    };
+    for (s, r) in results.into_iter().enumerate() {
+        match r {
+            Ok((phi, m)) => {
+                samples.phi2.push(phi);
+                samples.metrics.push(m);
+            }
+            Err(e) => samples.failed.push((s, e)),
+        }
+    }
+    samples
+}
+
+/// Solves the parameter sets `draw(s)` for s in `samples` under `condition` on all of
+/// rayon's threads, [`LANES`] at a time from `samples.start` (the last batch filled with
+/// `draw(s)` for s past the end, solved and dropped), and returns φ2 on the condition's
+/// output times and the metrics of each, in order. A sample's result depends on its batch,
+/// so the same batches give bitwise the same results: slices of a run that start at
+/// multiples of [`LANES`] reproduce it.
+pub(crate) fn solve_samples(
+    samples: std::ops::Range<usize>,
+    draw: &(dyn Fn(usize) -> Params + Sync),
+    condition: &Condition,
+    law: OrificeLaw,
+    (method, options): (Method, &SolveOptions),
+    on_sample: &(dyn Fn() + Sync),
+) -> Vec<SampleResult> {
     let grid = metric_grid(condition, SAMPLE_DT);
     let t = condition.output_times();
-    let n = review.monte_carlo.samples;
-    let results: Vec<SampleResult> = (0..n.div_ceil(LANES))
+    let (start, n) = (samples.start, samples.len());
+    (0..n.div_ceil(LANES))
         .into_par_iter()
         .flat_map_iter(|b| {
-            let models: Vec<Result<Model, String>> = (b * LANES..(b + 1) * LANES)
-                .map(|s| {
-                    let p = draw(params, review, s as u64);
-                    Model::new(&p, condition, law).map_err(|e| e.to_string())
-                })
+            let first = start + b * LANES;
+            let models: Vec<Result<Model, String>> = (first..first + LANES)
+                .map(|s| Model::new(&draw(s), condition, law).map_err(|e| e.to_string()))
                 .collect();
             let valid: Vec<&Model> = models.iter().filter_map(|m| m.as_ref().ok()).collect();
             let mut solved = solve_batch(&valid, &grid, (method, options)).into_iter();
@@ -198,23 +231,7 @@ pub fn run(
             }
             results.into_iter().take(keep)
         })
-        .collect();
-    let mut samples = Samples {
-        t,
-        phi2: Vec::with_capacity(results.len()),
-        metrics: Vec::with_capacity(results.len()),
-        failed: Vec::new(),
-    };
-    for (s, r) in results.into_iter().enumerate() {
-        match r {
-            Ok((phi, m)) => {
-                samples.phi2.push(phi);
-                samples.metrics.push(m);
-            }
-            Err(e) => samples.failed.push((s, e)),
-        }
-    }
-    samples
+        .collect()
 }
 
 /// `values` on `grid` at the times `at` (all inside it), linearly between points (exact

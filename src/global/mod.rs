@@ -1,0 +1,510 @@
+//! Global sensitivity over time: variance-based (Sobol) indices and derivative-based
+//! measures (DGSM) of φ2 at every output time and of every review metric, over the review
+//! file's tolerance box.
+//!
+//! The local picture of the paper and of [`crate::review`] is a derivative at the nominal
+//! design: to first order a parameter's share of the variance of an output y is
+//! (∂y/∂α_i σ_i)² / Σ_j (∂y/∂α_j σ_j)². Over a wide box that need not hold. The Sobol
+//! indices (module [`sobol`]: S_i the share of V[y] that α_i explains alone, S_T,i the
+//! share it takes part in, interactions included) say whether it does: where the response
+//! is linear in the parameters S_i = S_T,i = share_i and Σ S_i = 1; S_T,i − S_i is the
+//! part of α_i's effect that depends on the others. A group of parameters that enter the
+//! model only together (K_d K_axv K_p; a helical pair's S_i, Ψ_i, d_i) has its own closed
+//! index. The DGSM (module [`dgsm`]) ν_i(t) = E[(∂φ2/∂α_i)²] comes from the exact
+//! first-order sensitivities at quasi-random points, and bounds S_T,i.
+//!
+//! **One run, several machines.** Every row of the Saltelli design and every DGSM point
+//! is defined by (seed, index) alone ([`sequence`]), and the rows are solved [`LANES`] at
+//! a time from fixed boundaries, so a run can be split into shards ([`Shard`]): each
+//! computes a slice of the rows into a [`Raw`] file, and [`Raw::merge`] joins them into
+//! exactly (bitwise) the single run's raw outputs, from which [`analyse`] computes the
+//! indices.
+
+pub mod csv;
+pub mod dgsm;
+mod raw;
+pub mod sequence;
+pub mod sobol;
+
+use std::ops::Range;
+
+use rayon::prelude::*;
+
+pub use raw::Raw;
+
+use crate::condition::Condition;
+use crate::error::{Error, ReviewError};
+use crate::model::{Model, OrificeLaw};
+use crate::params::{ParamId, Params};
+use crate::review::monte_carlo::{LANES, solve_samples};
+use crate::review::{Distribution, Metric, Review, metric_sensitivities};
+use crate::sensitivity::{SensitivityOptions, first_order};
+use crate::solver::SolveOptions;
+use sequence::{ScrambledSobol, normal_quantile};
+use sobol::{Design, Estimates, Index};
+
+/// One slice K of N of a run (K from 1).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shard {
+    /// Which slice, 1..=count.
+    pub index: usize,
+    /// How many slices.
+    pub count: usize,
+}
+
+impl Shard {
+    /// The whole run.
+    pub const WHOLE: Shard = Shard { index: 1, count: 1 };
+
+    /// Parses `K/N` (1 ≤ K ≤ N ≤ 100000).
+    pub fn parse(spec: &str) -> Result<Self, ReviewError> {
+        let refuse = || ReviewError::OutOfRange {
+            key: "--shard".into(),
+            value: spec.to_string(),
+            allowed: "K/N with 1 <= K <= N <= 100000, e.g. 2/8".into(),
+            line: None,
+        };
+        let (k, n) = spec.split_once('/').ok_or_else(refuse)?;
+        let (k, n): (usize, usize) = (
+            k.trim().parse().map_err(|_| refuse())?,
+            n.trim().parse().map_err(|_| refuse())?,
+        );
+        if !(1..=n).contains(&k) || n > 100_000 {
+            return Err(refuse());
+        }
+        Ok(Shard { index: k, count: n })
+    }
+
+    /// This shard's part of `units` units: [⌊(K−1)u/N⌋, ⌊K u/N⌋).
+    fn part(&self, units: usize) -> Range<usize> {
+        let at = |k: usize| k * units / self.count;
+        at(self.index - 1)..at(self.index)
+    }
+}
+
+/// A factor of the analysis: one toleranced parameter, or a group.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Factor {
+    /// The parameters, one for a single factor.
+    pub members: Vec<ParamId>,
+}
+
+impl Factor {
+    /// The parameter's key, or the members' keys joined by `+`.
+    pub fn name(&self) -> String {
+        self.members
+            .iter()
+            .map(|p| p.info().key)
+            .collect::<Vec<_>>()
+            .join("+")
+    }
+
+    /// Whether this is a group.
+    pub fn is_group(&self) -> bool {
+        self.members.len() > 1
+    }
+}
+
+/// What a global analysis of one condition is run on.
+#[derive(Debug, Clone, Copy)]
+pub struct Plan<'a> {
+    /// The design.
+    pub params: &'a Params,
+    /// Its tolerances and the `[global]` settings.
+    pub review: &'a Review,
+    /// Table 2's condition, 1-9.
+    pub condition: usize,
+    /// The orifice law.
+    pub law: OrificeLaw,
+    /// The method and tolerances of the DGSM's sensitivity solves and of the nominal
+    /// shares; the Sobol rows are solved at the review's sample rtol.
+    pub options: &'a SensitivityOptions,
+}
+
+/// The DGSM points are a second sequence, independent of the Saltelli design's.
+const DGSM_SEED: u64 = 0xd65d_0001;
+
+impl Plan<'_> {
+    /// The toleranced parameters (the inputs), in Table 1's order.
+    pub fn inputs(&self) -> Vec<ParamId> {
+        self.review.toleranced()
+    }
+
+    /// The Saltelli design (inputs, groups, base samples).
+    pub fn design(&self) -> Design {
+        let inputs = self.inputs();
+        let groups = self
+            .review
+            .global
+            .groups
+            .iter()
+            .map(|g| {
+                g.iter()
+                    .map(|p| {
+                        inputs
+                            .iter()
+                            .position(|q| q == p)
+                            .expect("a toleranced member")
+                    })
+                    .collect()
+            })
+            .collect();
+        Design {
+            inputs: inputs.len(),
+            groups,
+            base: self.review.global.samples,
+        }
+    }
+
+    /// The factors: the inputs, then the groups.
+    pub fn factors(&self) -> Vec<Factor> {
+        self.inputs()
+            .into_iter()
+            .map(|p| Factor { members: vec![p] })
+            .chain(
+                self.review
+                    .global
+                    .groups
+                    .iter()
+                    .map(|g| Factor { members: g.clone() }),
+            )
+            .collect()
+    }
+
+    /// The parameters at unit-cube point `u` (one coordinate per input): uniform bands
+    /// map linearly, normal ones through Φ⁻¹.
+    pub fn params_at(&self, u: &[f64]) -> Params {
+        let mut p = self.params.clone();
+        for (id, &u) in self.inputs().iter().zip(u) {
+            let tol = self.review.tolerances[id.index()]
+                .as_ref()
+                .expect("an input has a tolerance");
+            let offset = match tol.dist {
+                Distribution::Uniform => tol.half_width * (2.0 * u - 1.0),
+                Distribution::Normal { .. } => tol.sigma() * normal_quantile(u),
+            };
+            p.set_unchecked(*id, self.params.get(*id) + offset);
+        }
+        p
+    }
+
+    /// The parameters of design row `row` (rows past the last repeat the last: they only
+    /// fill the last batch).
+    pub fn row_params(&self, design: &Design, row: usize) -> Params {
+        let seq = ScrambledSobol::new(self.review.global.seed);
+        self.params_at(&design.point(&seq, row.min(design.rows() - 1)))
+    }
+
+    /// The parameters of DGSM point `d`.
+    pub fn dgsm_params(&self, d: usize) -> Params {
+        let seq = ScrambledSobol::new(self.review.global.seed ^ DGSM_SEED);
+        let u: Vec<f64> = (0..self.inputs().len())
+            .map(|i| seq.coordinate(d, i))
+            .collect();
+        self.params_at(&u)
+    }
+
+    /// A fingerprint of everything the raw outputs depend on, so that shards of different
+    /// runs are never merged.
+    pub fn fingerprint(&self) -> u64 {
+        let text = format!(
+            "{}|{:?}|{:?}|{:?}|{}|{:?}|{:?}|{:?}|{:?}",
+            crate::VERSION,
+            self.params,
+            self.review.tolerances,
+            self.review.global,
+            self.review.monte_carlo.rtol,
+            self.condition,
+            self.law,
+            self.options.method,
+            self.options.solve,
+        );
+        // FNV-1a, 64 bits
+        text.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
+            (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+        })
+    }
+
+    /// Computes shard `shard` of this plan's raw outputs: its slice of the Saltelli rows
+    /// (φ2 on the output times and the metrics of each), its slice of the DGSM points
+    /// (∂φ2/∂α_i at the output times), and the nominal first-order shares. `on_solve` is
+    /// called as each row or point finishes.
+    pub fn compute(&self, shard: Shard, on_solve: &(dyn Fn() + Sync)) -> Result<Raw, Error> {
+        let condition = Condition::table2(self.condition)?;
+        let inputs = self.inputs();
+        if inputs.is_empty() {
+            return Err(Error::ReviewFile {
+                path: "the review".into(),
+                source: ReviewError::Missing {
+                    key: "[tolerances]".into(),
+                    what: "at least one toleranced parameter for a global analysis",
+                    line: None,
+                },
+            });
+        }
+        let design = self.design();
+        let t = condition.output_times();
+        let columns = t.len() + Metric::COUNT;
+        // the rows in batches of LANES from 0: a shard is a run of whole batches
+        let batches = self.rows_part(&design, shard);
+        let draw = |r: usize| self.row_params(&design, r);
+        let solve = SolveOptions {
+            rtol: self.review.monte_carlo.rtol,
+            ..self.options.solve.clone()
+        };
+        let results = solve_samples(
+            batches.clone(),
+            &draw,
+            &condition,
+            self.law,
+            (self.options.method, &solve),
+            on_solve,
+        );
+        let mut values = Vec::with_capacity(batches.len() * columns);
+        let mut failed = 0;
+        for r in results {
+            match r {
+                Ok((phi, m)) => {
+                    values.extend(phi);
+                    values.extend(m);
+                }
+                Err(_) => {
+                    failed += 1;
+                    values.extend(std::iter::repeat_n(f64::NAN, columns));
+                }
+            }
+        }
+        let dgsm = shard.part(self.review.global.dgsm_samples);
+        let gradients: Vec<Vec<f64>> = dgsm
+            .clone()
+            .into_par_iter()
+            .map(|d| {
+                let g = self.dgsm_gradient(d, &condition, &inputs, &t);
+                on_solve();
+                g
+            })
+            .collect();
+        let dgsm_failed = gradients.iter().filter(|g| g[0].is_nan()).count();
+        let (phi2_share, metric_share) = self.nominal_shares(&condition, &t)?;
+        Ok(Raw {
+            condition: self.condition,
+            fingerprint: self.fingerprint(),
+            t,
+            design,
+            factors: self.factors().iter().map(Factor::name).collect(),
+            rows: batches,
+            values,
+            failed,
+            dgsm_points: self.review.global.dgsm_samples,
+            dgsm_rows: dgsm,
+            gradients: gradients.concat(),
+            dgsm_failed,
+            resamples: self.review.global.resamples,
+            seed: self.review.global.seed,
+            poincare: self.poincare(),
+            phi2_share,
+            metric_share,
+        })
+    }
+
+    /// The rows of shard `shard`: whole batches of [`LANES`].
+    fn rows_part(&self, design: &Design, shard: Shard) -> Range<usize> {
+        let batches = shard.part(design.rows().div_ceil(LANES));
+        batches.start * LANES..(batches.end * LANES).min(design.rows())
+    }
+
+    /// ∂φ2/∂α_i (SI units) at the output times for DGSM point `d`, `[time × input]`; NaN
+    /// where the point cannot be solved.
+    fn dgsm_gradient(
+        &self,
+        d: usize,
+        condition: &Condition,
+        inputs: &[ParamId],
+        t: &[f64],
+    ) -> Vec<f64> {
+        let solved = Model::new(&self.dgsm_params(d), condition, self.law)
+            .and_then(|m| first_order(&m, inputs, t, self.options).map_err(Error::from));
+        match solved {
+            Ok(s) => (0..t.len())
+                .flat_map(|k| s.lambda.iter().map(move |l| l[k][0]))
+                .collect(),
+            Err(_) => vec![f64::NAN; t.len() * inputs.len()],
+        }
+    }
+
+    /// The Poincaré constant of each input (SI units squared).
+    fn poincare(&self) -> Vec<f64> {
+        let sigma = self.review.sigma_si();
+        self.inputs()
+            .iter()
+            .map(|p| {
+                let tol = self.review.tolerances[p.index()]
+                    .as_ref()
+                    .expect("toleranced");
+                dgsm::poincare_constant(tol, sigma[p.index()])
+            })
+            .collect()
+    }
+
+    /// The first-order shares at the nominal design (module docs), of φ2 at each output
+    /// time and of each metric, per factor (a group's is its members' sum).
+    fn nominal_shares(&self, condition: &Condition, t: &[f64]) -> Result<Shares, Error> {
+        let model = Model::new(self.params, condition, self.law)?;
+        let inputs = self.inputs();
+        let ms = metric_sensitivities(&model, condition, &inputs, t, self.options)?;
+        let sigma = self.review.sigma_si();
+        let factors = self.factors();
+        let shares = |grad: &dyn Fn(usize) -> f64| {
+            let parts: Vec<f64> = inputs
+                .iter()
+                .enumerate()
+                .map(|(j, p)| (grad(j) * sigma[p.index()]).powi(2))
+                .collect();
+            let total: f64 = parts.iter().sum();
+            factors
+                .iter()
+                .map(|f| {
+                    f.members
+                        .iter()
+                        .map(|m| parts[inputs.iter().position(|q| q == m).expect("input")])
+                        .sum::<f64>()
+                        / total
+                })
+                .collect::<Vec<f64>>()
+        };
+        let phi2 = t
+            .iter()
+            .map(|&tk| {
+                let k = ms.index_of(tk);
+                shares(&|j| ms.sensitivities.lambda[j][k][0])
+            })
+            .collect();
+        let metrics = Metric::ALL
+            .iter()
+            .map(|m| shares(&|j| ms.gradient[m.index()][j]))
+            .collect();
+        Ok((phi2, metrics))
+    }
+}
+
+/// Nominal first-order shares: of φ2, `[time][factor]`, and of the metrics,
+/// `[metric][factor]`.
+type Shares = (Vec<Vec<f64>>, Vec<Vec<f64>>);
+
+/// The global sensitivity of one condition.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GlobalResult {
+    /// Table 2's condition.
+    pub condition: usize,
+    /// Output times of φ2 (s).
+    pub t: Vec<f64>,
+    /// The factors' names: the inputs' keys, then the groups' (joined by `+`).
+    pub factors: Vec<String>,
+    /// How many of the factors are inputs (the rest are groups).
+    pub inputs: usize,
+    /// Base samples N.
+    pub base: usize,
+    /// Indices of φ2, `phi2[time][factor]`.
+    pub phi2: Vec<Vec<Index>>,
+    /// V[φ2(t)] (rad²).
+    pub phi2_variance: Vec<f64>,
+    /// Indices of each metric, `metrics[metric][factor]` in [`Metric::ALL`]'s order.
+    pub metrics: Vec<Vec<Index>>,
+    /// V of each metric (its unit squared).
+    pub metric_variance: Vec<f64>,
+    /// Base samples that entered each metric's estimates.
+    pub metric_used: Vec<usize>,
+    /// The nominal first-order shares of φ2, `phi2_share[time][factor]`.
+    pub phi2_share: Vec<Vec<f64>>,
+    /// The nominal first-order shares of the metrics, `[metric][factor]`.
+    pub metric_share: Vec<Vec<f64>>,
+    /// DGSM points.
+    pub dgsm_points: usize,
+    /// ν_i(t) with intervals, `[time][input]` ((rad per SI unit)²).
+    pub dgsm: dgsm::Measures,
+    /// The bound C_i ν_i / V on S_T,i, `[time][input]`, and at ν's interval ends.
+    pub bound: Vec<Vec<f64>>,
+    /// The bound at ν's upper interval end.
+    pub bound_hi: Vec<Vec<f64>>,
+    /// Rows of the Saltelli design that failed (left out as NaN), and DGSM points.
+    pub failed: (usize, usize),
+}
+
+/// The indices of a complete [`Raw`] (a whole run, or merged shards).
+pub fn analyse(raw: &Raw) -> Result<GlobalResult, Error> {
+    raw.check_complete()?;
+    let design = &raw.design;
+    let nt = raw.t.len();
+    let columns = nt + Metric::COUNT;
+    let boot = sobol::resamples(raw.seed, design.base, raw.resamples);
+    let individual = sobol::estimate(design, &raw.values, columns, &design.input_slots(), &boot);
+    let partition_slots = design.partition_slots();
+    let grouped = (!design.groups.is_empty())
+        .then(|| sobol::estimate(design, &raw.values, columns, &partition_slots, &boot));
+    // per column: the inputs' indices, then each group's from the partition problem
+    let factor_indices = |c: usize| -> Vec<Index> {
+        let mut v = individual.indices[c].clone();
+        if let Some(g) = &grouped {
+            for gi in 0..design.groups.len() {
+                let slot = design.inputs + 1 + gi;
+                let pos = partition_slots
+                    .iter()
+                    .position(|&s| s == slot)
+                    .expect("group slot");
+                v.push(g.indices[c][pos]);
+            }
+        }
+        v
+    };
+    let Estimates { variance, used, .. } = &individual;
+    let phi2: Vec<Vec<Index>> = (0..nt).map(factor_indices).collect();
+    let metrics = (nt..columns).map(factor_indices).collect();
+    // DGSM over the points that solved
+    let k = design.inputs;
+    let gradients: Vec<Vec<Vec<f64>>> = raw
+        .gradients
+        .chunks_exact(nt * k)
+        .filter(|g| g.iter().all(|v| v.is_finite()))
+        .map(|g| g.chunks_exact(k).map(<[f64]>::to_vec).collect())
+        .collect();
+    let measures = dgsm::measures(&gradients);
+    let bound_of = |nu: &Vec<Vec<f64>>| -> Vec<Vec<f64>> {
+        (0..nt)
+            .map(|c| {
+                (0..k)
+                    .map(|i| raw.poincare[i] * nu[c][i] / variance[c])
+                    .collect()
+            })
+            .collect()
+    };
+    Ok(GlobalResult {
+        condition: raw.condition,
+        t: raw.t.clone(),
+        factors: raw.factors.clone(),
+        inputs: k,
+        base: design.base,
+        phi2,
+        phi2_variance: variance[..nt].to_vec(),
+        metrics,
+        metric_variance: variance[nt..].to_vec(),
+        metric_used: used[nt..].to_vec(),
+        phi2_share: raw.phi2_share.clone(),
+        metric_share: raw.metric_share.clone(),
+        dgsm_points: gradients.len(),
+        bound: bound_of(&measures.nu),
+        bound_hi: bound_of(&measures.nu_hi),
+        dgsm: measures,
+        failed: (raw.failed, raw.dgsm_failed),
+    })
+}
+
+/// The whole run of `plan` ([`Plan::compute`] of one shard, then [`analyse`]).
+pub fn global_condition(plan: &Plan, on_solve: &(dyn Fn() + Sync)) -> Result<GlobalResult, Error> {
+    analyse(&plan.compute(Shard::WHOLE, on_solve)?)
+}
+
+/// The solves of one condition's run: the design's rows and the DGSM points.
+pub fn solves(review: &Review) -> usize {
+    let k = review.toleranced().len();
+    review.global.samples * (k + review.global.groups.len() + 2) + review.global.dgsm_samples
+}

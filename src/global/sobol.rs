@@ -1,0 +1,337 @@
+//! Variance-based (Sobol) indices from the Saltelli design, with the estimators SALib uses
+//! (`SALib.analyze.sobol`, calc_second_order = False).
+//!
+//! **Design** (Saltelli 2002; Saltelli et al. 2010, *Comput. Phys. Commun.* 181, 259–270,
+//! §3). Two N × k matrices A and B of independent quasi-random points (the first and the
+//! last k coordinates of one 2k-dimensional scrambled Sobol sequence), and for each factor
+//! f the matrix A_B^(f): A with the columns of f taken from B. A factor is one input, or a
+//! group of inputs that move together. Base sample j gives the rows
+//! [A_j, A_B^(1)_j, …, A_B^(k)_j, A_B^(G1)_j, …, B_j] (SALib's layout, groups appended), so
+//! N (k + g + 2) model runs.
+//!
+//! **Estimators** (Saltelli et al. 2010, Table 2 (b) and (f)), with f centred by the mean
+//! m of all the design's outputs (as SALib does before estimating) and V the population
+//! variance of f(A) ∪ f(B):
+//! $$S_i = \frac{1}{V N}\sum_j \bigl(f(B)_j − m\bigr)\bigl(f(A_B^{(i)})_j − f(A)_j\bigr),
+//! \qquad S_{T,i} = \frac{1}{2 V N}\sum_j \bigl(f(A)_j − f(A_B^{(i)})_j\bigr)^2$$
+//! (the second is Jansen's, 1999). For a group G the same formulas give its closed index
+//! S_G = V[E(f | x_G)]/V and its total index: they are the indices of SALib's grouped
+//! problem whose groups are G and every other input alone.
+//!
+//! **Intervals.** R bootstrap resamples of the base samples (with replacement, from a
+//! counter-based generator, so they are the same whatever the thread count); the 95%
+//! interval is S ± z σ_boot with σ_boot the resamples' standard deviation (ddof 1) and
+//! z = Φ⁻¹(0.975), SALib's `S1_conf`.
+//!
+//! A base sample whose outputs are not all finite at an output column (a failed solve, a
+//! metric that does not exist) is left out of that column's estimates.
+
+use rayon::prelude::*;
+
+use super::sequence::ScrambledSobol;
+use crate::review::{Z95, monte_carlo::uniform};
+
+/// The Saltelli design of `base` base samples over `inputs` unit-cube inputs with `groups`
+/// (each a set of input positions, at least two) as extra factors.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Design {
+    /// Inputs k.
+    pub inputs: usize,
+    /// Groups of inputs, each an extra factor after the k inputs.
+    pub groups: Vec<Vec<usize>>,
+    /// Base samples N.
+    pub base: usize,
+}
+
+impl Design {
+    /// Rows per base sample: A, the k + g matrices A_B, B.
+    pub fn slots(&self) -> usize {
+        self.inputs + self.groups.len() + 2
+    }
+
+    /// Rows of the whole design, N (k + g + 2).
+    pub fn rows(&self) -> usize {
+        self.base * self.slots()
+    }
+
+    /// Factors: the k inputs, then the groups.
+    pub fn factors(&self) -> usize {
+        self.inputs + self.groups.len()
+    }
+
+    /// Whether input `i` of row slot `slot` comes from B.
+    fn takes_b(&self, slot: usize, i: usize) -> bool {
+        let k = self.inputs;
+        slot == self.slots() - 1
+            || slot == 1 + i
+            || (slot > k && slot <= k + self.groups.len() && self.groups[slot - k - 1].contains(&i))
+    }
+
+    /// The unit-cube point of design row `row`.
+    pub fn point(&self, seq: &ScrambledSobol, row: usize) -> Vec<f64> {
+        let (j, slot) = (row / self.slots(), row % self.slots());
+        (0..self.inputs)
+            .map(|i| {
+                let dim = if self.takes_b(slot, i) {
+                    self.inputs + i
+                } else {
+                    i
+                };
+                seq.coordinate(j, dim)
+            })
+            .collect()
+    }
+
+    /// The row slots of the inputs' matrices A_B^(i), i = 0..k.
+    pub fn input_slots(&self) -> Vec<usize> {
+        (1..=self.inputs).collect()
+    }
+
+    /// The partition of the inputs into the groups and the ungrouped inputs, in the order
+    /// of each part's first input (SALib's order of group names): each part's row slot.
+    pub fn partition_slots(&self) -> Vec<usize> {
+        let mut slots = Vec::new();
+        for i in 0..self.inputs {
+            let slot = match self.groups.iter().position(|g| g.contains(&i)) {
+                Some(g) => self.inputs + 1 + g,
+                None => 1 + i,
+            };
+            if !slots.contains(&slot) {
+                slots.push(slot);
+            }
+        }
+        slots
+    }
+}
+
+/// One factor's indices at one output.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Index {
+    /// First-order (closed, for a group) index.
+    pub s1: f64,
+    /// Its 95% interval.
+    pub s1_lo: f64,
+    /// Its 95% interval.
+    pub s1_hi: f64,
+    /// Total index.
+    pub st: f64,
+    /// Its 95% interval.
+    pub st_lo: f64,
+    /// Its 95% interval.
+    pub st_hi: f64,
+}
+
+/// The indices of every output column for the factors of one problem.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Estimates {
+    /// V of each column (the output's unit squared).
+    pub variance: Vec<f64>,
+    /// `indices[column][factor]`, factors in the order of the slots asked for.
+    pub indices: Vec<Vec<Index>>,
+    /// Base samples used at each column (all finite).
+    pub used: Vec<usize>,
+}
+
+/// The bootstrap resamples: `count` lists of `base` base-sample positions drawn with
+/// replacement, from `seed` alone.
+pub fn resamples(seed: u64, base: usize, count: usize) -> Vec<Vec<u32>> {
+    const STREAM: u64 = 0x5a17_b007;
+    (0..count)
+        .map(|b| {
+            (0..base)
+                .map(|m| {
+                    let u = uniform(seed, m as u64, STREAM + b as u64);
+                    ((u * base as f64) as usize).min(base - 1) as u32
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// Sums over base samples for every column: of f(A) − m, f(B) − m and their squares, and
+/// per factor of (f(B) − m)(f(A_B) − f(A)) and (f(A) − f(A_B))².
+struct Sums {
+    n: Vec<f64>,
+    a: Vec<f64>,
+    b: Vec<f64>,
+    aa: Vec<f64>,
+    bb: Vec<f64>,
+    first: Vec<Vec<f64>>,
+    total: Vec<Vec<f64>>,
+}
+
+/// The model outputs of a design: `values[row * columns + column]`.
+struct Outputs<'a> {
+    design: &'a Design,
+    values: &'a [f64],
+    columns: usize,
+}
+
+impl Outputs<'_> {
+    fn row(&self, j: usize, slot: usize) -> &[f64] {
+        let r = j * self.design.slots() + slot;
+        &self.values[r * self.columns..(r + 1) * self.columns]
+    }
+
+    fn sums(
+        &self,
+        slots: &[usize],
+        centre: &[f64],
+        valid: &[bool],
+        samples: impl Iterator<Item = usize>,
+    ) -> Sums {
+        let c = self.columns;
+        let last = self.design.slots() - 1;
+        let mut s = Sums {
+            n: vec![0.0; c],
+            a: vec![0.0; c],
+            b: vec![0.0; c],
+            aa: vec![0.0; c],
+            bb: vec![0.0; c],
+            first: vec![vec![0.0; c]; slots.len()],
+            total: vec![vec![0.0; c]; slots.len()],
+        };
+        for j in samples {
+            let (ya, yb) = (self.row(j, 0), self.row(j, last));
+            let ok = &valid[j * c..(j + 1) * c];
+            for col in 0..c {
+                if ok[col] {
+                    let (a, b) = (ya[col] - centre[col], yb[col] - centre[col]);
+                    s.n[col] += 1.0;
+                    s.a[col] += a;
+                    s.b[col] += b;
+                    s.aa[col] += a * a;
+                    s.bb[col] += b * b;
+                }
+            }
+            for (f, &slot) in slots.iter().enumerate() {
+                let yab = self.row(j, slot);
+                let (first, total) = (&mut s.first[f], &mut s.total[f]);
+                for col in 0..c {
+                    if ok[col] {
+                        let d = yab[col] - ya[col];
+                        first[col] += (yb[col] - centre[col]) * d;
+                        total[col] += d * d;
+                    }
+                }
+            }
+        }
+        s
+    }
+}
+
+impl Sums {
+    /// V and the indices (s1, st) per factor and column.
+    fn indices(&self) -> (Vec<f64>, Vec<Vec<(f64, f64)>>) {
+        let var: Vec<f64> = (0..self.n.len())
+            .map(|c| {
+                let m = 2.0 * self.n[c];
+                let mean = (self.a[c] + self.b[c]) / m;
+                (self.aa[c] + self.bb[c]) / m - mean * mean
+            })
+            .collect();
+        let idx = (0..self.first.len())
+            .map(|f| {
+                (0..self.n.len())
+                    .map(|c| {
+                        let n = self.n[c];
+                        (
+                            self.first[f][c] / n / var[c],
+                            0.5 * self.total[f][c] / n / var[c],
+                        )
+                    })
+                    .collect()
+            })
+            .collect();
+        (var, idx)
+    }
+}
+
+/// The indices of the factors whose matrices A_B are row slots `slots` (see
+/// [`Design::input_slots`], [`Design::partition_slots`]), at every column of `values`
+/// (`values[row * columns + column]`, the design's rows in order), with intervals from
+/// `resamples` ([`resamples`]).
+pub fn estimate(
+    design: &Design,
+    values: &[f64],
+    columns: usize,
+    slots: &[usize],
+    resamples: &[Vec<u32>],
+) -> Estimates {
+    assert_eq!(
+        values.len(),
+        design.rows() * columns,
+        "one value per row and column"
+    );
+    let out = Outputs {
+        design,
+        values,
+        columns,
+    };
+    let last = design.slots() - 1;
+    let problem: Vec<usize> = std::iter::once(0)
+        .chain(slots.iter().copied())
+        .chain(std::iter::once(last))
+        .collect();
+    // a base sample counts at a column where all of the problem's rows are finite
+    let mut valid = vec![true; design.base * columns];
+    let mut centre = vec![0.0; columns];
+    let mut count = vec![0usize; columns];
+    for j in 0..design.base {
+        for c in 0..columns {
+            valid[j * columns + c] = problem.iter().all(|&s| out.row(j, s)[c].is_finite());
+        }
+        for &s in &problem {
+            let y = out.row(j, s);
+            for c in 0..columns {
+                if valid[j * columns + c] {
+                    centre[c] += y[c];
+                }
+            }
+        }
+        for c in 0..columns {
+            count[c] += usize::from(valid[j * columns + c]);
+        }
+    }
+    for c in 0..columns {
+        centre[c] /= (count[c] * problem.len()) as f64;
+    }
+    let (variance, point) = out.sums(slots, &centre, &valid, 0..design.base).indices();
+    let boot: Vec<Vec<Vec<(f64, f64)>>> = resamples
+        .par_iter()
+        .map(|r| {
+            let samples = r.iter().map(|&j| j as usize);
+            out.sums(slots, &centre, &valid, samples).indices().1
+        })
+        .collect();
+    let spread = |f: usize, c: usize, pick: fn(&(f64, f64)) -> f64| {
+        let v: Vec<f64> = boot.iter().map(|b| pick(&b[f][c])).collect();
+        let n = v.len() as f64;
+        let mean = v.iter().sum::<f64>() / n;
+        (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
+    };
+    let indices = (0..columns)
+        .map(|c| {
+            (0..slots.len())
+                .map(|f| {
+                    let (s1, st) = point[f][c];
+                    let h1 = Z95 * spread(f, c, |x| x.0);
+                    let ht = Z95 * spread(f, c, |x| x.1);
+                    Index {
+                        s1,
+                        s1_lo: s1 - h1,
+                        s1_hi: s1 + h1,
+                        st,
+                        st_lo: st - ht,
+                        st_hi: st + ht,
+                    }
+                })
+                .collect()
+        })
+        .collect();
+    Estimates {
+        variance,
+        indices,
+        used: count,
+    }
+}

@@ -1,0 +1,366 @@
+//! Global sensitivity: the Saltelli estimators on functions with known indices, the
+//! distributions of the design's points, DGSM's bound, shards merged bitwise, refusals.
+
+use hhra::global::sequence::ScrambledSobol;
+use hhra::global::sobol::{Design, Index, estimate, resamples};
+use hhra::global::{Plan, Raw, Shard, analyse, global_condition};
+use hhra::model::OrificeLaw;
+use hhra::params::{ParamId, Params};
+use hhra::review::{Distribution, Review};
+use hhra::sensitivity::SensitivityOptions;
+
+fn example_review() -> Review {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/data/reviews/paper.toml");
+    Review::load(path, &Params::paper()).unwrap()
+}
+
+fn within(i: &Index, s1: f64, st: f64) -> bool {
+    (i.s1_lo..=i.s1_hi).contains(&s1) && (i.st_lo..=i.st_hi).contains(&st)
+}
+
+/// The Ishigami function (a = 7, b = 0.1 on [−π, π]³): the analytic S1 and ST (Ishigami &
+/// Homma 1990; Saltelli et al. 2010, §4) lie in the estimator's 95% intervals at N = 4096,
+/// and the closed index of the group {x1, x3} is (V1 + V13)/V.
+#[test]
+fn ishigami_indices_are_within_their_intervals() {
+    let (a, b) = (7.0_f64, 0.1_f64);
+    let pi4 = std::f64::consts::PI.powi(4);
+    let v1 = 0.5 * (1.0 + b * pi4 / 5.0).powi(2);
+    let v2 = a * a / 8.0;
+    let v13 = b * b * pi4 * pi4 * (1.0 / 18.0 - 1.0 / 50.0);
+    let v = v1 + v2 + v13;
+    let design = Design {
+        inputs: 3,
+        groups: vec![vec![0, 2]],
+        base: 4096,
+    };
+    let seq = ScrambledSobol::new(3);
+    let values: Vec<f64> = (0..design.rows())
+        .map(|r| {
+            let x: Vec<f64> = design
+                .point(&seq, r)
+                .iter()
+                .map(|u| std::f64::consts::PI * (2.0 * u - 1.0))
+                .collect();
+            x[0].sin() + a * x[1].sin().powi(2) + b * x[2].powi(4) * x[0].sin()
+        })
+        .collect();
+    let boot = resamples(3, design.base, 100);
+    let est = estimate(&design, &values, 1, &design.input_slots(), &boot);
+    let exact = [(v1 / v, (v1 + v13) / v), (v2 / v, v2 / v), (0.0, v13 / v)];
+    for (i, &(s1, st)) in exact.iter().enumerate() {
+        let got = est.indices[0][i];
+        eprintln!(
+            "x{}: S1 {:.4} (exact {s1:.4}), ST {:.4} (exact {st:.4})",
+            i + 1,
+            got.s1,
+            got.st
+        );
+        assert!(
+            within(&got, s1, st),
+            "x{}: {got:?} against ({s1}, {st})",
+            i + 1
+        );
+        // and the intervals are informative: narrower than 0.1
+        assert!(got.s1_hi - got.s1_lo < 0.1 && got.st_hi - got.st_lo < 0.1);
+    }
+    // the partition {x1, x3}, {x2}: x2's slot first? no: parts in the order of their first input
+    let slots = design.partition_slots();
+    assert_eq!(slots, vec![4, 2]);
+    let grouped = estimate(&design, &values, 1, &slots, &boot);
+    let g = grouped.indices[0][0];
+    assert!(
+        within(&g, (v1 + v13) / v, (v1 + v13) / v),
+        "group {{x1, x3}}: {g:?}"
+    );
+    assert!(within(&grouped.indices[0][1], v2 / v, v2 / v));
+}
+
+/// A response linear in the parameters, with the example review's uniform and normal
+/// bands mapped by `Plan::params_at`: S1_i = ST_i = share_i exactly, so the estimates
+/// must contain the shares; this checks the design's distributions (a wrong σ of the
+/// normal map or a wrong uniform half-width moves the shares).
+#[test]
+fn a_linear_response_has_its_shares_as_indices() {
+    let review = example_review();
+    let params = Params::paper();
+    let options = SensitivityOptions::default();
+    let plan = Plan {
+        params: &params,
+        review: &review,
+        condition: 9,
+        law: OrificeLaw::SignedRoot,
+        options: &options,
+    };
+    let inputs = plan.inputs();
+    let sigma = review.sigma_si();
+    // y = Σ c_i (α_i − α_i0) / σ_i with c_i = 1..k: share_i = c_i² / Σ c²
+    let design = Design {
+        base: 2048,
+        ..plan.design()
+    };
+    let c: Vec<f64> = (1..=inputs.len()).map(|i| i as f64).collect();
+    let total: f64 = c.iter().map(|c| c * c).sum();
+    let seq = ScrambledSobol::new(review.global.seed);
+    let values: Vec<f64> = (0..design.rows())
+        .map(|r| {
+            let p = plan.params_at(&design.point(&seq, r));
+            inputs
+                .iter()
+                .zip(&c)
+                .map(|(id, c)| {
+                    let d = p.get(*id) - params.get(*id);
+                    let d = if id.info().degrees { d.to_radians() } else { d };
+                    c * d / sigma[id.index()]
+                })
+                .sum()
+        })
+        .collect();
+    let est = estimate(
+        &design,
+        &values,
+        1,
+        &design.input_slots(),
+        &resamples(1, design.base, 100),
+    );
+    let mut s1_sum = 0.0;
+    for (i, id) in inputs.iter().enumerate() {
+        let share = c[i] * c[i] / total;
+        let got = est.indices[0][i];
+        s1_sum += got.s1;
+        assert!(
+            within(&got, share, share),
+            "{}: {got:?} against {share}",
+            id.info().key
+        );
+    }
+    assert!((s1_sum - 1.0).abs() < 0.02, "Σ S1 = {s1_sum}");
+    // the normal inputs really are normal: their mapped values have σ within 3% of the file's
+    for id in inputs {
+        let tol = review.tolerances[id.index()].as_ref().unwrap();
+        if let Distribution::Normal { .. } = tol.dist {
+            let x: Vec<f64> = (0..design.base)
+                .map(|j| {
+                    plan.params_at(&design.point(&seq, j * design.slots()))
+                        .get(id)
+                })
+                .collect();
+            let m = x.iter().sum::<f64>() / x.len() as f64;
+            let s = (x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / x.len() as f64).sqrt();
+            assert!(
+                (s / tol.sigma() - 1.0).abs() < 0.03,
+                "{}: σ {s} against {}",
+                id.info().key,
+                tol.sigma()
+            );
+        }
+    }
+}
+
+fn small_review(samples: usize, dgsm: usize) -> Review {
+    let mut review = example_review();
+    review.global.set_samples(samples).unwrap();
+    review.global.set_dgsm_samples(dgsm).unwrap();
+    review
+}
+
+/// Three shards, merged in any order, are bitwise the single run's raw outputs and
+/// indices; a missing or repeated shard, or one of another run, is refused.
+#[test]
+fn shards_merge_into_the_single_run_bitwise() {
+    let review = small_review(16, 12);
+    let params = Params::paper();
+    let options = SensitivityOptions::default();
+    let plan = Plan {
+        params: &params,
+        review: &review,
+        condition: 4,
+        law: OrificeLaw::SignedRoot,
+        options: &options,
+    };
+    let whole = plan.compute(Shard::WHOLE, &|| {}).unwrap();
+    let shards: Vec<Raw> = (1..=3)
+        .map(|k| plan.compute(Shard { index: k, count: 3 }, &|| {}).unwrap())
+        .collect();
+    // through the files, as `hhra global merge` reads them
+    let dir = std::env::temp_dir().join(format!("hhra-global-shards-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let read: Vec<Raw> = shards
+        .iter()
+        .enumerate()
+        .map(|(k, s)| {
+            let path = dir.join(Raw::file_name(4, k + 1, 3));
+            s.write(&path).unwrap();
+            Raw::read(&path).unwrap()
+        })
+        .collect();
+    std::fs::remove_dir_all(&dir).ok();
+    for (r, s) in read.iter().zip(&shards) {
+        assert!(r.same_bits(s), "a raw file reads back bitwise");
+    }
+    let mut shuffled = read.clone();
+    shuffled.rotate_left(2);
+    let merged = Raw::merge(shuffled).unwrap();
+    assert!(
+        merged.same_bits(&whole),
+        "the merge is bitwise the single run"
+    );
+    let (a, b) = (analyse(&merged).unwrap(), analyse(&whole).unwrap());
+    assert_eq!(
+        format!("{a:?}"),
+        format!("{b:?}"),
+        "the indices of the merge are the single run's"
+    );
+    // refusals
+    let err = Raw::merge(vec![read[0].clone(), read[2].clone()])
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("missing or given twice"), "{err}");
+    let err = Raw::merge(vec![read[0].clone(), read[1].clone()])
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("merge every shard"), "{err}");
+    let err = analyse(&read[1]).unwrap_err().to_string();
+    assert!(err.contains("merge every shard"), "{err}");
+    let other_review = small_review(16, 12);
+    let mut other = other_review.clone();
+    other.global.seed += 1;
+    let other_plan = Plan {
+        review: &other,
+        ..plan
+    };
+    let foreign = other_plan
+        .compute(Shard { index: 2, count: 3 }, &|| {})
+        .unwrap();
+    let err = Raw::merge(vec![read[0].clone(), foreign, read[2].clone()])
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("different runs"), "{err}");
+}
+
+/// DGSM's bound S_T,i ≤ C_i ν_i / V (Lamboni et al. 2013) at every output time for every
+/// uniform input, where ST's interval lies wholly above the bound's upper end it fails;
+/// and the exact-derivative ν agrees with (∂φ2/∂α)² of the nominal in the first ms, where
+/// the box is too small for φ2's derivative to change.
+#[test]
+fn dgsm_bounds_the_total_index_at_every_time() {
+    let review = small_review(256, 64);
+    let params = Params::paper();
+    let options = SensitivityOptions::default();
+    let plan = Plan {
+        params: &params,
+        review: &review,
+        condition: 9,
+        law: OrificeLaw::SignedRoot,
+        options: &options,
+    };
+    let r = global_condition(&plan, &|| {}).unwrap();
+    assert_eq!(r.failed, (0, 0));
+    let inputs = plan.inputs();
+    let mut checked = 0;
+    let mut tightest = f64::INFINITY;
+    for (k, t) in r.t.iter().enumerate().skip(1) {
+        for (i, id) in inputs.iter().enumerate() {
+            let tol = review.tolerances[id.index()].as_ref().unwrap();
+            if tol.dist != Distribution::Uniform || r.phi2[k][i].st < 0.01 {
+                continue;
+            }
+            let st = r.phi2[k][i];
+            assert!(
+                st.st_lo <= r.bound_hi[k][i],
+                "t = {t}: {} ST in [{}, {}] above the bound {} (upper {})",
+                id.info().key,
+                st.st_lo,
+                st.st_hi,
+                r.bound[k][i],
+                r.bound_hi[k][i]
+            );
+            tightest = tightest.min(r.bound[k][i] / st.st);
+            checked += 1;
+        }
+    }
+    eprintln!(
+        "{checked} (time, uniform input) pairs with ST >= 0.01; tightest bound/ST = {tightest:.3}"
+    );
+    assert!(checked > 300, "the check reached {checked} pairs only");
+}
+
+/// Review files and command-line values the global analysis refuses.
+#[test]
+fn bad_global_settings_are_refused() {
+    let params = Params::paper();
+    let base = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/data/reviews/paper.toml"
+    ))
+    .unwrap();
+    let refuse = |extra: &str| {
+        Review::from_toml_str(&format!("{base}\n{extra}"), &params)
+            .unwrap_err()
+            .to_string()
+    };
+    let e = refuse("[global]\nsamples = 1000");
+    assert!(
+        e.contains("`global.samples` = 1000 is out of range") && e.contains("power of two"),
+        "{e}"
+    );
+    let e = refuse("[global]\nsamples = 0");
+    assert!(e.contains("`global.samples` = 0"), "{e}");
+    let e = refuse("[global]\ndgsm-samples = 0");
+    assert!(e.contains("`global.dgsm-samples` = 0"), "{e}");
+    let e = refuse("[global]\ngroups = [[\"K_d\", \"phi20\"]]");
+    assert!(
+        e.contains("\"phi20\"") && e.contains("held at its nominal value"),
+        "{e}"
+    );
+    let e = refuse("[global]\ngroups = [[\"K_d\", \"K_dd\"]]");
+    assert!(
+        e.contains("unknown key `K_dd`") && e.contains("did you mean `K_d`"),
+        "{e}"
+    );
+    let e = refuse("[global]\ngroups = [[\"K_d\"]]");
+    assert!(e.contains("two parameters or more"), "{e}");
+    let e = refuse("[global]\ngroups = [[\"K_d\", \"K_p\"], [\"K_p\", \"omega\"]]");
+    assert!(e.contains("one group at most"), "{e}");
+    let e = refuse("[global]\nsample = 1024");
+    assert!(e.contains("did you mean `samples`"), "{e}");
+    let mut review = example_review();
+    let e = review.global.set_samples(3000).unwrap_err().to_string();
+    assert!(e.contains("power of two"), "{e}");
+    assert!(review.global.set_samples(1 << 17).is_err());
+    assert!(review.global.set_dgsm_samples(0).is_err());
+    for bad in ["0/3", "4/3", "2", "a/b", "1/0"] {
+        let e = Shard::parse(bad).unwrap_err().to_string();
+        assert!(e.contains("`--shard`") && e.contains("K/N"), "{bad}: {e}");
+    }
+    assert_eq!(Shard::parse("2/8").unwrap(), Shard { index: 2, count: 8 });
+    // the physical groups are the defaults, restricted to toleranced parameters
+    let names: Vec<Vec<&str>> = review
+        .global
+        .groups
+        .iter()
+        .map(|g| g.iter().map(|p| p.info().key).collect())
+        .collect();
+    assert_eq!(
+        names,
+        [
+            vec!["K_d", "K_axv", "K_p"],
+            vec!["S1", "psi1", "d1"],
+            vec!["S2", "psi2", "d2"]
+        ]
+    );
+    // a review without tolerances has nothing to analyse
+    let empty =
+        Review::from_toml_str("[requirements]\nrise_time_ms = { max = 125 }\n", &params).unwrap();
+    let options = SensitivityOptions::default();
+    let plan = Plan {
+        params: &params,
+        review: &empty,
+        condition: 9,
+        law: OrificeLaw::SignedRoot,
+        options: &options,
+    };
+    let e = plan.compute(Shard::WHOLE, &|| {}).unwrap_err().to_string();
+    assert!(e.contains("at least one toleranced parameter"), "{e}");
+    let _ = ParamId::ALL;
+}
