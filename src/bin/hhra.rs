@@ -58,6 +58,11 @@ enum Command {
     /// against the step responses: metric_sensitivities.csv, tolerance.csv (bands, Monte
     /// Carlo, worst cases, verdicts, yields), band_N.csv and contributions.csv.
     Review(ReviewArgs),
+    /// Global sensitivity over the review file's tolerance box: Sobol indices (first-order
+    /// and total, with groups) of φ2 at every output time and of every review metric, and
+    /// DGSM with its bound: sobol_N.csv, sobol_metrics.csv, dgsm_N.csv. `--shard K/N`
+    /// computes one slice into a raw file; `hhra global merge DIR...` joins them.
+    Global(GlobalArgs),
     /// Prints the full parameter set (the paper's, or a file's on top of it) as TOML.
     Params {
         /// Parameter file on top of the paper's set.
@@ -93,6 +98,52 @@ struct ReviewArgs {
     /// Output directory; created (with its parents) if missing.
     #[arg(long)]
     out: PathBuf,
+}
+
+#[derive(Args)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
+struct GlobalArgs {
+    #[command(subcommand)]
+    merge: Option<GlobalCommand>,
+    /// Parameter file (TOML, Table 1's units) on top of the paper's set.
+    #[arg(long)]
+    params: Option<PathBuf>,
+    /// Review file: the tolerances (the inputs) and the `[global]` settings.
+    #[arg(long, required = true)]
+    review: Option<PathBuf>,
+    /// Table 2 condition 1..9, or `all`.
+    #[arg(long, required = true)]
+    condition: Option<String>,
+    /// Base samples N of the Saltelli design, a power of two [default: the review file's].
+    #[arg(long)]
+    samples: Option<usize>,
+    /// DGSM points [default: the review file's].
+    #[arg(long)]
+    dgsm_samples: Option<usize>,
+    /// Seed of the scramble and the bootstrap [default: the review file's].
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Compute slice K of N of each condition's run into DIR/global_raw_C_KofN.bin, for
+    /// `hhra global merge`.
+    #[arg(long, value_name = "K/N")]
+    shard: Option<String>,
+    /// Output directory; created (with its parents) if missing.
+    #[arg(long, required = true)]
+    out: Option<PathBuf>,
+}
+
+#[derive(Subcommand)]
+enum GlobalCommand {
+    /// Joins the raw files of `hhra global --shard` (every shard of each condition) into
+    /// the single run's result, bitwise, and writes its CSV files and figures.
+    Merge {
+        /// Directories holding the shards' global_raw_*.bin files.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Output directory; created (with its parents) if missing.
+        #[arg(long)]
+        out: PathBuf,
+    },
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -511,15 +562,7 @@ fn review(args: &ReviewArgs) -> Result<(), String> {
     if let Some(n) = args.samples {
         file.set_samples(n).map_err(|e| format!("--samples: {e}"))?;
     }
-    let numbers: Vec<usize> = match args.condition.as_str() {
-        "all" => (1..=9).collect(),
-        n => vec![
-            n.parse::<usize>()
-                .ok()
-                .filter(|n| (1..=9).contains(n))
-                .ok_or_else(|| format!("--condition `{n}`: allowed 1 to 9 or `all`"))?,
-        ],
-    };
+    let numbers = condition_numbers(&args.condition)?;
     let mut options = SensitivityOptions::default();
     if let Some(rtol) = args.rtol {
         options.solve = SolveOptions::with_rtol(rtol);
@@ -534,7 +577,7 @@ fn review(args: &ReviewArgs) -> Result<(), String> {
     };
     let designs = 1 + usize::from(baseline.is_some());
     let total = (designs * numbers.len() * file.monte_carlo.samples) as u64;
-    let bar = progress_bar(total);
+    let bar = progress_bar(total, "samples");
     let run = |params: &Params, review: &Review, name: &str| {
         let current = std::cell::Cell::new(0);
         let on_condition = |n: usize| {
@@ -644,16 +687,198 @@ fn review(args: &ReviewArgs) -> Result<(), String> {
     Ok(())
 }
 
+fn global(args: &GlobalArgs) -> Result<(), String> {
+    use hhra::global::{Plan, Raw, Shard, analyse, solves};
+    use hhra::review::Review;
+    use hhra::sensitivity::SensitivityOptions;
+    if let Some(GlobalCommand::Merge { dirs, out }) = &args.merge {
+        return global_merge(dirs, out);
+    }
+    let (Some(review_path), Some(condition), Some(out)) =
+        (&args.review, &args.condition, &args.out)
+    else {
+        return Err("global needs --review, --condition and --out (or `global merge`)".into());
+    };
+    let params = args
+        .params
+        .as_ref()
+        .map_or(Ok(Params::paper()), Params::load)
+        .map_err(|e| e.to_string())?;
+    let mut review = Review::load(review_path, &params).map_err(|e| e.to_string())?;
+    if let Some(n) = args.samples {
+        review
+            .global
+            .set_samples(n)
+            .map_err(|e| format!("--samples: {e}"))?;
+    }
+    if let Some(n) = args.dgsm_samples {
+        review
+            .global
+            .set_dgsm_samples(n)
+            .map_err(|e| format!("--dgsm-samples: {e}"))?;
+    }
+    if let Some(seed) = args.seed {
+        review.global.seed = seed;
+    }
+    let shard = match &args.shard {
+        Some(s) => Shard::parse(s).map_err(|e| e.to_string())?,
+        None => Shard::WHOLE,
+    };
+    let numbers = condition_numbers(condition)?;
+    let options = SensitivityOptions::default();
+    let per_condition = solves(&review) as u64;
+    let total = per_condition * numbers.len() as u64 / shard.count as u64;
+    let bar = progress_bar(total, "solves");
+    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    let started = std::time::Instant::now();
+    let mut results = Vec::new();
+    for &n in &numbers {
+        bar.set_message(format!("condition {n}"));
+        let plan = Plan {
+            params: &params,
+            review: &review,
+            condition: n,
+            law: OrificeLaw::SignedRoot,
+            options: &options,
+        };
+        let raw = plan
+            .compute(shard, &|| bar.inc(1))
+            .map_err(|e| format!("condition {n}: {e}"))?;
+        if args.shard.is_some() {
+            let path = out.join(Raw::file_name(n, shard.index, shard.count));
+            raw.write(&path).map_err(|e| e.to_string())?;
+        } else {
+            results.push(analyse(&raw).map_err(|e| e.to_string())?);
+        }
+    }
+    bar.finish_and_clear();
+    let elapsed = started.elapsed().as_secs_f64();
+    if args.shard.is_some() {
+        println!(
+            "shard {}/{}: {} condition(s) in {elapsed:.1} s; wrote global_raw_C_{}of{}.bin to {}\n\
+             when every shard is done: hhra global merge DIR... --out RESULTS",
+            shard.index,
+            shard.count,
+            numbers.len(),
+            shard.index,
+            shard.count,
+            out.display()
+        );
+        return Ok(());
+    }
+    println!(
+        "{} condition(s), N = {} base samples ({} solves each with DGSM) in {elapsed:.1} s on {} threads",
+        numbers.len(),
+        review.global.samples,
+        per_condition,
+        rayon::current_num_threads()
+    );
+    global_outputs(&results, out)
+}
+
+/// `hhra global merge DIR... --out DIR`.
+fn global_merge(dirs: &[PathBuf], out: &Path) -> Result<(), String> {
+    use hhra::global::{Raw, analyse};
+    let mut by_condition: std::collections::BTreeMap<usize, Vec<Raw>> = Default::default();
+    for dir in dirs {
+        let entries = std::fs::read_dir(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        let mut paths: Vec<PathBuf> = entries
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| {
+                p.file_name()
+                    .and_then(|n| n.to_str())
+                    .is_some_and(|n| n.starts_with("global_raw_") && n.ends_with(".bin"))
+            })
+            .collect();
+        paths.sort();
+        for path in paths {
+            let raw = Raw::read(&path).map_err(|e| e.to_string())?;
+            by_condition.entry(raw.condition).or_default().push(raw);
+        }
+    }
+    if by_condition.is_empty() {
+        return Err(format!(
+            "no global_raw_*.bin files in {}",
+            dirs.iter()
+                .map(|d| d.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ));
+    }
+    let mut results = Vec::new();
+    for (n, parts) in by_condition {
+        let count = parts.len();
+        let raw = Raw::merge(parts).map_err(|e| e.to_string())?;
+        println!("condition {n}: {count} shard(s) merged");
+        results.push(analyse(&raw).map_err(|e| e.to_string())?);
+    }
+    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    global_outputs(&results, out)
+}
+
+/// Writes and summarises the global results of each condition.
+fn global_outputs(results: &[hhra::global::GlobalResult], out: &Path) -> Result<(), String> {
+    use hhra::review::Metric;
+    hhra::global::csv::write_global(out, results).map_err(|e| e.to_string())?;
+    for r in results {
+        let last = r.t.len() - 1;
+        let s1_sum: f64 = r.phi2[last][..r.inputs].iter().map(|i| i.s1).sum();
+        println!(
+            "\ncondition {}: φ2 at {:.0} ms, Σ S1 = {s1_sum:.3} (1 where the response is additive); failed: {} rows, {} DGSM points",
+            r.condition,
+            1e3 * r.t[last],
+            r.failed.0,
+            r.failed.1
+        );
+        println!(
+            "  {:<18} {:<16} {:>7} {:>7} {:>7}",
+            "output", "factor", "S1", "ST", "share"
+        );
+        let show = |name: &str, idx: &[hhra::global::sobol::Index], share: &[f64]| {
+            let mut order: Vec<usize> = (0..idx.len()).collect();
+            order.sort_by(|&a, &b| idx[b].st.total_cmp(&idx[a].st));
+            for &f in order.iter().take(3) {
+                println!(
+                    "  {:<18} {:<16} {:>7.3} {:>7.3} {:>7.3}",
+                    name, r.factors[f], idx[f].s1, idx[f].st, share[f]
+                );
+            }
+        };
+        show("phi2(T)", &r.phi2[last], &r.phi2_share[last]);
+        for m in Metric::ALL {
+            show(m.key(), &r.metrics[m.index()], &r.metric_share[m.index()]);
+        }
+    }
+    println!(
+        "\nwrote sobol_N.csv, sobol_metrics.csv and dgsm_N.csv to {}",
+        out.display()
+    );
+    Ok(())
+}
+
+/// `N` or `all` as Table 2's condition numbers.
+fn condition_numbers(spec: &str) -> Result<Vec<usize>, String> {
+    Ok(match spec {
+        "all" => (1..=9).collect(),
+        n => vec![
+            n.parse::<usize>()
+                .ok()
+                .filter(|n| (1..=9).contains(n))
+                .ok_or_else(|| format!("--condition `{n}`: allowed 1 to 9 or `all`"))?,
+        ],
+    })
+}
+
 /// A progress bar on a terminal; hidden when stderr is not one, or under CI.
-fn progress_bar(total: u64) -> indicatif::ProgressBar {
+fn progress_bar(total: u64, unit: &str) -> indicatif::ProgressBar {
     use std::io::IsTerminal;
     if !std::io::stderr().is_terminal() || std::env::var_os("CI").is_some() {
         return indicatif::ProgressBar::hidden();
     }
     let bar = indicatif::ProgressBar::new(total);
-    if let Ok(style) = indicatif::ProgressStyle::with_template(
-        "{msg:>12} [{bar:40}] {pos}/{len} samples, {elapsed} (eta {eta})",
-    ) {
+    if let Ok(style) = indicatif::ProgressStyle::with_template(&format!(
+        "{{msg:>12}} [{{bar:40}}] {{pos}}/{{len}} {unit}, {{elapsed}} (eta {{eta}})"
+    )) {
         bar.set_style(style.progress_chars("=> "));
     }
     bar
@@ -666,6 +891,7 @@ fn main() -> ExitCode {
         Command::Sensitivity(args) => sensitivity(args),
         Command::SecondOrder(args) => second_order(args),
         Command::Review(args) => review(args),
+        Command::Global(args) => global(args),
         Command::Figures {
             params,
             out,

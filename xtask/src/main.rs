@@ -24,6 +24,7 @@ use std::time::Instant;
 
 mod report;
 mod review_tables;
+mod salib_check;
 mod tables;
 
 pub(crate) fn project_root() -> PathBuf {
@@ -119,7 +120,7 @@ fn figures(args: &[String]) -> Result<(), String> {
 fn ci() -> Result<(), String> {
     let mut fmt = cargo();
     fmt.args(["fmt", "--all", "--check"]);
-    run("1/5 format", fmt)?;
+    run("1/6 format", fmt)?;
     let mut clippy = cargo();
     clippy.args([
         "clippy",
@@ -129,14 +130,16 @@ fn ci() -> Result<(), String> {
         "-D",
         "warnings",
     ]);
-    run("2/5 clippy", clippy)?;
+    run("2/6 clippy", clippy)?;
     // the library's tests (xtask's own checks are the report's, below)
     let mut test = cargo();
     test.args(["test", "-p", "hhra"]);
-    run("3/5 tests", test)?;
-    eprintln!("\n==> [4/5 report] the report's checks, through the library");
+    run("3/6 tests", test)?;
+    eprintln!("\n==> [4/6 report] the report's checks, through the library");
     report::check()?;
-    eprintln!("\n==> [5/5 notebooks] executed headless, outputs compared with the stored ones");
+    eprintln!("\n==> [5/6 salib] the global indices against SALib");
+    salib_check::check()?;
+    eprintln!("\n==> [6/6 notebooks] executed headless, outputs compared with the stored ones");
     notebooks(&[])?;
     eprintln!("\nci: all checks passed");
     Ok(())
@@ -160,6 +163,10 @@ tasks:
                               evcxr_jupyter if missing); fails on errors or stale outputs
   lab [ARGS...]               open the notebooks in JupyterLab with the Rust kernel
                               (installs JupyterLab and evcxr_jupyter if missing)
+  salib-check                 hhra's Sobol indices of condition 9 (N = 1024) against
+                              SALib's sobol.analyze on the same outputs (installs the
+                              pinned SALib into .venv-notebooks/), and an independent
+                              scramble against the first run's intervals
   ci                          fmt check, clippy -D warnings, all tests";
 
 fn main() -> ExitCode {
@@ -170,6 +177,7 @@ fn main() -> ExitCode {
         Some("figures") => figures(&args[1..]),
         Some("report") => report::report(&args[1..]).map(|_| ()),
         Some("report-check") => report::check(),
+        Some("salib-check") => salib_check::check(),
         Some("notebooks") => notebooks(&args[1..]),
         Some("lab") => lab(&args[1..]),
         Some("help" | "--help" | "-h") | None => {
@@ -196,44 +204,43 @@ struct NotebookEnv {
     path: std::ffi::OsString,
 }
 
+/// The project's Python environment `.venv-notebooks/` (created if missing) with
+/// `packages` (pip specifications, pinned) installed unless `modules` import already.
+pub(crate) fn python_env(modules: &str, packages: &[&str]) -> Result<PathBuf, String> {
+    let venv = project_root().join(".venv-notebooks");
+    let python = venv.join("bin/python");
+    if !python.exists() {
+        eprintln!("python: creating {}", venv.display());
+        let mut c = Command::new("python3");
+        c.args(["-m", "venv"]).arg(&venv);
+        run("python venv", c)?;
+    }
+    let imports = Command::new(&python)
+        .args(["-c", &format!("import {modules}")])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !imports {
+        let mut c = Command::new(&python);
+        c.args(["-m", "pip", "install", "--quiet"]).args(packages);
+        run(&format!("pip install {}", packages.join(" ")), c)?;
+    }
+    Ok(python)
+}
+
 fn notebook_env(with_lab: bool) -> Result<NotebookEnv, String> {
     const EVCXR_VERSION: &str = "0.22.0";
     const JUPYTERLAB_VERSION: &str = "4.6.6";
     let root = project_root();
     let venv = root.join(".venv-notebooks");
-    let python = venv.join("bin/python");
-    if !python.exists() {
-        eprintln!(
-            "notebooks: creating {} with nbclient (from PyPI)",
-            venv.display()
-        );
-        let mut c = Command::new("python3");
-        c.args(["-m", "venv"]).arg(&venv);
-        run("python venv", c)?;
-    }
-    let imports = |modules: &str| {
-        Command::new(&python)
-            .args(["-c", &format!("import {modules}")])
-            .output()
-            .is_ok_and(|o| o.status.success())
-    };
-    if !imports("nbclient, nbformat") {
-        let mut c = Command::new(&python);
-        c.args([
-            "-m",
-            "pip",
-            "install",
-            "--quiet",
-            "nbclient==0.11.0",
-            "nbformat==5.11.1",
-        ]);
-        run("pip install nbclient", c)?;
-    }
-    if with_lab && !imports("jupyterlab") {
-        let mut c = Command::new(&python);
-        c.args(["-m", "pip", "install", "--quiet"])
-            .arg(format!("jupyterlab=={JUPYTERLAB_VERSION}"));
-        run("pip install jupyterlab", c)?;
+    let python = python_env(
+        "nbclient, nbformat",
+        &["nbclient==0.11.0", "nbformat==5.11.1"],
+    )?;
+    if with_lab {
+        python_env(
+            "jupyterlab",
+            &[&format!("jupyterlab=={JUPYTERLAB_VERSION}")],
+        )?;
     }
     let cargo_bin = std::env::var_os("CARGO_HOME")
         .map(PathBuf::from)
