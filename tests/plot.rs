@@ -283,3 +283,69 @@ fn second_order_figures() {
         Err(PlotError::Empty(_))
     ));
 }
+
+/// The global figures draw what the result holds: each column's stack reaches Σ max(S1, 0)
+/// over every input (the leading ones and the others), and each metric panel's longest
+/// outline is that metric's largest S_T.
+#[test]
+fn global_figures_draw_the_indices() {
+    use hhra::global::{Plan, global_condition};
+    use hhra::review::{Metric, Review};
+    let params = hhra::params::Params::paper();
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/data/reviews/paper.toml");
+    let mut review = Review::load(path, &params).unwrap();
+    review.global.set_samples(16).unwrap();
+    review.global.set_dgsm_samples(4).unwrap();
+    let options = hhra::sensitivity::SensitivityOptions::default();
+    let results: Vec<_> = [3, 9]
+        .into_iter()
+        .map(|n| {
+            let plan = Plan {
+                params: &params,
+                review: &review,
+                condition: n,
+                law: hhra::model::OrificeLaw::SignedRoot,
+                options: &options,
+            };
+            global_condition(&plan, &|| {}).unwrap()
+        })
+        .collect();
+    let (_, fig) =
+        hhra::plot::render_svg((1200, 1000), |a| hhra::plot::sobol_over_time(a, &results)).unwrap();
+    // columns: condition 3 (0 N·m) then 9 (200 N·m); row 0 panels are the stacks
+    let stacks: Vec<_> = fig
+        .panels
+        .iter()
+        .filter(|p| p.title.contains("S1 stacked"))
+        .collect();
+    assert_eq!(stacks.len(), 2);
+    for (panel, r) in stacks.iter().zip(&results) {
+        let top = panel.series.last().unwrap();
+        let expect = r
+            .phi2
+            .iter()
+            .filter(|row| row.iter().all(|i| i.s1.is_finite() && i.st.is_finite()))
+            .map(|row| row[..r.inputs].iter().map(|i| i.s1.max(0.0)).sum::<f64>())
+            .fold(f64::NEG_INFINITY, f64::max);
+        assert!(
+            (top.y.1 - expect).abs() < 1e-12,
+            "{}: stack {} against {expect}",
+            panel.title,
+            top.y.1
+        );
+        assert_eq!(top.label, "others");
+    }
+    let r = &results[1];
+    let (_, fig) =
+        hhra::plot::render_svg((1500, 1300), |a| hhra::plot::sobol_metrics(a, r)).unwrap();
+    for (m, panel) in Metric::ALL.iter().zip(&fig.panels) {
+        let largest = r.metrics[m.index()]
+            .iter()
+            .map(|i| i.st)
+            .filter(|s| s.is_finite())
+            .fold(f64::NEG_INFINITY, f64::max);
+        if let Some(s) = panel.series.first() {
+            assert_eq!(s.x.1, largest, "{}", panel.title);
+        }
+    }
+}

@@ -820,6 +820,7 @@ fn global_merge(dirs: &[PathBuf], out: &Path) -> Result<(), String> {
 fn global_outputs(results: &[hhra::global::GlobalResult], out: &Path) -> Result<(), String> {
     use hhra::review::Metric;
     hhra::global::csv::write_global(out, results).map_err(|e| e.to_string())?;
+    let figures = hhra::plot::render_global(results, out).map_err(|e| e.to_string())?;
     for r in results {
         let last = r.t.len() - 1;
         let s1_sum: f64 = r.phi2[last][..r.inputs].iter().map(|i| i.s1).sum();
@@ -850,7 +851,8 @@ fn global_outputs(results: &[hhra::global::GlobalResult], out: &Path) -> Result<
         }
     }
     println!(
-        "\nwrote sobol_N.csv, sobol_metrics.csv and dgsm_N.csv to {}",
+        "\nwrote sobol_N.csv, sobol_metrics.csv, dgsm_N.csv and the figures {} to {}",
+        figures.join(", "),
         out.display()
     );
     Ok(())

@@ -18,10 +18,13 @@
 //! | second order: integrated errors of both orders, every check | [`order_errors`] |
 //! | review: φ2's tolerance bands per load (first, second order, Monte Carlo) | [`tolerance_bands`] |
 //! | review: tornado chart of every metric | [`tornado`] |
+//! | global: S1 stacked, S_T and S_T − S1 of φ2 over time per load | [`sobol_over_time`] |
+//! | global: S1, S_T and the first-order share of every metric | [`sobol_metrics`] |
 //!
 //! [`save_svg`] and [`save_png`] write a figure to a file; every text uses the font
 //! shipped in `assets/fonts/` ([`style::FONT`]).
 
+mod global;
 mod index;
 mod response;
 mod review;
@@ -35,6 +38,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use thiserror::Error;
 
+pub use global::{LEADING, METRIC_BARS, leading_inputs, sobol_metrics, sobol_over_time};
 pub use index::{index_bars, index_summary};
 pub use response::{MeasuredResponse, rise_times, step_responses};
 pub use review::{TORNADO_BARS, tolerance_bands, tornado};
@@ -529,6 +533,45 @@ pub fn render_review(
         tornado(a, reviews)
     })?;
     written.push("review_tornado".into());
+    Ok(written)
+}
+
+/// The global analysis's figures as SVG and PNG files in `dir`: `global_sobol` (φ2 over
+/// time, a column per load) and `global_metrics_<N>` for each condition; returns the
+/// file stems written.
+pub fn render_global(
+    results: &[crate::global::GlobalResult],
+    dir: &Path,
+) -> Result<Vec<String>, PlotError> {
+    std::fs::create_dir_all(dir)
+        .map_err(|e| PlotError::Backend(format!("{}: {e}", dir.display())))?;
+    let loads = crate::condition::by_load(
+        &results
+            .iter()
+            .filter_map(|r| crate::condition::Condition::table2(r.condition).ok())
+            .collect::<Vec<_>>(),
+        |c| c,
+    )
+    .len() as u32;
+    let size = (520 * loads.max(1) + 80, 1050);
+    save_svg(&dir.join("global_sobol.svg"), size, |a| {
+        sobol_over_time(a, results)
+    })?;
+    save_png(&dir.join("global_sobol.png"), size, |a| {
+        sobol_over_time(a, results)
+    })?;
+    let mut written = vec!["global_sobol".to_string()];
+    for r in results {
+        let stem = format!("global_metrics_{}", r.condition);
+        let size = (1500, 1300);
+        save_svg(&dir.join(format!("{stem}.svg")), size, |a| {
+            sobol_metrics(a, r)
+        })?;
+        save_png(&dir.join(format!("{stem}.png")), size, |a| {
+            sobol_metrics(a, r)
+        })?;
+        written.push(stem);
+    }
     Ok(written)
 }
 
