@@ -3,13 +3,15 @@
 // template, Parquet for everyone else) and draws the figures, then runs
 //   typst compile --root / --ignore-system-fonts --font-path assets/fonts ...
 // Inputs (typst --input): tables, figures (directories), params, hash, version, date, paper,
-// review ("true" puts the design review first), review_file, baseline.
+// review ("true" puts the design review first), review_file, baseline, global ("true" adds
+// the global sensitivity section after the review).
 
 #let inp = sys.inputs
 #let tables = inp.at("tables", default: "/tmp/hhra-tables")
 #let figures = inp.at("figures", default: "/tmp/hhra-figures")
 #let is-paper = inp.at("paper", default: "true") == "true"
 #let has-review = inp.at("review", default: "false") == "true"
+#let has-global = inp.at("global", default: "false") == "true"
 #let baseline = inp.at("baseline", default: "")
 
 #set document(title: "hhra design review", author: "hhra " + inp.at("version", default: "?"))
@@ -134,6 +136,28 @@ The baseline (#raw(baseline)) reviewed with the same file and the same Monte Car
 
 #csv-table("review_comparison", size: 6.3pt, left: (0, 9))
 ]
+]
+
+// ---------------------------------------------------------------- global sensitivity
+#if has-global [
+= Global sensitivity: does the local picture hold over the tolerance box?
+
+The review's bands and tornado charts are derivatives at the nominal design. Over the review file's whole tolerance box the variance-based (Sobol) indices say what each tolerance explains: $S_1$ the share of the variance it explains alone, $S_T$ the share it takes part in, interactions included, for single parameters and for the groups that act together (the valve-loop gain $K_d K_"axv" K_p$, each helical pair's $S_i, Psi_i, d_i$). Where the response is linear in the parameters, $S_1 = S_T$ = the first-order share and $Sigma S_1 = 1$; $S_T - S_1$ is what a tolerance does only together with others. They are computed at the largest step of each load (conditions 3, 6 and 9), with SALib's estimators (checked against SALib on the same numbers in CI).
+
+#for row in csv(tables + "/global_findings.csv").slice(1) [- #row.at(0)
+]
+
+#fig("global_sobol", [Sobol indices of φ#sub[2] over time, a column per load: the first-order indices of the leading tolerances stacked (the white above the stack is what only interactions explain), their total indices, and $S_T - S_1$.])
+
+*Each metric's leading factor.* The factor with the largest $S_T$ per condition and metric, with 95% intervals, beside its first-order share at the nominal design; the local picture holds where the share lies in $S_1$'s interval and $S_T - S_1 < 0.05$:
+
+#csv-table("global_metrics", size: 6.6pt, left: (1, 3, 7))
+
+#fig("global_metrics_9", [The metrics at condition 9: $S_1$ (filled), $S_T$ (outline), 95% intervals, and the first-order share (◆); groups in purple.])
+
+*φ#sub[2] at a few times.* $Sigma S_1$ over the single parameters, the factor with the largest $S_T$, and the strongest interaction:
+
+#csv-table("global_phi2", size: 7pt, left: (3, 7))
 ]
 
 // ---------------------------------------------------------------- summary

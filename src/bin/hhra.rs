@@ -732,6 +732,7 @@ fn global(args: &GlobalArgs) -> Result<(), String> {
     std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
     let started = std::time::Instant::now();
     let mut results = Vec::new();
+    let mut analysing = 0.0;
     for &n in &numbers {
         bar.set_message(format!("condition {n}"));
         let plan = Plan {
@@ -748,7 +749,9 @@ fn global(args: &GlobalArgs) -> Result<(), String> {
             let path = out.join(Raw::file_name(n, shard.index, shard.count));
             raw.write(&path).map_err(|e| e.to_string())?;
         } else {
+            let at = std::time::Instant::now();
             results.push(analyse(&raw).map_err(|e| e.to_string())?);
+            analysing += at.elapsed().as_secs_f64();
         }
     }
     bar.finish_and_clear();
@@ -767,7 +770,7 @@ fn global(args: &GlobalArgs) -> Result<(), String> {
         return Ok(());
     }
     println!(
-        "{} condition(s), N = {} base samples ({} solves each with DGSM) in {elapsed:.1} s on {} threads",
+        "{} condition(s), N = {} base samples ({} solves each with DGSM) in {elapsed:.1} s on {} threads ({analysing:.1} s of it the indices and their bootstrap)",
         numbers.len(),
         review.global.samples,
         per_condition,

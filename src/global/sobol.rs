@@ -177,7 +177,7 @@ impl Outputs<'_> {
         &self,
         slots: &[usize],
         centre: &[f64],
-        valid: &[bool],
+        valid: &Validity,
         samples: impl Iterator<Item = usize>,
     ) -> Sums {
         let c = self.columns;
@@ -191,33 +191,65 @@ impl Outputs<'_> {
             first: vec![vec![0.0; c]; slots.len()],
             total: vec![vec![0.0; c]; slots.len()],
         };
+        let mut db = vec![0.0; c];
         for j in samples {
             let (ya, yb) = (self.row(j, 0), self.row(j, last));
-            let ok = &valid[j * c..(j + 1) * c];
+            // a base sample valid at every column (the common case) takes the loops
+            // without a test per column, which the compiler vectorises
+            let ok = (!valid.full[j]).then(|| &valid.mask[j * c..(j + 1) * c]);
+            let keep = |col: usize| ok.is_none_or(|m| m[col]);
             for col in 0..c {
-                if ok[col] {
-                    let (a, b) = (ya[col] - centre[col], yb[col] - centre[col]);
-                    s.n[col] += 1.0;
-                    s.a[col] += a;
-                    s.b[col] += b;
-                    s.aa[col] += a * a;
-                    s.bb[col] += b * b;
-                }
+                let w = if keep(col) { 1.0 } else { 0.0 };
+                // an invalid column's NaN must not reach the sums: zero its deviations
+                let (a, b) = if w == 1.0 {
+                    (ya[col] - centre[col], yb[col] - centre[col])
+                } else {
+                    (0.0, 0.0)
+                };
+                db[col] = b;
+                s.n[col] += w;
+                s.a[col] += a;
+                s.b[col] += b;
+                s.aa[col] += a * a;
+                s.bb[col] += b * b;
             }
             for (f, &slot) in slots.iter().enumerate() {
                 let yab = self.row(j, slot);
                 let (first, total) = (&mut s.first[f], &mut s.total[f]);
-                for col in 0..c {
-                    if ok[col] {
-                        let d = yab[col] - ya[col];
-                        first[col] += (yb[col] - centre[col]) * d;
-                        total[col] += d * d;
+                match ok {
+                    None => {
+                        // iterators rather than indices: no bounds checks, so it vectorises
+                        let terms = yab.iter().zip(ya).zip(&db);
+                        for ((f, t), ((y, x), b)) in
+                            first.iter_mut().zip(total.iter_mut()).zip(terms)
+                        {
+                            let d = y - x;
+                            *f += b * d;
+                            *t += d * d;
+                        }
+                    }
+                    Some(m) => {
+                        for col in 0..c {
+                            if m[col] {
+                                let d = yab[col] - ya[col];
+                                first[col] += db[col] * d;
+                                total[col] += d * d;
+                            }
+                        }
                     }
                 }
             }
         }
         s
     }
+}
+
+/// Which base samples count at which column.
+struct Validity {
+    /// `mask[j * columns + c]`: all of the problem's rows of base sample j finite at c.
+    mask: Vec<bool>,
+    /// Whether base sample j counts at every column.
+    full: Vec<bool>,
 }
 
 impl Sums {
@@ -258,6 +290,25 @@ pub fn estimate(
     slots: &[usize],
     resamples: &[Vec<u32>],
 ) -> Estimates {
+    estimate_within(design, values, columns, slots, slots, resamples)
+}
+
+/// [`estimate`] of the factors `slots` of the problem whose matrices A_B are
+/// `problem_slots` (a superset): the problem's rows set the centre m and which base
+/// samples count, so the indices are those of that problem (the groups' of the
+/// partition, without estimating its single parameters again).
+pub fn estimate_within(
+    design: &Design,
+    values: &[f64],
+    columns: usize,
+    problem_slots: &[usize],
+    slots: &[usize],
+    resamples: &[Vec<u32>],
+) -> Estimates {
+    assert!(
+        slots.iter().all(|s| problem_slots.contains(s)),
+        "the factors belong to the problem"
+    );
     assert_eq!(
         values.len(),
         design.rows() * columns,
@@ -270,7 +321,7 @@ pub fn estimate(
     };
     let last = design.slots() - 1;
     let problem: Vec<usize> = std::iter::once(0)
-        .chain(slots.iter().copied())
+        .chain(problem_slots.iter().copied())
         .chain(std::iter::once(last))
         .collect();
     // a base sample counts at a column where all of the problem's rows are finite
@@ -278,8 +329,11 @@ pub fn estimate(
     let mut centre = vec![0.0; columns];
     let mut count = vec![0usize; columns];
     for j in 0..design.base {
-        for c in 0..columns {
-            valid[j * columns + c] = problem.iter().all(|&s| out.row(j, s)[c].is_finite());
+        let ok = &mut valid[j * columns..(j + 1) * columns];
+        for &s in &problem {
+            for (v, y) in ok.iter_mut().zip(out.row(j, s)) {
+                *v &= y.is_finite();
+            }
         }
         for &s in &problem {
             let y = out.row(j, s);
@@ -296,6 +350,10 @@ pub fn estimate(
     for c in 0..columns {
         centre[c] /= (count[c] * problem.len()) as f64;
     }
+    let full = (0..design.base)
+        .map(|j| valid[j * columns..(j + 1) * columns].iter().all(|&v| v))
+        .collect();
+    let valid = Validity { mask: valid, full };
     let (variance, point) = out.sums(slots, &centre, &valid, 0..design.base).indices();
     let boot: Vec<Vec<Vec<(f64, f64)>>> = resamples
         .par_iter()

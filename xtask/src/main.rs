@@ -22,6 +22,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
 use std::time::Instant;
 
+mod global_tables;
 mod report;
 mod review_tables;
 mod salib_check;
@@ -77,13 +78,14 @@ fn reproduce(args: &[String]) -> Result<(), String> {
             other => return Err(format!("reproduce: unknown argument `{other}`")),
         }
     }
-    // the example review file's tolerances and requirements
+    // the example review file's tolerances and requirements, and its global sensitivity
     params.extend([
         "--review".into(),
         project_root()
             .join("data/reviews/paper.toml")
             .to_string_lossy()
             .into_owned(),
+        "--global".into(),
     ]);
     // the whole analysis, the review, the tables, the figures and the PDF
     report::report(&params)?;
@@ -155,10 +157,13 @@ tasks:
   figures [--params FILE] [--out DIR] [--measured N=FILE.csv] [--first-order-only]
                               every figure of the paper, SVG and PNG (default
                               report/figures/)
-  report [--params FILE] [--review FILE [--baseline FILE] [--samples N]] [--out PDF]
+  report [--params FILE] [--review FILE [--baseline FILE] [--samples N]
+         [--global [--global-samples N]]] [--out PDF]
                               the design-review PDF (default report/hhra-report.pdf);
                               with a review file, the review's verdicts, bands,
-                              tornado charts, worst cases and validity come first
+                              tornado charts, worst cases and validity come first;
+                              --global adds the Sobol indices over the tolerance box
+                              (conditions 3, 6, 9)
   notebooks [--write]         execute the notebooks headless (installs nbclient and
                               evcxr_jupyter if missing); fails on errors or stale outputs
   lab [ARGS...]               open the notebooks in JupyterLab with the Rust kernel

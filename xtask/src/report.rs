@@ -22,6 +22,7 @@ use hhra::study::Study;
 
 use hhra::review::{Review, review_conditions};
 
+use crate::global_tables::GlobalFrames;
 use crate::review_tables::ReviewFrames;
 use crate::tables::{Frames, parquet, sci, write_frames, write_table};
 use crate::{cargo, project_root, run};
@@ -169,6 +170,7 @@ pub fn report(args: &[String]) -> R<Inputs> {
     let root = project_root();
     let (mut params, mut out): (Option<PathBuf>, Option<PathBuf>) = (None, None);
     let (mut review, mut baseline, mut samples) = (None, None, None);
+    let (mut global, mut global_samples) = (false, None);
     let mut it = args.iter();
     while let Some(a) = it.next() {
         let mut value = || it.next().ok_or(format!("{a} needs a value")).cloned();
@@ -184,11 +186,22 @@ pub fn report(args: &[String]) -> R<Inputs> {
                     .map_err(|_| format!("--samples `{v}`: a whole number of samples"))?;
                 samples = Some(n);
             }
+            "--global" => global = true,
+            "--global-samples" => {
+                let v = value()?;
+                let n = v
+                    .parse::<usize>()
+                    .map_err(|_| format!("--global-samples `{v}`: a whole number of samples"))?;
+                global_samples = Some(n);
+            }
             other => return Err(format!("report: unknown argument `{other}`")),
         }
     }
-    if review.is_none() && (baseline.is_some() || samples.is_some()) {
-        return Err("report: --baseline and --samples need --review FILE".into());
+    if review.is_none() && (baseline.is_some() || samples.is_some() || global) {
+        return Err("report: --baseline, --samples and --global need --review FILE".into());
+    }
+    if global_samples.is_some() && !global {
+        return Err("report: --global-samples needs --global".into());
     }
     let params_path = params
         .map(|p| std::path::absolute(p).map_err(err))
@@ -213,6 +226,18 @@ pub fn report(args: &[String]) -> R<Inputs> {
         .as_deref()
         .map(|r| ReviewPlan::load(r, &params, baseline.as_deref(), samples))
         .transpose()?;
+    let global_review = match (&review_plan, global) {
+        (Some(plan), true) => {
+            let mut r = plan.review.clone();
+            if let Some(n) = global_samples {
+                r.global
+                    .set_samples(n)
+                    .map_err(|e| format!("--global-samples: {e}"))?;
+            }
+            Some(r)
+        }
+        _ => None,
+    };
     // find (or install) typst before the analysis, so that a missing tool fails early
     let typst = typst()?;
     eprintln!("\n==> [report 1/4] the study (library): responses, sensitivities, second order");
@@ -227,6 +252,10 @@ pub fn report(args: &[String]) -> R<Inputs> {
     if let Some(plan) = &review_plan {
         eprintln!("\n==> [report 3/4] the design review (library), its figures and tables");
         plan.run(&params, &data.join("review"), &figures_dir, &tables)?;
+    }
+    if let Some(r) = &global_review {
+        eprintln!("\n==> [report 3/4] global sensitivity (library), its figures and tables");
+        global_section(&params, r, &data.join("global"), &figures_dir, &tables)?;
     }
     let (name, hash) = match &params_path {
         Some(p) => (
@@ -248,6 +277,7 @@ pub fn report(args: &[String]) -> R<Inputs> {
         ("date".into(), report_date()),
         ("paper".into(), is_paper.to_string()),
         ("review".into(), review_plan.is_some().to_string()),
+        ("global".into(), global_review.is_some().to_string()),
         (
             "review_file".into(),
             review_plan
@@ -367,6 +397,55 @@ impl ReviewPlan {
     }
 }
 
+/// The conditions of the report's global section: the largest step at each load.
+pub const GLOBAL_CONDITIONS: [usize; 3] = [3, 6, 9];
+
+/// The global sensitivity of `params` over `review`'s tolerance box at
+/// [`GLOBAL_CONDITIONS`] through the library: its CSV files into `dir` (the `hhra global`
+/// files), its figures into `figures` and its tables (polars) into `tables`.
+fn global_section(
+    params: &Params,
+    review: &Review,
+    dir: &Path,
+    figures: &Path,
+    tables: &Path,
+) -> R<()> {
+    let options = SensitivityOptions::default();
+    let start = Instant::now();
+    let results = GLOBAL_CONDITIONS
+        .iter()
+        .map(|&n| {
+            eprintln!("  global: condition {n} …");
+            let plan = hhra::global::Plan {
+                params,
+                review,
+                condition: n,
+                law: hhra::model::OrificeLaw::SignedRoot,
+                options: &options,
+            };
+            hhra::global::global_condition(&plan, &|| {}).map_err(|e| format!("global {n}: {e}"))
+        })
+        .collect::<R<Vec<_>>>()?;
+    eprintln!(
+        "  global: {} conditions at N = {} in {:.1} s",
+        results.len(),
+        review.global.samples,
+        start.elapsed().as_secs_f64()
+    );
+    std::fs::create_dir_all(dir).map_err(err)?;
+    hhra::global::csv::write_global(dir, &results).map_err(err)?;
+    let stems = hhra::plot::render_global(&results, figures).map_err(err)?;
+    eprintln!("  global figures: {}", stems.join(", "));
+    let frames = GlobalFrames::new(&results)?;
+    for (stem, mut df) in frames.long_tables() {
+        parquet(&tables.join(format!("{stem}.parquet")), &mut df)?;
+    }
+    for mut t in frames.tables()? {
+        write_table(tables, &mut t)?;
+    }
+    Ok(())
+}
+
 /// The `--input key=value` pairs of one rendering.
 type Inputs = Vec<(String, String)>;
 
@@ -426,6 +505,7 @@ pub fn check() -> R<()> {
     unsafe { std::env::set_var("SOURCE_DATE_EPOCH", "1765584000") };
     let review_file = root.join("data/reviews/paper.toml");
     const CHECK_SAMPLES: usize = 400;
+    const CHECK_GLOBAL_SAMPLES: usize = 64;
     let inputs = report(&[
         "--out".into(),
         pdf.to_string_lossy().into(),
@@ -433,6 +513,9 @@ pub fn check() -> R<()> {
         review_file.to_string_lossy().into(),
         "--samples".into(),
         CHECK_SAMPLES.to_string(),
+        "--global".into(),
+        "--global-samples".into(),
+        CHECK_GLOBAL_SAMPLES.to_string(),
     ])?;
     let tables = pdf.with_extension("data").join("report");
     // the review's verdict table against the library's review of condition 7, done here
@@ -469,6 +552,33 @@ pub fn check() -> R<()> {
     eprintln!(
         "report-check: the verdict table holds the library's review of condition 7: {want_cell}"
     );
+    // the global table's Σ S1 of φ2 at 300 ms, condition 9, against a separate run here
+    rv.global.set_samples(CHECK_GLOBAL_SAMPLES).map_err(err)?;
+    let options = SensitivityOptions::default();
+    let g9 = hhra::global::global_condition(
+        &hhra::global::Plan {
+            params: &Params::paper(),
+            review: &rv,
+            condition: 9,
+            law,
+            options: &options,
+        },
+        &|| {},
+    )
+    .map_err(err)?;
+    let last = g9.phi2.last().ok_or("no output time")?;
+    let want_sum = format!("{:.3}", last[..g9.inputs].iter().map(|i| i.s1).sum::<f64>());
+    let phi2 = std::fs::read_to_string(tables.join("global_phi2.csv")).map_err(err)?;
+    let row = phi2
+        .lines()
+        .find(|l| l.starts_with("9,300,"))
+        .ok_or("no row of condition 9 at 300 ms in global_phi2.csv")?;
+    if row.split(',').nth(2) != Some(want_sum.as_str()) {
+        return Err(format!(
+            "report-check: Σ S1 of φ2 at 300 ms, condition 9, is {want_sum}, the global table says `{row}`"
+        ));
+    }
+    eprintln!("report-check: the global table holds the library's Σ S1 at condition 9: {want_sum}");
     // the library's own I_E of K_d at condition 9, computed here by a separate solve
     let c = Condition::table2(9).map_err(err)?;
     let m = hhra::model::Model::new(&Params::paper(), &c, hhra::model::OrificeLaw::SignedRoot)
