@@ -85,13 +85,7 @@ fn a_linear_response_has_its_shares_as_indices() {
     let review = example_review();
     let params = Params::paper();
     let options = SensitivityOptions::default();
-    let plan = Plan {
-        params: &params,
-        review: &review,
-        condition: 9,
-        law: OrificeLaw::SignedRoot,
-        options: &options,
-    };
+    let plan = plan(&params, &review, 9, &options);
     let inputs = plan.inputs();
     let sigma = review.sigma_si();
     // y = Σ c_i (α_i − α_i0) / σ_i with c_i = 1..k: share_i = c_i² / Σ c²
@@ -157,6 +151,22 @@ fn a_linear_response_has_its_shares_as_indices() {
     }
 }
 
+/// The plan of condition `n` for the paper's parameters under `review`.
+fn plan<'a>(
+    params: &'a Params,
+    review: &'a Review,
+    n: usize,
+    options: &'a SensitivityOptions,
+) -> Plan<'a> {
+    Plan {
+        params,
+        review,
+        condition: n,
+        law: OrificeLaw::SignedRoot,
+        options,
+    }
+}
+
 fn small_review(samples: usize, dgsm: usize) -> Review {
     let mut review = example_review();
     review.global.set_samples(samples).unwrap();
@@ -171,13 +181,7 @@ fn shards_merge_into_the_single_run_bitwise() {
     let review = small_review(16, 12);
     let params = Params::paper();
     let options = SensitivityOptions::default();
-    let plan = Plan {
-        params: &params,
-        review: &review,
-        condition: 4,
-        law: OrificeLaw::SignedRoot,
-        options: &options,
-    };
+    let plan = plan(&params, &review, 4, &options);
     let whole = plan.compute(Shard::WHOLE, &|| {}).unwrap();
     let shards: Vec<Raw> = (1..=3)
         .map(|k| plan.compute(Shard { index: k, count: 3 }, &|| {}).unwrap())
@@ -247,13 +251,7 @@ fn dgsm_bounds_the_total_index_at_every_time() {
     let review = small_review(256, 64);
     let params = Params::paper();
     let options = SensitivityOptions::default();
-    let plan = Plan {
-        params: &params,
-        review: &review,
-        condition: 9,
-        law: OrificeLaw::SignedRoot,
-        options: &options,
-    };
+    let plan = plan(&params, &review, 9, &options);
     let r = global_condition(&plan, &|| {}).unwrap();
     assert_eq!(r.failed, (0, 0));
     let inputs = plan.inputs();
@@ -353,14 +351,107 @@ fn bad_global_settings_are_refused() {
     let empty =
         Review::from_toml_str("[requirements]\nrise_time_ms = { max = 125 }\n", &params).unwrap();
     let options = SensitivityOptions::default();
-    let plan = Plan {
-        params: &params,
-        review: &empty,
-        condition: 9,
-        law: OrificeLaw::SignedRoot,
-        options: &options,
-    };
+    let plan = plan(&params, &empty, 9, &options);
     let e = plan.compute(Shard::WHOLE, &|| {}).unwrap_err().to_string();
     assert!(e.contains("at least one toleranced parameter"), "{e}");
     let _ = ParamId::ALL;
+}
+
+/// The command line end to end: a run's CSV files and their headers, the same run in two
+/// shards merged by `hhra global merge` into byte-identical files, and refusals before
+/// anything is computed.
+#[test]
+fn the_command_line_runs_shards_and_merges() {
+    let exe = env!("CARGO_BIN_EXE_hhra");
+    let review = concat!(env!("CARGO_MANIFEST_DIR"), "/data/reviews/paper.toml");
+    let dir = std::env::temp_dir().join(format!("hhra-global-cli-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let run = |extra: &[&str], out: &std::path::Path| {
+        std::process::Command::new(exe)
+            .args(["global", "--review", review, "--condition", "9"])
+            .args(["--samples", "8", "--dgsm-samples", "4", "--out"])
+            .arg(out)
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let whole = run(&[], &dir.join("whole"));
+    assert!(
+        whole.status.success(),
+        "{}",
+        String::from_utf8_lossy(&whole.stderr)
+    );
+    for k in ["1/2", "2/2"] {
+        let o = run(&["--shard", k], &dir.join("shards"));
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    let merged = std::process::Command::new(exe)
+        .args(["global", "merge"])
+        .arg(dir.join("shards"))
+        .arg("--out")
+        .arg(dir.join("merged"))
+        .output()
+        .unwrap();
+    assert!(
+        merged.status.success(),
+        "{}",
+        String::from_utf8_lossy(&merged.stderr)
+    );
+    for (file, header) in [
+        ("sobol_9.csv", "t_s,param,s1,s1_lo,s1_hi,st,st_lo,st_hi"),
+        (
+            "sobol_metrics.csv",
+            "condition,metric,param,s1,s1_lo,s1_hi,st,st_lo,st_hi",
+        ),
+        ("dgsm_9.csv", "t_s,param,nu,bound"),
+    ] {
+        let a = std::fs::read(dir.join("whole").join(file)).unwrap();
+        let b = std::fs::read(dir.join("merged").join(file)).unwrap();
+        assert!(
+            a == b,
+            "{file}: the merged shards differ from the single run"
+        );
+        assert!(
+            String::from_utf8_lossy(&a).starts_with(header),
+            "{file}'s header"
+        );
+    }
+    let text = std::fs::read_to_string(dir.join("whole/sobol_9.csv")).unwrap();
+    assert!(text.contains(",K_d+K_axv+K_p,"), "a group's row");
+    let refused = |extra: &[&str]| {
+        let o = run(extra, &dir.join("refused"));
+        assert!(!o.status.success());
+        String::from_utf8_lossy(&o.stderr).to_string()
+    };
+    let e = refused(&["--shard", "3/2"]);
+    assert!(e.contains("`--shard` = 3/2"), "{e}");
+    let e = std::process::Command::new(exe)
+        .args([
+            "global",
+            "--review",
+            review,
+            "--condition",
+            "9",
+            "--samples",
+            "1000",
+            "--out",
+        ])
+        .arg(dir.join("refused"))
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&e.stderr).to_string();
+    assert!(e.contains("--samples") && e.contains("power of two"), "{e}");
+    assert!(
+        !dir.join("refused").exists(),
+        "nothing is written for a refused run"
+    );
+    let e = std::process::Command::new(exe)
+        .args(["global", "merge"])
+        .arg(dir.join("whole"))
+        .args(["--out", "x"])
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&e.stderr).to_string();
+    assert!(e.contains("no global_raw_*.bin files"), "{e}");
+    std::fs::remove_dir_all(&dir).ok();
 }

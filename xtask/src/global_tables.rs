@@ -28,6 +28,18 @@ const TIMES_MS: [i64; 5] = [10, 50, 100, 200, 300];
 /// local picture holds for that factor.
 const INTERACTION: f64 = 0.05;
 
+/// The row with the largest `by` of each (condition, time).
+fn largest(rows: LazyFrame, by: &str) -> LazyFrame {
+    rows.sort_by_exprs(
+        [col("condition"), col("t_ms"), col(by)],
+        SortMultipleOptions::default()
+            .with_order_descending_multi([false, false, true])
+            .with_maintain_order(true),
+    )
+    .group_by_stable([col("condition"), col("t_ms")])
+    .head(Some(1))
+}
+
 /// The global analysis's long table.
 pub struct GlobalFrames {
     /// One row per (condition, output, factor).
@@ -241,39 +253,20 @@ impl GlobalFrames {
             .clone()
             .group_by_stable(by.clone())
             .agg([col("s1").sum().alias("s1_sum")]);
-        let lead = at_times
-            .clone()
-            .sort_by_exprs(
-                [col("condition"), col("t_ms"), col("st")],
-                SortMultipleOptions::default()
-                    .with_order_descending_multi([false, false, true])
-                    .with_maintain_order(true),
-            )
-            .group_by_stable(by.clone())
-            .head(Some(1))
-            .select([
-                col("condition"),
-                col("t_ms"),
-                col("param"),
-                col("s1"),
-                col("st"),
-                col("share"),
-            ]);
-        let inter = at_times
-            .sort_by_exprs(
-                [col("condition"), col("t_ms"), col("interaction")],
-                SortMultipleOptions::default()
-                    .with_order_descending_multi([false, false, true])
-                    .with_maintain_order(true),
-            )
-            .group_by_stable(by.clone())
-            .head(Some(1))
-            .select([
-                col("condition"),
-                col("t_ms"),
-                col("param").alias("interacting"),
-                col("interaction"),
-            ]);
+        let lead = largest(at_times.clone(), "st").select([
+            col("condition"),
+            col("t_ms"),
+            col("param"),
+            col("s1"),
+            col("st"),
+            col("share"),
+        ]);
+        let inter = largest(at_times, "interaction").select([
+            col("condition"),
+            col("t_ms"),
+            col("param").alias("interacting"),
+            col("interaction"),
+        ]);
         let data = sum
             .join(lead, by.clone(), by.clone(), ordered_inner_join())
             .join(inter, by.clone(), by, ordered_inner_join())
