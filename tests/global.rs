@@ -85,7 +85,7 @@ fn a_linear_response_has_its_shares_as_indices() {
     let review = example_review();
     let params = Params::paper();
     let options = SensitivityOptions::default();
-    let plan = plan(&params, &review, 9, &options);
+    let plan = plan_of(&params, &review, 9, &options);
     let inputs = plan.inputs();
     let sigma = review.sigma_si();
     // y = Σ c_i (α_i − α_i0) / σ_i with c_i = 1..k: share_i = c_i² / Σ c²
@@ -152,7 +152,7 @@ fn a_linear_response_has_its_shares_as_indices() {
 }
 
 /// The plan of condition `n` for the paper's parameters under `review`.
-fn plan<'a>(
+fn plan_of<'a>(
     params: &'a Params,
     review: &'a Review,
     n: usize,
@@ -181,7 +181,7 @@ fn shards_merge_into_the_single_run_bitwise() {
     let review = small_review(16, 12);
     let params = Params::paper();
     let options = SensitivityOptions::default();
-    let plan = plan(&params, &review, 4, &options);
+    let plan = plan_of(&params, &review, 4, &options);
     let whole = plan.compute(Shard::WHOLE, &|| {}).unwrap();
     let shards: Vec<Raw> = (1..=3)
         .map(|k| plan.compute(Shard { index: k, count: 3 }, &|| {}).unwrap())
@@ -251,7 +251,7 @@ fn dgsm_bounds_the_total_index_at_every_time() {
     let review = small_review(256, 64);
     let params = Params::paper();
     let options = SensitivityOptions::default();
-    let plan = plan(&params, &review, 9, &options);
+    let plan = plan_of(&params, &review, 9, &options);
     let r = global_condition(&plan, &|| {}).unwrap();
     assert_eq!(r.failed, (0, 0));
     let inputs = plan.inputs();
@@ -351,10 +351,20 @@ fn bad_global_settings_are_refused() {
     let empty =
         Review::from_toml_str("[requirements]\nrise_time_ms = { max = 125 }\n", &params).unwrap();
     let options = SensitivityOptions::default();
-    let plan = plan(&params, &empty, 9, &options);
+    let plan = plan_of(&params, &empty, 9, &options);
     let e = plan.compute(Shard::WHOLE, &|| {}).unwrap_err().to_string();
     assert!(e.contains("at least one toleranced parameter"), "{e}");
-    let _ = ParamId::ALL;
+    // a group set in code with a parameter the review holds nominal is refused, not a panic
+    let mut odd = example_review();
+    odd.global.groups = vec![vec![ParamId::Kd, ParamId::Phi20]];
+    let e = plan_of(&params, &odd, 9, &options)
+        .compute(Shard::WHOLE, &|| {})
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("global.groups") && e.contains("\"phi20\""),
+        "{e}"
+    );
 }
 
 /// The command line end to end: a run's CSV files and their headers, the same run in two

@@ -242,6 +242,24 @@ impl Plan<'_> {
                 },
             });
         }
+        if let Some(p) = self
+            .review
+            .global
+            .groups
+            .iter()
+            .flatten()
+            .find(|p| !inputs.contains(p))
+        {
+            return Err(Error::ReviewFile {
+                path: "the review".into(),
+                source: ReviewError::OutOfRange {
+                    key: "global.groups".into(),
+                    value: format!("\"{}\"", p.info().key),
+                    allowed: "parameters with a tolerance in [tolerances] only".into(),
+                    line: None,
+                },
+            });
+        }
         let design = self.design();
         let t = condition.output_times();
         let columns = t.len() + Metric::COUNT;

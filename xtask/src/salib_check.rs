@@ -25,8 +25,14 @@ use hhra::sensitivity::SensitivityOptions;
 
 use crate::{project_root, python_env, run};
 
-/// SALib's version the check is pinned to (and what it installs).
-pub const SALIB: &str = "SALib==1.6.0";
+/// SALib's version the check is pinned to, and the numerical packages under it (what it
+/// installs; matplotlib and multiprocess, SALib's other requirements, follow from these).
+pub const SALIB: [&str; 4] = [
+    "SALib==1.6.0",
+    "numpy==2.4.6",
+    "scipy==1.17.1",
+    "pandas==3.1.2",
+];
 const CONDITION: usize = 9;
 const BASE: usize = 1024;
 /// Agreement with SALib (absolute, on indices of order 1).
@@ -129,7 +135,7 @@ pub fn check() -> Result<(), String> {
         design.slots()
     );
     std::fs::write(dir.join("meta.json"), meta).map_err(|e| e.to_string())?;
-    let python = python_env("SALib", &[SALIB])?;
+    let python = python_env("SALib", &SALIB)?;
     let mut c = Command::new(python);
     c.arg(root.join("xtask/salib_check.py")).arg(&dir);
     run("SALib sobol.analyze on hhra's outputs", c)?;
