@@ -60,7 +60,8 @@ pub fn sobol_over_time<DB: DrawingBackend>(
     let Some((first, _)) = cols.first() else {
         return Err(PlotError::Empty("no global result to draw"));
     };
-    let (title_area, body) = area.split_vertically(40);
+    let (head, body) = area.split_vertically(68);
+    let (title_area, legend_area) = head.split_vertically(40);
     title_area.titled(
         &format!(
             "Sobol indices of φ2 over the tolerance box (N = {} base samples, {} factors)",
@@ -81,6 +82,21 @@ pub fn sobol_over_time<DB: DrawingBackend>(
         }
     }
     let colour_of = |name: &str| colour(named.iter().position(|n| n == name).unwrap_or(0));
+    // one legend for the figure, above the panels, where it covers no data
+    let mut x = 80;
+    for (name, col) in named
+        .iter()
+        .map(|n| (n.as_str(), colour_of(n)))
+        .chain(std::iter::once(("others", GREY)))
+    {
+        legend_area.draw(&Rectangle::new([(x, 6), (x + 16, 20)], col.filled()))?;
+        legend_area.draw(&Text::new(
+            name.to_string(),
+            (x + 22, 5),
+            (FONT, TICK + 1).into_font(),
+        ))?;
+        x += 40 + 9 * name.chars().count() as i32;
+    }
     for (c, (r, cond)) in cols.iter().enumerate() {
         let lead = leading_inputs(r);
         let ks: Vec<usize> = (0..r.t.len())
@@ -150,10 +166,7 @@ pub fn sobol_over_time<DB: DrawingBackend>(
                 .map(|(&t, &v)| (t, v))
                 .chain(t_ms.iter().zip(lo).rev().map(|(&t, &v)| (t, v)))
                 .collect();
-            chart
-                .draw_series(std::iter::once(Polygon::new(poly, col.mix(0.75).filled())))?
-                .label(name.as_str())
-                .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 14, y + 5)], col.filled()));
+            chart.draw_series(std::iter::once(Polygon::new(poly, col.mix(0.75).filled())))?;
             let pts: Vec<(f64, f64)> = t_ms.iter().zip(hi).map(|(&t, &v)| (t, v)).collect();
             series.push(record(name, &pts)?);
         }
@@ -161,7 +174,6 @@ pub fn sobol_over_time<DB: DrawingBackend>(
             vec![(x_range.0, 1.0), (x_range.1, 1.0)],
             BLACK.stroke_width(1),
         )))?;
-        super::draw_legend(&mut chart, SeriesLabelPosition::LowerRight, TICK - 2)?;
         fig.panels.push(Panel {
             title,
             x_range,
