@@ -10,6 +10,7 @@ use super::sobol::Index;
 use crate::error::Error;
 use crate::io::with_file;
 use crate::review::Metric;
+use crate::review::csv::num;
 
 /// Header of `sobol_<N>.csv`: `share` is the nominal first-order variance share.
 pub const SOBOL_HEADER: &str = "t_s,param,s1,s1_lo,s1_hi,st,st_lo,st_hi,share,variance";
@@ -19,14 +20,6 @@ pub const SOBOL_METRICS_HEADER: &str =
 /// Header of `dgsm_<N>.csv`: ν in (rad per SI unit of the parameter)², radians for
 /// angles; `bound` is C ν / V, the bound on `st`.
 pub const DGSM_HEADER: &str = "t_s,param,nu,bound,nu_lo,nu_hi,bound_hi,st";
-
-fn num(v: f64) -> String {
-    if v.is_nan() {
-        String::new()
-    } else {
-        format!("{v:e}")
-    }
-}
 
 fn index_fields(i: &Index) -> String {
     [i.s1, i.s1_lo, i.s1_hi, i.st, i.st_lo, i.st_hi]

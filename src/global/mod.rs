@@ -98,11 +98,6 @@ impl Factor {
             .collect::<Vec<_>>()
             .join("+")
     }
-
-    /// Whether this is a group.
-    pub fn is_group(&self) -> bool {
-        self.members.len() > 1
-    }
 }
 
 /// What a global analysis of one condition is run on.

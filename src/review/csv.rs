@@ -23,8 +23,8 @@ pub const COMPARISON_HEADER: &str = "condition,metric,nominal,baseline_nominal,d
 /// Header of `contributions.csv`.
 pub const CONTRIBUTIONS_HEADER: &str = "condition,metric,param,share_pct";
 
-/// A number, or an empty field for NaN.
-fn num(v: f64) -> String {
+/// A number, or an empty field for NaN (every review and global CSV file).
+pub(crate) fn num(v: f64) -> String {
     if v.is_nan() {
         String::new()
     } else {

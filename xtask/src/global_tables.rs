@@ -178,15 +178,15 @@ impl GlobalFrames {
             .agg([col("s1").sum().alias("s1_sum")])
             .collect()
             .map_err(err)?;
-        let sum_of = |c: i64, o: &str| -> R<f64> {
-            let (cs, os, ss) = (
-                i64s(&sums, "condition")?,
-                strs(&sums, "output")?,
-                f64s(&sums, "s1_sum")?,
-            );
-            Ok((0..cs.len())
+        let (cs, os, ss) = (
+            i64s(&sums, "condition")?,
+            strs(&sums, "output")?,
+            f64s(&sums, "s1_sum")?,
+        );
+        let sum_of = |c: i64, o: &str| {
+            (0..cs.len())
                 .find(|&k| cs[k] == c && os[k] == o)
-                .map_or(f64::NAN, |k| ss[k]))
+                .map_or(f64::NAN, |k| ss[k])
         };
         let (cond, output, param) = (
             i64s(&data, "condition")?,
@@ -214,7 +214,7 @@ impl GlobalFrames {
             |key: &str| Metric::from_key(key).map_or(key.to_string(), |m| m.name().to_string());
         let mut sum_col = Vec::new();
         for k in 0..data.height() {
-            sum_col.push(format!("{:.3}", sum_of(cond[k], &output[k])?));
+            sum_col.push(format!("{:.3}", sum_of(cond[k], &output[k])));
         }
         let display = df!(
             "condition" => cond.iter().map(i64::to_string).collect::<Vec<_>>(),

@@ -50,15 +50,7 @@ fn write_f64(path: &Path, values: impl IntoIterator<Item = f64>) -> Result<(), S
     w.flush().map_err(|e| format!("{}: {e}", path.display()))
 }
 
-fn run_global(review: &Review, params: &Params) -> Result<(Raw, GlobalResult), String> {
-    let options = SensitivityOptions::default();
-    let plan = Plan {
-        params,
-        review,
-        condition: CONDITION,
-        law: OrificeLaw::SignedRoot,
-        options: &options,
-    };
+fn run_global(plan: &Plan) -> Result<(Raw, GlobalResult), String> {
     let raw = plan
         .compute(Shard::WHOLE, &|| {})
         .map_err(|e| e.to_string())?;
@@ -72,8 +64,16 @@ pub fn check() -> Result<(), String> {
     let mut review =
         Review::load(root.join("data/reviews/paper.toml"), &params).map_err(|e| e.to_string())?;
     review.global.set_samples(BASE).map_err(|e| e.to_string())?;
+    let options = SensitivityOptions::default();
+    let plan = Plan {
+        params: &params,
+        review: &review,
+        condition: CONDITION,
+        law: OrificeLaw::SignedRoot,
+        options: &options,
+    };
     let started = std::time::Instant::now();
-    let (raw, first) = run_global(&review, &params)?;
+    let (raw, first) = run_global(&plan)?;
     eprintln!(
         "salib-check: condition {CONDITION}, N = {BASE}, {} rows in {:.1} s",
         raw.design.rows(),
@@ -86,19 +86,11 @@ pub fn check() -> Result<(), String> {
     std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     // the design's parameter values (file units), the outputs, hhra's indices
     let inputs = review.toleranced();
-    let plan_options = SensitivityOptions::default();
-    let plan = Plan {
-        params: &params,
-        review: &review,
-        condition: CONDITION,
-        law: OrificeLaw::SignedRoot,
-        options: &plan_options,
-    };
-    let design = plan.design();
+    let design = &raw.design;
     write_f64(
         &dir.join("x.bin"),
         (0..design.rows()).flat_map(|r| {
-            let p = plan.row_params(&design, r);
+            let p = plan.row_params(design, r);
             inputs.iter().map(move |id| p.get(*id)).collect::<Vec<_>>()
         }),
     )?;
@@ -143,7 +135,10 @@ pub fn check() -> Result<(), String> {
     // an independent scramble against the first run's intervals
     let mut other = review.clone();
     other.global.seed = review.global.seed.wrapping_add(1_000_003);
-    let (_, second) = run_global(&other, &params)?;
+    let (_, second) = run_global(&Plan {
+        review: &other,
+        ..plan
+    })?;
     let (mut pairs, mut s1_in, mut st_in, mut both_in) = (0usize, 0usize, 0usize, 0usize);
     let mut ratios = Vec::new();
     for (k, row) in first.phi2.iter().enumerate() {
