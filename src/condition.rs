@@ -1,15 +1,21 @@
-//! Operating conditions: Table 2's nine step-and-load cases, and users' own.
+//! Operating conditions: Table 2's nine step-and-load cases, and users' own, with the
+//! paper's step or another [`Command`].
 
+pub use crate::command::Command;
 use crate::error::ConditionError;
 use crate::params::{ParamId, Params};
 
-/// A step response to simulate: step command u, constant load T_l, horizon and output grid.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// A response to simulate: the command u(t) (the paper's step unless set), constant load
+/// T_l, horizon and output grid.
+#[derive(Debug, Clone, PartialEq)]
 pub struct Condition {
     /// Table 2's number (1..=9), or `None` for a user condition.
     pub number: Option<usize>,
-    /// Step amplitude u in degrees (the model uses radians).
+    /// Step amplitude u in degrees (the model uses radians); for a sine, chirp or profile
+    /// command the angle it settles about ([`Command::reference_deg`]).
     pub amplitude_deg: f64,
+    /// The command u(t): [`Command::Step`] (to `amplitude_deg`) by default.
+    pub command: Command,
     /// External load torque T_l in N·m.
     pub load_nm: f64,
     /// Horizon T in s (default 0.3, the paper's).
@@ -73,6 +79,7 @@ impl Condition {
             number: Some(n),
             amplitude_deg,
             load_nm,
+            command: Command::Step,
             horizon_s: Self::HORIZON,
             output_dt_s: Self::OUTPUT_DT,
         })
@@ -91,6 +98,7 @@ impl Condition {
             number: None,
             amplitude_deg,
             load_nm,
+            command: Command::Step,
             horizon_s: Self::HORIZON,
             output_dt_s: Self::OUTPUT_DT,
         };
@@ -106,9 +114,26 @@ impl Condition {
         Ok(self)
     }
 
-    /// The step command u in radians.
+    /// Same condition under another command. A sine, chirp or profile sets
+    /// `amplitude_deg` to the angle it settles about; step and ramp keep it as their
+    /// target.
+    pub fn with_command(mut self, command: Command) -> Result<Self, ConditionError> {
+        command.validate()?;
+        self.amplitude_deg = command.reference_deg(self.amplitude_deg);
+        self.command = command;
+        self.validate()?;
+        Ok(self)
+    }
+
+    /// The step command u in radians (for another command, the angle it settles about).
     pub fn amplitude_rad(&self) -> f64 {
         self.amplitude_deg.to_radians()
+    }
+
+    /// The command u(t) in radians.
+    #[inline]
+    pub fn command_rad(&self, t: f64) -> f64 {
+        self.command.at(t, self.amplitude_rad())
     }
 
     /// The name of the condition in file names and CSV columns: Table 2's number, or
@@ -117,8 +142,16 @@ impl Condition {
         self.number.map_or("user".to_string(), |n| n.to_string())
     }
 
-    /// A short label, e.g. `"condition 9 (135°, 200 N·m)"`.
+    /// A short label, e.g. `"condition 9 (135°, 200 N·m)"`, with the command named when
+    /// it is not the step.
     pub fn label(&self) -> String {
+        if !self.command.is_step() {
+            let what = self.command.describe(self.amplitude_deg);
+            return match self.number {
+                Some(n) => format!("condition {n}'s load ({what}, {} N·m)", self.load_nm),
+                None => format!("{what}, {} N·m", self.load_nm),
+            };
+        }
         match self.number {
             Some(n) => format!(
                 "condition {n} ({}°, {} N·m)",
@@ -175,6 +208,19 @@ impl Condition {
                 });
             }
         }
+        self.command.validate()?;
+        // the output grid must resolve the command: at least 2 samples a period (Nyquist)
+        let f = self.command.max_frequency_hz();
+        if f * self.output_dt_s >= 0.5 {
+            return Err(ConditionError::OutOfRange {
+                field: "output_dt_s",
+                value: self.output_dt_s,
+                allowed: format!(
+                    "(0, {:e}) s: the grid cannot resolve the command's {f} Hz (below 2 samples a period)",
+                    0.5 / f
+                ),
+            });
+        }
         if self.horizon_s / self.output_dt_s > Self::MAX_OUTPUT_POINTS {
             return Err(ConditionError::OutOfRange {
                 field: "output_dt_s",
@@ -190,11 +236,27 @@ impl Condition {
     }
 
     /// Checks the condition against an actuator: the commanded angle must lie inside the
-    /// stroke, −φ20 < u < φ2max − φ20.
+    /// stroke, −φ20 < u < φ2max − φ20, at every time.
     pub fn validate_for(&self, params: &Params) -> Result<(), ConditionError> {
         self.validate()?;
         let phi20 = params.get(ParamId::Phi20);
         let max = params.get(ParamId::Phi2Max);
+        if !self.command.is_step() {
+            let (lo, hi) = self.command.range_deg(self.amplitude_deg);
+            let value = if lo <= -phi20 { lo } else { hi };
+            if !(lo > -phi20 && hi < max - phi20) {
+                return Err(ConditionError::OutOfRange {
+                    field: "command",
+                    value,
+                    allowed: format!(
+                        "(-phi20, phi2_max - phi20) = ({}, {}) deg at every time, the actuator's stroke ({})",
+                        -phi20,
+                        max - phi20,
+                        self.command.describe(self.amplitude_deg)
+                    ),
+                });
+            }
+        }
         if !(self.amplitude_deg > -phi20 && self.amplitude_deg < max - phi20) {
             return Err(ConditionError::OutOfRange {
                 field: "amplitude_deg",
@@ -226,7 +288,7 @@ mod tests {
     #[test]
     fn output_grid_is_bounded() {
         let c = Condition::table2(1).unwrap();
-        let e = c.with_grid(0.3, 1e-300).unwrap_err();
+        let e = c.clone().with_grid(0.3, 1e-300).unwrap_err();
         assert!(
             matches!(
                 e,
@@ -241,7 +303,7 @@ mod tests {
         assert!(e.to_string().contains("`output_dt_s` = 1e-300 is"), "{e}");
         // the bound itself is allowed
         assert_eq!(
-            c.with_grid(1.0, 1e-7).unwrap().output_times().len(),
+            c.clone().with_grid(1.0, 1e-7).unwrap().output_times().len(),
             10_000_001
         );
         assert!(c.with_grid(1.0, 0.99e-7).is_err());

@@ -219,6 +219,40 @@ pub enum ConditionError {
         /// The allowed range with its unit.
         allowed: String,
     },
+    /// The condition's command was refused.
+    #[error(transparent)]
+    Command(#[from] CommandError),
+}
+
+/// A command signal or profile that hhra refuses.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum CommandError {
+    /// A spec that cannot be read.
+    #[error("command `{spec}`: {reason}")]
+    Spec {
+        /// The spec as given.
+        spec: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// A number outside its allowed range.
+    #[error("command field `{field}` = {} is out of range: allowed {allowed}", Num(*value))]
+    OutOfRange {
+        /// The field.
+        field: &'static str,
+        /// The value.
+        value: f64,
+        /// The allowed range with its unit.
+        allowed: String,
+    },
+    /// A `t_s,u_rad` profile that cannot be used.
+    #[error("command profile: {}{reason}", At(*line))]
+    Profile {
+        /// Line of the file (the header is line 1).
+        line: Option<usize>,
+        /// What is wrong.
+        reason: String,
+    },
 }
 
 /// Why an integration stopped.
@@ -344,6 +378,9 @@ pub enum Error {
     /// A condition was refused.
     #[error(transparent)]
     Condition(#[from] ConditionError),
+    /// A command was refused.
+    #[error(transparent)]
+    Command(#[from] CommandError),
     /// An integration failed.
     #[error(transparent)]
     Solve(#[from] SolveError),

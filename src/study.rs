@@ -145,7 +145,7 @@ impl Study {
                 None => None,
             };
             runs.push(ConditionRun {
-                condition: *c,
+                condition: c.clone(),
                 solution,
                 metrics,
                 sensitivities,

@@ -158,6 +158,8 @@ proptest! {
                     prop_assert!(e.to_string().contains(&format!("`{field}`")), "{e}");
                 }
                 ConditionError::UnknownCondition(n) => prop_assert!(!(1..=9).contains(n)),
+                // a step condition has no other command to refuse
+                ConditionError::Command(_) => prop_assert!(false, "{e}"),
             }
             Ok(())
         };

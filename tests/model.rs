@@ -56,7 +56,7 @@ fn nothing_moves_at_equilibrium() {
     let m = Model::new(&Params::paper(), &c, OrificeLaw::SignedRoot).unwrap();
     let p_eq = 0.5 * (18e6 + 0.1e6);
     let x0 = [0.0, 0.0, 0.0, 0.0, p_eq, p_eq];
-    assert_eq!(m.rhs(&x0), [0.0; N_STATES]);
+    assert_eq!(m.rhs(0.0, &x0), [0.0; N_STATES]);
     for method in ALL_METHODS {
         let s = solve(&m, &x0, &c.output_times(), method, &SolveOptions::default()).unwrap();
         assert!(
@@ -95,15 +95,9 @@ fn f64_and_dual_evaluations_agree() {
     let m = Model::new(&Params::paper(), &c, OrificeLaw::SignedRoot).unwrap();
     let x = [0.3, 5.0, 1e-4, 1e-3, 8e6, 2e6];
     let alpha: [Dual64; N_PARAMS] = m.alpha().map(Dual64::from_re);
-    let coeffs = Coefficients::new(
-        &alpha,
-        m.aux(),
-        c.amplitude_rad(),
-        c.load_nm,
-        OrificeLaw::SignedRoot,
-    );
-    let fd = coeffs.rhs(&x.map(Dual64::from_re));
-    let f = m.rhs(&x);
+    let coeffs = Coefficients::new(&alpha, m.aux(), c.load_nm, OrificeLaw::SignedRoot);
+    let fd = coeffs.rhs(c.amplitude_rad(), &x.map(Dual64::from_re));
+    let f = m.rhs(0.1, &x);
     for i in 0..N_STATES {
         assert_eq!(fd[i].re, f[i]);
     }
@@ -121,7 +115,7 @@ fn fd_column(
     let (mut xp, mut xm) = (*x, *x);
     xp[j] += h;
     xm[j] -= h;
-    let (fp, fm) = (m.rhs(&xp), m.rhs(&xm));
+    let (fp, fm) = (m.rhs(0.0, &xp), m.rhs(0.0, &xm));
     (
         std::array::from_fn(|i| (fp[i] - fm[i]) / (2.0 * h)),
         std::array::from_fn(|i| 64.0 * f64::EPSILON * (fp[i].abs() + fm[i].abs()) / (2.0 * h)),

@@ -238,6 +238,7 @@ fn hessian_columns_agree_before_symmetrization() {
 /// signed root, steps chosen on the real parts.
 struct Naive {
     coeffs: Coefficients<HyperDual64>,
+    u: f64,
 }
 
 impl OdeSystem<HyperDual64> for Naive {
@@ -249,7 +250,7 @@ impl OdeSystem<HyperDual64> for Naive {
     }
     fn rhs(&self, _t: f64, y: &[HyperDual64], dy: &mut [HyperDual64]) {
         let x: [HyperDual64; N_STATES] = std::array::from_fn(|r| y[r]);
-        dy.copy_from_slice(&self.coeffs.rhs(&x));
+        dy.copy_from_slice(&self.coeffs.rhs(self.u, &x));
     }
 }
 
@@ -266,7 +267,8 @@ fn naive(m: &Model, t: &[f64], i: ParamId, j: ParamId, rtol: f64) -> Vec<f64> {
     });
     let c = m.coefficients();
     let sys = Naive {
-        coeffs: Coefficients::new(&alpha, m.aux(), c.u, m.condition().load_nm, c.law),
+        coeffs: Coefficients::new(&alpha, m.aux(), m.condition().load_nm, c.law),
+        u: m.condition().amplitude_rad(),
     };
     let y0 = vec![HyperDual64::from_re(0.0); N_STATES];
     let s = solve_explicit(&sys, &y0, t, Method::Dopri5, &SolveOptions::with_rtol(rtol)).unwrap();

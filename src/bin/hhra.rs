@@ -176,6 +176,12 @@ struct Common {
     /// Load torque in N·m (a user condition).
     #[arg(long, requires = "amplitude_deg", allow_negative_numbers = true)]
     load_nm: Option<f64>,
+    /// Command u(t) instead of the step: `ramp:rate_deg_s=R` (to the step's amplitude),
+    /// `sine:amp_deg=A,freq_hz=F,offset_deg=O`,
+    /// `chirp:amp_deg=A,f0_hz=F0,f1_hz=F1,offset_deg=O[,duration_s=D]` or a `t_s,u_rad`
+    /// CSV file (interpolated linearly) [default: step].
+    #[arg(long, value_name = "SPEC|FILE")]
+    command: Option<String>,
     /// Integration method [default: dop853 for sensitivity and second-order, dopri5 otherwise].
     #[arg(long, value_enum)]
     method: Option<MethodArg>,
@@ -250,8 +256,14 @@ impl Common {
 
     /// The conditions asked for, and whether they are "all".
     fn conditions(&self) -> Result<(Vec<Condition>, bool), String> {
+        let command = self
+            .command
+            .as_deref()
+            .map(|spec| hhra::command::Command::parse(spec, self.horizon))
+            .transpose()
+            .map_err(|e| format!("--command: {e}"))?;
         let grid = |c: Condition| {
-            c.with_grid(self.horizon, self.dt).map_err(|e| {
+            let c = c.with_grid(self.horizon, self.dt).map_err(|e| {
                 let flag = match &e {
                     ConditionError::OutOfRange {
                         field: "horizon_s", ..
@@ -259,7 +271,13 @@ impl Common {
                     _ => "--dt",
                 };
                 format!("{flag}: {e}")
-            })
+            })?;
+            match &command {
+                Some(command) => c
+                    .with_command(command.clone())
+                    .map_err(|e| format!("--command: {e}")),
+                None => Ok(c),
+            }
         };
         match (&self.condition, self.amplitude_deg, self.load_nm) {
             (Some(s), _, _) if s == "all" => Ok((
@@ -323,18 +341,21 @@ fn simulate(args: &SimulateArgs) -> Result<(), String> {
     let (conditions, all) = common.conditions()?;
     let options = SolveOptions::with_rtol(common.rtol.unwrap_or(1e-8));
     let models = common.models(&params, &conditions)?;
-    println!(
-        "{:>9} {:>9} {:>9} {:>11} {:>10} {:>11} {:>12} {:>8} {:>9}",
-        "condition",
-        "u [deg]",
-        "T_l [N·m]",
-        "rise [ms]",
-        "overshoot",
-        "settle [ms]",
-        "final err",
-        "steps",
-        "RHS evals"
-    );
+    let steps = conditions.iter().all(|c| c.command.is_step());
+    if steps {
+        println!(
+            "{:>9} {:>9} {:>9} {:>11} {:>10} {:>11} {:>12} {:>8} {:>9}",
+            "condition",
+            "u [deg]",
+            "T_l [N·m]",
+            "rise [ms]",
+            "overshoot",
+            "settle [ms]",
+            "final err",
+            "steps",
+            "RHS evals"
+        );
+    }
     let mut metrics_csv = vec![METRICS_HEADER.to_string()];
     for (c, model) in conditions.iter().zip(&models) {
         let sol = solve(
@@ -345,6 +366,34 @@ fn simulate(args: &SimulateArgs) -> Result<(), String> {
             &options,
         )
         .map_err(|e| format!("{}: {e}", c.label()))?;
+        if !c.command.is_step() {
+            // step metrics would be read against a step that is not there: the tracking
+            // error instead
+            let error: Vec<f64> = sol
+                .t
+                .iter()
+                .zip(sol.component(0))
+                .map(|(&t, phi)| model.input(t) - phi)
+                .collect();
+            let worst = error.iter().fold(0.0_f64, |m, e| m.max(e.abs()));
+            println!(
+                "{}: max |u − φ2| = {:.4}° , u − φ2 at the horizon = {:.4}° ({} steps, {} RHS evaluations)",
+                c.label(),
+                worst.to_degrees(),
+                error.last().copied().unwrap_or(f64::NAN).to_degrees(),
+                sol.stats.steps,
+                sol.stats.rhs_evals
+            );
+            if let Some(out) = &args.out {
+                let path = if all {
+                    out.join(format!("sim_{}.csv", c.id()))
+                } else {
+                    out.clone()
+                };
+                with_file(&path, |w| write_simulation_csv(w, &sol)).map_err(|e| e.to_string())?;
+            }
+            continue;
+        }
         let m = StepMetrics::new(&sol, c);
         println!(
             "{:>9} {:>9} {:>9} {:>11.2} {:>9.3}% {:>11.2} {:>8.2e} rad {:>8} {:>9}",
@@ -368,7 +417,7 @@ fn simulate(args: &SimulateArgs) -> Result<(), String> {
             with_file(&path, |w| write_simulation_csv(w, &sol)).map_err(|e| e.to_string())?;
         }
     }
-    if let (Some(out), true) = (&args.out, all) {
+    if let (Some(out), true, true) = (&args.out, all, steps) {
         let path: &Path = out;
         with_file(&path.join("metrics.csv"), |w| {
             use std::io::Write;
@@ -480,9 +529,14 @@ fn second_order(args: &SensitivityArgs) -> Result<(), String> {
     let params = common.params().map_err(|e| e.to_string())?;
     let (conditions, _) = common.conditions()?;
     let first = args.options(3e-9, Method::Dop853);
+    let reversing = conditions.iter().any(|c| c.command.may_reverse());
     let options = SecondOrderOptions {
         first: first.clone(),
-        ..SecondOrderOptions::default()
+        step: if reversing {
+            SecondOrderOptions::REVERSING_STEP
+        } else {
+            SecondOrderOptions::default().step
+        },
     };
     let models = common.models(&params, &conditions)?;
     let verified = hhra::study::VERIFIED_SECOND_ORDER;

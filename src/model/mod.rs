@@ -1,8 +1,9 @@
 //! The sixth-order state model of the valve-controlled HHRA, eq. (19), as fixed by
 //! MODEL.md.
 //!
-//! State $x = [φ_2, \dot φ_2, x_v, \dot x_v, p_1, p_2]$; inputs the step command u (rad) and
-//! the load torque T_l (N·m). The right-hand side is
+//! State $x = [φ_2, \dot φ_2, x_v, \dot x_v, p_1, p_2]$; inputs the command u(t) (rad; the
+//! paper's step, or any [`crate::command::Command`]) and the load torque T_l (N·m). The
+//! right-hand side is
 //! $$\begin{aligned}
 //! \dot x_1 &= x_2, \\\\
 //! \dot x_2 &= (−B x_2 − C x_1 + A_p x_5 − A_p x_6 − D)/A, \\\\
@@ -227,8 +228,6 @@ pub struct Coefficients<D> {
     pub v_g1: f64,
     /// V_g2 (m³).
     pub v_g2: f64,
-    /// Step command u (rad).
-    pub u: f64,
     /// Δ_tr (Pa), used by the regularized law.
     pub delta_tr: f64,
     /// The orifice law.
@@ -236,16 +235,11 @@ pub struct Coefficients<D> {
 }
 
 impl<D: Scalar> Coefficients<D> {
-    /// Coefficients from α (SI units, any number type), the auxiliary values, the step
-    /// command u (rad) and the load torque T_l (N·m).
+    /// Coefficients from α (SI units, any number type), the auxiliary values and the load
+    /// torque T_l (N·m). The command u(t) is not among them: it is an argument of
+    /// [`Coefficients::rhs`].
     #[allow(non_snake_case)]
-    pub fn new(
-        alpha: &[D; N_PARAMS],
-        aux: &[f64; N_AUX],
-        u: f64,
-        t_l: f64,
-        law: OrificeLaw,
-    ) -> Self {
+    pub fn new(alpha: &[D; N_PARAMS], aux: &[f64; N_AUX], t_l: f64, law: OrificeLaw) -> Self {
         let p = |id: ParamId| alpha[id.index()];
         let x = |id: AuxId| aux[id as usize];
         let (s1, s2, a_p) = (p(ParamId::S1), p(ParamId::S2), p(ParamId::Ap));
@@ -292,7 +286,6 @@ impl<D: Scalar> Coefficients<D> {
             c_ep: x(AuxId::Cep),
             v_g1: x(AuxId::Vg1),
             v_g2: x(AuxId::Vg2),
-            u,
             delta_tr: x(AuxId::DeltaTr),
             law,
         }
@@ -340,21 +333,21 @@ impl<D: Scalar> Coefficients<D> {
             c_ep: self.c_ep,
             v_g1: self.v_g1,
             v_g2: self.v_g2,
-            u: self.u,
             delta_tr: self.delta_tr,
             law: self.law,
         }
     }
 
-    /// The right-hand side f(x) of eq. (19). Coefficients and state share the number
-    /// type; [`Coefficients::lift`] turns `f64` coefficients into constants of a dual type.
+    /// The right-hand side f(x) of eq. (19) under the command value u (rad). Coefficients
+    /// and state share the number type; [`Coefficients::lift`] turns `f64` coefficients
+    /// into constants of a dual type.
     #[inline]
-    pub fn rhs(&self, x: &[D; N_STATES]) -> [D; N_STATES] {
+    pub fn rhs(&self, u: f64, x: &[D; N_STATES]) -> [D; N_STATES] {
         let [x1, x2, x3, x4, x5, x6] = *x;
         // (A_p(x5 − x6) − B x2 − C x1 − D)/A
         let dx2 =
             self.ap_over_a * (x5 - x6) - self.b_over_a * x2 - self.c_over_a * x1 - self.d_over_a;
-        let dx4 = self.loop_gain * (-x1 + self.u) - self.two_zeta_omega * x4 - self.omega2 * x3;
+        let dx4 = self.loop_gain * (-x1 + u) - self.two_zeta_omega * x4 - self.omega2 * x3;
         let (d1, d2) = pressure_drops(x3, x5, x6, self.p_s, self.p_0);
         let (q1, q2) = valve_flows(self.law, self.delta_tr, self.k_d, x3, d1, d2);
         let (v1, v2) = chamber_volumes(
@@ -413,17 +406,11 @@ impl Model {
         condition: &Condition,
         law: OrificeLaw,
     ) -> Self {
-        let coefficients = Coefficients::new(
-            &alpha,
-            &aux,
-            condition.amplitude_rad(),
-            condition.load_nm,
-            law,
-        );
+        let coefficients = Coefficients::new(&alpha, &aux, condition.load_nm, law);
         Self {
             alpha,
             aux,
-            condition: *condition,
+            condition: condition.clone(),
             jacobian_coefficients: coefficients.lift(),
             coefficients,
         }
@@ -459,16 +446,23 @@ impl Model {
         [0.0; N_STATES]
     }
 
-    /// f(x), eq. (19).
-    pub fn rhs(&self, x: &[f64; N_STATES]) -> [f64; N_STATES] {
-        self.coefficients.rhs(x)
+    /// The command u(t) (rad) of the condition.
+    #[inline]
+    pub fn input(&self, t: f64) -> f64 {
+        self.condition.command_rad(t)
     }
 
-    /// ∂f/∂x by forward-mode dual numbers (one pass with six directions), row-major.
+    /// f(t, x), eq. (19), under the command u(t).
+    pub fn rhs(&self, t: f64, x: &[f64; N_STATES]) -> [f64; N_STATES] {
+        self.coefficients.rhs(self.input(t), x)
+    }
+
+    /// ∂f/∂x by forward-mode dual numbers (one pass with six directions), row-major. It
+    /// does not depend on u (which enters f additively).
     pub fn jacobian_x(&self, x: &[f64; N_STATES]) -> [[f64; N_STATES]; N_STATES] {
         let seeded: [DualSVec64<N_STATES>; N_STATES] =
             std::array::from_fn(|j| DualSVec64::from_re(x[j]).derivative(j));
-        let f = self.jacobian_coefficients.rhs(&seeded);
+        let f = self.jacobian_coefficients.rhs(0.0, &seeded);
         std::array::from_fn(|i| match &f[i].eps {
             Derivative(Some(v)) => std::array::from_fn(|j| v[j]),
             Derivative(None) => [0.0; N_STATES],

@@ -276,7 +276,7 @@ impl<'a> Trajectory<'a> {
 
     /// f(x_k) and J(x_k) f(x_k).
     fn derivatives(&self, k: usize) -> ([f64; N_STATES], [f64; N_STATES]) {
-        let f = self.model.rhs(&self.x(k));
+        let f = self.model.rhs(self.t[k], &self.x(k));
         let j = self.model.jacobian_x(&self.x(k));
         let g = std::array::from_fn(|r| (0..N_STATES).map(|c| j[r][c] * f[c]).sum());
         (f, g)

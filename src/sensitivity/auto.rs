@@ -146,11 +146,12 @@ struct Tail<'s, 'a> {
 }
 
 impl<'s, 'a> Tail<'s, 'a> {
-    fn new(system: &'s ForwardSystem<'a>, y: &[f64], tol: Option<Tolerances>) -> Self {
+    /// The tail from the augmented state `y` at time `t`.
+    fn new(system: &'s ForwardSystem<'a>, t: f64, y: &[f64], tol: Option<Tolerances>) -> Self {
         let (k, m) = (system.directions(), system.sensitivity_len() - N_STATES);
         let n = system.dim();
         let mut daug = vec![0.0; n];
-        system.rhs(0.0, y, &mut daug);
+        system.rhs(t, y, &mut daug);
         Self {
             system,
             k,
@@ -184,7 +185,7 @@ impl<'m> StageExtension<StateNewton<'m>> for Tail<'_, '_> {
     fn stage(
         &mut self,
         i: usize,
-        _t_stage: f64,
+        t_stage: f64,
         h: f64,
         y_stage: &[f64],
         _newton: &mut StateNewton<'m>,
@@ -196,7 +197,7 @@ impl<'m> StageExtension<StateNewton<'m>> for Tail<'_, '_> {
         self.aug[..N_STATES].copy_from_slice(y_stage);
         self.aug[N_STATES..N_STATES + m].fill(0.0);
         self.system
-            .state_and_sensitivity_rhs(&self.aug, &mut self.daug);
+            .state_and_sensitivity_rhs(t_stage, &self.aug, &mut self.daug);
         stats.rhs_evals += 1;
         let j = self
             .system
@@ -292,7 +293,7 @@ impl ImplicitPhase for StaggeredPhase<'_, '_> {
         };
         let sensitivity_tol = (atol.len() > N_STATES)
             .then(|| Tolerances::with_atol(options.rtol, atol[N_STATES..N_STATES + m].to_vec()));
-        let mut tail = Tail::new(system, y, sensitivity_tol);
+        let mut tail = Tail::new(system, t_out[0], y, sensitivity_tol);
         let model = system.model();
         let mut states = Output::new(N_STATES, t_out.len());
         let (stats, back) = integrate_with(

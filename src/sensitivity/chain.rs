@@ -66,7 +66,7 @@ impl Chain {
                     v
                 });
                 let active =
-                    Coefficients::new(&alpha, model.aux(), c.u, model.condition().load_nm, c.law)
+                    Coefficients::new(&alpha, model.aux(), model.condition().load_nm, c.law)
                         .active();
                 for d in 0..N_ACTIVE {
                     dense_hess[i * p + j][d] = active[d].eps1eps2;

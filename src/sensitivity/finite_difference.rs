@@ -39,10 +39,10 @@ impl OdeSystem for Pair {
         let d: Vec<f64> = s.iter().map(|v| v * self.rel).collect();
         [&s[..], &d[..], &[1.0]].concat()
     }
-    fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) {
+    fn rhs(&self, t: f64, y: &[f64], dy: &mut [f64]) {
         let xp: [f64; N_STATES] = std::array::from_fn(|i| y[i]);
         let xm: [f64; N_STATES] = std::array::from_fn(|i| y[i] - y[N_STATES + i]);
-        let (fp, fm) = (self.plus.rhs(&xp), self.minus.rhs(&xm));
+        let (fp, fm) = (self.plus.rhs(t, &xp), self.minus.rhs(t, &xm));
         dy[..N_STATES].copy_from_slice(&fp);
         for i in 0..N_STATES {
             dy[N_STATES + i] = fp[i] - fm[i];

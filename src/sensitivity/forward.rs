@@ -46,7 +46,7 @@ pub(crate) fn seed_alpha(model: &Model, params: &[ParamId]) -> Coefficients<Dual
         }
     });
     let c = model.coefficients();
-    Coefficients::new(&alpha, model.aux(), c.u, model.condition().load_nm, c.law)
+    Coefficients::new(&alpha, model.aux(), model.condition().load_nm, c.law)
 }
 
 /// ∂c/∂α for the chosen parameters: `dc[d][j]` = ∂c_d/∂α_j (one dual evaluation).
@@ -92,12 +92,12 @@ enum Evaluator {
 
 /// The directional evaluation of eq. (20b) for coefficients seeded in K directions.
 trait DirectionalRhs {
-    fn eval(&self, x: &[f64], sens: &[f64], dx: &mut [f64], dsens: &mut [f64]);
+    fn eval(&self, u: f64, x: &[f64], sens: &[f64], dx: &mut [f64], dsens: &mut [f64]);
 }
 
 impl<const N: usize> DirectionalRhs for Coefficients<DualSVec64<N>> {
-    fn eval(&self, x: &[f64], sens: &[f64], dx: &mut [f64], dsens: &mut [f64]) {
-        directional(self, x, sens, N, dx, dsens)
+    fn eval(&self, u: f64, x: &[f64], sens: &[f64], dx: &mut [f64], dsens: &mut [f64]) {
+        directional(self, u, x, sens, N, dx, dsens)
     }
 }
 
@@ -299,22 +299,23 @@ impl<'a> ForwardSystem<'a> {
         N_STATES * (1 + self.k)
     }
 
-    /// f and eq. (20b) without the index quadratures: the first 6(1 + K) derivatives, from
-    /// the first 6(1 + K) components of `y`.
-    pub fn state_and_sensitivity_rhs(&self, y: &[f64], dy: &mut [f64]) {
+    /// f and eq. (20b) without the index quadratures at time t: the first 6(1 + K)
+    /// derivatives, from the first 6(1 + K) components of `y`.
+    pub fn state_and_sensitivity_rhs(&self, t: f64, y: &[f64], dy: &mut [f64]) {
         let k = self.k;
+        let u = self.model.input(t);
         let (x, rest) = y.split_at(N_STATES);
         let sens = &rest[..N_STATES * k];
         let (dx, dsens) = dy[..N_STATES * (1 + k)].split_at_mut(N_STATES);
         match &self.evaluator {
             Evaluator::Jacobians(cell) => {
                 let mut jac = cell.borrow_mut();
-                dx.copy_from_slice(&jac.evaluate(x));
+                dx.copy_from_slice(&jac.evaluate(u, x));
                 // λ̇ = (∂f/∂x) λ + ∂f/∂α  (eq. 20b)
                 jac.sensitivity_rhs_state_major(sens, dsens);
             }
-            Evaluator::Alpha(c) => directional(c, x, sens, k, dx, dsens),
-            Evaluator::Active(c) => c.eval(x, sens, dx, dsens),
+            Evaluator::Alpha(c) => directional(c, u, x, sens, k, dx, dsens),
+            Evaluator::Active(c) => c.eval(u, x, sens, dx, dsens),
         }
     }
 
@@ -397,9 +398,9 @@ impl OdeSystem for ForwardSystem<'_> {
         self.scale.clone()
     }
 
-    fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) {
+    fn rhs(&self, t: f64, y: &[f64], dy: &mut [f64]) {
         let (ds, dq) = dy.split_at_mut(self.sensitivity_len());
-        self.state_and_sensitivity_rhs(y, ds);
+        self.state_and_sensitivity_rhs(t, y, ds);
         self.index_rates(y, dq);
     }
 
@@ -407,8 +408,8 @@ impl OdeSystem for ForwardSystem<'_> {
         self.p
     }
 
-    fn rhs_without_quadratures(&self, _t: f64, y: &[f64], dy: &mut [f64]) {
-        self.state_and_sensitivity_rhs(y, dy);
+    fn rhs_without_quadratures(&self, t: f64, y: &[f64], dy: &mut [f64]) {
+        self.state_and_sensitivity_rhs(t, y, dy);
     }
 
     fn abs_integrands(&self, y: &[f64], g: &mut [f64]) -> bool {
@@ -445,6 +446,7 @@ fn lambdas_of_width<const W: usize>(row: &[f64], padded: &[(usize, f64)], out: &
 #[inline]
 fn directional<const N: usize>(
     c: &Coefficients<DualSVec64<N>>,
+    u: f64,
     x: &[f64],
     sens: &[f64],
     k: usize,
@@ -456,7 +458,7 @@ fn directional<const N: usize>(
         eps.as_mut_slice()[..k].copy_from_slice(&sens[r * k..(r + 1) * k]);
         DualSVec64::new(x[r], Derivative::some(eps))
     });
-    let f = c.rhs(&xs);
+    let f = c.rhs(u, &xs);
     for r in 0..N_STATES {
         dx[r] = f[r].re;
         let out = &mut dsens[r * k..(r + 1) * k];
@@ -509,9 +511,9 @@ impl OdeSystem<Dual23> for DualSystem<'_> {
         s
     }
 
-    fn rhs(&self, _t: f64, y: &[Dual23], dy: &mut [Dual23]) {
+    fn rhs(&self, t: f64, y: &[Dual23], dy: &mut [Dual23]) {
         let x: [Dual23; N_STATES] = std::array::from_fn(|r| y[r]);
-        let f = self.seeded.rhs(&x);
+        let f = self.seeded.rhs(self.model.input(t), &x);
         dy[..N_STATES].copy_from_slice(&f);
         let eps = match &y[0].eps {
             Derivative(Some(e)) => *e,

@@ -87,18 +87,19 @@ fn seed<const N: usize>(
         }
     });
     let c = model.coefficients();
-    Coefficients::new(&alpha, model.aux(), c.u, model.condition().load_nm, c.law)
+    Coefficients::new(&alpha, model.aux(), model.condition().load_nm, c.law)
 }
 
 /// One dual pass: f and its derivatives in the first `N` directions, as `eps(row, dir)`.
 fn eval<const N: usize>(
     seeded: &Coefficients<DualSVec64<N>>,
+    u: f64,
     x: &[f64],
     mut sink: impl FnMut(&dyn Fn(usize, usize) -> f64),
 ) -> [f64; N_STATES] {
     let xs: [DualSVec64<N>; N_STATES] =
         std::array::from_fn(|j| DualSVec64::from_re(x[j]).derivative(j));
-    let f = seeded.rhs(&xs);
+    let f = seeded.rhs(u, &xs);
     sink(&|r: usize, d: usize| match &f[r].eps {
         Derivative(Some(v)) => v[d],
         Derivative(None) => 0.0,
@@ -220,8 +221,9 @@ impl ModelJacobians {
         self.sensitivity_rhs_scaled(1.0, lambda, out);
     }
 
-    /// Evaluates f, ∂f/∂x and ∂f/∂α at `x` in one dual pass; returns f.
-    pub fn evaluate(&mut self, x: &[f64]) -> [f64; N_STATES] {
+    /// Evaluates f, ∂f/∂x and ∂f/∂α at `x` under the command value `u` in one dual pass;
+    /// returns f.
+    pub fn evaluate(&mut self, u: f64, x: &[f64]) -> [f64; N_STATES] {
         let (fx, fa) = (&mut self.fx, &mut self.fa);
         let (fx_entries, fa_entries) = (&self.fx_entries, &self.fa_entries);
         let sink = |eps: &dyn Fn(usize, usize) -> f64| {
@@ -233,8 +235,8 @@ impl ModelJacobians {
             }
         };
         match &self.seeded {
-            Seeded::Narrow(c) => eval(c, x, sink),
-            Seeded::Wide(c) => eval(c, x, sink),
+            Seeded::Narrow(c) => eval(c, u, x, sink),
+            Seeded::Wide(c) => eval(c, u, x, sink),
         }
     }
 }

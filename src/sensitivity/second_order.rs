@@ -96,8 +96,18 @@ pub struct SecondOrderOptions {
     /// of copies). SDIRK4 is refused. The columns always evaluate eq. (20b) directionally in
     /// the moved coefficients; `evaluation` applies to the first-order solve only.
     pub first: SensitivityOptions,
-    /// Relative difference step η of the Hessian columns (default 7e-4).
+    /// Relative difference step η of the Hessian columns (default 7e-4;
+    /// [`SecondOrderOptions::REVERSING_STEP`] for commands under which the valve reverses).
     pub step: f64,
+}
+
+impl SecondOrderOptions {
+    /// The step for responses in which x_v changes sign repeatedly (a sine, a chirp): at
+    /// each reversal ∂f/∂x jumps and a difference of λ across it is first-order accurate in
+    /// the step. Under a 2°, 10 Hz sine the default 7e-4 leaves μ(K_d, K_d) 1% off after
+    /// the reversals begin; 1e-4 leaves 4.5e-5, but K_d–β_e still 7.3e-3 of its peak
+    /// (`tests/command.rs`): under a sine μ is a percent-level estimate.
+    pub const REVERSING_STEP: f64 = 1e-4;
 }
 
 impl Default for SecondOrderOptions {
@@ -339,11 +349,12 @@ impl OdeSystem for HessianColumn<'_> {
         self.scale.clone()
     }
 
-    fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) {
+    fn rhs(&self, t: f64, y: &[f64], dy: &mut [f64]) {
         let c = self.c;
-        self.plus.state_and_sensitivity_rhs(&y[..c], &mut dy[..c]);
+        self.plus
+            .state_and_sensitivity_rhs(t, &y[..c], &mut dy[..c]);
         self.minus
-            .state_and_sensitivity_rhs(&y[c..2 * c], &mut dy[c..2 * c]);
+            .state_and_sensitivity_rhs(t, &y[c..2 * c], &mut dy[c..2 * c]);
     }
 
     /// The indices' integrals over an accepted step, by the cubic Hermite rule on the

@@ -12,6 +12,7 @@
 use super::forward::augmented_scale;
 use super::jacobian::{ModelJacobians, Seeding};
 use super::{ErrorControl, SensitivityOptions, Unpacked, unpack};
+use crate::condition::Condition;
 use crate::error::SolveError;
 use crate::model::{Model, N_STATES};
 use crate::params::ParamId;
@@ -25,6 +26,8 @@ const MAX_ITERATIONS: usize = 10;
 
 struct Staggered {
     jac: ModelJacobians,
+    /// The condition, for the command u(t) at the stages.
+    condition: Condition,
     p: usize,
     delta: Vec<f64>,
     rtol: f64,
@@ -69,7 +72,7 @@ impl<'m> StageExtension<SparseNewton<'m, Model>> for Staggered {
     fn stage(
         &mut self,
         i: usize,
-        _t_stage: f64,
+        t_stage: f64,
         h: f64,
         y_stage: &[f64],
         newton: &mut SparseNewton<'m, Model>,
@@ -77,7 +80,8 @@ impl<'m> StageExtension<SparseNewton<'m, Model>> for Staggered {
     ) -> bool {
         let hg = h * GAMMA;
         stage_base(&mut self.s, &self.ends.start, &self.k, i, h);
-        self.jac.evaluate(&y_stage[..N_STATES]);
+        self.jac
+            .evaluate(self.condition.command_rad(t_stage), &y_stage[..N_STATES]);
         stats.jacobian_evals += 1;
         stats.rhs_evals += 1;
         let mut lam = std::mem::take(&mut self.stage[i]);
@@ -171,11 +175,12 @@ pub(super) fn solve(
     let scale = augmented_scale(model, params);
     // t = 0: λ = 0, q = 0, and λ̇(0) = ∂f/∂α at x(0) for the first interpolant
     let mut jac = ModelJacobians::new(model, params, Seeding::Coloured);
-    jac.evaluate(&model.initial_state());
+    jac.evaluate(model.input(t_out[0]), &model.initial_state());
     let mut rate = vec![0.0; m];
     jac.sensitivity_rhs(&vec![0.0; m], &mut rate);
     let mut ext = Staggered {
         jac,
+        condition: model.condition().clone(),
         p,
         delta: delta.to_vec(),
         rtol,

@@ -13,12 +13,12 @@ impl OdeSystem for Model {
 
     /// f(y); a `y` or `dy` not of length 6 (which [`crate::solver::solve`] refuses before
     /// it calls this) gets NaN in `dy`, which every solver rejects as a non-finite state.
-    fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) {
+    fn rhs(&self, t: f64, y: &[f64], dy: &mut [f64]) {
         if let (Ok(x), Ok(out)) = (
             <&[f64; N_STATES]>::try_from(y),
             <&mut [f64; N_STATES]>::try_from(&mut *dy),
         ) {
-            *out = self.coefficients().rhs(x);
+            *out = Model::rhs(self, t, x);
             return;
         }
         dy.fill(f64::NAN);

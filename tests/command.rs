@@ -1,0 +1,220 @@
+//! Commands other than the step: their responses and sensitivities against re-simulation,
+//! a profile against the signal it samples, and the refusals.
+
+use ParamId::*;
+use hhra::command::{Command, Profile};
+use hhra::condition::Condition;
+use hhra::error::ConditionError;
+use hhra::model::{Model, OrificeLaw};
+use hhra::params::{ParamId, Params};
+use hhra::sensitivity::finite_difference::central_difference;
+use hhra::sensitivity::second_order::{SecondOrderOptions, second_order};
+use hhra::sensitivity::{SensitivityOptions, first_order};
+use hhra::solver::{Method, SolveOptions, solve};
+use std::sync::Arc;
+
+fn options(method: Method, rtol: f64) -> SensitivityOptions {
+    SensitivityOptions {
+        method,
+        solve: SolveOptions::with_rtol(rtol),
+        ..SensitivityOptions::default()
+    }
+}
+
+fn condition(command: Command) -> Condition {
+    Condition::table2(9).unwrap().with_command(command).unwrap()
+}
+
+fn model(c: &Condition) -> Model {
+    Model::new(&Params::paper(), c, OrificeLaw::SignedRoot).unwrap()
+}
+
+fn phi2(c: &Condition, rtol: f64) -> Vec<f64> {
+    let m = model(c);
+    solve(
+        &m,
+        &m.initial_state(),
+        &c.output_times(),
+        Method::Dopri5,
+        &SolveOptions::with_rtol(rtol),
+    )
+    .unwrap()
+    .component(0)
+}
+
+#[test]
+fn a_profile_of_a_step_gives_the_step_response() {
+    let step = Condition::table2(9).unwrap();
+    let a = step.amplitude_rad();
+    let profile = Profile::parse(&format!("t_s,u_rad\n0,{a:e}\n0.3,{a:e}\n")).unwrap();
+    let from_csv = step
+        .clone()
+        .with_command(Command::Profile(Arc::new(profile)))
+        .unwrap();
+    assert_eq!(from_csv.amplitude_deg, step.amplitude_deg);
+    let (x, y) = (phi2(&step, 1e-8), phi2(&from_csv, 1e-8));
+    let worst = x
+        .iter()
+        .zip(&y)
+        .fold(0.0_f64, |m, (a, b)| m.max((a - b).abs()));
+    assert!(worst <= 1e-9, "profile vs step: {worst:e} rad");
+}
+
+#[test]
+fn a_profile_interpolates_the_signal_it_samples() {
+    // a ramp at 900°/s to 135°: corners at 0 and 0.15 s, so three rows sample it exactly;
+    // and a sine sampled every 0.1 ms, whose interpolation error (A ω² h²/8 = 1.7e-5 rad
+    // at 20 Hz, 2°) bounds the response's difference
+    let ramp = condition(Command::Ramp { rate_deg_s: 900.0 });
+    let a = ramp.amplitude_rad();
+    let rows = Profile::parse(&format!("t_s,u_rad\n0,0\n0.15,{a:e}\n0.3,{a:e}\n")).unwrap();
+    let sampled = condition(Command::Profile(Arc::new(rows)));
+    let (x, y) = (phi2(&ramp, 1e-9), phi2(&sampled, 1e-9));
+    let worst = x
+        .iter()
+        .zip(&y)
+        .fold(0.0_f64, |m, (a, b)| m.max((a - b).abs()));
+    assert!(worst <= 1e-8, "ramp vs its profile: {worst:e} rad");
+    // the response does follow the ramp: it is not the step's
+    let step = phi2(&Condition::table2(9).unwrap(), 1e-9);
+    assert!((x[50] - step[50]).abs() > 0.1, "{} vs {}", x[50], step[50]);
+
+    let sine = Command::sine(2.0, 20.0, 45.0);
+    let (t, u): (Vec<f64>, Vec<f64>) = (0..=3000)
+        .map(|k| {
+            let t = k as f64 * 1e-4;
+            (t, sine.at(t, 0.0))
+        })
+        .unzip();
+    let sampled = condition(Command::Profile(Arc::new(Profile::new(t, u).unwrap())));
+    let (x, y) = (phi2(&condition(sine), 1e-9), phi2(&sampled, 1e-9));
+    let worst = x
+        .iter()
+        .zip(&y)
+        .fold(0.0_f64, |m, (a, b)| m.max((a - b).abs()));
+    assert!(worst <= 1.7e-5, "sine vs its samples: {worst:e} rad");
+}
+
+#[test]
+fn sensitivities_under_a_sine_and_a_ramp_match_resimulation() {
+    for command in [
+        Command::sine(2.0, 10.0, 45.0),
+        Command::Ramp { rate_deg_s: 900.0 },
+        Command::Chirp {
+            amplitude_deg: 3.0,
+            f0_hz: 2.0,
+            f1_hz: 40.0,
+            offset_deg: 60.0,
+            duration_s: 0.3,
+        },
+    ] {
+        let c = condition(command);
+        let m = model(&c);
+        let t = c.output_times();
+        let reference =
+            central_difference(&m, &ParamId::ALL, 1e-6, &t, &options(Method::Dopri5, 1e-11))
+                .unwrap();
+        for method in [Method::Dop853, Method::Sdirk4, Method::Auto] {
+            let s = first_order(&m, &ParamId::ALL, &t, &options(method, 1e-9)).unwrap();
+            for j in 0..ParamId::ALL.len() {
+                let peak = reference.lambda[j]
+                    .iter()
+                    .fold(0.0_f64, |a, x| a.max(x[0].abs()));
+                let dev = s.lambda[j]
+                    .iter()
+                    .zip(&reference.lambda[j])
+                    .fold(0.0_f64, |a, (x, r)| a.max((x[0] - r[0]).abs()));
+                assert!(
+                    dev <= 1e-4 * peak,
+                    "{}, {method:?}, {:?}: λ off by {:e} of its peak",
+                    c.label(),
+                    ParamId::ALL[j],
+                    dev / peak
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn second_order_under_a_sine_matches_differences_of_the_first() {
+    let c = condition(Command::sine(2.0, 10.0, 45.0));
+    let m = model(&c);
+    let t = c.output_times();
+    let params = [Kd, Ap, BetaE];
+    // the valve reverses 6 times: at each reversal ∂f/∂x jumps, and a difference of λ
+    // across it is first-order accurate in its step. At the default step (7e-4, chosen on
+    // steps, where x_v changes sign at most once) μ(K_d, K_d) is 1.0e-2 of its peak off
+    // after the reversals begin, which fails the bar below; at 1e-4 it is 4.5e-5, and the
+    // worst pair, K_d–β_e, 7.3e-3 (measured; the reference's own step 1e-5 instead of 1e-4
+    // moves that by 1e-3). Under a sine the second order is a percent-level estimate.
+    let o = SecondOrderOptions {
+        step: SecondOrderOptions::REVERSING_STEP,
+        ..SecondOrderOptions::default()
+    };
+    let h2 = second_order(&m, &params, &t, &o).unwrap();
+    // μ_ij = ∂λ_i/∂α_j by central differences of the first-order solver
+    for (j, pj) in params.iter().enumerate() {
+        let h = 1e-4 * m.alpha()[pj.index()];
+        let at = |sign: f64| {
+            let mut a = *m.alpha();
+            a[pj.index()] += sign * h;
+            let mm = Model::from_alpha(a, *m.aux(), m.condition(), m.law());
+            first_order(&mm, &params, &t, &options(Method::Dopri5, 1e-11)).unwrap()
+        };
+        let (plus, minus) = (at(1.0), at(-1.0));
+        for (i, pi) in params.iter().enumerate() {
+            let fd: Vec<f64> = (0..t.len())
+                .map(|k| (plus.lambda[i][k][0] - minus.lambda[i][k][0]) / (2.0 * h))
+                .collect();
+            let peak = fd.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+            let dev = h2
+                .mu(i, j)
+                .iter()
+                .zip(&fd)
+                .fold(0.0_f64, |a, (x, r)| a.max((x[0] - r).abs()));
+            eprintln!("μ({pi:?}, {pj:?}): {:.2e} of its peak", dev / peak);
+            assert!(
+                dev <= 8e-3 * peak,
+                "μ({pi:?}, {pj:?}) off by {:e} of its peak",
+                dev / peak
+            );
+        }
+    }
+}
+
+#[test]
+fn commands_the_grid_or_the_stroke_cannot_hold_are_refused() {
+    // 600 Hz on the 1 ms grid: below two samples a period
+    let e = Condition::table2(1)
+        .unwrap()
+        .with_command(Command::sine(1.0, 600.0, 45.0))
+        .unwrap_err();
+    assert!(
+        matches!(
+            e,
+            ConditionError::OutOfRange {
+                field: "output_dt_s",
+                ..
+            }
+        ),
+        "{e}"
+    );
+    assert!(e.to_string().contains("cannot resolve"), "{e}");
+    // a sine about 160° swinging 10° leaves the 164.5° of stroke above φ20
+    let c = Condition::table2(1)
+        .unwrap()
+        .with_command(Command::sine(10.0, 5.0, 160.0))
+        .unwrap();
+    let e = Model::new(&Params::paper(), &c, OrificeLaw::SignedRoot).unwrap_err();
+    assert!(e.to_string().contains("`command` = 170"), "{e}");
+    assert!(e.to_string().contains("stroke"), "{e}");
+    // a chirp whose end frequency the grid cannot hold
+    let e = Condition::table2(1)
+        .unwrap()
+        .with_command(
+            Command::parse("chirp:amp_deg=1,f0_hz=1,f1_hz=900,offset_deg=45", 0.3).unwrap(),
+        )
+        .unwrap_err();
+    assert!(e.to_string().contains("900 Hz"), "{e}");
+}
