@@ -60,6 +60,7 @@
 pub mod command;
 pub mod condition;
 pub mod error;
+pub mod frequency;
 pub mod global;
 pub mod io;
 pub mod metrics;

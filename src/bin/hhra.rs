@@ -63,6 +63,10 @@ enum Command {
     /// DGSM with its bound: sobol_N.csv, sobol_metrics.csv, dgsm_N.csv. `--shard K/N`
     /// computes one slice into a raw file; `hhra global merge DIR...` joins them.
     Global(GlobalArgs),
+    /// Frequency response of the nonlinear model under sines, with the linearized model
+    /// beside: frequency.csv (gain, phase, distortion) and bandwidth.csv (bandwidth, −3 dB
+    /// and −90° frequencies, peak, and their relative sensitivities to all 23 parameters).
+    Frequency(FrequencyArgs),
     /// Prints the full parameter set (the paper's, or a file's on top of it) as TOML.
     Params {
         /// Parameter file on top of the paper's set.
@@ -130,6 +134,34 @@ struct GlobalArgs {
     /// Output directory; created (with its parents) if missing.
     #[arg(long, required = true)]
     out: Option<PathBuf>,
+}
+
+#[derive(Args)]
+struct FrequencyArgs {
+    /// Parameter file (TOML, Table 1's units) on top of the paper's set.
+    #[arg(long)]
+    params: Option<PathBuf>,
+    /// Sine amplitude in degrees.
+    #[arg(long, default_value_t = 2.0, allow_negative_numbers = true)]
+    amplitude_deg: f64,
+    /// Offset the sine swings about, in degrees.
+    #[arg(long, default_value_t = 45.0, allow_negative_numbers = true)]
+    offset_deg: f64,
+    /// Load torque in N·m.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    load_nm: f64,
+    /// Frequencies: `LO:HI:N` (N log-spaced from LO to HI Hz) or a list `F1,F2,…`.
+    #[arg(long, default_value = "0.5:200:40")]
+    freqs: String,
+    /// Relative tolerance of the solves.
+    #[arg(long, default_value_t = 1e-9)]
+    rtol: f64,
+    /// Orifice law of the valve.
+    #[arg(long, value_enum, default_value = "signed-root")]
+    law: LawArg,
+    /// Output directory; created (with its parents) if missing.
+    #[arg(long)]
+    out: PathBuf,
 }
 
 #[derive(Subcommand)]
@@ -929,6 +961,82 @@ fn condition_numbers(spec: &str) -> Result<Vec<usize>, String> {
 }
 
 /// A progress bar on a terminal; hidden when stderr is not one, or under CI.
+fn frequency(args: &FrequencyArgs) -> Result<(), String> {
+    use hhra::frequency::csv::{write_bandwidth, write_frequency};
+    use hhra::frequency::{Plant, Settings, frequency_response, parse_freqs};
+    let params = match &args.params {
+        Some(path) => Params::load(path),
+        None => Ok(Params::paper()),
+    }
+    .map_err(|e| e.to_string())?;
+    let freqs = parse_freqs(&args.freqs).map_err(|e| format!("--freqs: {e}"))?;
+    let mut settings = Settings {
+        amplitude_deg: args.amplitude_deg,
+        offset_deg: args.offset_deg,
+        load_nm: args.load_nm,
+        law: match args.law {
+            LawArg::SignedRoot => OrificeLaw::SignedRoot,
+            LawArg::Regularized => OrificeLaw::Regularized,
+        },
+        ..Settings::default()
+    };
+    settings.solve.solve = SolveOptions::with_rtol(args.rtol);
+    let plant = Plant::new(&params, settings).map_err(|e| e.to_string())?;
+    let bar = progress_bar(freqs.len() as u64, "frequencies");
+    bar.set_message("sines");
+    let start = std::time::Instant::now();
+    let r = frequency_response(&plant, &freqs, &|| bar.inc(1)).map_err(|e| e.to_string())?;
+    bar.finish_and_clear();
+    println!(
+        "{} frequencies from {} to {} Hz, a {}° sine about {}° at {} N·m, with the sensitivities of all 23 parameters: {:.2} s",
+        freqs.len(),
+        freqs[0],
+        freqs[freqs.len() - 1],
+        args.amplitude_deg,
+        args.offset_deg,
+        args.load_nm,
+        start.elapsed().as_secs_f64()
+    );
+    println!(
+        "{:>10} {:>9} {:>10} {:>12} {:>13} {:>14}",
+        "f [Hz]", "gain [dB]", "phase [°]", "distortion", "linear [dB]", "linear [°]"
+    );
+    for (p, (lg, lp)) in r.points.iter().zip(&r.linear) {
+        println!(
+            "{:>10.3} {:>9.3} {:>10.2} {:>11.3}% {:>13.3} {:>14.2}",
+            p.freq_hz, p.gain_db, p.phase_deg, p.distortion_pct, lg, lp
+        );
+    }
+    for m in &r.metrics {
+        let top = m
+            .relative
+            .iter()
+            .zip(hhra::params::ParamId::ALL)
+            .filter(|(v, _)| v.is_finite())
+            .max_by(|a, b| a.0.abs().total_cmp(&b.0.abs()));
+        match top {
+            Some((v, id)) if m.value.is_finite() => println!(
+                "{:<13} {:>10.4}   largest α∂m/∂α: {} {:+.4}",
+                m.name,
+                m.value,
+                id.label(),
+                v
+            ),
+            _ if m.value.is_finite() => println!("{:<13} {:>10.4}", m.name, m.value),
+            _ => println!("{:<13} beyond the grid", m.name),
+        }
+    }
+    with_file(&args.out.join("frequency.csv"), |w| write_frequency(w, &r))
+        .map_err(|e| e.to_string())?;
+    with_file(&args.out.join("bandwidth.csv"), |w| write_bandwidth(w, &r))
+        .map_err(|e| e.to_string())?;
+    println!(
+        "wrote {} (frequency.csv, bandwidth.csv)",
+        args.out.display()
+    );
+    Ok(())
+}
+
 fn progress_bar(total: u64, unit: &str) -> indicatif::ProgressBar {
     use std::io::IsTerminal;
     if !std::io::stderr().is_terminal() || std::env::var_os("CI").is_some() {
@@ -951,6 +1059,7 @@ fn main() -> ExitCode {
         Command::SecondOrder(args) => second_order(args),
         Command::Review(args) => review(args),
         Command::Global(args) => global(args),
+        Command::Frequency(args) => frequency(args),
         Command::Figures {
             params,
             out,
