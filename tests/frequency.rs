@@ -4,8 +4,8 @@
 
 use hhra::error::Error;
 use hhra::frequency::{
-    Measured, Meter, Plant, Settings, bandwidth, frequency_response, linear_response,
-    measure_samples, parse_freqs, remeasure, response,
+    Measured, Meter, Plant, Settings, bandwidth, bandwidth_values, frequency_response,
+    linear_response, measure_samples, parse_freqs, remeasure, response,
 };
 use hhra::model::{Model, N_STATES};
 use hhra::params::{ParamId, Params};
@@ -231,7 +231,7 @@ fn bandwidth_sensitivities_match_resimulation() {
         a[j] *= 1.0 + sign * h;
         let q = p.with_alpha(a);
         let again = remeasure(&q, &points).unwrap();
-        bandwidth(&q, &again).unwrap()
+        bandwidth_values(&q, &again).unwrap()
     };
     let mut reference = vec![vec![0.0; ParamId::ALL.len()]; metrics.len()];
     for j in 0..ParamId::ALL.len() {
@@ -297,4 +297,75 @@ fn bad_frequency_requests_are_refused() {
     )
     .unwrap_err();
     assert!(err.to_string().contains("samples_per_period"), "{err}");
+}
+
+#[test]
+fn the_frequency_review_matches_an_independent_monte_carlo() {
+    use hhra::frequency::review::{JUDGED, review_frequency, settings_of};
+    use hhra::model::OrificeLaw;
+    use hhra::review::{Review, Verdict, monte_carlo};
+    let params = Params::paper();
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/data/reviews/paper.toml"
+    ))
+    .unwrap()
+    .replace("samples = 256 ", "samples = 64 ")
+    .replace("freqs = \"0.5:200:40\"", "freqs = \"0.5:50:12\"");
+    let review = Review::from_toml_str(&text, &params).unwrap();
+    let f = review.frequency.clone().unwrap();
+    assert_eq!(f.samples, 64);
+    let r = review_frequency(&params, &review, OrificeLaw::SignedRoot, 1e-9, &|| {}).unwrap();
+    assert_eq!(r.values.len(), 64);
+    // the review measures each sample at the nominal's windows; measured from scratch,
+    // with its own settling, the first eight agree to the settling tolerance
+    for s in 0..8 {
+        let drawn = monte_carlo::draw(&params, &review, s);
+        let plant = Plant::new(&drawn, settings_of(&f, OrificeLaw::SignedRoot)).unwrap();
+        let points = response(&plant, &f.freqs, false, &|| {}).unwrap();
+        let m = bandwidth_values(&plant, &points).unwrap();
+        for (k, name) in JUDGED.iter().enumerate() {
+            let own = m.iter().find(|x| x.name == *name).unwrap().value;
+            let review_value = r.values[s as usize][k];
+            let scale = if *name == "peak_gain_db" { 1.0 } else { own };
+            assert!(
+                ((review_value - own) / scale).abs() < 2e-4,
+                "sample {s}, {name}: {review_value} vs {own}"
+            );
+        }
+    }
+    // first order against the Monte Carlo: σ within the sampling error of 64 samples
+    // (σ/√(2N) = 9% of σ, at 3 of them), and the yields and verdicts from the samples
+    for (k, m) in r.metrics.iter().enumerate() {
+        assert_eq!(m.name, JUDGED[k]);
+        assert!(
+            (m.sigma_first / m.mc.sigma - 1.0).abs() < 0.27,
+            "{}: σ {} vs Monte Carlo {}",
+            m.name,
+            m.sigma_first,
+            m.mc.sigma
+        );
+        let ok = r.values.iter().filter(|v| m.limit.accepts(v[k])).count();
+        assert_eq!(m.yield_mc.unwrap().0, ok as f64 / 64.0, "{}", m.name);
+    }
+    // 4 Hz against a nominal 4.54 ± 0.40 Hz: a fail of −3σ is likely, so at risk
+    assert_eq!(r.metrics[0].verdict, Verdict::AtRisk);
+    assert_eq!(r.metrics[2].verdict, Verdict::Pass);
+}
+
+#[test]
+fn bad_frequency_sections_are_refused_by_key() {
+    use hhra::review::Review;
+    let params = Params::paper();
+    let e = |section: &str| {
+        Review::from_toml_str(&format!("[frequency]\n{section}\n"), &params)
+            .unwrap_err()
+            .to_string()
+    };
+    assert!(e("bandwidth = { min = 4 }").contains("did you mean `frequency.bandwidth_hz`"));
+    assert!(e("freqs = \"5,2\"").contains("must increase"));
+    assert!(e("freqs = 5").contains("a string such as"));
+    assert!(e("samples = 1").contains("2 to 100000"));
+    assert!(e("bandwidth_hz = { min = 5, max = 4 }").contains("at most"));
+    assert!(e("offset_deg = nan").contains("finite"));
 }

@@ -349,3 +349,48 @@ fn global_figures_draw_the_indices() {
         }
     }
 }
+
+#[test]
+fn frequency_figures_draw_the_response_and_its_band() {
+    use hhra::frequency::{Plant, Settings, first_order_band, frequency_response, parse_freqs};
+    use hhra::review::Review;
+    let params = hhra::params::Params::paper();
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/data/reviews/paper.toml");
+    let review = Review::load(path, &params).unwrap();
+    let plant = Plant::new(&params, Settings::default()).unwrap();
+    let r = frequency_response(&plant, &parse_freqs("1:50:6").unwrap(), &|| {}).unwrap();
+    let sigma = review.sigma_si();
+    let band = first_order_band(&r.points, &sigma);
+    let (_, fig) = hhra::plot::render_svg((1000, 800), |a| {
+        hhra::plot::bode(a, &r, "test", Some(&band))
+    })
+    .unwrap();
+    assert_eq!(fig.panels.len(), 2);
+    // the gain panel: the measured points, the linearization, and the band's edges at ±3σ
+    let gain = &fig.panels[0];
+    let series = |name: &str| gain.series.iter().find(|s| s.label == name).unwrap();
+    assert_eq!(series("nonlinear").points, 6);
+    let top = r
+        .points
+        .iter()
+        .zip(&band)
+        .map(|(p, s)| p.gain_db + 3.0 * s.0)
+        .fold(f64::NEG_INFINITY, f64::max);
+    assert!(
+        (series("+3σ").y.1 - top).abs() < 1e-12,
+        "{:?}",
+        series("+3σ").y
+    );
+    assert!(band.iter().all(|s| s.0 > 0.0 && s.1 > 0.0));
+    // the tornado's bars are the first-order effects ∂f/∂α σ; the largest is the widest
+    let (_, fig) = hhra::plot::render_svg((1000, 600), |a| {
+        hhra::plot::bandwidth_tornado(a, &r, plant.alpha(), Some(&sigma))
+    })
+    .unwrap();
+    let m = r.metrics.iter().find(|m| m.name == "bandwidth_hz").unwrap();
+    let (_, effects) = m.first_order(plant.alpha(), &sigma);
+    let widest = effects.iter().fold(0.0_f64, |a, e| a.max(e.abs()));
+    let bars = &fig.panels[0].series[0];
+    assert_eq!(bars.points, hhra::plot::BANDWIDTH_BARS);
+    assert!((bars.x.0.abs().max(bars.x.1.abs()) - widest).abs() < 1e-12);
+}

@@ -141,18 +141,25 @@ struct FrequencyArgs {
     /// Parameter file (TOML, Table 1's units) on top of the paper's set.
     #[arg(long)]
     params: Option<PathBuf>,
-    /// Sine amplitude in degrees.
-    #[arg(long, default_value_t = 2.0, allow_negative_numbers = true)]
-    amplitude_deg: f64,
-    /// Offset the sine swings about, in degrees.
-    #[arg(long, default_value_t = 45.0, allow_negative_numbers = true)]
-    offset_deg: f64,
-    /// Load torque in N·m.
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
-    load_nm: f64,
-    /// Frequencies: `LO:HI:N` (N log-spaced from LO to HI Hz) or a list `F1,F2,…`.
-    #[arg(long, default_value = "0.5:200:40")]
-    freqs: String,
+    /// Review file: its tolerances and `[frequency]` section (the sine, the grid, the
+    /// limits on bandwidth_hz, phase_90_hz and peak_gain_db, the Monte Carlo samples)
+    /// judge the design: frequency_review.csv, frequency_contributions.csv,
+    /// frequency_band.csv, and the band in the Bode plot.
+    #[arg(long, conflicts_with_all = ["amplitude_deg", "offset_deg", "load_nm", "freqs"])]
+    review: Option<PathBuf>,
+    /// Sine amplitude in degrees [default: 2].
+    #[arg(long, allow_negative_numbers = true)]
+    amplitude_deg: Option<f64>,
+    /// Offset the sine swings about, in degrees [default: 45].
+    #[arg(long, allow_negative_numbers = true)]
+    offset_deg: Option<f64>,
+    /// Load torque in N·m [default: 0].
+    #[arg(long, allow_negative_numbers = true)]
+    load_nm: Option<f64>,
+    /// Frequencies: `LO:HI:N` (N log-spaced from LO to HI Hz) or a list `F1,F2,…`
+    /// [default: 0.5:200:40].
+    #[arg(long)]
+    freqs: Option<String>,
     /// Relative tolerance of the solves.
     #[arg(long, default_value_t = 1e-9)]
     rtol: f64,
@@ -962,39 +969,73 @@ fn condition_numbers(spec: &str) -> Result<Vec<usize>, String> {
 
 /// A progress bar on a terminal; hidden when stderr is not one, or under CI.
 fn frequency(args: &FrequencyArgs) -> Result<(), String> {
-    use hhra::frequency::csv::{write_bandwidth, write_frequency};
-    use hhra::frequency::{Plant, Settings, frequency_response, parse_freqs};
+    use hhra::frequency::csv::{write_bandwidth, write_frequency, write_frequency_review};
+    use hhra::frequency::review::review_frequency;
+    use hhra::frequency::{FrequencyResponse, Plant, Settings, frequency_response, parse_freqs};
     let params = match &args.params {
         Some(path) => Params::load(path),
         None => Ok(Params::paper()),
     }
     .map_err(|e| e.to_string())?;
-    let freqs = parse_freqs(&args.freqs).map_err(|e| format!("--freqs: {e}"))?;
-    let mut settings = Settings {
-        amplitude_deg: args.amplitude_deg,
-        offset_deg: args.offset_deg,
-        load_nm: args.load_nm,
-        law: match args.law {
-            LawArg::SignedRoot => OrificeLaw::SignedRoot,
-            LawArg::Regularized => OrificeLaw::Regularized,
-        },
-        ..Settings::default()
+    let law = match args.law {
+        LawArg::SignedRoot => OrificeLaw::SignedRoot,
+        LawArg::Regularized => OrificeLaw::Regularized,
     };
-    settings.solve.solve = SolveOptions::with_rtol(args.rtol);
-    let plant = Plant::new(&params, settings).map_err(|e| e.to_string())?;
-    let bar = progress_bar(freqs.len() as u64, "frequencies");
-    bar.set_message("sines");
     let start = std::time::Instant::now();
-    let r = frequency_response(&plant, &freqs, &|| bar.inc(1)).map_err(|e| e.to_string())?;
-    bar.finish_and_clear();
+    let (r, settings, alpha, sigma, reviewed): (FrequencyResponse, Settings, _, _, _) = match &args
+        .review
+    {
+        Some(path) => {
+            let review = hhra::review::Review::load(path, &params).map_err(|e| e.to_string())?;
+            let samples = review.frequency.as_ref().map_or(256, |f| f.samples);
+            let bar = progress_bar(samples as u64, "samples");
+            bar.set_message("Monte Carlo");
+            let rv = review_frequency(&params, &review, law, args.rtol, &|| bar.inc(1))
+                .map_err(|e| e.to_string())?;
+            bar.finish_and_clear();
+            let alpha = params.alpha_si();
+            (
+                rv.response.clone(),
+                rv.settings.clone(),
+                alpha,
+                Some(review.sigma_si()),
+                Some(rv),
+            )
+        }
+        None => {
+            let freqs = parse_freqs(args.freqs.as_deref().unwrap_or("0.5:200:40"))
+                .map_err(|e| format!("--freqs: {e}"))?;
+            let mut settings = Settings {
+                amplitude_deg: args.amplitude_deg.unwrap_or(2.0),
+                offset_deg: args.offset_deg.unwrap_or(45.0),
+                load_nm: args.load_nm.unwrap_or(0.0),
+                law,
+                ..Settings::default()
+            };
+            settings.solve.solve = SolveOptions::with_rtol(args.rtol);
+            let plant = Plant::new(&params, settings.clone()).map_err(|e| e.to_string())?;
+            let bar = progress_bar(freqs.len() as u64, "frequencies");
+            bar.set_message("sines");
+            let r =
+                frequency_response(&plant, &freqs, &|| bar.inc(1)).map_err(|e| e.to_string())?;
+            bar.finish_and_clear();
+            (r, settings, *plant.alpha(), None, None)
+        }
+    };
+    let freqs: Vec<f64> = r.points.iter().map(|p| p.freq_hz).collect();
     println!(
-        "{} frequencies from {} to {} Hz, a {}° sine about {}° at {} N·m, with the sensitivities of all 23 parameters: {:.2} s",
+        "{} frequencies from {} to {} Hz, a {}° sine about {}° at {} N·m, with the sensitivities of all 23 parameters{}: {:.2} s",
         freqs.len(),
         freqs[0],
         freqs[freqs.len() - 1],
-        args.amplitude_deg,
-        args.offset_deg,
-        args.load_nm,
+        settings.amplitude_deg,
+        settings.offset_deg,
+        settings.load_nm,
+        if reviewed.is_some() {
+            " and the Monte Carlo"
+        } else {
+            ""
+        },
         start.elapsed().as_secs_f64()
     );
     println!(
@@ -1030,10 +1071,46 @@ fn frequency(args: &FrequencyArgs) -> Result<(), String> {
         .map_err(|e| e.to_string())?;
     with_file(&args.out.join("bandwidth.csv"), |w| write_bandwidth(w, &r))
         .map_err(|e| e.to_string())?;
-    println!(
-        "wrote {} (frequency.csv, bandwidth.csv)",
-        args.out.display()
-    );
+    let mut files = vec!["frequency.csv".to_string(), "bandwidth.csv".to_string()];
+    if let Some(rv) = &reviewed {
+        println!(
+            "\n{:<13} {:>10} {:>10} {:>10} {:>10} {:>16} {:>8}",
+            "metric", "nominal", "σ (1st)", "MC mean", "MC σ", "yield", "verdict"
+        );
+        for m in &rv.metrics {
+            println!(
+                "{:<13} {:>10.4} {:>10.4} {:>10.4} {:>10.4} {:>16} {:>8}",
+                m.name,
+                m.nominal,
+                m.sigma_first,
+                m.mc.mean,
+                m.mc.sigma,
+                m.yield_mc
+                    .map_or("no limit".to_string(), |(y, _, _)| format!(
+                        "{:.2}%",
+                        100.0 * y
+                    )),
+                m.verdict.name()
+            );
+        }
+        println!(
+            "{} Monte Carlo samples, {} failed or left the grid",
+            rv.samples, rv.failed
+        );
+        write_frequency_review(&args.out, rv).map_err(|e| e.to_string())?;
+        files.extend(
+            [
+                "frequency_review.csv",
+                "frequency_contributions.csv",
+                "frequency_band.csv",
+            ]
+            .map(String::from),
+        );
+    }
+    let figures = hhra::plot::render_frequency(&r, &settings, &alpha, sigma.as_ref(), &args.out)
+        .map_err(|e| e.to_string())?;
+    files.extend(figures.iter().map(|s| format!("{s}.svg/.png")));
+    println!("wrote {} ({})", args.out.display(), files.join(", "));
     Ok(())
 }
 

@@ -54,3 +54,86 @@ pub fn write_bandwidth(mut w: impl Write, r: &FrequencyResponse) -> std::io::Res
     }
     Ok(())
 }
+
+/// Header of `frequency_review.csv`: each judged metric's nominal value, first-order σ,
+/// the Monte Carlo summary, the limit, margin, yield (with its 95% Wilson interval) and
+/// verdict.
+pub const FREQUENCY_REVIEW_HEADER: &str = "metric,nominal,sigma_first,mc_mean,mc_sigma,mc_p01,mc_p99,min,max,margin,yield,yield_lo,yield_hi,verdict";
+
+/// Header of `frequency_contributions.csv`: each parameter's first-order effect
+/// ∂m/∂α σ on each judged metric and its share of σ².
+pub const FREQUENCY_CONTRIBUTIONS_HEADER: &str = "metric,param,effect,share";
+
+/// Header of `frequency_band.csv`: the measured gain and phase with their first-order σ.
+pub const FREQUENCY_BAND_HEADER: &str = "freq_hz,gain_db,gain_sigma_db,phase_deg,phase_sigma_deg";
+
+/// Writes the review's three files into `dir`.
+pub fn write_frequency_review(
+    dir: &std::path::Path,
+    r: &super::review::FrequencyReview,
+) -> Result<(), crate::error::Error> {
+    use crate::io::with_file;
+    with_file(&dir.join("frequency_review.csv"), |w| {
+        writeln!(w, "{FREQUENCY_REVIEW_HEADER}")?;
+        for m in &r.metrics {
+            let opt = |v: Option<f64>| v.map_or(String::new(), num);
+            let (y, lo, hi) = m
+                .yield_mc
+                .map_or((None, None, None), |(a, b, c)| (Some(a), Some(b), Some(c)));
+            writeln!(
+                w,
+                "{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+                m.name,
+                num(m.nominal),
+                num(m.sigma_first),
+                num(m.mc.mean),
+                num(m.mc.sigma),
+                num(m.mc.p01),
+                num(m.mc.p99),
+                opt(m.limit.min),
+                opt(m.limit.max),
+                num(m.margin),
+                opt(y),
+                opt(lo),
+                opt(hi),
+                m.verdict.name()
+            )?;
+        }
+        Ok(())
+    })?;
+    with_file(&dir.join("frequency_contributions.csv"), |w| {
+        writeln!(w, "{FREQUENCY_CONTRIBUTIONS_HEADER}")?;
+        for m in &r.metrics {
+            let total: f64 = m.effects.iter().map(|e| e * e).sum();
+            for (id, e) in ParamId::ALL.iter().zip(&m.effects) {
+                if *e != 0.0 {
+                    writeln!(
+                        w,
+                        "{},{},{},{}",
+                        m.name,
+                        id.info().key,
+                        num(*e),
+                        num(e * e / total)
+                    )?;
+                }
+            }
+        }
+        Ok(())
+    })?;
+    with_file(&dir.join("frequency_band.csv"), |w| {
+        writeln!(w, "{FREQUENCY_BAND_HEADER}")?;
+        for (p, (sg, sp)) in r.response.points.iter().zip(&r.band) {
+            writeln!(
+                w,
+                "{},{},{},{},{}",
+                num(p.freq_hz),
+                num(p.gain_db),
+                num(*sg),
+                num(p.phase_deg),
+                num(*sp)
+            )?;
+        }
+        Ok(())
+    })?;
+    Ok(())
+}

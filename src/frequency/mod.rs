@@ -31,6 +31,7 @@
 pub mod csv;
 pub mod fourier;
 pub mod linear;
+pub mod review;
 
 use rayon::prelude::*;
 
@@ -516,6 +517,20 @@ const FREQ_STEP: f64 = 1e-4;
 /// The bandwidth, −3 dB and −90° frequencies and the peak, with their sensitivities, from
 /// a measured grid (`points` of [`response`]).
 pub fn bandwidth(plant: &impl Meter, points: &[Measured]) -> Result<Vec<Metric>, Error> {
+    metrics_of(plant, points, true)
+}
+
+/// The metrics' values only (their `relative` NaN): for Monte Carlo samples and
+/// re-simulations.
+pub fn bandwidth_values(plant: &impl Meter, points: &[Measured]) -> Result<Vec<Metric>, Error> {
+    metrics_of(plant, points, false)
+}
+
+fn metrics_of(
+    plant: &impl Meter,
+    points: &[Measured],
+    sensitivities: bool,
+) -> Result<Vec<Metric>, Error> {
     let alpha = plant.alpha();
     let nan = || vec![f64::NAN; alpha.len()];
     let relative_of =
@@ -553,6 +568,13 @@ pub fn bandwidth(plant: &impl Meter, points: &[Measured]) -> Result<Vec<Metric>,
             (hi.freq_hz, at(hi.freq_hz)?),
             target,
         )?;
+        if !sensitivities {
+            return Ok(Metric {
+                name,
+                value: fc,
+                relative: nan(),
+            });
+        }
         let slope = (at(fc * (1.0 + FREQ_STEP))? - at(fc * (1.0 - FREQ_STEP))?) / (2.0 * FREQ_STEP);
         let m = plant.measure(fc, Some(discard), true)?;
         // ∂f_c/∂α = −f_c (∂g/∂α)/(∂g/∂ln f)
@@ -574,7 +596,7 @@ pub fn bandwidth(plant: &impl Meter, points: &[Measured]) -> Result<Vec<Metric>,
         name: "bandwidth_hz",
         ..lower.clone()
     };
-    let (peak_gain, peak_freq) = peak(plant, points, &relative_of)?;
+    let (peak_gain, peak_freq) = peak(plant, points, sensitivities, &relative_of)?;
     Ok(vec![band, f3, f90, peak_gain, peak_freq])
 }
 
@@ -582,13 +604,29 @@ pub fn bandwidth(plant: &impl Meter, points: &[Measured]) -> Result<Vec<Metric>,
 fn peak(
     plant: &impl Meter,
     points: &[Measured],
+    sensitivities: bool,
     relative_of: &dyn Fn(&[f64]) -> Vec<f64>,
 ) -> Result<(Metric, Metric), Error> {
+    let nan = || vec![f64::NAN; plant.alpha().len()];
     let i = (0..points.len())
         .max_by(|&a, &b| points[a].gain_db.total_cmp(&points[b].gain_db))
         .unwrap_or(0);
     let p = &points[i];
     if i == 0 || i + 1 == points.len() {
+        if !sensitivities {
+            return Ok((
+                Metric {
+                    name: "peak_gain_db",
+                    value: p.gain_db,
+                    relative: nan(),
+                },
+                Metric {
+                    name: "peak_freq_hz",
+                    value: p.freq_hz,
+                    relative: nan(),
+                },
+            ));
+        }
         let d_gain = if p.d_gain_db.is_empty() {
             plant.measure(p.freq_hz, Some(p.discarded), true)?.d_gain_db
         } else {
@@ -635,6 +673,20 @@ fn peak(
     }
     let x = 0.5 * (a + b);
     let fp = x.exp();
+    if !sensitivities {
+        return Ok((
+            Metric {
+                name: "peak_gain_db",
+                value: plant.measure(fp, Some(discard), false)?.gain_db,
+                relative: nan(),
+            },
+            Metric {
+                name: "peak_freq_hz",
+                value: fp,
+                relative: nan(),
+            },
+        ));
+    }
     let at = plant.measure(fp, Some(discard), true)?;
     // ∂f_p/∂α = −f_p (∂²G/∂ln f∂α)/(∂²G/∂ln f²), with steps of 1e-3 in ln f
     let h = 1e-3;
@@ -661,6 +713,39 @@ fn peak(
             relative: relative_of(&df),
         },
     ))
+}
+
+/// First-order tolerance band of the measured grid: σ of G_dB and of θ (°) at each point,
+/// σ² = Σ_j (∂g/∂α_j σ_j)², for the σ of each parameter in SI units (`sigma_si`, indexed
+/// by [`ParamId::index`]; 0 for held ones). The points must carry sensitivities.
+pub fn first_order_band(points: &[Measured], sigma_si: &[f64; N_PARAMS]) -> Vec<(f64, f64)> {
+    let rss = |d: &[f64]| {
+        d.iter()
+            .zip(sigma_si)
+            .map(|(d, s)| (d * s).powi(2))
+            .sum::<f64>()
+            .sqrt()
+    };
+    points
+        .iter()
+        .map(|p| (rss(&p.d_gain_db), rss(&p.d_phase_deg)))
+        .collect()
+}
+
+impl Metric {
+    /// The first-order σ of the metric and each parameter's signed effect ∂m/∂α_j σ_j,
+    /// for `sigma_si` as in [`first_order_band`] and α the metric's parameters.
+    pub fn first_order(&self, alpha: &[f64], sigma_si: &[f64]) -> (f64, Vec<f64>) {
+        let effects: Vec<f64> = self
+            .relative
+            .iter()
+            .zip(alpha)
+            .zip(sigma_si)
+            .map(|((r, a), s)| if *s == 0.0 { 0.0 } else { r / a * s })
+            .collect();
+        let sigma = effects.iter().map(|e| e * e).sum::<f64>().sqrt();
+        (sigma, effects)
+    }
 }
 
 /// A whole frequency study: the measured grid, its linearization and the metrics.

@@ -24,6 +24,7 @@
 //! [`save_svg`] and [`save_png`] write a figure to a file; every text uses the font
 //! shipped in `assets/fonts/` ([`style::FONT`]).
 
+mod frequency;
 mod global;
 mod index;
 mod response;
@@ -38,6 +39,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use thiserror::Error;
 
+pub use frequency::{BANDWIDTH_BARS, bandwidth_tornado, bode};
 pub use global::{LEADING, METRIC_BARS, leading_inputs, sobol_metrics, sobol_over_time};
 pub use index::{index_bars, index_summary};
 pub use response::{MeasuredResponse, rise_times, step_responses};
@@ -533,6 +535,57 @@ pub fn render_review(
         tornado(a, reviews)
     })?;
     written.push("review_tornado".into());
+    Ok(written)
+}
+
+/// The frequency study's figures as SVG and PNG files in `dir`: `bode` (with the
+/// first-order ± 3σ band for the review's σ `sigma_si` when given) and
+/// `bandwidth_tornado` (±σ with the review, ±1% without; left out when the bandwidth lies
+/// beyond the grid); returns the file stems written.
+pub fn render_frequency(
+    r: &crate::frequency::FrequencyResponse,
+    settings: &crate::frequency::Settings,
+    alpha: &[f64],
+    sigma_si: Option<&[f64; crate::params::N_PARAMS]>,
+    dir: &Path,
+) -> Result<Vec<String>, PlotError> {
+    std::fs::create_dir_all(dir)
+        .map_err(|e| PlotError::Backend(format!("{}: {e}", dir.display())))?;
+    let band = sigma_si.map(|s| crate::frequency::first_order_band(&r.points, s));
+    let title = format!(
+        "Frequency response: a {}° sine about {}° at {} N·m{}",
+        settings.amplitude_deg,
+        settings.offset_deg,
+        settings.load_nm,
+        if band.is_some() {
+            ", with the review's tolerances"
+        } else {
+            ""
+        }
+    );
+    let size = (1100, 900);
+    save_svg(&dir.join("bode.svg"), size, |a| {
+        bode(a, r, &title, band.as_deref())
+    })?;
+    save_png(&dir.join("bode.png"), size, |a| {
+        bode(a, r, &title, band.as_deref())
+    })?;
+    let mut written = vec!["bode".to_string()];
+    let finite = r
+        .metrics
+        .iter()
+        .any(|m| m.name == "bandwidth_hz" && m.value.is_finite());
+    if finite {
+        let size = (1100, 600);
+        let sigma = sigma_si.map(|s| &s[..]);
+        save_svg(&dir.join("bandwidth_tornado.svg"), size, |a| {
+            bandwidth_tornado(a, r, alpha, sigma)
+        })?;
+        save_png(&dir.join("bandwidth_tornado.png"), size, |a| {
+            bandwidth_tornado(a, r, alpha, sigma)
+        })?;
+        written.push("bandwidth_tornado".into());
+    }
     Ok(written)
 }
 

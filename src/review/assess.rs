@@ -383,7 +383,7 @@ fn worst_case(
     Ok(metrics_of(&model, condition, &sol)[metric.index()].value)
 }
 
-fn margin(limit: &Limit, value: f64) -> f64 {
+pub(crate) fn margin(limit: &Limit, value: f64) -> f64 {
     let above = limit.min.map(|lo| value - lo);
     let below = limit.max.map(|hi| hi - value);
     match (above, below) {
@@ -393,7 +393,7 @@ fn margin(limit: &Limit, value: f64) -> f64 {
     }
 }
 
-fn verdict(
+pub(crate) fn verdict(
     limit: &Limit,
     nominal: f64,
     sigma: f64,

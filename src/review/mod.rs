@@ -11,7 +11,7 @@
 //! σ_i = w_i/√3 for a uniform band of half-width w_i, w_i/k for a normal one whose
 //! half-width is k σ.
 
-mod assess;
+pub(crate) mod assess;
 pub mod csv;
 mod file;
 mod metric;
@@ -23,8 +23,8 @@ pub use assess::{
     review_condition, review_conditions,
 };
 pub use file::{
-    Distribution, GlobalSettings, Limit, MAX_SAMPLE_RTOL, MAX_SAMPLES, MonteCarlo, Review,
-    SAMPLE_RTOL, Tolerance,
+    Distribution, FrequencyRequirements, GlobalSettings, Limit, MAX_SAMPLE_RTOL, MAX_SAMPLES,
+    MonteCarlo, Review, SAMPLE_RTOL, Tolerance,
 };
 pub use metric::{
     Flag, METRIC_DT, Metric, MetricReading, Reading, SAMPLE_DT, metric_grid, metrics_of,

@@ -1,0 +1,160 @@
+//! The frequency metrics in the design review: `bandwidth_hz`, `phase_90_hz` and
+//! `peak_gain_db` judged against the review file's `[frequency]` limits, with the
+//! tolerances propagated by first order and by Monte Carlo.
+//!
+//! First order: σ_m² = Σ_j (∂m/∂α_j σ_j)², the derivatives of [`super::bandwidth`]
+//! (implicit-function and envelope theorems), each parameter's share (∂m/∂α_j σ_j)²/σ_m².
+//! Monte Carlo: the samples of [`crate::review::monte_carlo::draw`] (the step review's
+//! draws: same seed, same sample, same parameters), each measured at the nominal grid's
+//! periods ([`super::remeasure`]) and its metrics found as the nominal's
+//! ([`super::bandwidth_values`]); a sample that fails to solve, or whose crossing leaves
+//! the grid, counts as missing the limit. The verdict is the step review's: fail if the
+//! nominal misses the limit, at risk if nominal ± 3σ (first order) crosses it or fewer than
+//! 99.73% of the samples meet it, pass otherwise.
+
+use rayon::prelude::*;
+
+use super::{FrequencyResponse, Plant, Settings, bandwidth_values, first_order_band, remeasure};
+use crate::error::Error;
+use crate::model::OrificeLaw;
+use crate::params::Params;
+use crate::review::assess::{margin, verdict};
+use crate::review::{FrequencyRequirements, Limit, Review, Summary, Verdict, monte_carlo, wilson};
+
+/// The judged metrics, in the order of [`FrequencyRequirements::limits`].
+pub const JUDGED: [&str; 3] = ["bandwidth_hz", "phase_90_hz", "peak_gain_db"];
+
+/// One judged metric's review.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrequencyMetricReview {
+    /// The metric's name.
+    pub name: &'static str,
+    /// The nominal value.
+    pub nominal: f64,
+    /// First-order σ.
+    pub sigma_first: f64,
+    /// Each parameter's first-order effect ∂m/∂α_j σ_j (0 for held ones).
+    pub effects: Vec<f64>,
+    /// The Monte Carlo samples' summary.
+    pub mc: Summary,
+    /// The limit.
+    pub limit: Limit,
+    /// Nominal distance to the nearest limit, positive inside (NaN without one).
+    pub margin: f64,
+    /// Fraction of samples meeting the limit, with its 95% Wilson interval.
+    pub yield_mc: Option<(f64, f64, f64)>,
+    /// The verdict.
+    pub verdict: Verdict,
+}
+
+/// The frequency review: the nominal study, its first-order band and the judged metrics.
+#[derive(Debug, Clone)]
+pub struct FrequencyReview {
+    /// The settings the response was measured with.
+    pub settings: Settings,
+    /// The nominal study, with sensitivities.
+    pub response: FrequencyResponse,
+    /// σ of gain (dB) and phase (°) at each frequency, first order.
+    pub band: Vec<(f64, f64)>,
+    /// The judged metrics, in [`JUDGED`]'s order.
+    pub metrics: Vec<FrequencyMetricReview>,
+    /// Each Monte Carlo sample's judged metrics ([`JUDGED`]'s order; NaN where it failed).
+    pub values: Vec<[f64; 3]>,
+    /// Monte Carlo samples.
+    pub samples: usize,
+    /// Samples that failed to solve or left the grid.
+    pub failed: usize,
+}
+
+/// The settings of a review's `[frequency]` section (its defaults without one).
+pub fn settings_of(f: &FrequencyRequirements, law: OrificeLaw) -> Settings {
+    Settings {
+        amplitude_deg: f.amplitude_deg,
+        offset_deg: f.offset_deg,
+        load_nm: f.load_nm,
+        law,
+        ..Settings::default()
+    }
+}
+
+/// Reviews the frequency metrics of `params` under `review` (its `[frequency]` section, or
+/// the defaults), the solves at `rtol`; `progress` is called once per Monte Carlo sample.
+pub fn review_frequency(
+    params: &Params,
+    review: &Review,
+    law: OrificeLaw,
+    rtol: f64,
+    progress: &(dyn Fn() + Sync),
+) -> Result<FrequencyReview, Error> {
+    let f = review.frequency.clone().unwrap_or_default();
+    let mut settings = settings_of(&f, law);
+    settings.solve.solve = crate::solver::SolveOptions::with_rtol(rtol);
+    let plant = Plant::new(params, settings.clone())?;
+    let response = super::frequency_response(&plant, &f.freqs, &|| {})?;
+    let sigma = review.sigma_si();
+    let band = first_order_band(&response.points, &sigma);
+    // each sample's three metrics, NaN where it failed
+    let values: Vec<[f64; 3]> = (0..f.samples as u64)
+        .into_par_iter()
+        .map(|s| {
+            let drawn = monte_carlo::draw(params, review, s);
+            let q = plant.with_alpha(drawn.alpha_si());
+            let v = remeasure(&q, &response.points)
+                .and_then(|points| bandwidth_values(&q, &points))
+                .map(|m| {
+                    JUDGED.map(|name| {
+                        m.iter()
+                            .find(|x| x.name == name)
+                            .map_or(f64::NAN, |x| x.value)
+                    })
+                })
+                .unwrap_or([f64::NAN; 3]);
+            progress();
+            v
+        })
+        .collect();
+    let failed = values
+        .iter()
+        .filter(|v| v.iter().any(|x| x.is_nan()))
+        .count();
+    let metrics = JUDGED
+        .iter()
+        .enumerate()
+        .map(|(k, &name)| {
+            let m = response
+                .metrics
+                .iter()
+                .find(|m| m.name == name)
+                .expect("bandwidth computes every judged metric");
+            let (sigma_first, effects) = m.first_order(plant.alpha(), &sigma);
+            let limit = f.limits[k];
+            let column: Vec<f64> = values.iter().map(|v| v[k]).collect();
+            let yield_mc = limit.is_set().then(|| {
+                let ok = column.iter().filter(|v| limit.accepts(**v)).count();
+                let (lo, hi) = wilson(ok, column.len());
+                (ok as f64 / column.len() as f64, lo, hi)
+            });
+            let mc = Summary::of(column.iter().copied());
+            FrequencyMetricReview {
+                name,
+                nominal: m.value,
+                sigma_first,
+                effects,
+                verdict: verdict(&limit, m.value, sigma_first, (f64::NAN, f64::NAN), yield_mc),
+                mc,
+                margin: margin(&limit, m.value),
+                limit,
+                yield_mc,
+            }
+        })
+        .collect();
+    Ok(FrequencyReview {
+        settings,
+        response,
+        band,
+        metrics,
+        values,
+        samples: f.samples,
+        failed,
+    })
+}
