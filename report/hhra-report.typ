@@ -12,6 +12,7 @@
 #let is-paper = inp.at("paper", default: "true") == "true"
 #let has-review = inp.at("review", default: "false") == "true"
 #let has-global = inp.at("global", default: "false") == "true"
+#let has-frequency = inp.at("frequency", default: "false") == "true"
 #let baseline = inp.at("baseline", default: "")
 
 #set document(title: "hhra design review", author: "hhra " + inp.at("version", default: "?"))
@@ -158,6 +159,22 @@ The review's bands and tornado charts are derivatives at the nominal design. Ove
 *φ#sub[2] at a few times.* $Sigma S_1$ over the single parameters, the factor with the largest $S_T$, and the strongest interaction:
 
 #csv-table("global_phi2", size: 7pt, left: (3, 7))
+]
+
+// ---------------------------------------------------------------- frequency response
+#if has-frequency [
+= Frequency response: bandwidth and its tolerances
+
+A servo's data sheet quotes its frequency response first. It is measured here the way a rig does, on the nonlinear model: a sine at each frequency, the transient discarded until what is left of it changes the fundamental by less than 10#super[−4], the settled period projected on the fundamental. The bandwidth is the lower of the −3 dB and the −90° frequency. Its derivatives with respect to every parameter follow from the sensitivities by the implicit-function theorem at the crossing (checked against re-simulation in the tests); the tolerances are propagated by them (first order) and by Monte Carlo over the review's draws. Beside the measurement, the model linearized at its operating point.
+
+#for row in csv(tables + "/frequency_findings.csv").slice(1) [- #row.at(0)
+]
+
+#csv-table("frequency_verdicts", size: 7.5pt, left: (0, 4, 6, 7))
+
+#fig("bode", [Gain and phase of the nonlinear model (dots), the linearized model (dashed) and the first-order band of ± 3σ of the review's tolerances; the −3 dB and −90° frequencies marked.])
+
+#fig("bandwidth_tornado", [What moves the bandwidth: the first-order change for +σ (vermillion) and −σ (blue) of each tolerance, with its share of the bandwidth's variance.])
 ]
 
 // ---------------------------------------------------------------- summary

@@ -22,6 +22,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
 use std::time::Instant;
 
+mod frequency_tables;
 mod global_tables;
 mod report;
 mod review_tables;

@@ -22,6 +22,7 @@ use hhra::study::Study;
 
 use hhra::review::{Review, review_conditions};
 
+use crate::frequency_tables::FrequencyFrames;
 use crate::global_tables::GlobalFrames;
 use crate::review_tables::ReviewFrames;
 use crate::tables::{Frames, parquet, sci, write_frames, write_table};
@@ -257,6 +258,20 @@ pub fn report(args: &[String]) -> R<Inputs> {
         eprintln!("\n==> [report 3/4] global sensitivity (library), its figures and tables");
         global_section(&params, r, &data.join("global"), &figures_dir, &tables)?;
     }
+    // the frequency response, where the review file has a [frequency] section
+    let frequency = review_plan
+        .as_ref()
+        .filter(|p| p.review.frequency.is_some());
+    if let Some(plan) = frequency {
+        eprintln!("\n==> [report 3/4] frequency response (library), its figures and tables");
+        frequency_section(
+            &params,
+            &plan.review,
+            &data.join("frequency"),
+            &figures_dir,
+            &tables,
+        )?;
+    }
     let (name, hash) = match &params_path {
         Some(p) => (
             p.file_name()
@@ -278,6 +293,7 @@ pub fn report(args: &[String]) -> R<Inputs> {
         ("paper".into(), is_paper.to_string()),
         ("review".into(), review_plan.is_some().to_string()),
         ("global".into(), global_review.is_some().to_string()),
+        ("frequency".into(), frequency.is_some().to_string()),
         (
             "review_file".into(),
             review_plan
@@ -446,6 +462,56 @@ fn global_section(
     Ok(())
 }
 
+/// The frequency review of `params` under `review`'s `[frequency]` section through the
+/// library: its CSV files into `dir` (the `hhra frequency --review` files), its figures
+/// into `figures` and its tables (polars) into `tables`.
+fn frequency_section(
+    params: &Params,
+    review: &Review,
+    dir: &Path,
+    figures: &Path,
+    tables: &Path,
+) -> R<()> {
+    let start = Instant::now();
+    let law = hhra::model::OrificeLaw::SignedRoot;
+    let r = hhra::frequency::review::review_frequency(params, review, law, 1e-9, &|| {})
+        .map_err(|e| format!("frequency: {e}"))?;
+    eprintln!(
+        "  frequency: {} frequencies, {} Monte Carlo samples in {:.1} s",
+        r.response.points.len(),
+        r.samples,
+        start.elapsed().as_secs_f64()
+    );
+    std::fs::create_dir_all(dir).map_err(err)?;
+    hhra::io::with_file(&dir.join("frequency.csv"), |w| {
+        hhra::frequency::csv::write_frequency(w, &r.response)
+    })
+    .map_err(err)?;
+    hhra::io::with_file(&dir.join("bandwidth.csv"), |w| {
+        hhra::frequency::csv::write_bandwidth(w, &r.response)
+    })
+    .map_err(err)?;
+    hhra::frequency::csv::write_frequency_review(dir, &r).map_err(err)?;
+    let sigma = review.sigma_si();
+    let stems = hhra::plot::render_frequency(
+        &r.response,
+        &r.settings,
+        &params.alpha_si(),
+        Some(&sigma),
+        figures,
+    )
+    .map_err(err)?;
+    eprintln!("  frequency figures: {}", stems.join(", "));
+    let frames = FrequencyFrames::new(&r)?;
+    for (stem, mut df) in frames.long_tables() {
+        parquet(&tables.join(format!("{stem}.parquet")), &mut df)?;
+    }
+    for mut t in frames.tables()? {
+        write_table(tables, &mut t)?;
+    }
+    Ok(())
+}
+
 /// The `--input key=value` pairs of one rendering.
 type Inputs = Vec<(String, String)>;
 
@@ -579,6 +645,27 @@ pub fn check() -> R<()> {
         ));
     }
     eprintln!("report-check: the global table holds the library's Σ S1 at condition 9: {want_sum}");
+    // the frequency table's bandwidth against a separate measurement here
+    let f = rv
+        .frequency
+        .clone()
+        .ok_or("the example review has no [frequency] section")?;
+    let plant = hhra::frequency::Plant::new(
+        &Params::paper(),
+        hhra::frequency::review::settings_of(&f, law),
+    )
+    .map_err(err)?;
+    let points = hhra::frequency::response(&plant, &f.freqs, false, &|| {}).map_err(err)?;
+    let bw = hhra::frequency::bandwidth_values(&plant, &points).map_err(err)?[0].value;
+    let want_bw = format!("bandwidth_hz,{bw:.4},");
+    let verdicts = std::fs::read_to_string(tables.join("frequency_verdicts.csv")).map_err(err)?;
+    if !verdicts.lines().any(|l| l.starts_with(&want_bw)) {
+        return Err(format!(
+            "report-check: the bandwidth is {bw:.4} Hz, the frequency table says `{}`",
+            verdicts.lines().nth(1).unwrap_or("")
+        ));
+    }
+    eprintln!("report-check: the frequency table holds the library's bandwidth: {bw:.4} Hz");
     // the library's own I_E of K_d at condition 9, computed here by a separate solve
     let c = Condition::table2(9).map_err(err)?;
     let m = hhra::model::Model::new(&Params::paper(), &c, hhra::model::OrificeLaw::SignedRoot)
