@@ -298,29 +298,22 @@ impl Command {
 
     /// Checks the numbers on their own.
     pub fn validate(&self) -> Result<(), CommandError> {
-        let finite = "a finite angle in degrees";
-        let positive_hz = "(0, ∞) Hz";
-        let checks: Vec<(&'static str, f64, bool, &str)> = match *self {
+        type Check = (&'static str, f64, bool, &'static str);
+        let angle =
+            |field, v: f64| -> Check { (field, v, v.is_finite(), "a finite angle in degrees") };
+        let positive =
+            |field, v: f64, allowed| -> Check { (field, v, v.is_finite() && v > 0.0, allowed) };
+        let checks: Vec<Check> = match *self {
             Self::Step | Self::Profile(_) => vec![],
-            Self::Ramp { rate_deg_s } => vec![(
-                "rate_deg_s",
-                rate_deg_s,
-                rate_deg_s.is_finite() && rate_deg_s > 0.0,
-                "(0, ∞) °/s",
-            )],
+            Self::Ramp { rate_deg_s } => vec![positive("rate_deg_s", rate_deg_s, "(0, ∞) °/s")],
             Self::Sine {
                 amplitude_deg,
                 freq_hz,
                 offset_deg,
             } => vec![
-                ("amp_deg", amplitude_deg, amplitude_deg.is_finite(), finite),
-                (
-                    "freq_hz",
-                    freq_hz,
-                    freq_hz.is_finite() && freq_hz > 0.0,
-                    positive_hz,
-                ),
-                ("offset_deg", offset_deg, offset_deg.is_finite(), finite),
+                angle("amp_deg", amplitude_deg),
+                positive("freq_hz", freq_hz, "(0, ∞) Hz"),
+                angle("offset_deg", offset_deg),
             ],
             Self::Chirp {
                 amplitude_deg,
@@ -329,38 +322,21 @@ impl Command {
                 offset_deg,
                 duration_s,
             } => vec![
-                ("amp_deg", amplitude_deg, amplitude_deg.is_finite(), finite),
-                (
-                    "f0_hz",
-                    f0_hz,
-                    f0_hz.is_finite() && f0_hz > 0.0,
-                    positive_hz,
-                ),
-                (
-                    "f1_hz",
-                    f1_hz,
-                    f1_hz.is_finite() && f1_hz > 0.0,
-                    positive_hz,
-                ),
-                ("offset_deg", offset_deg, offset_deg.is_finite(), finite),
-                (
-                    "duration_s",
-                    duration_s,
-                    duration_s.is_finite() && duration_s > 0.0,
-                    "(0, ∞) s",
-                ),
+                angle("amp_deg", amplitude_deg),
+                positive("f0_hz", f0_hz, "(0, ∞) Hz"),
+                positive("f1_hz", f1_hz, "(0, ∞) Hz"),
+                angle("offset_deg", offset_deg),
+                positive("duration_s", duration_s, "(0, ∞) s"),
             ],
         };
-        for (field, value, ok, allowed) in checks {
-            if !ok {
-                return Err(CommandError::OutOfRange {
-                    field,
-                    value,
-                    allowed: allowed.to_string(),
-                });
-            }
+        match checks.into_iter().find(|c| !c.2) {
+            Some((field, value, _, allowed)) => Err(CommandError::OutOfRange {
+                field,
+                value,
+                allowed: allowed.to_string(),
+            }),
+            None => Ok(()),
         }
-        Ok(())
     }
 
     /// u(t) in rad, `step_rad` being the condition's amplitude (used by step and ramp).

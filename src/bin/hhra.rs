@@ -405,6 +405,14 @@ fn simulate(args: &SimulateArgs) -> Result<(), String> {
             &options,
         )
         .map_err(|e| format!("{}: {e}", c.label()))?;
+        if let Some(out) = &args.out {
+            let path = if all {
+                out.join(format!("sim_{}.csv", c.id()))
+            } else {
+                out.clone()
+            };
+            with_file(&path, |w| write_simulation_csv(w, &sol)).map_err(|e| e.to_string())?;
+        }
         if !c.command.is_step() {
             // step metrics would be read against a step that is not there: the tracking
             // error instead
@@ -423,14 +431,6 @@ fn simulate(args: &SimulateArgs) -> Result<(), String> {
                 sol.stats.steps,
                 sol.stats.rhs_evals
             );
-            if let Some(out) = &args.out {
-                let path = if all {
-                    out.join(format!("sim_{}.csv", c.id()))
-                } else {
-                    out.clone()
-                };
-                with_file(&path, |w| write_simulation_csv(w, &sol)).map_err(|e| e.to_string())?;
-            }
             continue;
         }
         let m = StepMetrics::new(&sol, c);
@@ -447,14 +447,6 @@ fn simulate(args: &SimulateArgs) -> Result<(), String> {
             sol.stats.rhs_evals
         );
         metrics_csv.push(metrics_row(&c.id(), c.amplitude_deg, c.load_nm, &m));
-        if let Some(out) = &args.out {
-            let path = if all {
-                out.join(format!("sim_{}.csv", c.id()))
-            } else {
-                out.clone()
-            };
-            with_file(&path, |w| write_simulation_csv(w, &sol)).map_err(|e| e.to_string())?;
-        }
     }
     if let (Some(out), true, true) = (&args.out, all, steps) {
         let path: &Path = out;

@@ -453,11 +453,20 @@ fn global_section(
     let stems = hhra::plot::render_global(&results, figures).map_err(err)?;
     eprintln!("  global figures: {}", stems.join(", "));
     let frames = GlobalFrames::new(&results)?;
-    for (stem, mut df) in frames.long_tables() {
-        parquet(&tables.join(format!("{stem}.parquet")), &mut df)?;
+    write_section(tables, frames.long_tables(), frames.tables()?)
+}
+
+/// A section's long tables as Parquet and its report tables (CSV and Parquet) into `dir`.
+fn write_section(
+    dir: &Path,
+    long: Vec<(&'static str, polars::prelude::DataFrame)>,
+    report_tables: Vec<crate::tables::Table>,
+) -> R<()> {
+    for (stem, mut df) in long {
+        parquet(&dir.join(format!("{stem}.parquet")), &mut df)?;
     }
-    for mut t in frames.tables()? {
-        write_table(tables, &mut t)?;
+    for mut t in report_tables {
+        write_table(dir, &mut t)?;
     }
     Ok(())
 }
@@ -503,13 +512,7 @@ fn frequency_section(
     .map_err(err)?;
     eprintln!("  frequency figures: {}", stems.join(", "));
     let frames = FrequencyFrames::new(&r)?;
-    for (stem, mut df) in frames.long_tables() {
-        parquet(&tables.join(format!("{stem}.parquet")), &mut df)?;
-    }
-    for mut t in frames.tables()? {
-        write_table(tables, &mut t)?;
-    }
-    Ok(())
+    write_section(tables, frames.long_tables(), frames.tables()?)
 }
 
 /// The `--input key=value` pairs of one rendering.
