@@ -27,8 +27,10 @@ pub struct Profile {
 }
 
 impl Profile {
-    /// The header of a profile file.
+    /// The header of a command profile file.
     pub const HEADER: &'static str = "t_s,u_rad";
+    /// The header of a load-torque profile file.
+    pub const LOAD_HEADER: &'static str = "t_s,t_l_nm";
 
     /// A profile from its rows; refused unless there are at least two, every number is
     /// finite and the times strictly increase from t ≥ 0.
@@ -86,18 +88,23 @@ impl Profile {
 
     /// Parses the text of a `t_s,u_rad` file.
     pub fn parse(text: &str) -> Result<Self, CommandError> {
+        Self::parse_with(text, Self::HEADER)
+    }
+
+    /// Parses the text of a two-column file with the header `header` (e.g.
+    /// [`Profile::LOAD_HEADER`]).
+    pub fn parse_with(text: &str, header: &str) -> Result<Self, CommandError> {
         let mut lines = text
             .lines()
             .enumerate()
             .filter(|(_, l)| !l.trim().is_empty());
         match lines.next() {
-            Some((_, h)) if h.trim() == Self::HEADER => {}
+            Some((_, h)) if h.trim() == header => {}
             other => {
                 return Err(CommandError::Profile {
                     line: Some(other.map_or(1, |(i, _)| i + 1)),
                     reason: format!(
-                        "the header must be `{}`, found `{}`",
-                        Self::HEADER,
+                        "the header must be `{header}`, found `{}`",
                         other.map_or("", |(_, l)| l.trim())
                     ),
                 });
@@ -116,7 +123,7 @@ impl Profile {
             if fields.len() != 2 {
                 return Err(CommandError::Profile {
                     line: Some(i + 1),
-                    reason: format!("expected two fields `t_s,u_rad`, found {}", fields.len()),
+                    reason: format!("expected two fields `{header}`, found {}", fields.len()),
                 });
             }
             t.push(number(fields[0])?);
@@ -125,13 +132,18 @@ impl Profile {
         Self::checked(t, u, |k| at[k])
     }
 
-    /// Reads a profile file.
+    /// Reads a `t_s,u_rad` profile file.
     pub fn load(path: &Path) -> Result<Self, CommandError> {
+        Self::load_with(path, Self::HEADER)
+    }
+
+    /// Reads a profile file with the header `header`.
+    pub fn load_with(path: &Path, header: &str) -> Result<Self, CommandError> {
         let text = std::fs::read_to_string(path).map_err(|e| CommandError::Spec {
             spec: path.display().to_string(),
             reason: format!("cannot read the profile: {e}"),
         })?;
-        Self::parse(&text)
+        Self::parse_with(&text, header)
     }
 
     /// u(t), interpolated linearly, held outside the rows.

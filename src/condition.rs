@@ -16,8 +16,10 @@ pub struct Condition {
     pub amplitude_deg: f64,
     /// The command u(t): [`Command::Step`] (to `amplitude_deg`) by default.
     pub command: Command,
-    /// External load torque T_l in N·m.
+    /// External load torque T_l in N·m (with a load profile, its value at t = 0).
     pub load_nm: f64,
+    /// A load torque T_l(t) (N·m) following a `t_s,t_l_nm` profile, if any.
+    pub load_profile: Option<std::sync::Arc<crate::command::Profile>>,
     /// Horizon T in s (default 0.3, the paper's).
     pub horizon_s: f64,
     /// Output interval in s (default 1e-3, the paper's 1 kHz encoder rate).
@@ -80,6 +82,7 @@ impl Condition {
             amplitude_deg,
             load_nm,
             command: Command::Step,
+            load_profile: None,
             horizon_s: Self::HORIZON,
             output_dt_s: Self::OUTPUT_DT,
         })
@@ -99,6 +102,7 @@ impl Condition {
             amplitude_deg,
             load_nm,
             command: Command::Step,
+            load_profile: None,
             horizon_s: Self::HORIZON,
             output_dt_s: Self::OUTPUT_DT,
         };
@@ -125,6 +129,26 @@ impl Condition {
         Ok(self)
     }
 
+    /// Same condition with the load torque following `profile` (N·m over s); `load_nm`
+    /// becomes its value at t = 0.
+    pub fn with_load_profile(
+        mut self,
+        profile: std::sync::Arc<crate::command::Profile>,
+    ) -> Result<Self, ConditionError> {
+        self.load_nm = profile.at(0.0);
+        self.load_profile = Some(profile);
+        self.validate()?;
+        Ok(self)
+    }
+
+    /// T_l(t) − T_l(0) (N·m): 0 without a load profile.
+    #[inline]
+    pub fn load_change(&self, t: f64) -> f64 {
+        self.load_profile
+            .as_ref()
+            .map_or(0.0, |p| p.at(t) - self.load_nm)
+    }
+
     /// The step command u in radians (for another command, the angle it settles about).
     pub fn amplitude_rad(&self) -> f64 {
         self.amplitude_deg.to_radians()
@@ -145,6 +169,14 @@ impl Condition {
     /// A short label, e.g. `"condition 9 (135°, 200 N·m)"`, with the command named when
     /// it is not the step.
     pub fn label(&self) -> String {
+        if let Some(p) = &self.load_profile {
+            let what = self.command.describe(self.amplitude_deg);
+            return format!(
+                "{what}, load profile of {} rows from {} N·m",
+                p.times().len(),
+                self.load_nm
+            );
+        }
         if !self.command.is_step() {
             let what = self.command.describe(self.amplitude_deg);
             return match self.number {

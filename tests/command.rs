@@ -218,3 +218,85 @@ fn commands_the_grid_or_the_stroke_cannot_hold_are_refused() {
         .unwrap_err();
     assert!(e.to_string().contains("900 Hz"), "{e}");
 }
+
+fn load_profile(text: &str) -> Arc<Profile> {
+    Arc::new(Profile::parse_with(text, Profile::LOAD_HEADER).unwrap())
+}
+
+#[test]
+fn a_constant_load_profile_gives_the_constant_load_response() {
+    let c = Condition::table2(9).unwrap();
+    let profiled = c
+        .clone()
+        .with_load_profile(load_profile("t_s,t_l_nm\n0,200\n0.3,200\n"))
+        .unwrap();
+    assert_eq!(profiled.load_nm, 200.0);
+    let (x, y) = (phi2(&c, 1e-8), phi2(&profiled, 1e-8));
+    assert_eq!(x, y, "a profile at the condition's load changes nothing");
+}
+
+#[test]
+fn sensitivities_under_a_load_profile_match_resimulation() {
+    // 135° against a load that falls from 200 to 50 N·m over 50 ms from t = 0.1 s
+    let c = Condition::table2(9)
+        .unwrap()
+        .with_load_profile(load_profile(
+            "t_s,t_l_nm\n0,200\n0.1,200\n0.15,50\n0.3,50\n",
+        ))
+        .unwrap();
+    let m = model(&c);
+    let t = c.output_times();
+    // the load does move the response
+    let constant = phi2(&Condition::table2(9).unwrap(), 1e-9);
+    let moved = phi2(&c, 1e-9);
+    assert!(
+        (constant[300] - moved[300]).abs() > 1e-3,
+        "{} vs {}",
+        constant[300],
+        moved[300]
+    );
+    let reference =
+        central_difference(&m, &ParamId::ALL, 1e-6, &t, &options(Method::Dopri5, 1e-11)).unwrap();
+    for (method, evaluation) in [
+        (
+            Method::Dop853,
+            hhra::sensitivity::RhsEvaluation::Directional,
+        ),
+        (
+            Method::Dop853,
+            hhra::sensitivity::RhsEvaluation::ColouredJacobians,
+        ),
+        (
+            Method::Sdirk4,
+            hhra::sensitivity::RhsEvaluation::Directional,
+        ),
+        (Method::Auto, hhra::sensitivity::RhsEvaluation::Directional),
+    ] {
+        let o = SensitivityOptions {
+            evaluation,
+            ..options(method, 1e-9)
+        };
+        let s = first_order(&m, &ParamId::ALL, &t, &o).unwrap();
+        for j in 0..ParamId::ALL.len() {
+            let peak = reference.lambda[j]
+                .iter()
+                .fold(0.0_f64, |a, x| a.max(x[0].abs()));
+            let dev = s.lambda[j]
+                .iter()
+                .zip(&reference.lambda[j])
+                .fold(0.0_f64, |a, (x, r)| a.max((x[0] - r[0]).abs()));
+            assert!(
+                dev <= 1e-4 * peak,
+                "{method:?} {evaluation:?}, {:?}: λ off by {:e} of its peak",
+                ParamId::ALL[j],
+                dev / peak
+            );
+        }
+    }
+    // second order is refused, by name
+    let e = second_order(&m, &[Kd, Ap], &t, &SecondOrderOptions::default()).unwrap_err();
+    assert!(e.to_string().contains("load_profile"), "{e}");
+    // a profile with the command's header is not a load profile
+    let e = Profile::parse_with("t_s,u_rad\n0,0\n1,1\n", Profile::LOAD_HEADER).unwrap_err();
+    assert!(e.to_string().contains("t_s,t_l_nm"), "{e}");
+}

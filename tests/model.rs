@@ -96,7 +96,10 @@ fn f64_and_dual_evaluations_agree() {
     let x = [0.3, 5.0, 1e-4, 1e-3, 8e6, 2e6];
     let alpha: [Dual64; N_PARAMS] = m.alpha().map(Dual64::from_re);
     let coeffs = Coefficients::new(&alpha, m.aux(), c.load_nm, OrificeLaw::SignedRoot);
-    let fd = coeffs.rhs(c.amplitude_rad(), &x.map(Dual64::from_re));
+    let fd = coeffs.rhs(
+        hhra::model::Inputs::command(c.amplitude_rad()),
+        &x.map(Dual64::from_re),
+    );
     let f = m.rhs(0.1, &x);
     for i in 0..N_STATES {
         assert_eq!(fd[i].re, f[i]);

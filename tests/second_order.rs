@@ -250,7 +250,7 @@ impl OdeSystem<HyperDual64> for Naive {
     }
     fn rhs(&self, _t: f64, y: &[HyperDual64], dy: &mut [HyperDual64]) {
         let x: [HyperDual64; N_STATES] = std::array::from_fn(|r| y[r]);
-        dy.copy_from_slice(&self.coeffs.rhs(self.u, &x));
+        dy.copy_from_slice(&self.coeffs.rhs(hhra::model::Inputs::command(self.u), &x));
     }
 }
 

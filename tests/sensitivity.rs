@@ -444,7 +444,7 @@ proptest! {
         prop_assume!(d1.abs() > 1e5 && d2.abs() > 1e5);
         let seeding = if coloured { Seeding::Coloured } else { Seeding::Uncoloured };
         let mut jac = ModelJacobians::new(&m, &ParamId::ALL, seeding);
-        jac.evaluate(c.amplitude_rad(), &x);
+        jac.evaluate(hhra::model::Inputs::command(c.amplitude_rad()), &x);
         let fa = jac.fa.to_dense();
         // Central differences at two relative steps: 1e-6 (truncation-free, but round-off
         // where terms of eq. 19 cancel) and 1e-4 (round-off-free, but O(h²) truncation near
@@ -455,7 +455,7 @@ proptest! {
                 let mut a = alpha;
                 a[j] += sign * h;
                 let co = Coefficients::new(&a, m.aux(), c.load_nm, OrificeLaw::SignedRoot);
-                co.rhs(c.amplitude_rad(), &x)
+                co.rhs(hhra::model::Inputs::command(c.amplitude_rad()), &x)
             };
             let (fp, fm) = (f(1.0), f(-1.0));
             let d: [f64; N_STATES] = std::array::from_fn(|r| (fp[r] - fm[r]) / (2.0 * h));

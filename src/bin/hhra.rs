@@ -221,6 +221,10 @@ struct Common {
     /// CSV file (interpolated linearly) [default: step].
     #[arg(long, value_name = "SPEC|FILE")]
     command: Option<String>,
+    /// Load torque T_l(t) from a `t_s,t_l_nm` CSV file (interpolated linearly, held
+    /// outside its rows) instead of the condition's constant load.
+    #[arg(long, value_name = "FILE")]
+    load_profile: Option<PathBuf>,
     /// Integration method [default: dop853 for sensitivity and second-order, dopri5 otherwise].
     #[arg(long, value_enum)]
     method: Option<MethodArg>,
@@ -301,6 +305,15 @@ impl Common {
             .map(|spec| hhra::command::Command::parse(spec, self.horizon))
             .transpose()
             .map_err(|e| format!("--command: {e}"))?;
+        let load = self
+            .load_profile
+            .as_deref()
+            .map(|p| {
+                hhra::command::Profile::load_with(p, hhra::command::Profile::LOAD_HEADER)
+                    .map(std::sync::Arc::new)
+            })
+            .transpose()
+            .map_err(|e| format!("--load-profile: {e}"))?;
         let grid = |c: Condition| {
             let c = c.with_grid(self.horizon, self.dt).map_err(|e| {
                 let flag = match &e {
@@ -311,10 +324,16 @@ impl Common {
                 };
                 format!("{flag}: {e}")
             })?;
-            match &command {
+            let c = match &command {
                 Some(command) => c
                     .with_command(command.clone())
-                    .map_err(|e| format!("--command: {e}")),
+                    .map_err(|e| format!("--command: {e}"))?,
+                None => c,
+            };
+            match &load {
+                Some(p) => c
+                    .with_load_profile(p.clone())
+                    .map_err(|e| format!("--load-profile: {e}")),
                 None => Ok(c),
             }
         };
@@ -380,7 +399,9 @@ fn simulate(args: &SimulateArgs) -> Result<(), String> {
     let (conditions, all) = common.conditions()?;
     let options = SolveOptions::with_rtol(common.rtol.unwrap_or(1e-8));
     let models = common.models(&params, &conditions)?;
-    let steps = conditions.iter().all(|c| c.command.is_step());
+    let steps = conditions
+        .iter()
+        .all(|c| c.command.is_step() && c.load_profile.is_none());
     if steps {
         println!(
             "{:>9} {:>9} {:>9} {:>11} {:>10} {:>11} {:>12} {:>8} {:>9}",
@@ -413,9 +434,9 @@ fn simulate(args: &SimulateArgs) -> Result<(), String> {
             };
             with_file(&path, |w| write_simulation_csv(w, &sol)).map_err(|e| e.to_string())?;
         }
-        if !c.command.is_step() {
-            // step metrics would be read against a step that is not there: the tracking
-            // error instead
+        if !c.command.is_step() || c.load_profile.is_some() {
+            // step metrics would be read against a step (and a load) that is not there:
+            // the tracking error instead
             let error: Vec<f64> = sol
                 .t
                 .iter()

@@ -2,8 +2,9 @@
 //! MODEL.md.
 //!
 //! State $x = [φ_2, \dot φ_2, x_v, \dot x_v, p_1, p_2]$; inputs the command u(t) (rad; the
-//! paper's step, or any [`crate::command::Command`]) and the load torque T_l (N·m). The
-//! right-hand side is
+//! paper's step, or any [`crate::command::Command`]) and the load torque T_l (N·m; constant,
+//! or a profile T_l(t), which adds −(Q1 + Q2)/A · (T_l(t) − T_l(0)) to ẋ2, D being affine
+//! in T_l). The right-hand side is
 //! $$\begin{aligned}
 //! \dot x_1 &= x_2, \\\\
 //! \dot x_2 &= (−B x_2 − C x_1 + A_p x_5 − A_p x_6 − D)/A, \\\\
@@ -175,6 +176,26 @@ pub fn valve_flows<D: Scalar>(
     )
 }
 
+/// The inputs of eq. (19) at one time: the command u(t) (rad) and the load torque's change
+/// T_l(t) − T_l(0) (N·m) from the constant the coefficient D/A was computed with.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Inputs {
+    /// u(t) (rad).
+    pub u: f64,
+    /// T_l(t) − T_l(0) (N·m); 0 for a constant load.
+    pub load_change: f64,
+}
+
+impl Inputs {
+    /// The command `u` under a constant load.
+    pub fn command(u: f64) -> Self {
+        Self {
+            u,
+            load_change: 0.0,
+        }
+    }
+}
+
 /// Number of [`Coefficients`] through which α enters f: the coordinates of the
 /// parameter space as the right-hand side sees it (see [`Coefficients::active`]).
 pub const N_ACTIVE: usize = 15;
@@ -222,6 +243,11 @@ pub struct Coefficients<D> {
     pub phi20: D,
     /// φ2max (rad).
     pub phi2max: D,
+    /// (Q1 + Q2)/A (1/(kg·m)): how a change of the load torque moves φ̈2, D/A's slope in
+    /// T_l. Not an active coordinate: under a load profile the sensitivities are seeded in
+    /// α itself ([`crate::sensitivity`]), and [`Coefficients::with_active`] keeps only its
+    /// value.
+    pub load_over_a: D,
     /// C_ep (m³/(s·Pa)), an auxiliary constant.
     pub c_ep: f64,
     /// V_g1 (m³).
@@ -273,6 +299,7 @@ impl<D: Scalar> Coefficients<D> {
             b_over_a: B / A,
             c_over_a: C / A,
             d_over_a: D / A,
+            load_over_a: (q1 + q2) / A,
             beta_e: p(ParamId::BetaE),
             c_ip: p(ParamId::Cip),
             k_d: p(ParamId::Kd),
@@ -330,6 +357,7 @@ impl<D: Scalar> Coefficients<D> {
             loop_gain: c[12],
             phi20: c[13],
             phi2max: c[14],
+            load_over_a: S::from(self.load_over_a.re()),
             c_ep: self.c_ep,
             v_g1: self.v_g1,
             v_g2: self.v_g2,
@@ -338,15 +366,20 @@ impl<D: Scalar> Coefficients<D> {
         }
     }
 
-    /// The right-hand side f(x) of eq. (19) under the command value u (rad). Coefficients
-    /// and state share the number type; [`Coefficients::lift`] turns `f64` coefficients
-    /// into constants of a dual type.
+    /// The right-hand side f(x) of eq. (19) under the inputs (the command u, the load's
+    /// change). Coefficients and state share the number type; [`Coefficients::lift`] turns
+    /// `f64` coefficients into constants of a dual type.
     #[inline]
-    pub fn rhs(&self, u: f64, x: &[D; N_STATES]) -> [D; N_STATES] {
+    pub fn rhs(&self, inputs: Inputs, x: &[D; N_STATES]) -> [D; N_STATES] {
         let [x1, x2, x3, x4, x5, x6] = *x;
+        let u = inputs.u;
         // (A_p(x5 − x6) − B x2 − C x1 − D)/A
-        let dx2 =
+        let mut dx2 =
             self.ap_over_a * (x5 - x6) - self.b_over_a * x2 - self.c_over_a * x1 - self.d_over_a;
+        if inputs.load_change != 0.0 {
+            // D/A at T_l(t): D is affine in T_l with slope Q1 + Q2
+            dx2 -= self.load_over_a * inputs.load_change;
+        }
         let dx4 = self.loop_gain * (-x1 + u) - self.two_zeta_omega * x4 - self.omega2 * x3;
         let (d1, d2) = pressure_drops(x3, x5, x6, self.p_s, self.p_0);
         let (q1, q2) = valve_flows(self.law, self.delta_tr, self.k_d, x3, d1, d2);
@@ -452,9 +485,24 @@ impl Model {
         self.condition.command_rad(t)
     }
 
-    /// f(t, x), eq. (19), under the command u(t).
+    /// The inputs at t: the command and the load's change.
+    #[inline]
+    pub fn inputs(&self, t: f64) -> Inputs {
+        Inputs {
+            u: self.condition.command_rad(t),
+            load_change: self.condition.load_change(t),
+        }
+    }
+
+    /// Whether the load follows a profile (then the sensitivities are seeded in α: the
+    /// load's slope (Q1 + Q2)/A is not an active coordinate).
+    pub fn has_load_profile(&self) -> bool {
+        self.condition.load_profile.is_some()
+    }
+
+    /// f(t, x), eq. (19), under the inputs at t.
     pub fn rhs(&self, t: f64, x: &[f64; N_STATES]) -> [f64; N_STATES] {
-        self.coefficients.rhs(self.input(t), x)
+        self.coefficients.rhs(self.inputs(t), x)
     }
 
     /// ∂f/∂x by forward-mode dual numbers (one pass with six directions), row-major. It
@@ -462,7 +510,7 @@ impl Model {
     pub fn jacobian_x(&self, x: &[f64; N_STATES]) -> [[f64; N_STATES]; N_STATES] {
         let seeded: [DualSVec64<N_STATES>; N_STATES] =
             std::array::from_fn(|j| DualSVec64::from_re(x[j]).derivative(j));
-        let f = self.jacobian_coefficients.rhs(0.0, &seeded);
+        let f = self.jacobian_coefficients.rhs(Inputs::default(), &seeded);
         std::array::from_fn(|i| match &f[i].eps {
             Derivative(Some(v)) => std::array::from_fn(|j| v[j]),
             Derivative(None) => [0.0; N_STATES],

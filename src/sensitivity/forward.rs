@@ -28,7 +28,7 @@ use num_dual::{Derivative, DualSVec64};
 
 use super::jacobian::{ModelJacobians, Seeding};
 use super::{ErrorControl, RhsEvaluation};
-use crate::model::{Coefficients, Model, N_ACTIVE, N_STATES, state_scale};
+use crate::model::{Coefficients, Inputs, Model, N_ACTIVE, N_STATES, state_scale};
 use crate::params::{N_PARAMS, ParamId};
 use crate::solver::OdeSystem;
 use crate::solver::check_stroke;
@@ -92,11 +92,11 @@ enum Evaluator {
 
 /// The directional evaluation of eq. (20b) for coefficients seeded in K directions.
 trait DirectionalRhs {
-    fn eval(&self, u: f64, x: &[f64], sens: &[f64], dx: &mut [f64], dsens: &mut [f64]);
+    fn eval(&self, u: Inputs, x: &[f64], sens: &[f64], dx: &mut [f64], dsens: &mut [f64]);
 }
 
 impl<const N: usize> DirectionalRhs for Coefficients<DualSVec64<N>> {
-    fn eval(&self, u: f64, x: &[f64], sens: &[f64], dx: &mut [f64], dsens: &mut [f64]) {
+    fn eval(&self, u: Inputs, x: &[f64], sens: &[f64], dx: &mut [f64], dsens: &mut [f64]) {
         directional(self, u, x, sens, N, dx, dsens)
     }
 }
@@ -148,6 +148,11 @@ impl Directions {
     /// One direction per active coefficient that the parameters move, if that is fewer
     /// directions than parameters.
     fn active(model: &Model, params: &[ParamId]) -> Option<Self> {
+        // the load's slope (Q1 + Q2)/A is not an active coordinate: under a load profile
+        // the directions are α itself
+        if model.has_load_profile() {
+            return None;
+        }
         let p = params.len();
         let dc = active_jacobian(model, params);
         let moved: Vec<usize> = (0..N_ACTIVE)
@@ -303,7 +308,7 @@ impl<'a> ForwardSystem<'a> {
     /// derivatives, from the first 6(1 + K) components of `y`.
     pub fn state_and_sensitivity_rhs(&self, t: f64, y: &[f64], dy: &mut [f64]) {
         let k = self.k;
-        let u = self.model.input(t);
+        let u = self.model.inputs(t);
         let (x, rest) = y.split_at(N_STATES);
         let sens = &rest[..N_STATES * k];
         let (dx, dsens) = dy[..N_STATES * (1 + k)].split_at_mut(N_STATES);
@@ -446,7 +451,7 @@ fn lambdas_of_width<const W: usize>(row: &[f64], padded: &[(usize, f64)], out: &
 #[inline]
 fn directional<const N: usize>(
     c: &Coefficients<DualSVec64<N>>,
-    u: f64,
+    u: Inputs,
     x: &[f64],
     sens: &[f64],
     k: usize,
@@ -513,7 +518,7 @@ impl OdeSystem<Dual23> for DualSystem<'_> {
 
     fn rhs(&self, t: f64, y: &[Dual23], dy: &mut [Dual23]) {
         let x: [Dual23; N_STATES] = std::array::from_fn(|r| y[r]);
-        let f = self.seeded.rhs(self.model.input(t), &x);
+        let f = self.seeded.rhs(self.model.inputs(t), &x);
         dy[..N_STATES].copy_from_slice(&f);
         let eps = match &y[0].eps {
             Derivative(Some(e)) => *e,

@@ -12,7 +12,7 @@
 use faer::sparse::SparseColMat;
 use num_dual::{Derivative, DualSVec64};
 
-use crate::model::{Coefficients, JACOBIAN_PATTERN, Model, N_STATES};
+use crate::model::{Coefficients, Inputs, JACOBIAN_PATTERN, Model, N_STATES};
 use crate::params::{N_PARAMS, ParamId};
 use crate::solver::csc_pattern;
 
@@ -93,7 +93,7 @@ fn seed<const N: usize>(
 /// One dual pass: f and its derivatives in the first `N` directions, as `eps(row, dir)`.
 fn eval<const N: usize>(
     seeded: &Coefficients<DualSVec64<N>>,
-    u: f64,
+    u: Inputs,
     x: &[f64],
     mut sink: impl FnMut(&dyn Fn(usize, usize) -> f64),
 ) -> [f64; N_STATES] {
@@ -221,9 +221,9 @@ impl ModelJacobians {
         self.sensitivity_rhs_scaled(1.0, lambda, out);
     }
 
-    /// Evaluates f, ∂f/∂x and ∂f/∂α at `x` under the command value `u` in one dual pass;
+    /// Evaluates f, ∂f/∂x and ∂f/∂α at `x` under the inputs `u` in one dual pass;
     /// returns f.
-    pub fn evaluate(&mut self, u: f64, x: &[f64]) -> [f64; N_STATES] {
+    pub fn evaluate(&mut self, u: Inputs, x: &[f64]) -> [f64; N_STATES] {
         let (fx, fa) = (&mut self.fx, &mut self.fa);
         let (fx_entries, fa_entries) = (&self.fx_entries, &self.fa_entries);
         let sink = |eps: &dyn Fn(usize, usize) -> f64| {

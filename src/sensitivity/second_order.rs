@@ -397,6 +397,13 @@ pub fn second_order(
             allowed: "(0, 0.1), relative",
         });
     }
+    if model.has_load_profile() {
+        return Err(SolveError::InvalidOption {
+            field: "load_profile",
+            value: f64::NAN,
+            allowed: "a constant load for second order (its Hessian columns move the active coefficients, among which the load's slope (Q1 + Q2)/A is not)",
+        });
+    }
     if matches!(options.first.method, Method::Sdirk4) {
         return Err(SolveError::InvalidOption {
             field: "method",

@@ -14,7 +14,7 @@ use super::jacobian::{ModelJacobians, Seeding};
 use super::{ErrorControl, SensitivityOptions, Unpacked, unpack};
 use crate::condition::Condition;
 use crate::error::SolveError;
-use crate::model::{Model, N_STATES};
+use crate::model::{Inputs, Model, N_STATES};
 use crate::params::ParamId;
 use crate::solver::abs_quadrature::step_correction;
 use crate::solver::sdirk4::{
@@ -46,6 +46,14 @@ struct Staggered {
 }
 
 impl Staggered {
+    /// The model's inputs at t (its condition's command and load).
+    fn inputs(&self, t: f64) -> Inputs {
+        Inputs {
+            u: self.condition.command_rad(t),
+            load_change: self.condition.load_change(t),
+        }
+    }
+
     fn weighted_norm(&self, e: &[f64], reference: &[f64]) -> f64 {
         let sum: f64 = e
             .iter()
@@ -81,7 +89,7 @@ impl<'m> StageExtension<SparseNewton<'m, Model>> for Staggered {
         let hg = h * GAMMA;
         stage_base(&mut self.s, &self.ends.start, &self.k, i, h);
         self.jac
-            .evaluate(self.condition.command_rad(t_stage), &y_stage[..N_STATES]);
+            .evaluate(self.inputs(t_stage), &y_stage[..N_STATES]);
         stats.jacobian_evals += 1;
         stats.rhs_evals += 1;
         let mut lam = std::mem::take(&mut self.stage[i]);
@@ -175,7 +183,7 @@ pub(super) fn solve(
     let scale = augmented_scale(model, params);
     // t = 0: λ = 0, q = 0, and λ̇(0) = ∂f/∂α at x(0) for the first interpolant
     let mut jac = ModelJacobians::new(model, params, Seeding::Coloured);
-    jac.evaluate(model.input(t_out[0]), &model.initial_state());
+    jac.evaluate(model.inputs(t_out[0]), &model.initial_state());
     let mut rate = vec![0.0; m];
     jac.sensitivity_rhs(&vec![0.0; m], &mut rate);
     let mut ext = Staggered {
