@@ -122,6 +122,8 @@ impl Condition {
     /// `amplitude_deg` to the angle it settles about; step and ramp keep it as their
     /// target.
     pub fn with_command(mut self, command: Command) -> Result<Self, ConditionError> {
+        // the command's own fields first: a NaN offset is the command's error, not the
+        // amplitude it would become
         command.validate()?;
         self.amplitude_deg = command.reference_deg(self.amplitude_deg);
         self.command = command;
@@ -147,6 +149,15 @@ impl Condition {
         self.load_profile
             .as_ref()
             .map_or(0.0, |p| p.at(t) - self.load_nm)
+    }
+
+    /// The inputs of eq. (19) at t: the command and the load's change.
+    #[inline]
+    pub fn inputs(&self, t: f64) -> crate::model::Inputs {
+        crate::model::Inputs {
+            u: self.command_rad(t),
+            load_change: self.load_change(t),
+        }
     }
 
     /// The step command u in radians (for another command, the angle it settles about).

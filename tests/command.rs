@@ -9,7 +9,7 @@ use hhra::model::{Model, OrificeLaw};
 use hhra::params::{ParamId, Params};
 use hhra::sensitivity::finite_difference::central_difference;
 use hhra::sensitivity::second_order::{SecondOrderOptions, second_order};
-use hhra::sensitivity::{SensitivityOptions, first_order};
+use hhra::sensitivity::{Sensitivities, SensitivityOptions, first_order};
 use hhra::solver::{Method, SolveOptions, solve};
 use std::sync::Arc;
 
@@ -27,6 +27,25 @@ fn condition(command: Command) -> Condition {
 
 fn model(c: &Condition) -> Model {
     Model::new(&Params::paper(), c, OrificeLaw::SignedRoot).unwrap()
+}
+
+/// Each parameter's λ_1 of `s` within `tol` of its peak of `reference`'s, everywhere.
+fn assert_lambda_matches(s: &Sensitivities, reference: &Sensitivities, tol: f64, what: &str) {
+    for j in 0..ParamId::ALL.len() {
+        let peak = reference.lambda[j]
+            .iter()
+            .fold(0.0_f64, |a, x| a.max(x[0].abs()));
+        let dev = s.lambda[j]
+            .iter()
+            .zip(&reference.lambda[j])
+            .fold(0.0_f64, |a, (x, r)| a.max((x[0] - r[0]).abs()));
+        assert!(
+            dev <= tol * peak,
+            "{what}, {:?}: λ off by {:e} of its peak",
+            ParamId::ALL[j],
+            dev / peak
+        );
+    }
 }
 
 fn phi2(c: &Condition, rtol: f64) -> Vec<f64> {
@@ -116,22 +135,7 @@ fn sensitivities_under_a_sine_and_a_ramp_match_resimulation() {
                 .unwrap();
         for method in [Method::Dop853, Method::Sdirk4, Method::Auto] {
             let s = first_order(&m, &ParamId::ALL, &t, &options(method, 1e-9)).unwrap();
-            for j in 0..ParamId::ALL.len() {
-                let peak = reference.lambda[j]
-                    .iter()
-                    .fold(0.0_f64, |a, x| a.max(x[0].abs()));
-                let dev = s.lambda[j]
-                    .iter()
-                    .zip(&reference.lambda[j])
-                    .fold(0.0_f64, |a, (x, r)| a.max((x[0] - r[0]).abs()));
-                assert!(
-                    dev <= 1e-4 * peak,
-                    "{}, {method:?}, {:?}: λ off by {:e} of its peak",
-                    c.label(),
-                    ParamId::ALL[j],
-                    dev / peak
-                );
-            }
+            assert_lambda_matches(&s, &reference, 1e-4, &format!("{}, {method:?}", c.label()));
         }
     }
 }
@@ -277,21 +281,7 @@ fn sensitivities_under_a_load_profile_match_resimulation() {
             ..options(method, 1e-9)
         };
         let s = first_order(&m, &ParamId::ALL, &t, &o).unwrap();
-        for j in 0..ParamId::ALL.len() {
-            let peak = reference.lambda[j]
-                .iter()
-                .fold(0.0_f64, |a, x| a.max(x[0].abs()));
-            let dev = s.lambda[j]
-                .iter()
-                .zip(&reference.lambda[j])
-                .fold(0.0_f64, |a, (x, r)| a.max((x[0] - r[0]).abs()));
-            assert!(
-                dev <= 1e-4 * peak,
-                "{method:?} {evaluation:?}, {:?}: λ off by {:e} of its peak",
-                ParamId::ALL[j],
-                dev / peak
-            );
-        }
+        assert_lambda_matches(&s, &reference, 1e-4, &format!("{method:?} {evaluation:?}"));
     }
     // second order is refused, by name
     let e = second_order(&m, &[Kd, Ap], &t, &SecondOrderOptions::default()).unwrap_err();

@@ -176,7 +176,6 @@ impl Plant {
         let s = &self.settings;
         let n = s.samples_per_period as f64;
         let sine = Command::sine(s.amplitude_deg, freq_hz, s.offset_deg);
-        sine.validate()?;
         Ok(Condition::new(s.offset_deg, s.load_nm)?
             .with_grid(periods as f64 / freq_hz, 1.0 / (n * freq_hz))?
             .with_command(sine)?)

@@ -488,10 +488,7 @@ impl Model {
     /// The inputs at t: the command and the load's change.
     #[inline]
     pub fn inputs(&self, t: f64) -> Inputs {
-        Inputs {
-            u: self.condition.command_rad(t),
-            load_change: self.condition.load_change(t),
-        }
+        self.condition.inputs(t)
     }
 
     /// Whether the load follows a profile (then the sensitivities are seeded in α: the

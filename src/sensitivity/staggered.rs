@@ -14,7 +14,7 @@ use super::jacobian::{ModelJacobians, Seeding};
 use super::{ErrorControl, SensitivityOptions, Unpacked, unpack};
 use crate::condition::Condition;
 use crate::error::SolveError;
-use crate::model::{Inputs, Model, N_STATES};
+use crate::model::{Model, N_STATES};
 use crate::params::ParamId;
 use crate::solver::abs_quadrature::step_correction;
 use crate::solver::sdirk4::{
@@ -46,14 +46,6 @@ struct Staggered {
 }
 
 impl Staggered {
-    /// The model's inputs at t (its condition's command and load).
-    fn inputs(&self, t: f64) -> Inputs {
-        Inputs {
-            u: self.condition.command_rad(t),
-            load_change: self.condition.load_change(t),
-        }
-    }
-
     fn weighted_norm(&self, e: &[f64], reference: &[f64]) -> f64 {
         let sum: f64 = e
             .iter()
@@ -89,7 +81,7 @@ impl<'m> StageExtension<SparseNewton<'m, Model>> for Staggered {
         let hg = h * GAMMA;
         stage_base(&mut self.s, &self.ends.start, &self.k, i, h);
         self.jac
-            .evaluate(self.inputs(t_stage), &y_stage[..N_STATES]);
+            .evaluate(self.condition.inputs(t_stage), &y_stage[..N_STATES]);
         stats.jacobian_evals += 1;
         stats.rhs_evals += 1;
         let mut lam = std::mem::take(&mut self.stage[i]);
