@@ -144,7 +144,6 @@ fn sensitivities_under_a_sine_and_a_ramp_match_resimulation() {
 fn second_order_under_a_sine_matches_differences_of_the_first() {
     let c = condition(Command::sine(2.0, 10.0, 45.0));
     let m = model(&c);
-    let t = c.output_times();
     let params = [Kd, Ap, BetaE];
     // the valve reverses 6 times: at each reversal ∂f/∂x jumps, and a difference of λ
     // across it is first-order accurate in its step. At the default step (7e-4, chosen on
@@ -152,19 +151,23 @@ fn second_order_under_a_sine_matches_differences_of_the_first() {
     // after the reversals begin, which fails the bar below; at 1e-4 it is 4.5e-5, and the
     // worst pair, K_d–β_e, 7.3e-3 (measured; the reference's own step 1e-5 instead of 1e-4
     // moves that by 1e-3). Under a sine the second order is a percent-level estimate.
-    let o = SecondOrderOptions {
-        step: SecondOrderOptions::REVERSING_STEP,
-        ..SecondOrderOptions::default()
-    };
-    let h2 = second_order(&m, &params, &t, &o).unwrap();
-    // μ_ij = ∂λ_i/∂α_j by central differences of the first-order solver
+    let o = SecondOrderOptions::for_condition(&c);
+    assert_eq!(o.step, SecondOrderOptions::REVERSING_STEP);
+    assert_mu_matches(&m, &params, &o, 8e-3);
+}
+
+/// μ_ij of [`second_order`] within `tol` of its peak of central differences ∂λ_i/∂α_j of
+/// the first-order solver (DOPRI5 at rtol 1e-11, relative step 1e-4), for every pair.
+fn assert_mu_matches(m: &Model, params: &[ParamId], o: &SecondOrderOptions, tol: f64) {
+    let t = m.condition().output_times();
+    let h2 = second_order(m, params, &t, o).unwrap();
     for (j, pj) in params.iter().enumerate() {
         let h = 1e-4 * m.alpha()[pj.index()];
         let at = |sign: f64| {
             let mut a = *m.alpha();
             a[pj.index()] += sign * h;
             let mm = Model::from_alpha(a, *m.aux(), m.condition(), m.law());
-            first_order(&mm, &params, &t, &options(Method::Dopri5, 1e-11)).unwrap()
+            first_order(&mm, params, &t, &options(Method::Dopri5, 1e-11)).unwrap()
         };
         let (plus, minus) = (at(1.0), at(-1.0));
         for (i, pi) in params.iter().enumerate() {
@@ -179,7 +182,7 @@ fn second_order_under_a_sine_matches_differences_of_the_first() {
                 .fold(0.0_f64, |a, (x, r)| a.max((x[0] - r).abs()));
             eprintln!("μ({pi:?}, {pj:?}): {:.2e} of its peak", dev / peak);
             assert!(
-                dev <= 8e-3 * peak,
+                dev <= tol * peak,
                 "μ({pi:?}, {pj:?}) off by {:e} of its peak",
                 dev / peak
             );
@@ -223,6 +226,16 @@ fn commands_the_grid_or_the_stroke_cannot_hold_are_refused() {
     assert!(e.to_string().contains("900 Hz"), "{e}");
 }
 
+/// 135° against a load that falls from 200 to 50 N·m over 50 ms from t = 0.1 s.
+fn falling_load() -> Condition {
+    Condition::table2(9)
+        .unwrap()
+        .with_load_profile(load_profile(
+            "t_s,t_l_nm\n0,200\n0.1,200\n0.15,50\n0.3,50\n",
+        ))
+        .unwrap()
+}
+
 fn load_profile(text: &str) -> Arc<Profile> {
     Arc::new(Profile::parse_with(text, Profile::LOAD_HEADER).unwrap())
 }
@@ -241,13 +254,7 @@ fn a_constant_load_profile_gives_the_constant_load_response() {
 
 #[test]
 fn sensitivities_under_a_load_profile_match_resimulation() {
-    // 135° against a load that falls from 200 to 50 N·m over 50 ms from t = 0.1 s
-    let c = Condition::table2(9)
-        .unwrap()
-        .with_load_profile(load_profile(
-            "t_s,t_l_nm\n0,200\n0.1,200\n0.15,50\n0.3,50\n",
-        ))
-        .unwrap();
+    let c = falling_load();
     let m = model(&c);
     let t = c.output_times();
     // the load does move the response
@@ -283,10 +290,21 @@ fn sensitivities_under_a_load_profile_match_resimulation() {
         let s = first_order(&m, &ParamId::ALL, &t, &o).unwrap();
         assert_lambda_matches(&s, &reference, 1e-4, &format!("{method:?} {evaluation:?}"));
     }
-    // second order is refused, by name
-    let e = second_order(&m, &[Kd, Ap], &t, &SecondOrderOptions::default()).unwrap_err();
-    assert!(e.to_string().contains("load_profile"), "{e}");
     // a profile with the command's header is not a load profile
     let e = Profile::parse_with("t_s,u_rad\n0,0\n1,1\n", Profile::LOAD_HEADER).unwrap_err();
     assert!(e.to_string().contains("t_s,t_l_nm"), "{e}");
+}
+
+/// Under a load profile the Hessian columns move the load's slope (Q1 + Q2)/A as a
+/// sixteenth coordinate: ψ1, μ2 (through Q1, Q2) and J1, S1 (through A) reach the load's
+/// change through it, A_p, K_d and β_e not at all. At the profile's step (3e-4) the worst
+/// pair is 6.4e-3 of its peak (K_d–β_e); the default 7e-4 would leave 3.4e-2.
+#[test]
+fn second_order_under_a_load_profile_matches_differences_of_the_first() {
+    let c = falling_load();
+    let m = model(&c);
+    assert_eq!(m.active_coordinates().len(), hhra::model::N_ACTIVE);
+    let o = SecondOrderOptions::for_condition(&c);
+    assert_eq!(o.step, SecondOrderOptions::LOAD_PROFILE_STEP);
+    assert_mu_matches(&m, &[Psi1, J1, Kd, S1, BetaE, Ap, Mu2], &o, 1e-2);
 }

@@ -198,19 +198,26 @@ impl Inputs {
 
 /// Number of [`Coefficients`] through which α enters f: the coordinates of the
 /// parameter space as the right-hand side sees it (see [`Coefficients::active`]).
-pub const N_ACTIVE: usize = 15;
+pub const N_ACTIVE: usize = 16;
+
+/// The active coordinates f reads under a constant load: all but the last, the load's
+/// slope (Q1 + Q2)/A, which multiplies T_l(t) − T_l(0) = 0 ([`Model::active_coordinates`]).
+pub const N_ACTIVE_CONSTANT_LOAD: usize = 15;
 
 /// Everything in eq. (19) that depends only on α, the auxiliary parameters and the
 /// condition, computed once per solve.
 ///
-/// The right-hand side reads α only through the fifteen *active* coordinates below, the
+/// The right-hand side reads α only through the sixteen *active* coordinates below, the
 /// mechanics of eq. (19) divided through by A:
 /// $$c = \left[Γ, \tfrac{A_p}{A}, \tfrac{B}{A}, \tfrac{C}{A}, \tfrac{D}{A}, β_e, C_{ip}, K_d,
-/// p_s, p_0, ω^2, 2ζω, ω^2K_pK_{axv}, φ_{20}, φ_{2max}\right].$$
+/// p_s, p_0, ω^2, 2ζω, ω^2K_pK_{axv}, φ_{20}, φ_{2max}, \tfrac{Q_1 + Q_2}{A}\right];$$
+/// the last, the slope of D/A in T_l (D of eq. 12 is affine in T_l), is read only under a
+/// load profile, where φ̈2 gains −(Q1 + Q2)/A·(T_l(t) − T_l(0)). Under a constant load f
+/// reads the first fifteen ([`Model::active_coordinates`]).
 /// Since x(0) = 0 does not depend on α, the chain rule gives ∂x/∂α = (∂x/∂c)(∂c/∂α) with
-/// ∂c/∂α (15×23, constant along a trajectory) from one dual evaluation of
-/// [`Coefficients::new`]; the sensitivity solvers use this to integrate 15 sensitivity
-/// functions instead of 23 ([`crate::sensitivity`]).
+/// ∂c/∂α (16×23, constant along a trajectory) from one dual evaluation of
+/// [`Coefficients::new`]; the sensitivity solvers use this to integrate at most 15 (16)
+/// sensitivity functions instead of 23 ([`crate::sensitivity`]).
 #[derive(Debug, Clone, Copy)]
 pub struct Coefficients<D> {
     /// Γ (m³/rad), eq. (19).
@@ -244,9 +251,7 @@ pub struct Coefficients<D> {
     /// φ2max (rad).
     pub phi2max: D,
     /// (Q1 + Q2)/A (1/(kg·m)): how a change of the load torque moves φ̈2, D/A's slope in
-    /// T_l. Not an active coordinate: under a load profile the sensitivities are seeded in
-    /// α itself ([`crate::sensitivity`]), and [`Coefficients::with_active`] keeps only its
-    /// value.
+    /// T_l; read only under a load profile.
     pub load_over_a: D,
     /// C_ep (m³/(s·Pa)), an auxiliary constant.
     pub c_ep: f64,
@@ -336,6 +341,7 @@ impl<D: Scalar> Coefficients<D> {
             self.loop_gain,
             self.phi20,
             self.phi2max,
+            self.load_over_a,
         ]
     }
 
@@ -357,7 +363,7 @@ impl<D: Scalar> Coefficients<D> {
             loop_gain: c[12],
             phi20: c[13],
             phi2max: c[14],
-            load_over_a: S::from(self.load_over_a.re()),
+            load_over_a: c[15],
             c_ep: self.c_ep,
             v_g1: self.v_g1,
             v_g2: self.v_g2,
@@ -491,10 +497,22 @@ impl Model {
         self.condition.inputs(t)
     }
 
-    /// Whether the load follows a profile (then the sensitivities are seeded in α: the
-    /// load's slope (Q1 + Q2)/A is not an active coordinate).
+    /// Whether the load follows a profile.
     pub fn has_load_profile(&self) -> bool {
         self.condition.load_profile.is_some()
+    }
+
+    /// The active coordinates ([`Coefficients::active`]) f reads under this condition: all
+    /// [`N_ACTIVE`] under a load profile, the first [`N_ACTIVE_CONSTANT_LOAD`] otherwise
+    /// (the load's slope multiplies a change that is 0). The sensitivity solvers integrate
+    /// directions in these only, so a constant load's solves are those of fifteen
+    /// coordinates whatever the load's slope.
+    pub fn active_coordinates(&self) -> std::ops::Range<usize> {
+        if self.has_load_profile() {
+            0..N_ACTIVE
+        } else {
+            0..N_ACTIVE_CONSTANT_LOAD
+        }
     }
 
     /// f(t, x), eq. (19), under the inputs at t.

@@ -77,7 +77,8 @@ impl Chain {
                 }
             }
         }
-        let moved: Vec<usize> = (0..N_ACTIVE)
+        let moved: Vec<usize> = model
+            .active_coordinates()
             .filter(|&d| {
                 dense_jac.iter().any(|col| col[d] != 0.0)
                     || dense_hess.iter().any(|col| col[d] != 0.0)

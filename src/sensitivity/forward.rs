@@ -1,14 +1,15 @@
 //! The forward sensitivity equations (eq. 20b) integrated with the state, as one augmented
 //! [`OdeSystem`] for the explicit methods, and the discretize-then-differentiate system.
 //!
-//! **Directions.** f reads α only through the fifteen active coefficients c of
-//! [`Coefficients`] and x(0) = 0 does not depend on α, so
+//! **Directions.** f reads α only through the active coefficients c of [`Coefficients`]
+//! (fifteen under a constant load, sixteen under a load profile: [`Model::active_coordinates`])
+//! and x(0) = 0 does not depend on α, so
 //! $$\frac{∂x}{∂α_j} = \sum_d \frac{∂x}{∂c_d}\frac{∂c_d}{∂α_j},\qquad
 //! \dot σ_d = \frac{∂f}{∂x}σ_d + \frac{∂f}{∂c_d},\quad σ_d(0) = 0,$$
 //! with the constant ∂c/∂α taken once per solve from a dual evaluation of
 //! [`Coefficients::new`]. With [`RhsEvaluation::Directional`] the system integrates the
-//! σ_d of the active coefficients that the chosen parameters move (at most 15; for the
-//! paper's parameters 13 under load and 12 without, since B_l = K_l = 0 make B/A and C/A
+//! σ_d of the active coefficients that the chosen parameters move (at most 16; for the
+//! paper's parameters 13 under load, 12 without and 14 under a load profile, since B_l = K_l = 0 make B/A and C/A
 //! vanish and D/A vanishes with T_l), if that is fewer than the parameters, and maps them
 //! to λ_j = Σ_d σ_d
 //! ∂c_d/∂α_j wherever λ is read: at the stages for the index quadratures, on the output
@@ -101,7 +102,7 @@ impl<const N: usize> DirectionalRhs for Coefficients<DualSVec64<N>> {
     }
 }
 
-/// `c` with the coefficients `moved` (1 to 15 of them) seeded in directions 0, 1, …, as
+/// `c` with the coefficients `moved` (1 to 16 of them) seeded in directions 0, 1, …, as
 /// duals of exactly `moved.len()` directions.
 fn seed_active(c: &Coefficients<f64>, moved: &[usize]) -> Box<dyn DirectionalRhs> {
     fn seeded<const N: usize>(c: &Coefficients<f64>, moved: &[usize]) -> Box<dyn DirectionalRhs> {
@@ -123,7 +124,7 @@ fn seed_active(c: &Coefficients<f64>, moved: &[usize]) -> Box<dyn DirectionalRhs
             }
         };
     }
-    by_width!(1 2 3 4 5 6 7 8 9 10 11 12 13 14 15)
+    by_width!(1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16)
 }
 
 /// The integrated sensitivity directions, how λ is read from them, and each direction's
@@ -148,14 +149,10 @@ impl Directions {
     /// One direction per active coefficient that the parameters move, if that is fewer
     /// directions than parameters.
     fn active(model: &Model, params: &[ParamId]) -> Option<Self> {
-        // the load's slope (Q1 + Q2)/A is not an active coordinate: under a load profile
-        // the directions are α itself
-        if model.has_load_profile() {
-            return None;
-        }
         let p = params.len();
         let dc = active_jacobian(model, params);
-        let moved: Vec<usize> = (0..N_ACTIVE)
+        let moved: Vec<usize> = model
+            .active_coordinates()
             .filter(|&d| dc[d][..p].iter().any(|v| *v != 0.0))
             .collect();
         if moved.is_empty() || moved.len() >= p {
@@ -293,7 +290,7 @@ impl<'a> ForwardSystem<'a> {
         y
     }
 
-    /// Number of integrated sensitivity directions (15 or fewer in the active
+    /// Number of integrated sensitivity directions (16 or fewer in the active
     /// coefficients, else one per parameter).
     pub fn directions(&self) -> usize {
         self.k

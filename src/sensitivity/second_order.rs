@@ -79,6 +79,7 @@ use std::cell::RefCell;
 use super::chain::Chain;
 use super::forward::ForwardSystem;
 use super::{Sensitivities, SensitivityOptions, first_order, resimulate_delta_phi2};
+use crate::condition::Condition;
 use crate::error::SolveError;
 use crate::model::{Model, N_ACTIVE, N_STATES};
 use crate::params::{N_PARAMS, ParamId};
@@ -96,8 +97,8 @@ pub struct SecondOrderOptions {
     /// of copies). SDIRK4 is refused. The columns always evaluate eq. (20b) directionally in
     /// the moved coefficients; `evaluation` applies to the first-order solve only.
     pub first: SensitivityOptions,
-    /// Relative difference step η of the Hessian columns (default 7e-4;
-    /// [`SecondOrderOptions::REVERSING_STEP`] for commands under which the valve reverses).
+    /// Relative difference step η of the Hessian columns (default 7e-4; for other inputs
+    /// than a step at a constant load, [`SecondOrderOptions::step_for`]).
     pub step: f64,
 }
 
@@ -108,6 +109,35 @@ impl SecondOrderOptions {
     /// the reversals begin; 1e-4 leaves 4.5e-5, but K_d–β_e still 7.3e-3 of its peak
     /// (`tests/command.rs`): under a sine μ is a percent-level estimate.
     pub const REVERSING_STEP: f64 = 1e-4;
+
+    /// The step under a load profile (and a command that does not reverse the valve). A
+    /// load that falls from 200 to 50 N·m along a linear ramp at condition 9 leaves λ
+    /// rougher in α than a step does: at the default 7e-4 the truncation error (O(η²),
+    /// growing after the load's change) reaches 3.4e-2 of its peak for K_d–β_e; at 3e-4
+    /// the worst of 49 pairs is 6.4e-3; at 1e-4 the tolerance error takes over (1.5e-2,
+    /// K_d–J_1) (`tests/command.rs`).
+    pub const LOAD_PROFILE_STEP: f64 = 3e-4;
+
+    /// The difference step for the inputs of `condition`: [`Self::REVERSING_STEP`] under a
+    /// command that may reverse the valve, [`Self::LOAD_PROFILE_STEP`] under a load
+    /// profile, the default 7e-4 for a step or a ramp at a constant load.
+    pub fn step_for(condition: &Condition) -> f64 {
+        if condition.command.may_reverse() {
+            Self::REVERSING_STEP
+        } else if condition.load_profile.is_some() {
+            Self::LOAD_PROFILE_STEP
+        } else {
+            Self::default().step
+        }
+    }
+
+    /// The default options with the difference step for `condition` ([`Self::step_for`]).
+    pub fn for_condition(condition: &Condition) -> Self {
+        Self {
+            step: Self::step_for(condition),
+            ..Self::default()
+        }
+    }
 }
 
 impl Default for SecondOrderOptions {
@@ -395,13 +425,6 @@ pub fn second_order(
             field: "step",
             value: options.step,
             allowed: "(0, 0.1), relative",
-        });
-    }
-    if model.has_load_profile() {
-        return Err(SolveError::InvalidOption {
-            field: "load_profile",
-            value: f64::NAN,
-            allowed: "a constant load for second order (its Hessian columns move the active coefficients, among which the load's slope (Q1 + Q2)/A is not)",
         });
     }
     if matches!(options.first.method, Method::Sdirk4) {
