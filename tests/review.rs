@@ -17,78 +17,14 @@ fn model(n: usize) -> (Model, Condition) {
 }
 
 /// ∂m/∂α from the trajectory sensitivities against central differences of re-simulated
-/// metrics (rtol 1e-10, α(1 ± 1e-3)), within 1e-3 relative for every (metric, parameter)
+/// metrics (rtol 1e-10, α(1 ± 1e-3) and α(1 ± 5e-4), Richardson-extrapolated), within 1e-3 relative for every (metric, parameter)
 /// whose α ∂m/∂α is at least 1e-3 of the metric's largest, at conditions 1, 5 and 9.
 #[test]
 fn metric_derivatives_match_central_differences_of_resimulations() {
-    let options = SensitivityOptions {
-        solve: SolveOptions::with_rtol(1e-10),
-        ..Default::default()
-    };
-    let eps = 1e-3;
     let mut checked = 0;
     for n in [1, 5, 9] {
         let (m, c) = model(n);
-        let ms = metric_sensitivities(&m, &c, &ParamId::ALL, &c.output_times(), &options).unwrap();
-        let fd: Vec<Vec<f64>> = ParamId::ALL
-            .iter()
-            .map(|p| {
-                let read = |f: f64| {
-                    let mut alpha = *m.alpha();
-                    alpha[p.index()] *= 1.0 + f;
-                    let pm = Model::from_alpha(alpha, *m.aux(), m.condition(), m.law());
-                    read_metrics(&pm, &c, options.method, &options.solve).unwrap()
-                };
-                let (up, down) = (read(eps), read(-eps));
-                let h = 2.0 * eps * m.alpha()[p.index()];
-                (0..Metric::COUNT)
-                    .map(|i| (up[i].value - down[i].value) / h)
-                    .collect()
-            })
-            .collect();
-        for metric in Metric::ALL {
-            let i = metric.index();
-            let r = &ms.readings[i];
-            if let Some(flag) = r.flag {
-                eprintln!("condition {n} {}: flagged ({flag})", metric.key());
-                continue;
-            }
-            let rel: Vec<f64> = (0..23).map(|j| ms.relative(metric, j, &m)).collect();
-            let largest = rel.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
-            if largest == 0.0 {
-                // a metric no parameter moves (the minimum pressure p(0) = 0 without load)
-                for (j, p) in ParamId::ALL.iter().enumerate() {
-                    let moved = fd[j][i] * m.alpha()[p.index()];
-                    assert!(
-                        moved.abs() < 1e-9,
-                        "condition {n} {}: {moved}",
-                        metric.key()
-                    );
-                }
-                checked += 1;
-                continue;
-            }
-            let mut worst = (0.0_f64, 0usize);
-            for j in 0..23 {
-                if rel[j].abs() < 1e-3 * largest {
-                    continue;
-                }
-                let (a, f) = (ms.gradient[i][j], fd[j][i]);
-                let err = (a - f).abs() / f.abs();
-                if err > worst.0 {
-                    worst = (err, j);
-                }
-            }
-            eprintln!(
-                "condition {n} {} = {:.6}: worst {:.2e} at {}",
-                metric.key(),
-                r.value,
-                worst.0,
-                ParamId::ALL[worst.1].info().key
-            );
-            assert!(worst.0 < 1e-3, "condition {n} {}: {worst:?}", metric.key());
-            checked += 1;
-        }
+        checked += assert_metric_derivatives(&m, &c, 1e-3, &format!("condition {n}"));
     }
     // flags are for the genuinely non-differentiable: no overshoot under load (5, 9), the
     // p1 = p2 tie of the peak pressure without load (1)
@@ -96,6 +32,83 @@ fn metric_derivatives_match_central_differences_of_resimulations() {
         checked >= 15,
         "only {checked} of 18 metrics have a derivative"
     );
+}
+
+/// The bar of [`metric_derivatives_match_central_differences_of_resimulations`] for `m`
+/// under `c`, the differences at relative steps `eps` and `eps`/2; returns how many
+/// metrics had a derivative to check.
+fn assert_metric_derivatives(m: &Model, c: &Condition, eps: f64, what: &str) -> usize {
+    let options = SensitivityOptions {
+        solve: SolveOptions::with_rtol(1e-10),
+        ..Default::default()
+    };
+    let mut checked = 0;
+    let ms = metric_sensitivities(m, c, &ParamId::ALL, &c.output_times(), &options).unwrap();
+    let fd: Vec<Vec<f64>> = ParamId::ALL
+        .iter()
+        .map(|p| {
+            let read = |f: f64| {
+                let mut alpha = *m.alpha();
+                alpha[p.index()] *= 1.0 + f;
+                let pm = Model::from_alpha(alpha, *m.aux(), m.condition(), m.law());
+                read_metrics(&pm, c, options.method, &options.solve).unwrap()
+            };
+            // Richardson on central differences at ε and ε/2: the O(ε²) of a crossing on
+            // a slow approach (the rise under a changing load) cancels
+            let central = |e: f64| -> Vec<f64> {
+                let (up, down) = (read(e), read(-e));
+                let h = 2.0 * e * m.alpha()[p.index()];
+                (0..Metric::COUNT)
+                    .map(|i| (up[i].value - down[i].value) / h)
+                    .collect()
+            };
+            let (wide, narrow) = (central(eps), central(eps / 2.0));
+            wide.iter()
+                .zip(&narrow)
+                .map(|(w, n)| (4.0 * n - w) / 3.0)
+                .collect()
+        })
+        .collect();
+    for metric in Metric::ALL {
+        let i = metric.index();
+        let r = &ms.readings[i];
+        if let Some(flag) = r.flag {
+            eprintln!("{what} {}: flagged ({flag})", metric.key());
+            continue;
+        }
+        let rel: Vec<f64> = (0..23).map(|j| ms.relative(metric, j, m)).collect();
+        let largest = rel.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+        if largest == 0.0 {
+            // a metric no parameter moves (the minimum pressure p(0) = 0 without load)
+            for (j, p) in ParamId::ALL.iter().enumerate() {
+                let moved = fd[j][i] * m.alpha()[p.index()];
+                assert!(moved.abs() < 1e-9, "{what} {}: {moved}", metric.key());
+            }
+            checked += 1;
+            continue;
+        }
+        let mut worst = (0.0_f64, 0usize);
+        for j in 0..23 {
+            if rel[j].abs() < 1e-3 * largest {
+                continue;
+            }
+            let (a, f) = (ms.gradient[i][j], fd[j][i]);
+            let err = (a - f).abs() / f.abs();
+            if err > worst.0 {
+                worst = (err, j);
+            }
+        }
+        eprintln!(
+            "{what} {} = {:.6}: worst {:.2e} at {}",
+            metric.key(),
+            r.value,
+            worst.0,
+            ParamId::ALL[worst.1].info().key
+        );
+        assert!(worst.0 < 1e-3, "{what} {}: {worst:?}", metric.key());
+        checked += 1;
+    }
+    checked
 }
 
 mod review_file {
@@ -305,7 +318,7 @@ mod propagation {
     use hhra::sensitivity::second_order::{SecondOrderOptions, second_order};
 
     /// Every parameter with a uniform ±`tol` band, `samples` samples.
-    fn review(tol: &str, samples: usize, seed: u64) -> Review {
+    pub(super) fn review(tol: &str, samples: usize, seed: u64) -> Review {
         let mut text = String::from("[tolerances]\n");
         for p in ParamId::ALL {
             // the initial angle and the stroke are of the test rig, not of the actuator
@@ -862,4 +875,333 @@ fn critical_condition_tightening_and_review_figures() {
     let first_order = &fig.panels[2].series[0];
     assert_eq!(first_order.label, "first order ±3σ");
     assert!((first_order.y.1 - upper).abs() <= 1e-9 * upper);
+}
+
+/// The review under other inputs than Table 2's step: ramps, a profile, a sine, a load
+/// profile. The φ2 bands hold for any u(t); the metrics hold where the command has them.
+mod under_commands {
+    use super::assert_metric_derivatives;
+    use hhra::command::{Command, Profile};
+    use hhra::condition::Condition;
+    use hhra::model::{Model, OrificeLaw};
+    use hhra::params::{ParamId, Params};
+    use hhra::review::{
+        Flag, Metric, Review, Summary, Trust, Verdict, first_order_bands, metric_sensitivities,
+        monte_carlo, review_under, second_order_band,
+    };
+    use hhra::sensitivity::SensitivityOptions;
+    use hhra::sensitivity::second_order::{SecondOrderOptions, second_order};
+    use hhra::solver::{Method, SolveOptions, solve};
+    use std::sync::Arc;
+
+    /// Condition 9 (135°, 200 N·m) under `command`.
+    fn at9(command: Command) -> Condition {
+        Condition::table2(9).unwrap().with_command(command).unwrap()
+    }
+
+    /// A load that falls from 200 to 50 N·m over 50 ms from t = 0.1 s, as φ2 nears 90% of
+    /// its final value.
+    fn falling_load(c: Condition) -> Condition {
+        let p = Profile::parse_with(
+            "t_s,t_l_nm\n0,200\n0.1,200\n0.15,50\n0.3,50\n",
+            Profile::LOAD_HEADER,
+        )
+        .unwrap();
+        c.with_load_profile(Arc::new(p)).unwrap()
+    }
+
+    /// A smoothstep from 0 to 90° over 0.1 s, sampled at 41 rows, held after.
+    fn smoothstep() -> Command {
+        let t: Vec<f64> = (0..=40).map(|k| 0.1 * k as f64 / 40.0).collect();
+        let u = t
+            .iter()
+            .map(|&t| {
+                let s = t / 0.1;
+                90f64.to_radians() * s * s * (3.0 - 2.0 * s)
+            })
+            .collect();
+        Command::Profile(Arc::new(Profile::new(t, u).unwrap()))
+    }
+
+    fn model(c: &Condition) -> Model {
+        Model::new(&Params::paper(), c, OrificeLaw::SignedRoot).unwrap()
+    }
+
+    fn flagged_not_applicable(m: &Model, c: &Condition) -> Vec<Metric> {
+        let r = hhra::review::read_metrics(m, c, Method::Dop853, &SolveOptions::with_rtol(1e-9))
+            .unwrap();
+        r.iter()
+            .filter(|r| r.flag == Some(Flag::NotApplicable))
+            .map(|r| {
+                assert!(r.value.is_nan(), "{}: {}", r.metric.key(), r.value);
+                r.metric
+            })
+            .collect()
+    }
+
+    /// Each input's metrics: the ones it has against re-simulation (the bar of the step's
+    /// test), the others flagged. A ramp at 300°/s has reached 90° of its 135° at T = 0.3 s,
+    /// so its final error is |u(T) − φ2(T)| (18.8° of lag), not |135° − φ2(T)| (63.8°).
+    #[test]
+    fn metric_derivatives_under_other_inputs_match_resimulation() {
+        use Metric::*;
+        let approach = vec![];
+        let oscillating = vec![RiseTime, Overshoot, SettlingTime, FinalError];
+        let holding = vec![RiseTime, Overshoot, SettlingTime];
+        // under the falling load the rise's crossing (118 ms, as the load begins to fall)
+        // is far from linear in α: central differences of φ2max at 1e-3, 1e-4 and 1e-5
+        // are 14%, 3.4e-3 and 3e-5 off the derivative (below 1e-4 the solves' tolerance
+        // shows in the pressures): Richardson at 1e-4 and 5e-5
+        let cases = [
+            (
+                "fast ramp",
+                at9(Command::Ramp { rate_deg_s: 1000.0 }),
+                &approach,
+                1e-3,
+            ),
+            (
+                "slow ramp",
+                at9(Command::Ramp { rate_deg_s: 300.0 }),
+                &approach,
+                1e-3,
+            ),
+            (
+                "falling load",
+                falling_load(Condition::table2(9).unwrap()),
+                &approach,
+                1e-4,
+            ),
+            ("smoothstep profile", at9(smoothstep()), &holding, 1e-3),
+            (
+                "sine",
+                at9(Command::sine(2.0, 5.0, 45.0)),
+                &oscillating,
+                1e-3,
+            ),
+        ];
+        for (what, c, lacking, eps) in &cases {
+            let m = model(c);
+            assert_eq!(&flagged_not_applicable(&m, c), *lacking, "{what}");
+            let checked = assert_metric_derivatives(&m, c, *eps, what);
+            // the overshoot may be flagged (none under load); the others have derivatives
+            assert!(
+                checked + lacking.len() + 1 >= Metric::COUNT,
+                "{what}: only {checked} checked"
+            );
+        }
+        // the slow ramp's final error against an independent solve
+        let c = &cases[1].1;
+        let m = model(c);
+        let t = c.horizon_s;
+        let sol = solve(
+            &m,
+            &m.initial_state(),
+            &[0.0, t],
+            Method::Dop853,
+            &SolveOptions::with_rtol(1e-11),
+        )
+        .unwrap();
+        let expected = (90f64.to_radians() - sol.y[6]).abs().to_degrees();
+        let r = hhra::review::read_metrics(&m, c, Method::Dop853, &SolveOptions::with_rtol(1e-10))
+            .unwrap();
+        let read = r[FinalError.index()].value;
+        eprintln!("slow ramp: final error {read:.6}° (independent {expected:.6}°)");
+        assert!(
+            read < 30.0 && (read - expected).abs() < 1e-5,
+            "{read} vs {expected}"
+        );
+    }
+
+    /// With every tolerance at 0.1% the response is linear over the band: under a ramp
+    /// against a falling load and under a sine, first order's σ of φ2(t) and of every
+    /// metric the command has, and second order's σ of φ2(t) (at the load profile's and
+    /// the sine's difference steps), lie in the 95% interval of a 10⁴-sample Monte
+    /// Carlo's σ (a wrong λ under the inputs, or a missing load term, fails it).
+    #[test]
+    fn bands_agree_with_monte_carlo_under_a_ramp_with_a_falling_load_and_a_sine() {
+        let r = super::propagation::review("0.1%", 10_000, 7);
+        let options = SensitivityOptions::default();
+        for (what, c) in [
+            (
+                "ramp, falling load",
+                falling_load(at9(Command::Ramp { rate_deg_s: 1000.0 })),
+            ),
+            ("sine", at9(Command::sine(2.0, 5.0, 45.0))),
+        ] {
+            let m = model(&c);
+            let grid = c.output_times();
+            let ms = metric_sensitivities(&m, &c, &ParamId::ALL, &grid, &options).unwrap();
+            let bands = first_order_bands(&ms, &r.sigma_si(), &grid);
+            let mc = monte_carlo::run(
+                &Params::paper(),
+                &r,
+                &c,
+                m.law(),
+                (options.method, &options.solve),
+                &|| {},
+            );
+            assert!(mc.failed.is_empty(), "{what}: {:?}", mc.failed.first());
+            for metric in Metric::ALL {
+                let i = metric.index();
+                if ms.readings[i].flag.is_some() {
+                    continue;
+                }
+                let s = Summary::of(mc.metrics.iter().map(|v| v[i]));
+                let (lo, hi) = s.sigma_interval();
+                let first = bands.metric_sigma[i];
+                eprintln!(
+                    "{what} {}: first {first:.4e}, MC [{lo:.4e}, {hi:.4e}]",
+                    metric.key()
+                );
+                assert!(lo <= first && first <= hi, "{what} {}", metric.key());
+            }
+            let so = second_order(
+                &m,
+                &ParamId::ALL,
+                &grid,
+                &SecondOrderOptions::for_condition(&c),
+            )
+            .unwrap();
+            let band2 = second_order_band(&so, &r);
+            let mut outside = 0;
+            for k in 1..grid.len() {
+                let s = Summary::of(mc.phi2.iter().map(|phi| phi[k]));
+                let (lo, hi) = s.sigma_interval();
+                for (order, sigma) in [("first", bands.phi2_sigma[k]), ("second", band2.sigma[k])] {
+                    if !(lo <= sigma && sigma <= hi) {
+                        outside += 1;
+                        eprintln!(
+                            "{what}, t = {}: {order} {sigma:.4e}, MC [{lo:.4e}, {hi:.4e}]",
+                            grid[k]
+                        );
+                    }
+                }
+            }
+            eprintln!("{what}: {outside} of 600 outside Monte Carlo's interval");
+            assert!(outside <= 60, "{what}: {outside} of 600 outside");
+        }
+    }
+
+    /// Under a sine the example review's limits on the rise, overshoot, settling and final
+    /// error stand in the tables but are not judged: no value, no yield, no trust. The
+    /// pressures are judged as under the step.
+    #[test]
+    fn metrics_a_command_lacks_are_shown_not_judged() {
+        let root = env!("CARGO_MANIFEST_DIR");
+        let p = Params::paper();
+        let mut r = Review::load(
+            std::path::Path::new(&format!("{root}/data/reviews/paper.toml")),
+            &p,
+        )
+        .unwrap();
+        r.set_samples(32).unwrap();
+        let c = at9(Command::sine(2.0, 5.0, 45.0));
+        let review = review_under(
+            &p,
+            &r,
+            &c,
+            OrificeLaw::SignedRoot,
+            &SensitivityOptions::default(),
+            &|| {},
+        )
+        .unwrap();
+        assert_eq!(review.number, 9);
+        for m in &review.metrics {
+            let lacking = !m.metric.applies_to(&c.command);
+            assert_eq!(
+                lacking,
+                m.flag == Some(Flag::NotApplicable),
+                "{:?}",
+                m.metric
+            );
+            if lacking {
+                assert!(
+                    m.limit.is_set(),
+                    "{:?}: the file's limit is shown",
+                    m.metric
+                );
+                assert_eq!(m.verdict, Verdict::NotJudged, "{:?}", m.metric);
+                assert_eq!(m.trust, Trust::NotApplicable, "{:?}", m.metric);
+                assert!(m.yield_mc.is_none() && m.nominal.is_nan() && m.margin.is_nan());
+            } else {
+                assert!(m.nominal.is_finite() && m.verdict != Verdict::NotJudged);
+            }
+        }
+        let csv = {
+            let dir = std::env::temp_dir().join(format!("hhra-review-sine-{}", std::process::id()));
+            hhra::review::csv::write_review(&dir, std::slice::from_ref(&review)).unwrap();
+            let text = std::fs::read_to_string(dir.join("tolerance.csv")).unwrap();
+            std::fs::remove_dir_all(&dir).ok();
+            text
+        };
+        let rise = csv
+            .lines()
+            .find(|l| l.starts_with("9,rise_time_ms,"))
+            .unwrap();
+        assert!(rise.ends_with(",not_applicable"), "{rise}");
+    }
+}
+
+/// `hhra review --command` and `--load-profile`: the review under a ramp against a falling
+/// load writes the tables with every metric; a sine's lacks are flagged; bad inputs are
+/// refused by flag.
+#[test]
+fn the_review_command_takes_a_command_and_a_load_profile() {
+    let exe = env!("CARGO_BIN_EXE_hhra");
+    let root = env!("CARGO_MANIFEST_DIR");
+    let dir = std::env::temp_dir().join(format!("hhra-review-inputs-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let load = dir.join("load.csv");
+    std::fs::write(&load, "t_s,t_l_nm\n0,200\n0.1,200\n0.15,50\n0.3,50\n").unwrap();
+    let review = |extra: &[&str], out: &str| {
+        std::process::Command::new(exe)
+            .arg("review")
+            .arg("--review")
+            .arg(format!("{root}/data/reviews/paper.toml"))
+            .args(["--condition", "9", "--samples", "16"])
+            .args(extra)
+            .arg("--out")
+            .arg(dir.join(out))
+            .output()
+            .unwrap()
+    };
+    let load_arg = load.to_str().unwrap();
+    let ramp = review(
+        &[
+            "--command",
+            "ramp:rate_deg_s=1000",
+            "--load-profile",
+            load_arg,
+        ],
+        "ramp",
+    );
+    assert!(
+        ramp.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ramp.stderr)
+    );
+    let table = std::fs::read_to_string(dir.join("ramp/tolerance.csv")).unwrap();
+    assert_eq!(table.lines().count(), 1 + Metric::COUNT);
+    assert!(!table.contains("not_applicable"), "{table}");
+    let stdout = String::from_utf8_lossy(&ramp.stdout);
+    assert!(stdout.contains("ramp to 135° at 1000°/s"), "{stdout}");
+    let sine = review(
+        &["--command", "sine:amp_deg=2,freq_hz=5,offset_deg=45"],
+        "sine",
+    );
+    assert!(sine.status.success());
+    let table = std::fs::read_to_string(dir.join("sine/tolerance.csv")).unwrap();
+    assert_eq!(table.matches("not_applicable").count(), 4, "{table}");
+    for (extra, flag) in [
+        (vec!["--command", "sine:amp_deg=2,freq_hz=5"], "--command"),
+        (
+            vec!["--load-profile", "/nonexistent/load.csv"],
+            "--load-profile",
+        ),
+    ] {
+        let bad = review(&extra, "bad");
+        let err = String::from_utf8_lossy(&bad.stderr);
+        assert!(!bad.status.success() && err.contains(flag), "{err}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
 }

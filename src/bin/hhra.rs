@@ -55,8 +55,9 @@ enum Command {
     /// (per condition, whether the columns' two estimates of μ agree).
     SecondOrder(SensitivityArgs),
     /// Design review: tolerances and requirements of a review file (data/reviews/paper.toml)
-    /// against the step responses: metric_sensitivities.csv, tolerance.csv (bands, Monte
-    /// Carlo, worst cases, verdicts, yields), band_N.csv and contributions.csv.
+    /// against the step responses (or those to `--command` and `--load-profile`):
+    /// metric_sensitivities.csv, tolerance.csv (bands, Monte Carlo, worst cases, verdicts,
+    /// yields), band_N.csv and contributions.csv.
     Review(ReviewArgs),
     /// Global sensitivity over the review file's tolerance box: Sobol indices (first-order
     /// and total, with groups) of φ2 at every output time and of every review metric, and
@@ -93,6 +94,11 @@ struct ReviewArgs {
     /// Table 2 condition 1..9, or `all`.
     #[arg(long)]
     condition: String,
+    /// Reviewed under this command or load profile instead of the step (the metrics a
+    /// command has not are flagged `not_applicable`; a sine's review is `hhra frequency
+    /// --review`'s).
+    #[command(flatten)]
+    inputs: InputArgs,
     /// Monte Carlo samples per condition [default: the review file's].
     #[arg(long)]
     samples: Option<usize>,
@@ -200,6 +206,67 @@ enum LawArg {
     Regularized,
 }
 
+/// The inputs instead of Table 2's step at a constant load.
+#[derive(Args)]
+struct InputArgs {
+    /// Command u(t) instead of the step: `ramp:rate_deg_s=R` (to the step's amplitude),
+    /// `sine:amp_deg=A,freq_hz=F,offset_deg=O`,
+    /// `chirp:amp_deg=A,f0_hz=F0,f1_hz=F1,offset_deg=O[,duration_s=D]` or a `t_s,u_rad`
+    /// CSV file (interpolated linearly) [default: step].
+    #[arg(long, value_name = "SPEC|FILE")]
+    command: Option<String>,
+    /// Load torque T_l(t) from a `t_s,t_l_nm` CSV file (interpolated linearly, held
+    /// outside its rows) instead of the condition's constant load.
+    #[arg(long, value_name = "FILE")]
+    load_profile: Option<PathBuf>,
+}
+
+/// A parsed [`InputArgs`].
+struct Inputs {
+    command: Option<hhra::command::Command>,
+    load: Option<std::sync::Arc<hhra::command::Profile>>,
+}
+
+impl InputArgs {
+    /// The command (a chirp's duration defaulting to `horizon`) and the load profile.
+    fn parse(&self, horizon: f64) -> Result<Inputs, String> {
+        let command = self
+            .command
+            .as_deref()
+            .map(|spec| hhra::command::Command::parse(spec, horizon))
+            .transpose()
+            .map_err(|e| format!("--command: {e}"))?;
+        let load = self
+            .load_profile
+            .as_deref()
+            .map(|p| {
+                hhra::command::Profile::load_with(p, hhra::command::Profile::LOAD_HEADER)
+                    .map(std::sync::Arc::new)
+            })
+            .transpose()
+            .map_err(|e| format!("--load-profile: {e}"))?;
+        Ok(Inputs { command, load })
+    }
+}
+
+impl Inputs {
+    /// `c` under these inputs.
+    fn apply(&self, c: Condition) -> Result<Condition, String> {
+        let c = match &self.command {
+            Some(command) => c
+                .with_command(command.clone())
+                .map_err(|e| format!("--command: {e}"))?,
+            None => c,
+        };
+        match &self.load {
+            Some(p) => c
+                .with_load_profile(p.clone())
+                .map_err(|e| format!("--load-profile: {e}")),
+            None => Ok(c),
+        }
+    }
+}
+
 /// What every analysis command shares: parameters, conditions, method, grid.
 #[derive(Args)]
 struct Common {
@@ -215,16 +282,8 @@ struct Common {
     /// Load torque in N·m (a user condition).
     #[arg(long, requires = "amplitude_deg", allow_negative_numbers = true)]
     load_nm: Option<f64>,
-    /// Command u(t) instead of the step: `ramp:rate_deg_s=R` (to the step's amplitude),
-    /// `sine:amp_deg=A,freq_hz=F,offset_deg=O`,
-    /// `chirp:amp_deg=A,f0_hz=F0,f1_hz=F1,offset_deg=O[,duration_s=D]` or a `t_s,u_rad`
-    /// CSV file (interpolated linearly) [default: step].
-    #[arg(long, value_name = "SPEC|FILE")]
-    command: Option<String>,
-    /// Load torque T_l(t) from a `t_s,t_l_nm` CSV file (interpolated linearly, held
-    /// outside its rows) instead of the condition's constant load.
-    #[arg(long, value_name = "FILE")]
-    load_profile: Option<PathBuf>,
+    #[command(flatten)]
+    inputs: InputArgs,
     /// Integration method [default: dop853 for sensitivity and second-order, dopri5 otherwise].
     #[arg(long, value_enum)]
     method: Option<MethodArg>,
@@ -299,21 +358,7 @@ impl Common {
 
     /// The conditions asked for, and whether they are "all".
     fn conditions(&self) -> Result<(Vec<Condition>, bool), String> {
-        let command = self
-            .command
-            .as_deref()
-            .map(|spec| hhra::command::Command::parse(spec, self.horizon))
-            .transpose()
-            .map_err(|e| format!("--command: {e}"))?;
-        let load = self
-            .load_profile
-            .as_deref()
-            .map(|p| {
-                hhra::command::Profile::load_with(p, hhra::command::Profile::LOAD_HEADER)
-                    .map(std::sync::Arc::new)
-            })
-            .transpose()
-            .map_err(|e| format!("--load-profile: {e}"))?;
+        let inputs = self.inputs.parse(self.horizon)?;
         let grid = |c: Condition| {
             let c = c.with_grid(self.horizon, self.dt).map_err(|e| {
                 let flag = match &e {
@@ -324,18 +369,7 @@ impl Common {
                 };
                 format!("{flag}: {e}")
             })?;
-            let c = match &command {
-                Some(command) => c
-                    .with_command(command.clone())
-                    .map_err(|e| format!("--command: {e}"))?,
-                None => c,
-            };
-            match &load {
-                Some(p) => c
-                    .with_load_profile(p.clone())
-                    .map_err(|e| format!("--load-profile: {e}")),
-                None => Ok(c),
-            }
+            inputs.apply(c)
         };
         match (&self.condition, self.amplitude_deg, self.load_nm) {
             (Some(s), _, _) if s == "all" => Ok((
@@ -581,15 +615,6 @@ fn second_order(args: &SensitivityArgs) -> Result<(), String> {
     let params = common.params().map_err(|e| e.to_string())?;
     let (conditions, _) = common.conditions()?;
     let first = args.options(3e-9, Method::Dop853);
-    let reversing = conditions.iter().any(|c| c.command.may_reverse());
-    let options = SecondOrderOptions {
-        first: first.clone(),
-        step: if reversing {
-            SecondOrderOptions::REVERSING_STEP
-        } else {
-            SecondOrderOptions::default().step
-        },
-    };
     let models = common.models(&params, &conditions)?;
     let verified = hhra::study::VERIFIED_SECOND_ORDER;
     let mut indices = vec![indices2_header()];
@@ -602,6 +627,10 @@ fn second_order(args: &SensitivityArgs) -> Result<(), String> {
             conditions.len(),
             c.label()
         );
+        let options = SecondOrderOptions {
+            first: first.clone(),
+            step: SecondOrderOptions::step_for(c),
+        };
         let so = second_order(model, &ParamId::ALL, &c.output_times(), &options)
             .map_err(|e| format!("{}: {e}", c.label()))?;
         hessian_check.push(hessian_check_row(c, &so));
@@ -657,7 +686,7 @@ fn second_order(args: &SensitivityArgs) -> Result<(), String> {
 }
 
 fn review(args: &ReviewArgs) -> Result<(), String> {
-    use hhra::review::{Review, review_conditions};
+    use hhra::review::{Review, review_under};
     use hhra::sensitivity::SensitivityOptions;
     let params = args
         .params
@@ -668,7 +697,11 @@ fn review(args: &ReviewArgs) -> Result<(), String> {
     if let Some(n) = args.samples {
         file.set_samples(n).map_err(|e| format!("--samples: {e}"))?;
     }
-    let numbers = condition_numbers(&args.condition)?;
+    let inputs = args.inputs.parse(Condition::HORIZON)?;
+    let conditions = condition_numbers(&args.condition)?
+        .into_iter()
+        .map(|n| inputs.apply(Condition::table2(n).map_err(|e| e.to_string())?))
+        .collect::<Result<Vec<_>, _>>()?;
     let mut options = SensitivityOptions::default();
     if let Some(rtol) = args.rtol {
         options.solve = SolveOptions::with_rtol(rtol);
@@ -682,32 +715,31 @@ fn review(args: &ReviewArgs) -> Result<(), String> {
         None => None,
     };
     let designs = 1 + usize::from(baseline.is_some());
-    let total = (designs * numbers.len() * file.monte_carlo.samples) as u64;
+    let total = (designs * conditions.len() * file.monte_carlo.samples) as u64;
     let bar = progress_bar(total, "samples");
-    let run = |params: &Params, review: &Review, name: &str| {
-        let current = std::cell::Cell::new(0);
-        let on_condition = |n: usize| {
-            current.set(n);
-            bar.set_message(format!("{name} {n}"));
-        };
+    let run = |params: &Params, review: &Review, prefix: &str| {
         let on_sample = || bar.inc(1);
-        let law = OrificeLaw::SignedRoot;
-        review_conditions(
-            params,
-            review,
-            &numbers,
-            law,
-            &options,
-            &on_condition,
-            &on_sample,
-        )
-        .map_err(|e| format!("{name} {}: {e}", current.get()))
+        conditions
+            .iter()
+            .map(|c| {
+                bar.set_message(format!("{prefix}condition {}", c.id()));
+                review_under(
+                    params,
+                    review,
+                    c,
+                    OrificeLaw::SignedRoot,
+                    &options,
+                    &on_sample,
+                )
+                .map_err(|e| format!("{prefix}{}: {e}", c.label()))
+            })
+            .collect::<Result<Vec<_>, _>>()
     };
     let started = std::time::Instant::now();
-    let reviews = run(&params, &file, "condition")?;
+    let reviews = run(&params, &file, "")?;
     let elapsed = started.elapsed().as_secs_f64();
     let base_reviews = match &baseline {
-        Some((p, r)) => Some(run(p, r, "baseline")?),
+        Some((p, r)) => Some(run(p, r, "baseline ")?),
         None => None,
     };
     bar.finish_and_clear();
@@ -724,7 +756,20 @@ fn review(args: &ReviewArgs) -> Result<(), String> {
         "cond", "metric", "nominal", "σ (1st)", "margin", "yield"
     );
     for r in &reviews {
+        if !r.condition.command.is_step() || r.condition.load_profile.is_some() {
+            println!("     under {}", r.condition.label());
+        }
         for m in &r.metrics {
+            if m.flag == Some(hhra::review::Flag::NotApplicable) {
+                println!(
+                    "{:<4} {:<18} {:>10}  ({})",
+                    r.number,
+                    m.metric.key(),
+                    "—",
+                    hhra::review::Flag::NotApplicable
+                );
+                continue;
+            }
             println!(
                 "{:<4} {:<18} {:>10.4} {:>10.3e} {:>10.4} {:>8}  {}{}",
                 r.number,
@@ -774,9 +819,9 @@ fn review(args: &ReviewArgs) -> Result<(), String> {
     println!(
         "\n{} condition(s), {} Monte Carlo samples each, in {elapsed:.1} s ({:.2} ms a sample \
          including the nominal, worst-case and second-order solves, on {} threads)",
-        numbers.len(),
+        conditions.len(),
         file.monte_carlo.samples,
-        1e3 * elapsed / (numbers.len() * file.monte_carlo.samples) as f64,
+        1e3 * elapsed / (conditions.len() * file.monte_carlo.samples) as f64,
         rayon::current_num_threads()
     );
     let also = if base_reviews.is_some() {

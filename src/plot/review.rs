@@ -42,10 +42,15 @@ pub fn tolerance_bands<DB: DrawingBackend>(
         return Err(PlotError::Empty("no condition to draw bands for"));
     };
     let (title_area, body) = area.split_vertically(40);
+    let load = if first.condition.load_profile.is_some() {
+        format!("T_l from {} N·m along a profile", first.condition.load_nm)
+    } else {
+        format!("T_l = {} N·m", first.condition.load_nm)
+    };
     title_area.titled(
         &format!(
-            "Tolerance bands of φ2 at T_l = {} N·m ({} Monte Carlo samples a condition)",
-            first.condition.load_nm, first.samples
+            "Tolerance bands of φ2 at {load} ({} Monte Carlo samples a condition)",
+            first.samples
         ),
         (FONT, TITLE),
     )?;
@@ -122,8 +127,9 @@ pub fn tolerance_bands<DB: DrawingBackend>(
                 format!("condition {}: relative to the nominal", r.number)
             } else {
                 format!(
-                    "condition {}: {}° step",
-                    r.number, r.condition.amplitude_deg
+                    "condition {}: {}",
+                    r.number,
+                    r.condition.command.describe(r.condition.amplitude_deg)
                 )
             };
             let y = if c == 0 {

@@ -80,6 +80,8 @@ pub enum Trust {
     SecondOrder,
     /// Only Monte Carlo (first order's σ or mean is off, or the metric has no derivative).
     MonteCarloOnly,
+    /// Nothing to trust: the metric is not one of the command's ([`Flag::NotApplicable`]).
+    NotApplicable,
 }
 
 impl Trust {
@@ -89,6 +91,7 @@ impl Trust {
             Trust::FirstOrder => "first order",
             Trust::SecondOrder => "second order",
             Trust::MonteCarloOnly => "monte carlo only",
+            Trust::NotApplicable => "",
         }
     }
 }
@@ -260,6 +263,25 @@ pub fn review_condition(
     on_sample: &(dyn Fn() + Sync),
 ) -> Result<ConditionReview, Error> {
     let condition = Condition::table2(number)?;
+    review_under(params, review, &condition, law, options, on_sample)
+}
+
+/// Reviews `params` under any condition against `review`: a Table 2 condition with another
+/// command or a load profile, say. Its number picks the review file's per-condition limits
+/// (a condition without one is judged by the general requirements). The bands of φ2
+/// (first order, second order at [`SecondOrderOptions::step_for`] the condition, Monte
+/// Carlo) hold for any command; the metrics that do not apply to the command
+/// ([`Metric::applies_to`]) are flagged and not judged.
+pub fn review_under(
+    params: &Params,
+    review: &Review,
+    condition: &Condition,
+    law: OrificeLaw,
+    options: &SensitivityOptions,
+    on_sample: &(dyn Fn() + Sync),
+) -> Result<ConditionReview, Error> {
+    let number = condition.number.unwrap_or(0);
+    let condition = condition.clone();
     let model = Model::new(params, &condition, law)?;
     let grid = condition.output_times();
     let toleranced = review.toleranced();
@@ -268,7 +290,12 @@ pub fn review_condition(
     let (second, (mean_second, sigma_second)) = if toleranced.is_empty() {
         (None, ([f64::NAN; Metric::COUNT], [f64::NAN; Metric::COUNT]))
     } else {
-        let so = second_order(&model, &toleranced, &grid, &SecondOrderOptions::default())?;
+        let so = second_order(
+            &model,
+            &toleranced,
+            &grid,
+            &SecondOrderOptions::for_condition(&condition),
+        )?;
         let metrics = metric_second_order(&model, &condition, &ms, review, options)?;
         (Some(second_order_band(&so, review)), metrics)
     };
@@ -307,13 +334,19 @@ pub fn review_condition(
             (vertex(-1.0)?, vertex(1.0)?)
         };
         let sigma_first = bands.metric_sigma[i];
-        let yield_mc = limit.is_set().then(|| {
-            let met = mc.metrics.iter().filter(|m| limit.accepts(m[i])).count();
+        // a limit on a metric the command does not have is shown, not judged
+        let judged = if reading.flag == Some(Flag::NotApplicable) {
+            Limit::default()
+        } else {
+            limit
+        };
+        let yield_mc = judged.is_set().then(|| {
+            let met = mc.metrics.iter().filter(|m| judged.accepts(m[i])).count();
             let (lo, hi) = wilson(met, total);
             (met as f64 / total as f64, lo, hi)
         });
-        let margin = margin(&limit, reading.value);
-        let verdict = verdict(&limit, reading.value, sigma_first, worst, yield_mc);
+        let margin = margin(&judged, reading.value);
+        let verdict = verdict(&judged, reading.value, sigma_first, worst, yield_mc);
         let second = (mean_second[i], sigma_second[i]);
         let trust = trust(reading.flag, (reading.value, sigma_first), second, &summary);
         metrics.push(MetricReview {
@@ -425,6 +458,9 @@ fn trust(
     (mean2, sigma2): (f64, f64),
     mc: &Summary,
 ) -> Trust {
+    if flag == Some(Flag::NotApplicable) {
+        return Trust::NotApplicable;
+    }
     if flag.is_some() || mc.n < 30 {
         return Trust::MonteCarloOnly;
     }

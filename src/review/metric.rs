@@ -8,21 +8,30 @@
 //! - rise time t_r: the first time φ2 = 0.9 φ2(T) (the paper's, section 4.1);
 //! - settling time t_s: the last exit from φ2(T)(1 ± 0.02);
 //! - overshoot 100 (P − |φ2(T)|)/|φ2(T)|, P the largest sgn(φ2(T)) φ2;
-//! - final error |u − φ2(T)| (degrees);
+//! - final error |u(T) − φ2(T)| (degrees);
 //! - peak and minimum pressure: the largest and smallest of p1, p2 over [0, T] (MPa).
+//!
+//! **Under other commands** ([`Metric::applies_to`]): the rise, overshoot and settling
+//! are read against the value φ2 approaches, so they need a command that approaches one
+//! (a step or a ramp); the final error needs a command that holds its last value (a step,
+//! a ramp, a profile), not the instantaneous phase of a sine or chirp, whose review is the
+//! frequency response's (module `frequency::review`); the pressure extremes mean the same
+//! under any command and any load profile. A metric that does not apply is flagged
+//! [`Flag::NotApplicable`], with no value.
 //!
 //! **Their derivatives** from the trajectory sensitivities λ = ∂x/∂α at the located times
 //! (solved with those times among the outputs, on the solver's dense output):
 //! - a crossing of φ2(t*) = c φ2(T) moves by the implicit-function theorem,
 //!   $\partial t^*/\partial α = (c\,λ_1(T) − λ_1(t^*)) / \dot φ_2(t^*)$;
 //! - an interior extremum of x_j (ẋ_j(t*) = 0) changes by λ_j(t*) (the envelope theorem);
-//! - the final error by −sgn(u − φ2(T)) λ_1(T).
+//! - the final error by −sgn(u(T) − φ2(T)) λ_1(T).
 //!
 //! Where a metric has no derivative it is flagged instead: an overshoot of exactly zero
 //! (the maximum is the end point), a settling time that would jump to another oscillation
 //! peak (an excursion within 10% of the band's edge), a crossing at a standstill, two
 //! extrema within 0.1% of each other (the metric is their maximum: a kink).
 
+use crate::command::Command;
 use crate::condition::Condition;
 use crate::error::SolveError;
 use crate::model::{Model, N_STATES};
@@ -52,7 +61,7 @@ pub enum Metric {
     Overshoot,
     /// Last exit from ±2% of φ2(T) (ms).
     SettlingTime,
-    /// |u − φ2(T)| (deg).
+    /// |u(T) − φ2(T)| (deg).
     FinalError,
     /// max over t of p1 and p2 (MPa).
     PeakPressure,
@@ -116,6 +125,18 @@ impl Metric {
     pub fn from_key(key: &str) -> Option<Metric> {
         Metric::ALL.into_iter().find(|m| m.key() == key)
     }
+
+    /// Whether the metric means something under `command` (module docs): rise, overshoot
+    /// and settling under a step or a ramp, the final error under a command that holds
+    /// its last value (not a sine or a chirp), the pressures under any.
+    pub fn applies_to(self, command: &Command) -> bool {
+        let approaches = matches!(command, Command::Step | Command::Ramp { .. });
+        match self {
+            Metric::RiseTime | Metric::Overshoot | Metric::SettlingTime => approaches,
+            Metric::FinalError => approaches || matches!(command, Command::Profile(_)),
+            Metric::PeakPressure | Metric::MinPressure => true,
+        }
+    }
 }
 
 /// How a metric's derivative follows from λ at its time ([`MetricReading::gradient`]).
@@ -128,7 +149,7 @@ pub enum Reading {
     },
     /// 100 (s φ2(t*) − |φ2(T)|)/|φ2(T)|, s = sgn φ2(T), t* an interior maximum.
     Overshoot,
-    /// (180/π) |u − φ2(T)|.
+    /// (180/π) |u(T) − φ2(T)|.
     FinalError,
     /// x_j(t*)/10⁶, t* an extremum of the pressure x_j (interior, or t = 0).
     Extremum {
@@ -157,6 +178,8 @@ pub enum Flag {
     ZeroError,
     /// p1 and p2 reach the extremum within 0.1% of each other: their maximum has a kink.
     Tie,
+    /// Not a metric of the condition's command ([`Metric::applies_to`]): no value.
+    NotApplicable,
 }
 
 impl Flag {
@@ -171,6 +194,7 @@ impl Flag {
             Flag::TurnsAtEdge => "turns_at_band_edge",
             Flag::ZeroError => "zero_error",
             Flag::Tie => "p1_p2_tie",
+            Flag::NotApplicable => "not_applicable",
         }
     }
 }
@@ -193,6 +217,7 @@ impl std::fmt::Display for Flag {
             Flag::TurnsAtEdge => "φ2 turns at the band's edge",
             Flag::ZeroError => "zero final error: |u − φ2(T)| has no derivative there",
             Flag::Tie => "p1 and p2 reach it within 0.1% of each other: a kink",
+            Flag::NotApplicable => "not a metric of this command",
         })
     }
 }
@@ -213,11 +238,12 @@ pub struct MetricReading {
 }
 
 impl MetricReading {
-    /// ∂m/∂α_j from the state x(t*) at the metric's time, x(T), λ_j(t*) and λ_j(T) (SI per
-    /// SI unit of α_j); NaN where the metric is flagged or does not exist.
+    /// ∂m/∂α_j from the command u(T) at the horizon, the state x(t*) at the metric's time,
+    /// x(T), λ_j(t*) and λ_j(T) (SI per SI unit of α_j); NaN where the metric is flagged or
+    /// does not exist.
     pub fn gradient(
         &self,
-        amplitude_rad: f64,
+        command_at_end_rad: f64,
         (x_at, x_end): (&[f64; N_STATES], &[f64; N_STATES]),
         (l_at, l_end): (&[f64; N_STATES], &[f64; N_STATES]),
     ) -> f64 {
@@ -232,7 +258,7 @@ impl MetricReading {
                 let (peak, dpeak, df) = (s * x_at[0], s * l_at[0], s * l_end[0]);
                 100.0 * (dpeak * f.abs() - peak * df) / (f * f)
             }
-            Reading::FinalError => -(amplitude_rad - f).signum() * l_end[0].to_degrees(),
+            Reading::FinalError => -(command_at_end_rad - f).signum() * l_end[0].to_degrees(),
             Reading::Extremum { component } => l_at[component] / 1e6,
         }
     }
@@ -510,7 +536,7 @@ pub(crate) fn metrics_of_lane(
         ),
     };
 
-    let error = condition.amplitude_rad() - f;
+    let error = condition.command_rad(t_end) - f;
     let final_error = reading(
         Metric::FinalError,
         error.abs().to_degrees(),
@@ -532,14 +558,20 @@ pub(crate) fn metrics_of_lane(
             tie.then_some(Flag::Tie),
         )
     };
-    vec![
+    let mut readings = vec![
         rise,
         overshoot,
         settling,
         final_error,
         pressure(Metric::PeakPressure, 1.0),
         pressure(Metric::MinPressure, -1.0),
-    ]
+    ];
+    for r in &mut readings {
+        if !r.metric.applies_to(&condition.command) {
+            (r.value, r.t, r.flag) = (f64::NAN, t_end, Some(Flag::NotApplicable));
+        }
+    }
+    readings
 }
 
 #[cfg(test)]

@@ -20,7 +20,7 @@ mod statistics;
 
 pub use assess::{
     ConditionReview, MetricReview, Tightening, Trust, Verdict, YIELD_AT_RISK, critical_condition,
-    review_condition, review_conditions,
+    review_condition, review_conditions, review_under,
 };
 pub use file::{
     Distribution, FrequencyRequirements, GlobalSettings, Limit, MAX_SAMPLE_RTOL, MAX_SAMPLES,
@@ -88,7 +88,7 @@ pub fn metric_sensitivities(
     times.dedup();
     let sensitivities = first_order(model, params, &times, options)?;
     let end = times.len() - 1;
-    let amplitude = condition.amplitude_rad();
+    let command_at_end = condition.command_rad(times[end]);
     let gradient = readings
         .iter()
         .map(|r| {
@@ -97,7 +97,7 @@ pub fn metric_sensitivities(
             (0..params.len())
                 .map(|j| {
                     let l = &sensitivities.lambda[j];
-                    r.gradient(amplitude, x, (&l[k], &l[end]))
+                    r.gradient(command_at_end, x, (&l[k], &l[end]))
                 })
                 .collect()
         })
