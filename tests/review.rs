@@ -309,6 +309,8 @@ mod review_file {
 
 mod propagation {
     use super::model;
+    use hhra::condition::Condition;
+    use hhra::model::{Model, OrificeLaw};
     use hhra::params::{ParamId, Params};
     use hhra::review::{
         Metric, Review, Summary, first_order_bands, metric_second_order, metric_sensitivities,
@@ -337,21 +339,32 @@ mod propagation {
     /// 10⁴-sample Monte Carlo's σ (a wrong σ_i, √3 or λ fails it), at condition 9.
     #[test]
     fn first_order_sigma_agrees_with_monte_carlo_for_small_tolerances() {
-        let (m, c) = model(9);
+        let (_, c) = model(9);
+        assert_sigmas_within_monte_carlo(&c, "condition 9");
+    }
+
+    /// The test above under `c`: with every tolerance at 0.1%, first and second order's σ
+    /// of every differentiable metric inside the 95% interval of a 10⁴-sample Monte
+    /// Carlo's σ, and those of φ2(t) (second order at [`SecondOrderOptions::for_condition`])
+    /// outside it at no more than 60 of the 2 × 300 (order, time) pairs: correlated 95%
+    /// intervals, so a handful may miss by chance, while a wrong factor misses all.
+    pub(super) fn assert_sigmas_within_monte_carlo(c: &Condition, what: &str) {
+        let m = Model::new(&Params::paper(), c, OrificeLaw::SignedRoot).unwrap();
         let r = review("0.1%", 10_000, 7);
         let options = SensitivityOptions::default();
         let grid = c.output_times();
-        let ms = metric_sensitivities(&m, &c, &ParamId::ALL, &grid, &options).unwrap();
+        let ms = metric_sensitivities(&m, c, &ParamId::ALL, &grid, &options).unwrap();
         let bands = first_order_bands(&ms, &r.sigma_si(), &grid);
         let mc = monte_carlo::run(
             &Params::paper(),
             &r,
-            &c,
+            c,
             m.law(),
             (options.method, &options.solve),
             &|| {},
         );
-        assert!(mc.failed.is_empty(), "{:?}", mc.failed.first());
+        assert!(mc.failed.is_empty(), "{what}: {:?}", mc.failed.first());
+        let (_, sigma2) = metric_second_order(&m, c, &ms, &r, &options).unwrap();
         for metric in Metric::ALL {
             let i = metric.index();
             if ms.readings[i].flag.is_some() {
@@ -359,57 +372,43 @@ mod propagation {
             }
             let s = Summary::of(mc.metrics.iter().map(|v| v[i]));
             let (lo, hi) = s.sigma_interval();
-            let first = bands.metric_sigma[i];
+            let (first, second) = (bands.metric_sigma[i], sigma2[i]);
             eprintln!(
-                "{}: first {first:.4e}, MC {:.4e} [{lo:.4e}, {hi:.4e}]",
+                "{what} {}: first {first:.4e}, second {second:.4e}, MC {:.4e} [{lo:.4e}, {hi:.4e}]",
                 metric.key(),
                 s.sigma
             );
-            assert!(
-                lo <= first && first <= hi,
-                "{}: first order {first}, MC [{lo}, {hi}]",
-                metric.key()
-            );
-        }
-        // second order, the same bar
-        let (_, sigma2) = metric_second_order(&m, &c, &ms, &r, &options).unwrap();
-        for metric in Metric::ALL {
-            let i = metric.index();
-            if ms.readings[i].flag.is_some() {
-                continue;
+            for (order, sigma) in [("first", first), ("second", second)] {
+                assert!(
+                    lo <= sigma && sigma <= hi,
+                    "{what} {}: {order} order {sigma}, MC [{lo}, {hi}]",
+                    metric.key()
+                );
             }
-            let s = Summary::of(mc.metrics.iter().map(|v| v[i]));
-            let (lo, hi) = s.sigma_interval();
-            eprintln!("{}: second {:.4e}", metric.key(), sigma2[i]);
-            assert!(
-                lo <= sigma2[i] && sigma2[i] <= hi,
-                "{}: second order {}, MC [{lo}, {hi}]",
-                metric.key(),
-                sigma2[i]
-            );
         }
-        let so = second_order(&m, &ParamId::ALL, &grid, &SecondOrderOptions::default()).unwrap();
+        let so = second_order(
+            &m,
+            &ParamId::ALL,
+            &grid,
+            &SecondOrderOptions::for_condition(c),
+        )
+        .unwrap();
         let band2 = second_order_band(&so, &r);
         let mut outside = 0;
         for (k, &t) in grid.iter().enumerate().skip(1) {
             let s = Summary::of(mc.phi2.iter().map(|phi| phi[k]));
             let (lo, hi) = s.sigma_interval();
-            let first = bands.phi2_sigma[k];
-            if !(lo <= first && first <= hi) {
-                outside += 1;
-                eprintln!("t = {t}: first {first:.4e}, MC [{lo:.4e}, {hi:.4e}]");
-            }
-            let second = band2.sigma[k];
-            if !(lo <= second && second <= hi) {
-                outside += 1;
-                eprintln!("t = {t}: second {second:.4e}, MC [{lo:.4e}, {hi:.4e}]");
+            for (order, sigma) in [("first", bands.phi2_sigma[k]), ("second", band2.sigma[k])] {
+                if !(lo <= sigma && sigma <= hi) {
+                    outside += 1;
+                    eprintln!("{what}, t = {t}: {order} {sigma:.4e}, MC [{lo:.4e}, {hi:.4e}]");
+                }
             }
         }
-        // 2 × 300 correlated 95% intervals: a handful may miss by chance, a wrong factor
-        // misses all
+        eprintln!("{what}: {outside} of 600 outside Monte Carlo's interval");
         assert!(
             outside <= 60,
-            "{outside} of 600 outside Monte Carlo's interval"
+            "{what}: {outside} of 600 outside Monte Carlo's interval"
         );
     }
 
@@ -881,16 +880,13 @@ fn critical_condition_tightening_and_review_figures() {
 /// profile. The φ2 bands hold for any u(t); the metrics hold where the command has them.
 mod under_commands {
     use super::assert_metric_derivatives;
+    use super::propagation::assert_sigmas_within_monte_carlo;
     use hhra::command::{Command, Profile};
     use hhra::condition::Condition;
     use hhra::model::{Model, OrificeLaw};
-    use hhra::params::{ParamId, Params};
-    use hhra::review::{
-        Flag, Metric, Review, Summary, Trust, Verdict, first_order_bands, metric_sensitivities,
-        monte_carlo, review_under, second_order_band,
-    };
+    use hhra::params::Params;
+    use hhra::review::{Flag, Metric, Review, Trust, Verdict, review_under};
     use hhra::sensitivity::SensitivityOptions;
-    use hhra::sensitivity::second_order::{SecondOrderOptions, second_order};
     use hhra::solver::{Method, SolveOptions, solve};
     use std::sync::Arc;
 
@@ -1013,73 +1009,14 @@ mod under_commands {
     }
 
     /// With every tolerance at 0.1% the response is linear over the band: under a ramp
-    /// against a falling load and under a sine, first order's σ of φ2(t) and of every
-    /// metric the command has, and second order's σ of φ2(t) (at the load profile's and
-    /// the sine's difference steps), lie in the 95% interval of a 10⁴-sample Monte
-    /// Carlo's σ (a wrong λ under the inputs, or a missing load term, fails it).
+    /// against a falling load and under a sine the bands agree with Monte Carlo as under
+    /// the step (`propagation::assert_sigmas_within_monte_carlo`: a wrong λ under the
+    /// inputs, or a missing load term, fails it).
     #[test]
     fn bands_agree_with_monte_carlo_under_a_ramp_with_a_falling_load_and_a_sine() {
-        let r = super::propagation::review("0.1%", 10_000, 7);
-        let options = SensitivityOptions::default();
-        for (what, c) in [
-            (
-                "ramp, falling load",
-                falling_load(at9(Command::Ramp { rate_deg_s: 1000.0 })),
-            ),
-            ("sine", at9(Command::sine(2.0, 5.0, 45.0))),
-        ] {
-            let m = model(&c);
-            let grid = c.output_times();
-            let ms = metric_sensitivities(&m, &c, &ParamId::ALL, &grid, &options).unwrap();
-            let bands = first_order_bands(&ms, &r.sigma_si(), &grid);
-            let mc = monte_carlo::run(
-                &Params::paper(),
-                &r,
-                &c,
-                m.law(),
-                (options.method, &options.solve),
-                &|| {},
-            );
-            assert!(mc.failed.is_empty(), "{what}: {:?}", mc.failed.first());
-            for metric in Metric::ALL {
-                let i = metric.index();
-                if ms.readings[i].flag.is_some() {
-                    continue;
-                }
-                let s = Summary::of(mc.metrics.iter().map(|v| v[i]));
-                let (lo, hi) = s.sigma_interval();
-                let first = bands.metric_sigma[i];
-                eprintln!(
-                    "{what} {}: first {first:.4e}, MC [{lo:.4e}, {hi:.4e}]",
-                    metric.key()
-                );
-                assert!(lo <= first && first <= hi, "{what} {}", metric.key());
-            }
-            let so = second_order(
-                &m,
-                &ParamId::ALL,
-                &grid,
-                &SecondOrderOptions::for_condition(&c),
-            )
-            .unwrap();
-            let band2 = second_order_band(&so, &r);
-            let mut outside = 0;
-            for k in 1..grid.len() {
-                let s = Summary::of(mc.phi2.iter().map(|phi| phi[k]));
-                let (lo, hi) = s.sigma_interval();
-                for (order, sigma) in [("first", bands.phi2_sigma[k]), ("second", band2.sigma[k])] {
-                    if !(lo <= sigma && sigma <= hi) {
-                        outside += 1;
-                        eprintln!(
-                            "{what}, t = {}: {order} {sigma:.4e}, MC [{lo:.4e}, {hi:.4e}]",
-                            grid[k]
-                        );
-                    }
-                }
-            }
-            eprintln!("{what}: {outside} of 600 outside Monte Carlo's interval");
-            assert!(outside <= 60, "{what}: {outside} of 600 outside");
-        }
+        let ramp = falling_load(at9(Command::Ramp { rate_deg_s: 1000.0 }));
+        assert_sigmas_within_monte_carlo(&ramp, "ramp, falling load");
+        assert_sigmas_within_monte_carlo(&at9(Command::sine(2.0, 5.0, 45.0)), "sine");
     }
 
     /// Under a sine the example review's limits on the rise, overshoot, settling and final

@@ -69,12 +69,13 @@ pub fn fundamental(y: &[f64], basis: &[Complex<f64>]) -> Fundamental {
 }
 
 /// The first settled period p ≥ 1 (module docs; 0-based, counted from the start of `y`),
-/// for `y` sampled at `n` points a period; `None` if none of the whole periods in `y` is.
-pub fn settled_period(y: &[f64], n: usize, tolerance: f64) -> Option<usize> {
-    let e = basis(n);
+/// for `y` sampled at N = `basis.len()` points a period; `None` if none of the whole
+/// periods in `y` is.
+pub fn settled_period(y: &[f64], basis: &[Complex<f64>], tolerance: f64) -> Option<usize> {
+    let n = basis.len();
     let periods = y.len() / n;
     let c: Vec<Complex<f64>> = (0..periods)
-        .map(|p| phasor(&y[p * n..(p + 1) * n], &e))
+        .map(|p| phasor(&y[p * n..(p + 1) * n], basis))
         .collect();
     let d: Vec<f64> = c.windows(2).map(|w| (w[1] - w[0]).norm()).collect();
     (1..d.len()).find(|&p| {
@@ -114,10 +115,10 @@ mod tests {
                 (std::f64::consts::TAU * t).sin() + (-t / 0.5).exp()
             })
             .collect();
-        let p = settled_period(&y, n, 1e-4).unwrap();
+        let p = settled_period(&y, &basis(n), 1e-4).unwrap();
         // the transient's share of the phasor falls by e^{-2} a period: below 1e-4 after
         // about five periods
         assert!((3..=6).contains(&p), "{p}");
-        assert_eq!(settled_period(&y[..3 * n], n, 1e-4), None);
+        assert_eq!(settled_period(&y[..3 * n], &basis(n), 1e-4), None);
     }
 }

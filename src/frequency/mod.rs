@@ -314,15 +314,15 @@ pub fn measure_samples(
     discard: Option<usize>,
     tolerance: f64,
 ) -> Option<Measured> {
+    let basis = fourier::basis(n);
     let p = match discard {
         Some(d) => d,
-        None => fourier::settled_period(phi, n, tolerance)?,
+        None => fourier::settled_period(phi, &basis, tolerance)?,
     };
     let window = p * n..(p + 1) * n;
     if window.end > phi.len() {
         return None;
     }
-    let basis = fourier::basis(n);
     let f = fourier::fundamental(&phi[window.clone()], &basis);
     let c = f.phasor;
     let amplitude = amplitude_deg.to_radians().abs();
@@ -431,26 +431,31 @@ pub fn remeasure(meter: &impl Meter, points: &[Measured]) -> Result<Vec<Measured
 
 /// Phases unwrapped along the grid from the lowest frequency (near 0°).
 fn unwrapped(mut points: Vec<Measured>) -> Vec<Measured> {
-    let mut previous = 0.0;
-    for p in &mut points {
-        p.phase_deg = unwrap_near(p.phase_deg, previous);
-        previous = p.phase_deg;
-    }
+    unwrap_along(points.iter_mut().map(|p| &mut p.phase_deg));
     points
+}
+
+/// Unwraps `phases` (°) in order, from near 0°: each becomes the θ + 360°·k nearest the
+/// one before.
+fn unwrap_along<'a>(phases: impl IntoIterator<Item = &'a mut f64>) {
+    let mut previous = 0.0;
+    for p in phases {
+        *p = unwrap_near(*p, previous);
+        previous = *p;
+    }
 }
 
 /// The linearized response at every frequency: (G_dB, θ°), phases unwrapped from 0.
 pub fn linear_response(linear: &Linearization, freqs: &[f64]) -> Vec<(f64, f64)> {
-    let mut previous = 0.0;
-    freqs
+    let mut response: Vec<(f64, f64)> = freqs
         .iter()
         .map(|&f| {
             let g = linear.transfer(f);
-            let phase = unwrap_near(g.arg().to_degrees(), previous);
-            previous = phase;
-            (20.0 * g.norm().log10(), phase)
+            (20.0 * g.norm().log10(), g.arg().to_degrees())
         })
-        .collect()
+        .collect();
+    unwrap_along(response.iter_mut().map(|(_, phase)| phase));
+    response
 }
 
 /// The root in ln f of g(f) = `target` between `lo` and `hi` (each a frequency with its

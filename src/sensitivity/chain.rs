@@ -192,21 +192,40 @@ mod tests {
         .unwrap()
     }
 
+    /// J against the dual evaluation, in the coordinates f reads: the fifteen under a
+    /// constant load (the load's slope, which the helix and inertia parameters move, is
+    /// left out), all sixteen under a load profile.
     #[test]
     fn jacobian_matches_the_first_order_dual_evaluation() {
-        let m = model(9);
-        let chain = Chain::new(&m, &ParamId::ALL);
-        let dc = active_jacobian(&m, &ParamId::ALL);
-        for (i, col) in chain.jac.iter().enumerate() {
-            for &(k, w) in col {
-                let v = dc[chain.moved[k]][i];
-                assert!(
-                    (w - v).abs() <= 1e-14 * v.abs(),
-                    "J[{k}][{i}]: {w:e} vs {v:e}"
-                );
+        let profile = crate::command::Profile::parse_with(
+            "t_s,t_l_nm\n0,200\n0.3,50\n",
+            crate::command::Profile::LOAD_HEADER,
+        )
+        .unwrap();
+        let profiled = Model::new(
+            &Params::paper(),
+            &Condition::table2(9)
+                .unwrap()
+                .with_load_profile(std::sync::Arc::new(profile))
+                .unwrap(),
+            OrificeLaw::SignedRoot,
+        )
+        .unwrap();
+        for (m, slope_moved) in [(model(9), false), (profiled, true)] {
+            let chain = Chain::new(&m, &ParamId::ALL);
+            assert_eq!(chain.moved.contains(&(N_ACTIVE - 1)), slope_moved);
+            let dc = active_jacobian(&m, &ParamId::ALL);
+            for (i, col) in chain.jac.iter().enumerate() {
+                for &(k, w) in col {
+                    let v = dc[chain.moved[k]][i];
+                    assert!(
+                        (w - v).abs() <= 1e-14 * v.abs(),
+                        "J[{k}][{i}]: {w:e} vs {v:e}"
+                    );
+                }
+                let nonzero = m.active_coordinates().filter(|&d| dc[d][i] != 0.0).count();
+                assert_eq!(nonzero, col.len());
             }
-            let nonzero = (0..N_ACTIVE).filter(|&d| dc[d][i] != 0.0).count();
-            assert_eq!(nonzero, col.len());
         }
     }
 
