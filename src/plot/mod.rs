@@ -519,7 +519,7 @@ pub fn render_review(
     for (load, at) in crate::condition::by_load(reviews, |r| &r.condition) {
         let stem = format!("review_bands_{load}Nm");
         // wide enough for the title over a single condition
-        let size = ((430 * at.len() as u32 + 80).max(820), 760);
+        let size = ((430 * at.len() as u32 + 80).max(940), 760);
         save_svg(&dir.join(format!("{stem}.svg")), size, |a| {
             tolerance_bands(a, &at)
         })?;
