@@ -177,6 +177,12 @@ impl Condition {
         self.number.map_or("user".to_string(), |n| n.to_string())
     }
 
+    /// Whether the inputs are Table 2's kind: the step at a constant load (the step
+    /// metrics of [`crate::metrics`] are read against them).
+    pub fn is_step_at_constant_load(&self) -> bool {
+        self.command.is_step() && self.load_profile.is_none()
+    }
+
     /// A short label, e.g. `"condition 9 (135°, 200 N·m)"`, with the command named when
     /// it is not the step.
     pub fn label(&self) -> String {

@@ -17,8 +17,9 @@ fn model(n: usize) -> (Model, Condition) {
 }
 
 /// ∂m/∂α from the trajectory sensitivities against central differences of re-simulated
-/// metrics (rtol 1e-10, α(1 ± 1e-3) and α(1 ± 5e-4), Richardson-extrapolated), within 1e-3 relative for every (metric, parameter)
-/// whose α ∂m/∂α is at least 1e-3 of the metric's largest, at conditions 1, 5 and 9.
+/// metrics (rtol 1e-10, α(1 ± 1e-3) and α(1 ± 5e-4), Richardson-extrapolated), within
+/// 1e-3 relative for every (metric, parameter) whose α ∂m/∂α is at least 1e-3 of the
+/// metric's largest, at conditions 1, 5 and 9.
 #[test]
 fn metric_derivatives_match_central_differences_of_resimulations() {
     let mut checked = 0;

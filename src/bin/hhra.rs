@@ -433,9 +433,7 @@ fn simulate(args: &SimulateArgs) -> Result<(), String> {
     let (conditions, all) = common.conditions()?;
     let options = SolveOptions::with_rtol(common.rtol.unwrap_or(1e-8));
     let models = common.models(&params, &conditions)?;
-    let steps = conditions
-        .iter()
-        .all(|c| c.command.is_step() && c.load_profile.is_none());
+    let steps = conditions.iter().all(Condition::is_step_at_constant_load);
     if steps {
         println!(
             "{:>9} {:>9} {:>9} {:>11} {:>10} {:>11} {:>12} {:>8} {:>9}",
@@ -468,7 +466,7 @@ fn simulate(args: &SimulateArgs) -> Result<(), String> {
             };
             with_file(&path, |w| write_simulation_csv(w, &sol)).map_err(|e| e.to_string())?;
         }
-        if !c.command.is_step() || c.load_profile.is_some() {
+        if !c.is_step_at_constant_load() {
             // step metrics would be read against a step (and a load) that is not there:
             // the tracking error instead
             let error: Vec<f64> = sol
@@ -756,7 +754,7 @@ fn review(args: &ReviewArgs) -> Result<(), String> {
         "cond", "metric", "nominal", "σ (1st)", "margin", "yield"
     );
     for r in &reviews {
-        if !r.condition.command.is_step() || r.condition.load_profile.is_some() {
+        if !r.condition.is_step_at_constant_load() {
             println!("     under {}", r.condition.label());
         }
         for m in &r.metrics {

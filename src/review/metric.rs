@@ -174,7 +174,7 @@ pub enum Flag {
     SettlingJumpsLater,
     /// φ2 turns at the band's edge.
     TurnsAtEdge,
-    /// u = φ2(T): |u − φ2(T)| has no derivative at 0.
+    /// u(T) = φ2(T): |u(T) − φ2(T)| has no derivative at 0.
     ZeroError,
     /// p1 and p2 reach the extremum within 0.1% of each other: their maximum has a kink.
     Tie,
@@ -215,7 +215,7 @@ impl std::fmt::Display for Flag {
                 "a later peak is within 10% of the band's edge: the settling time may jump to it"
             }
             Flag::TurnsAtEdge => "φ2 turns at the band's edge",
-            Flag::ZeroError => "zero final error: |u − φ2(T)| has no derivative there",
+            Flag::ZeroError => "zero final error: |u(T) − φ2(T)| has no derivative there",
             Flag::Tie => "p1 and p2 reach it within 0.1% of each other: a kink",
             Flag::NotApplicable => "not a metric of this command",
         })

@@ -2,17 +2,17 @@
 //! [`OdeSystem`] for the explicit methods, and the discretize-then-differentiate system.
 //!
 //! **Directions.** f reads α only through the active coefficients c of [`Coefficients`]
-//! (fifteen under a constant load, sixteen under a load profile: [`Model::active_coordinates`])
-//! and x(0) = 0 does not depend on α, so
+//! (fifteen under a constant load, sixteen under a load profile:
+//! [`Model::active_coordinates`]) and x(0) = 0 does not depend on α, so
 //! $$\frac{∂x}{∂α_j} = \sum_d \frac{∂x}{∂c_d}\frac{∂c_d}{∂α_j},\qquad
 //! \dot σ_d = \frac{∂f}{∂x}σ_d + \frac{∂f}{∂c_d},\quad σ_d(0) = 0,$$
 //! with the constant ∂c/∂α taken once per solve from a dual evaluation of
 //! [`Coefficients::new`]. With [`RhsEvaluation::Directional`] the system integrates the
 //! σ_d of the active coefficients that the chosen parameters move (at most 16; for the
-//! paper's parameters 13 under load, 12 without and 14 under a load profile, since B_l = K_l = 0 make B/A and C/A
-//! vanish and D/A vanishes with T_l), if that is fewer than the parameters, and maps them
-//! to λ_j = Σ_d σ_d
-//! ∂c_d/∂α_j wherever λ is read: at the stages for the index quadratures, on the output
+//! paper's parameters 13 under load, 12 without, since B_l = K_l = 0 make B/A and C/A
+//! vanish and D/A vanishes with T_l, and 14 under a load profile, the load's slope added),
+//! if that is fewer than the parameters, and maps them to λ_j = Σ_d σ_d ∂c_d/∂α_j
+//! wherever λ is read: at the stages for the index quadratures, on the output
 //! grid for the results. This is eq. (20b) in coordinates where f is cheapest to
 //! differentiate; the Jacobian evaluations integrate the λ_j themselves.
 //!
