@@ -159,8 +159,24 @@ fn second_order_under_a_sine_matches_differences_of_the_first() {
 /// μ_ij of [`second_order`] within `tol` of its peak of central differences ∂λ_i/∂α_j of
 /// the first-order solver (DOPRI5 at rtol 1e-11, relative step 1e-4), for every pair.
 fn assert_mu_matches(m: &Model, params: &[ParamId], o: &SecondOrderOptions, tol: f64) {
+    for ((pi, pj), error) in mu_errors(m, params, o) {
+        assert!(
+            error <= tol,
+            "μ({pi:?}, {pj:?}) off by {error:e} of its peak"
+        );
+    }
+}
+
+/// Each pair's max|μ_ij − ∂λ_i/∂α_j| over time, relative to the differences' peak (the
+/// reference of [`assert_mu_matches`]).
+fn mu_errors(
+    m: &Model,
+    params: &[ParamId],
+    o: &SecondOrderOptions,
+) -> Vec<((ParamId, ParamId), f64)> {
     let t = m.condition().output_times();
     let h2 = second_order(m, params, &t, o).unwrap();
+    let mut errors = Vec::new();
     for (j, pj) in params.iter().enumerate() {
         let h = 1e-4 * m.alpha()[pj.index()];
         let at = |sign: f64| {
@@ -181,13 +197,10 @@ fn assert_mu_matches(m: &Model, params: &[ParamId], o: &SecondOrderOptions, tol:
                 .zip(&fd)
                 .fold(0.0_f64, |a, (x, r)| a.max((x[0] - r).abs()));
             eprintln!("μ({pi:?}, {pj:?}): {:.2e} of its peak", dev / peak);
-            assert!(
-                dev <= tol * peak,
-                "μ({pi:?}, {pj:?}) off by {:e} of its peak",
-                dev / peak
-            );
+            errors.push(((*pi, *pj), dev / peak));
         }
     }
+    errors
 }
 
 #[test]
@@ -298,7 +311,8 @@ fn sensitivities_under_a_load_profile_match_resimulation() {
 /// Under a load profile the Hessian columns move the load's slope (Q1 + Q2)/A as a
 /// sixteenth coordinate: ψ1, μ2 (through Q1, Q2) and J1, S1 (through A) reach the load's
 /// change through it, A_p, K_d and β_e not at all. At the profile's step (3e-4) the worst
-/// pair is 6.4e-3 of its peak (K_d–β_e); the default 7e-4 would leave 3.4e-2.
+/// pair is 6.4e-3 of its peak (K_d–β_e); the default 7e-4 leaves 3.4e-2 there, above the
+/// bar.
 #[test]
 fn second_order_under_a_load_profile_matches_differences_of_the_first() {
     let c = falling_load();
@@ -307,4 +321,8 @@ fn second_order_under_a_load_profile_matches_differences_of_the_first() {
     let o = SecondOrderOptions::for_condition(&c);
     assert_eq!(o.step, SecondOrderOptions::LOAD_PROFILE_STEP);
     assert_mu_matches(&m, &[Psi1, J1, Kd, S1, BetaE, Ap, Mu2], &o, 1e-2);
+    // why the profile has a step of its own: the default misses the bar
+    let default = mu_errors(&m, &[Kd, BetaE], &SecondOrderOptions::default());
+    let worst = default.iter().fold(0.0_f64, |a, (_, e)| a.max(*e));
+    assert!(worst > 1e-2, "the default step's worst is {worst:e}");
 }
