@@ -46,9 +46,9 @@
   )
 }
 
-// A table whose cells are coloured by what they say: verdicts (pass, at risk, fail) or
+// A table whose cells are coloured by what they say: verdicts (pass, undecided, at risk, fail) or
 // which propagation holds (first, second, MC only); `coloured` lists the columns to colour.
-#let cell-colour(s) = if s.starts-with("fail") { rgb("#f2a7a7") } else if s.starts-with("at risk") { rgb("#f9dc8c") } else if s.starts-with("pass") { rgb("#bfe3b8") } else if s.starts-with("first") { rgb("#bfe3b8") } else if s.starts-with("second") { rgb("#c4dcf2") } else if s.starts-with("MC only") { rgb("#f9dc8c") } else { none }
+#let cell-colour(s) = if s.starts-with("fail") { rgb("#f2a7a7") } else if s.starts-with("at risk") { rgb("#f9dc8c") } else if s.starts-with("pass") { rgb("#bfe3b8") } else if s.starts-with("undecided") { rgb("#dcd0ec") } else if s.starts-with("first") { rgb("#bfe3b8") } else if s.starts-with("second") { rgb("#c4dcf2") } else if s.starts-with("MC only") { rgb("#f9dc8c") } else { none }
 #let coloured-table(name, size: 7.5pt, coloured: auto, left: (0,)) = {
   let rows = csv(tables + "/" + name + ".csv")
   let header = rows.at(0)
@@ -97,7 +97,7 @@
 #if has-review [
 = Design review: does the design meet its requirements?
 
-The review file gives each part's tolerance (its band and distribution) and the limits the step responses must meet under Table 2's nine conditions. Each requirement is judged on the nominal design, its first-order $plus.minus 3 sigma$ band, the re-simulated worst cases (the vertex of the tolerance box the signs of $partial m \/ partial alpha$ choose) and a Monte Carlo of the built designs: *pass* (met, with margin), *at risk* (the nominal meets it but the yield is below 99.73%, or the $3 sigma$ band or a worst case crosses the limit), *fail* (the nominal misses it). Rows name the file's requirement for every condition (a per-condition override shows in the details); cells give the verdict and the Monte Carlo yield; #sym.ast marks a metric without a derivative there (judged on the nominal and the samples).
+The review file gives each part's tolerance (its band and distribution) and the limits the step responses must meet under Table 2's nine conditions. Each requirement is judged on the nominal design, its first-order $plus.minus 3 sigma$ band, the re-simulated worst cases (the vertex of the tolerance box the signs of $partial m \/ partial alpha$ choose) and a Monte Carlo of the built designs: *pass* (met, with margin, and the Monte Carlo yield's 95% lower bound reaches the target yield), *at risk* (the nominal meets it but the yield's upper bound is below the target, or the $3 sigma$ band or a worst case crosses the limit), *fail* (the nominal misses it), *undecided* (nothing crosses, but the yield's interval holds the target: the samples cannot tell pass from at risk; the cell says how many samples would, at the observed rate). A sample that fails to solve counts as missing the limit; the details give each requirement's samples and failures. Rows name the file's requirement for every condition (a per-condition override shows in the details); cells give the verdict and the Monte Carlo yield; #sym.ast marks a metric without a derivative there (judged on the nominal and the samples).
 
 #for row in csv(tables + "/review_findings.csv").slice(1) [- #row.at(0)
 ]
@@ -122,7 +122,7 @@ The review file gives each part's tolerance (its band and distribution) and the 
 
 Nominal value, margin to the limit, the first-order $plus.minus 3 sigma$ band, the re-simulated worst cases, Monte Carlo's 1-99% range and its yield with a 95% Wilson interval.
 
-#coloured-table("review_details", size: 6.6pt, coloured: (9,), left: (0,))
+#coloured-table("review_details", size: 6.4pt, coloured: (10,), left: (0,))
 
 == How far the local picture holds
 
@@ -170,7 +170,7 @@ A servo's data sheet quotes its frequency response first. It is measured here th
 #for row in csv(tables + "/frequency_findings.csv").slice(1) [- #row.at(0)
 ]
 
-#csv-table("frequency_verdicts", size: 7.5pt, left: (0, 4, 6, 7))
+#coloured-table("frequency_verdicts", size: 7.5pt, coloured: (7,), left: (0, 4, 7, 8))
 
 #fig("bode", [Gain and phase of the nonlinear model (dots), the linearized model (dashed) and the first-order band of ± 3σ of the review's tolerances; the −3 dB and −90° frequencies marked.])
 

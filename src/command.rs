@@ -29,6 +29,14 @@ pub struct Profile {
 impl Profile {
     /// The header of a command profile file.
     pub const HEADER: &'static str = "t_s,u_rad";
+
+    /// The time from which the profile holds its last value: the first row of its final
+    /// run of equal values.
+    pub fn settles_at(&self) -> f64 {
+        let last = self.u[self.u.len() - 1];
+        let k = self.u.iter().rposition(|&u| u != last).map_or(0, |k| k + 1);
+        self.t[k]
+    }
     /// The header of a load-torque profile file.
     pub const LOAD_HEADER: &'static str = "t_s,t_l_nm";
 
@@ -406,6 +414,18 @@ impl Command {
                 let (lo, hi) = p.range();
                 (lo.to_degrees(), hi.to_degrees())
             }
+        }
+    }
+
+    /// When the command reaches the value it holds from then on (s), `step_deg` being the
+    /// condition's amplitude: 0 for the step, |a|/R for a ramp, the first row of a
+    /// profile's final constant run; `None` for a sine or a chirp, which hold none.
+    pub fn final_time_s(&self, step_deg: f64) -> Option<f64> {
+        match self {
+            Self::Step => Some(0.0),
+            Self::Ramp { rate_deg_s } => Some(step_deg.abs() / rate_deg_s),
+            Self::Sine { .. } | Self::Chirp { .. } => None,
+            Self::Profile(p) => Some(p.settles_at()),
         }
     }
 

@@ -31,19 +31,22 @@ pub fn write_simulation_csv(mut w: impl Write, solution: &Solution) -> std::io::
 }
 
 /// Header of a metrics CSV.
-pub const METRICS_HEADER: &str = "condition,amplitude_deg,load_nm,rise_time_s,overshoot_pct,settling_time_s,final_phi2_rad,final_error_rad,peak_p1_pa,peak_p2_pa";
+pub const METRICS_HEADER: &str = "condition,amplitude_deg,load_nm,rise_time_s,overshoot_pct,settling_time_s,final_phi2_rad,final_error_rad,peak_p1_pa,peak_p2_pa,final_error_deg,peak_pressure_mpa,min_pressure_mpa";
 
 /// One metrics row (without newline).
 pub fn metrics_row(condition: &str, amplitude_deg: f64, load_nm: f64, m: &StepMetrics) -> String {
     format!(
-        "{condition},{amplitude_deg},{load_nm},{:e},{:e},{:e},{:e},{:e},{:e},{:e}",
+        "{condition},{amplitude_deg},{load_nm},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e}",
         m.rise_time_s,
         m.overshoot_pct,
         m.settling_time_s,
         m.final_phi2_rad,
         m.final_error_rad,
         m.peak_p1_pa,
-        m.peak_p2_pa
+        m.peak_p2_pa,
+        m.final_error_deg,
+        m.peak_pressure_mpa,
+        m.min_pressure_mpa
     )
 }
 
@@ -122,11 +125,11 @@ pub fn write_lines(path: &Path, lines: &[String]) -> Result<(), Error> {
 pub const RISE_TIME_HEADER: &str = "condition,index,name,delta_rise_time_ms";
 
 /// Rows of `rise_time_sensitivity.csv` for one condition: the first-order change of the
-/// 90% rise time for +δα of each parameter ([`crate::metrics::rise_time_sensitivity`]).
-pub fn rise_time_rows(condition: &Condition, s: &Sensitivities) -> Vec<String> {
-    s.params
+/// 90% rise time for +δα of each of `params` ([`crate::metrics::rise_time_changes`], in s).
+pub fn rise_time_rows(condition: &Condition, params: &[ParamId], changes: &[f64]) -> Vec<String> {
+    params
         .iter()
-        .zip(crate::metrics::rise_time_sensitivity(s))
+        .zip(changes.iter().copied())
         .map(|(p, d)| {
             format!(
                 "{},{},{},{:e}",
@@ -311,7 +314,11 @@ pub fn write_study(study: &Study, dir: &Path) -> Result<(), Error> {
             write_simulation_csv(w, &r.solution)
         })?;
         indices.extend(indices_rows(c, &r.sensitivities));
-        rise.extend(rise_time_rows(c, &r.sensitivities));
+        rise.extend(rise_time_rows(
+            c,
+            &r.sensitivities.params,
+            &r.rise_time_changes,
+        ));
         with_file(&file(&format!("dphi2_{id}.csv")), |w| {
             write_dphi2_csv(w, &r.sensitivities)
         })?;

@@ -15,7 +15,9 @@
 //! let model = Model::new(&Params::paper(), &condition, OrificeLaw::SignedRoot)?;
 //! let sol = solve(&model, &model.initial_state(), &condition.output_times(),
 //!                 Method::Dopri5, &SolveOptions::with_rtol(1e-8))?;
-//! let m = StepMetrics::new(&sol, &condition);
+//! assert_eq!(sol.t.len(), 301); // the paper's 1 kHz grid over 0.3 s
+//! // the metrics as the review reads them (one definition, refined between the points)
+//! let m = StepMetrics::of(&model, &condition, Method::Dopri5, &SolveOptions::with_rtol(1e-8))?;
 //! assert!((m.rise_time_s - 0.1188).abs() < 1e-3);
 //! # Ok::<(), hhra::Error>(())
 //! ```

@@ -1,15 +1,23 @@
-//! Step-response metrics on the output grid (section 4.1: "the rise time was regarded as
-//! the evaluation index ... the time when the initial value reaches 90% of the
-//! steady-state value").
+//! Step-response metrics: one definition for every command, table and figure.
 //!
-//! The steady-state value is φ2 at the horizon. Crossing times are interpolated linearly
-//! between output points, so on the paper's 1 ms grid they resolve well below 1 ms.
+//! Section 4.1 of the paper: "the rise time was regarded as the evaluation index ... the
+//! time when the initial value reaches 90% of the steady-state value". The metrics are
+//! defined and read once, in the review's module `metric` ([`crate::review::read_metrics`]:
+//! the state solved at [`METRIC_DT`], crossings and extrema refined on the quintic Hermite
+//! interpolant, the steady-state value φ2(T)). [`StepMetrics`] is the same reading in the
+//! units of `metrics.csv`, with each chamber's peak beside; `hhra simulate`, the study and
+//! the report read it, the review and the global indices read the readings themselves.
+//!
+//! [`rise_time`] reads the same definition off a sampled response that has no model
+//! behind it (a measured one), linearly between the samples.
 
 use crate::condition::Condition;
-use crate::sensitivity::Sensitivities;
-use crate::solver::Solution;
+use crate::error::SolveError;
+use crate::model::Model;
+use crate::review::{METRIC_DT, Metric, MetricReading, metric_grid, metrics_of};
+use crate::solver::{Method, Solution, SolveOptions, solve};
 
-/// Metrics of one step response.
+/// Metrics of one step response, as the review reads them.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StepMetrics {
     /// Time from 0 to 90% of the final value (s); NaN if never reached.
@@ -20,16 +28,24 @@ pub struct StepMetrics {
     pub settling_time_s: f64,
     /// φ2(T) (rad).
     pub final_phi2_rad: f64,
-    /// u − φ2(T) (rad).
+    /// u(T) − φ2(T) (rad): signed, its magnitude the review's final error.
     pub final_error_rad: f64,
-    /// Largest p1 on the grid (Pa).
+    /// |u(T) − φ2(T)| (°): the review's `final_error_deg`.
+    pub final_error_deg: f64,
+    /// Largest p1 over [0, T] (Pa).
     pub peak_p1_pa: f64,
-    /// Largest p2 on the grid (Pa).
+    /// Largest p2 over [0, T] (Pa).
     pub peak_p2_pa: f64,
+    /// The larger of the two (MPa): the review's `peak_pressure_mpa`.
+    pub peak_pressure_mpa: f64,
+    /// The smallest chamber pressure over [0, T] (MPa): the review's `min_pressure_mpa`.
+    pub min_pressure_mpa: f64,
 }
 
-/// Time at which φ2 first reaches 90% of its final value, interpolated linearly between
-/// samples (s); NaN if it never does. Works on any sampled response, e.g. a measured one.
+/// Time at which a sampled φ2 first reaches 90% of its last value, interpolated linearly
+/// between samples (s); NaN if it never does: the rise time's definition read off a
+/// response without a model behind it, e.g. a measured one (a model's is
+/// [`StepMetrics::rise_time_s`]).
 pub fn rise_time(t: &[f64], phi: &[f64]) -> f64 {
     let Some(&last) = phi.last() else {
         return f64::NAN;
@@ -45,64 +61,74 @@ pub fn rise_time(t: &[f64], phi: &[f64]) -> f64 {
 }
 
 impl StepMetrics {
-    /// Metrics of a solution of the HHRA model under `condition`.
-    pub fn new(solution: &Solution, condition: &Condition) -> Self {
-        let t = &solution.t;
-        let phi = solution.component(0);
-        let last = phi.last().copied().unwrap_or(f64::NAN);
-        let rise_time_s = rise_time(t, &phi);
-        let peak = phi
-            .iter()
-            .fold(f64::NEG_INFINITY, |m, &v| m.max(v * last.signum()));
-        let overshoot_pct = ((peak - last.abs()) / last.abs() * 100.0).max(0.0);
-        let band = 0.02 * last.abs();
-        let settling_time_s = phi
-            .iter()
-            .zip(t)
-            .rev()
-            .find(|(p, _)| (**p - last).abs() > band)
-            .map(|(_, &tt)| tt)
-            .unwrap_or(0.0);
-        let max = |j: usize| {
-            solution
-                .component(j)
-                .into_iter()
-                .fold(f64::NEG_INFINITY, f64::max)
-        };
+    /// The metrics of `model` under `condition`, solved with `method` and `options` on
+    /// [`metric_grid`] at [`METRIC_DT`] and read as the review reads them.
+    pub fn of(
+        model: &Model,
+        condition: &Condition,
+        method: Method,
+        options: &SolveOptions,
+    ) -> Result<Self, SolveError> {
+        let grid = metric_grid(condition, METRIC_DT);
+        let solution = solve(model, &model.initial_state(), &grid, method, options)?;
+        Ok(Self::from_solution(model, condition, &solution))
+    }
+
+    /// The metrics of a solution of `model` on a fine grid ([`metric_grid`]).
+    pub fn from_solution(model: &Model, condition: &Condition, solution: &Solution) -> Self {
+        let readings = metrics_of(model, condition, solution);
+        let value = |m: Metric| readings[m.index()].value;
+        let final_phi2_rad = solution.y[(solution.t.len() - 1) * solution.dim];
+        let [peak_p1_pa, peak_p2_pa] = crate::review::chamber_peaks(model, solution);
         Self {
-            rise_time_s,
-            overshoot_pct,
-            settling_time_s,
-            final_phi2_rad: last,
-            final_error_rad: condition.amplitude_rad() - last,
-            peak_p1_pa: max(4),
-            peak_p2_pa: max(5),
+            rise_time_s: value(Metric::RiseTime) / 1e3,
+            overshoot_pct: value(Metric::Overshoot),
+            settling_time_s: value(Metric::SettlingTime) / 1e3,
+            final_phi2_rad,
+            final_error_rad: condition.command_rad(condition.horizon_s) - final_phi2_rad,
+            final_error_deg: value(Metric::FinalError),
+            peak_p1_pa,
+            peak_p2_pa,
+            peak_pressure_mpa: value(Metric::PeakPressure),
+            min_pressure_mpa: value(Metric::MinPressure),
         }
+    }
+
+    /// The readings behind these metrics (for their flags), from the same solve.
+    pub fn readings(
+        model: &Model,
+        condition: &Condition,
+        method: Method,
+        options: &SolveOptions,
+    ) -> Result<Vec<MetricReading>, SolveError> {
+        crate::review::read_metrics(model, condition, method, options)
     }
 }
 
-/// The first-order change of the 90% rise time (s) when each parameter of `s` is raised by
-/// its perturbation δα_j (10% by default), in the order of `s.params`.
-///
-/// The rise time t_r solves φ2(t_r) = 0.9 φ2(T), so by the implicit-function theorem a
-/// change δφ2 moves it by −δφ2(t_r)/φ̇2(t_r) (the change of the target 0.9 δφ2(T) is left
-/// out, as the paper's rise time is read against the nominal final value). δφ2 = λ_1 δα
-/// (eq. 22) and φ̇2 are interpolated linearly at t_r between the output points, like
-/// [`rise_time`]. NaN if the response never reaches 90%.
-pub fn rise_time_sensitivity(s: &Sensitivities) -> Vec<f64> {
-    let phi: Vec<f64> = s.x.iter().map(|x| x[0]).collect();
-    let tr = rise_time(&s.t, &phi);
-    if !tr.is_finite() || s.t.len() < 2 {
-        return vec![f64::NAN; s.params.len()];
-    }
-    let k = s.t.partition_point(|t| *t < tr).clamp(1, s.t.len() - 1);
-    let w = (tr - s.t[k - 1]) / (s.t[k] - s.t[k - 1]);
-    let lerp = |a: f64, b: f64| a + w * (b - a);
-    let rate = lerp(s.x[k - 1][1], s.x[k][1]);
-    (0..s.params.len())
-        .map(|j| {
-            let dphi = lerp(s.lambda[j][k - 1][0], s.lambda[j][k][0]) * s.delta[j];
-            -dphi / rate
-        })
+/// The first-order change of the rise time (s) when each parameter is raised by δα_j:
+/// δα_j ∂t_r/∂α_j, `gradient` being the review's ∂t_r/∂α in ms per SI unit
+/// ([`crate::review::MetricSensitivities::gradient`], which holds the implicit-function
+/// derivative with the moving target 0.9 φ2(T) in it) and `delta` the δα_j. NaN where the
+/// rise time has no derivative.
+pub fn rise_time_changes(gradient_ms: &[f64], delta: &[f64]) -> Vec<f64> {
+    gradient_ms
+        .iter()
+        .zip(delta)
+        .map(|(g, d)| g * d / 1e3)
         .collect()
+}
+
+/// [`rise_time_changes`] of `params` for `model` under `condition`: one metric-sensitivity
+/// solve ([`crate::review::metric_sensitivities`]), δα_j = `perturbation`·α_j.
+pub fn rise_time_changes_of(
+    model: &Model,
+    condition: &Condition,
+    params: &[crate::params::ParamId],
+    options: &crate::sensitivity::SensitivityOptions,
+) -> Result<Vec<f64>, SolveError> {
+    let ms = crate::review::metric_sensitivities(model, condition, params, &[0.0], options)?;
+    Ok(rise_time_changes(
+        &ms.gradient[Metric::RiseTime.index()],
+        &ms.sensitivities.delta,
+    ))
 }

@@ -61,6 +61,9 @@ pub struct ConditionRun {
     pub solution: Solution,
     /// Its metrics.
     pub metrics: StepMetrics,
+    /// The first-order change of the rise time (s) for +δα of each parameter, in the
+    /// order of `sensitivities.params` ([`crate::metrics::rise_time_changes`]).
+    pub rise_time_changes: Vec<f64>,
     /// First-order sensitivities of all 23 parameters.
     pub sensitivities: Sensitivities,
     /// Re-simulations of [`VERIFIED`] at +10%.
@@ -110,8 +113,10 @@ impl Study {
                 options.method,
                 &options.solve,
             )?;
-            let metrics = StepMetrics::new(&solution, c);
+            let metrics = StepMetrics::of(&model, c, options.method, &options.solve)?;
             let sensitivities = first_order(&model, &ParamId::ALL, &t, options)?;
+            let rise_time_changes =
+                crate::metrics::rise_time_changes_of(&model, c, &ParamId::ALL, options)?;
             let verification = VERIFIED
                 .iter()
                 .map(|&p| {
@@ -148,6 +153,7 @@ impl Study {
                 condition: c.clone(),
                 solution,
                 metrics,
+                rise_time_changes,
                 sensitivities,
                 verification,
                 second,

@@ -277,6 +277,26 @@ fn bad_frequency_requests_are_refused() {
     assert!(e("1:10:1").contains("2..=1000"));
     assert!(e("1,NaN").contains("`freqs` = NaN"));
     assert!(e("1,x").contains("`x` is not a number"));
+    // beyond what a measurement's bounded horizon reaches
+    assert!(
+        e("0.01:10:5").contains("`freqs` = 0.01"),
+        "{}",
+        e("0.01:10:5")
+    );
+    assert!(e("1,5000").contains("`freqs` = 5000"));
+    assert!(e("1,inf").contains("`freqs` = inf"));
+    // a sine of no or negative amplitude, refused before anything is solved
+    for amplitude_deg in [0.0, -2.0, f64::NAN] {
+        let err = Plant::new(
+            &Params::paper(),
+            Settings {
+                amplitude_deg,
+                ..Settings::default()
+            },
+        )
+        .unwrap_err();
+        assert!(err.to_string().contains("`amplitude_deg`"), "{err}");
+    }
     // a sine beyond the stroke
     let err = Plant::new(
         &Params::paper(),
@@ -317,40 +337,70 @@ fn the_frequency_review_matches_an_independent_monte_carlo() {
     assert_eq!(f.samples, 64);
     let r = review_frequency(&params, &review, OrificeLaw::SignedRoot, 1e-9, &|| {}).unwrap();
     assert_eq!(r.values.len(), 64);
-    // the review measures each sample at the nominal's windows; measured from scratch,
-    // with its own settling, the first eight agree to the settling tolerance
-    for s in 0..8 {
-        let drawn = monte_carlo::draw(&params, &review, s);
-        let plant = Plant::new(&drawn, settings_of(&f, OrificeLaw::SignedRoot)).unwrap();
-        let points = response(&plant, &f.freqs, false, &|| {}).unwrap();
-        let m = bandwidth_values(&plant, &points).unwrap();
+    // the review measures each sample at the nominal's windows; measured from scratch here,
+    // each with its own settling (in parallel), every sample agrees to the settling
+    // tolerance
+    use rayon::prelude::*;
+    let own: Vec<[f64; 3]> = (0..64u64)
+        .into_par_iter()
+        .map(|s| {
+            let drawn = monte_carlo::draw(&params, &review, s);
+            let plant = Plant::new(&drawn, settings_of(&f, OrificeLaw::SignedRoot)).unwrap();
+            let points = response(&plant, &f.freqs, false, &|| {}).unwrap();
+            let m = bandwidth_values(&plant, &points).unwrap();
+            JUDGED.map(|name| m.iter().find(|x| x.name == name).unwrap().value)
+        })
+        .collect();
+    for (s, own) in own.iter().enumerate() {
         for (k, name) in JUDGED.iter().enumerate() {
-            let own = m.iter().find(|x| x.name == *name).unwrap().value;
-            let review_value = r.values[s as usize][k];
-            let scale = if *name == "peak_gain_db" { 1.0 } else { own };
+            let review_value = r.values[s][k];
+            let scale = if *name == "peak_gain_db" { 1.0 } else { own[k] };
             assert!(
-                ((review_value - own) / scale).abs() < 2e-4,
-                "sample {s}, {name}: {review_value} vs {own}"
+                ((review_value - own[k]) / scale).abs() < 2e-4,
+                "sample {s}, {name}: {review_value} vs {}",
+                own[k]
             );
         }
     }
-    // first order against the Monte Carlo: σ within the sampling error of 64 samples
-    // (σ/√(2N) = 9% of σ, at 3 of them), and the yields and verdicts from the samples
+    // the yields against the independently measured samples (none of which lies within
+    // the 2e-4 above of a limit, so both count the same), and first order's σ inside the
+    // 95% interval of the Monte Carlo's (χ², 63 degrees of freedom: ±17%)
     for (k, m) in r.metrics.iter().enumerate() {
         assert_eq!(m.name, JUDGED[k]);
-        assert!(
-            (m.sigma_first / m.mc.sigma - 1.0).abs() < 0.27,
-            "{}: σ {} vs Monte Carlo {}",
-            m.name,
-            m.sigma_first,
-            m.mc.sigma
+        let (lo, hi) = m.mc.sigma_interval();
+        eprintln!(
+            "{}: σ first order {} against Monte Carlo {} [{lo}, {hi}]",
+            m.name, m.sigma_first, m.mc.sigma
         );
-        let ok = r.values.iter().filter(|v| m.limit.accepts(v[k])).count();
-        assert_eq!(m.yield_mc.unwrap().0, ok as f64 / 64.0, "{}", m.name);
+        assert!(
+            (lo..=hi).contains(&m.sigma_first),
+            "{}: σ {} outside Monte Carlo's [{lo}, {hi}]",
+            m.name,
+            m.sigma_first
+        );
+        let near = |v: f64, edge: Option<f64>| {
+            edge.is_some_and(|e| (v - e).abs() <= 2e-4 * e.abs().max(1.0))
+        };
+        assert!(
+            own.iter()
+                .all(|v| !near(v[k], m.limit.min) && !near(v[k], m.limit.max))
+        );
+        let met = own.iter().filter(|v| m.limit.accepts(v[k])).count();
+        assert_eq!(m.yield_mc.unwrap().0, met as f64 / 64.0, "{}", m.name);
     }
     // 4 Hz against a nominal 4.54 ± 0.40 Hz: a fail of −3σ is likely, so at risk
     assert_eq!(r.metrics[0].verdict, Verdict::AtRisk);
-    assert_eq!(r.metrics[2].verdict, Verdict::Pass);
+    // every one of 64 samples inside the peak's limit shows a yield of at least 94.3%
+    // (Wilson, 95%), not the 99.73% a pass claims: undecided, 1419 samples to decide
+    let peak = &r.metrics[2];
+    assert_eq!(peak.yield_mc.unwrap().0, 1.0);
+    assert!((peak.yield_mc.unwrap().1 - 0.9434).abs() < 5e-4);
+    assert_eq!(peak.verdict, Verdict::Undecided);
+    assert_eq!(peak.samples_to_decide, Some(1419));
+    assert_eq!(
+        (peak.counts.used, peak.counts.failed, peak.counts.no_value),
+        (64, 0, 0)
+    );
 }
 
 #[test]
@@ -368,4 +418,7 @@ fn bad_frequency_sections_are_refused_by_key() {
     assert!(e("samples = 1").contains("2 to 100000"));
     assert!(e("bandwidth_hz = { min = 5, max = 4 }").contains("at most"));
     assert!(e("offset_deg = nan").contains("finite"));
+    assert!(e("amplitude_deg = 0").contains("frequency.amplitude_deg"));
+    assert!(e("amplitude_deg = -2").contains("(0, ∞)°"));
+    assert!(e("freqs = \"0.5:5000:10\"").contains("1000 Hz"));
 }

@@ -31,6 +31,27 @@ fn check(fig: &Figure, panels: usize, series_per_panel: &[usize]) {
     }
 }
 
+/// The rise time of the paper's model under `c`, found apart from `hhra::metrics`: solved
+/// at rtol 1e-11 on a 1 µs grid, then bisection on the linear interpolant of the samples
+/// (its error O(h²φ̈) is below 1e-10 s).
+fn fine_rise_time(c: &hhra::condition::Condition) -> f64 {
+    use hhra::model::{Model, OrificeLaw};
+    use hhra::solver::{Method, SolveOptions, solve};
+    let m = Model::new(&Params::paper(), c, OrificeLaw::SignedRoot).unwrap();
+    let t: Vec<f64> = (0..=300_000)
+        .map(|k| c.horizon_s * k as f64 / 3e5)
+        .collect();
+    let sol = solve(
+        &m,
+        &m.initial_state(),
+        &t,
+        Method::Dop853,
+        &SolveOptions::with_rtol(1e-11),
+    )
+    .unwrap();
+    rise_time_by_bisection(&sol.t, &sol.component(0))
+}
+
 /// The first time φ2 reaches 90% of its last value, by bisection on the linear interpolant
 /// of the samples (written here, apart from `hhra::metrics`).
 fn rise_time_by_bisection(t: &[f64], phi: &[f64]) -> f64 {
@@ -84,10 +105,10 @@ fn step_responses_and_rise_times() {
             let marker = &p.series[2 * k + 1];
             let run = runs[k];
             let phi = run.solution.component(0);
-            let tr = rise_time_by_bisection(&run.solution.t, &phi);
+            let tr = fine_rise_time(&run.condition);
             assert!(marker.label.contains("rise time"), "{}", marker.label);
             assert!(
-                (marker.x.0 - tr).abs() < 1e-12,
+                (marker.x.0 - tr).abs() < 1e-8,
                 "{}: {} vs {tr}",
                 marker.label,
                 marker.x.0
@@ -338,16 +359,25 @@ fn global_figures_draw_the_indices() {
     let r = &results[1];
     let (_, fig) =
         hhra::plot::render_svg((1500, 1300), |a| hhra::plot::sobol_metrics(a, r)).unwrap();
+    // a panel per metric, and one with bars wherever the metric has an index
+    assert_eq!(fig.panels.len(), Metric::COUNT);
+    let mut drawn = 0;
     for (m, panel) in Metric::ALL.iter().zip(&fig.panels) {
         let largest = r.metrics[m.index()]
             .iter()
             .map(|i| i.st)
             .filter(|s| s.is_finite())
             .fold(f64::NEG_INFINITY, f64::max);
-        if let Some(s) = panel.series.first() {
+        if largest.is_finite() {
+            let s = panel
+                .series
+                .first()
+                .expect("a metric with indices has bars");
             assert_eq!(s.x.1, largest, "{}", panel.title);
+            drawn += 1;
         }
     }
+    assert!(drawn >= 4, "only {drawn} metric panels have bars");
 }
 
 #[test]

@@ -293,6 +293,18 @@ mod review_file {
         refused("[monte-carlo]\nseed = 1\nrtol = 0.01\n", "rtol", 3);
         refused("[monte-carlo]\nrtol = 0\n", "rtol", 2);
         refused("[monte-carlo]\nrtol = \"1e-7\"\n", "rtol", 2);
+        refused("[monte-carlo]\ntarget_yield = 1.0\n", "target_yield", 2);
+        refused("[monte-carlo]\ntarget_yield = 99.73\n", "target_yield", 2);
+        refused("[monte-carlo]\ntarget_yield = 0.3\n", "target_yield", 2);
+        refused("[monte-carlo]\ntarget_yield = nan\n", "target_yield", 2);
+        assert_eq!(
+            parse("[monte-carlo]\ntarget_yield = 0.999\n")
+                .unwrap()
+                .monte_carlo
+                .target_yield,
+            0.999
+        );
+        assert_eq!(parse("").unwrap().monte_carlo.target_yield, 0.9973);
         // a command line's --samples, by the file's rule
         let mut r = parse("").unwrap();
         let e = r.set_samples(1).expect_err("one sample must be refused");
@@ -608,8 +620,27 @@ mod propagation {
         };
         let far = judged(nominal + 10.0 * sigma);
         let m = &far.metrics[Metric::RiseTime.index()];
-        assert_eq!((m.verdict, m.yield_mc.unwrap().0), (Verdict::Pass, 1.0));
+        // 400 of 400 inside show a yield of at least 99.05%, short of the 99.73% a pass
+        // claims: undecided, with the 1419 samples that would decide it
+        assert_eq!(
+            (m.verdict, m.yield_mc.unwrap().0, m.samples_to_decide),
+            (Verdict::Undecided, 1.0, Some(1419))
+        );
+        assert_eq!(
+            (m.counts.used, m.counts.failed, m.counts.no_value),
+            (400, 0, 0)
+        );
         assert!((m.margin - 10.0 * sigma).abs() < 1e-9 * nominal);
+        // against a target of 99% the same samples pass
+        let text = format!(
+            "{}target_yield = 0.99\n[requirements]\nrise_time_ms = {{ max = {} }}\n",
+            base,
+            nominal + 10.0 * sigma
+        );
+        let r = Review::from_toml_str(&text, &p).unwrap();
+        let lenient = review_condition(&p, &r, 5, law, &options, &|| {}).unwrap();
+        let m = &lenient.metrics[Metric::RiseTime.index()];
+        assert_eq!((m.verdict, m.samples_to_decide), (Verdict::Pass, None));
         let near = judged(nominal + 0.5 * sigma);
         let m = &near.metrics[Metric::RiseTime.index()];
         let (y, lo, hi) = m.yield_mc.unwrap();
@@ -633,6 +664,10 @@ mod propagation {
             head("metric_sensitivities.csv")
                 .starts_with("condition,metric,param,nominal,d_metric_d_alpha,relative,flag")
         );
+        assert!(
+            head("tolerance.csv")
+                .contains(",flag,mc_used,mc_failed,mc_no_value,samples_to_decide,target_yield,")
+        );
         assert!(head("tolerance.csv").starts_with("condition,metric,nominal,sigma_first,mean_second,sigma_second,mc_mean,mc_sigma,mc_p01,mc_p99,worst_low,worst_high,limit_min,limit_max,verdict,yield_mc,yield_mc_lo,yield_mc_hi"));
         assert!(head("band_5.csv").starts_with("t_s,nominal_rad,sigma_first_rad,mean_second_rad,sigma_second_rad,mc_mean_rad,mc_sigma_rad,mc_p01_rad,mc_p99_rad"));
         assert_eq!(
@@ -646,6 +681,38 @@ mod propagation {
                 .any(|l| l.starts_with("5,rise_time_ms,") && l.contains(",at risk,"))
         );
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// Samples whose solve fails are counted, not dropped: with the stroke's end stop
+    /// φ2max toleranced ±0.6° about 149.5° at condition 3 (φ20 + 135° = 149°), a sample
+    /// drawn below 149° is refused (the command leaves its stroke) and one just above it
+    /// overshoots into the stop. Each counts as missing every limit, so the yield of a
+    /// limit nothing else misses is the solved fraction, shown short of the target: at
+    /// risk, however far the nominal is from the limit.
+    #[test]
+    fn failed_samples_are_counted_against_the_yield() {
+        use hhra::review::{Verdict, review_condition};
+        let mut p = Params::paper();
+        p.set(ParamId::Phi2Max, 149.5).unwrap();
+        let text = "[tolerances]\nphi2_max = 0.6\nK_axv = \"5%\"\n\
+                    [requirements]\nrise_time_ms = { max = 1000 }\n\
+                    [monte-carlo]\nsamples = 200\nseed = 3\n";
+        let review = Review::from_toml_str(text, &p).unwrap();
+        let options = SensitivityOptions::default();
+        let law = hhra::model::OrificeLaw::SignedRoot;
+        let r = review_condition(&p, &review, 3, law, &options, &|| {}).unwrap();
+        let m = r.metric(Metric::RiseTime);
+        let failed = r.failed.len();
+        // a uniform band: P(φ2max < 149°) = 1/12, and some more overshoot into the stop
+        assert!((10..80).contains(&failed), "{failed} of 200 failed");
+        assert_eq!(m.counts.failed, failed);
+        assert_eq!(m.counts.used + m.counts.no_value + m.counts.failed, 200);
+        assert_eq!(r.samples + failed, 200);
+        let (y, _, hi) = m.yield_mc.unwrap();
+        assert_eq!(y, m.counts.used as f64 / 200.0);
+        assert!(hi < review.monte_carlo.target_yield);
+        assert!(m.margin > 800.0);
+        assert_eq!(m.verdict, Verdict::AtRisk);
     }
 
     /// With the example review file (β_e ±20%, μ and C_ip ±50%, valve data ±10%), where
@@ -928,7 +995,7 @@ mod under_commands {
         let r = hhra::review::read_metrics(m, c, Method::Dop853, &SolveOptions::with_rtol(1e-9))
             .unwrap();
         r.iter()
-            .filter(|r| r.flag == Some(Flag::NotApplicable))
+            .filter(|r| r.flag.is_some_and(Flag::is_not_applicable))
             .map(|r| {
                 assert!(r.value.is_nan(), "{}: {}", r.metric.key(), r.value);
                 r.metric
@@ -937,14 +1004,29 @@ mod under_commands {
     }
 
     /// Each input's metrics: the ones it has against re-simulation (the bar of the step's
-    /// test), the others flagged. A ramp at 300°/s has reached 90° of its 135° at T = 0.3 s,
-    /// so its final error is |u(T) − φ2(T)| (18.8° of lag), not |135° − φ2(T)| (63.8°).
+    /// test), the others flagged. A ramp at 300°/s reaches its 135° only at 0.45 s: over
+    /// the paper's 0.3 s nothing has settled, so the metrics read against the end are
+    /// flagged (`Flag::Unfinished`), the pressures not; over 0.6 s it has settled, and its
+    /// final error is |u(T) − φ2(T)| against an independent solve.
     #[test]
     fn metric_derivatives_under_other_inputs_match_resimulation() {
         use Metric::*;
         let approach = vec![];
         let oscillating = vec![RiseTime, Overshoot, SettlingTime, FinalError];
         let holding = vec![RiseTime, Overshoot, SettlingTime];
+        let unfinished = at9(Command::Ramp { rate_deg_s: 300.0 });
+        let r = hhra::review::read_metrics(
+            &model(&unfinished),
+            &unfinished,
+            Method::Dop853,
+            &SolveOptions::with_rtol(1e-9),
+        )
+        .unwrap();
+        for m in &r {
+            let expected = m.metric.needs_settled_end().then_some(Flag::Unfinished);
+            assert_eq!(m.flag, expected, "{:?} at T = 0.3 s", m.metric);
+            assert_eq!(m.value.is_nan(), expected.is_some(), "{:?}", m.metric);
+        }
         // under the falling load the rise's crossing (118 ms, as the load begins to fall)
         // is far from linear in α: central differences of φ2max at 1e-3, 1e-4 and 1e-5
         // are 14%, 3.4e-3 and 3e-5 off the derivative (below 1e-4 the solves' tolerance
@@ -958,7 +1040,9 @@ mod under_commands {
             ),
             (
                 "slow ramp",
-                at9(Command::Ramp { rate_deg_s: 300.0 }),
+                at9(Command::Ramp { rate_deg_s: 300.0 })
+                    .with_grid(0.6, 1e-3)
+                    .unwrap(),
                 &approach,
                 1e-3,
             ),
@@ -998,13 +1082,13 @@ mod under_commands {
             &SolveOptions::with_rtol(1e-11),
         )
         .unwrap();
-        let expected = (90f64.to_radians() - sol.y[6]).abs().to_degrees();
+        let expected = (135f64.to_radians() - sol.y[6]).abs().to_degrees();
         let r = hhra::review::read_metrics(&m, c, Method::Dop853, &SolveOptions::with_rtol(1e-10))
             .unwrap();
         let read = r[FinalError.index()].value;
         eprintln!("slow ramp: final error {read:.6}° (independent {expected:.6}°)");
         assert!(
-            read < 30.0 && (read - expected).abs() < 1e-5,
+            read < 1.0 && (read - expected).abs() < 1e-5,
             "{read} vs {expected}"
         );
     }
@@ -1076,7 +1160,10 @@ mod under_commands {
             .lines()
             .find(|l| l.starts_with("9,rise_time_ms,"))
             .unwrap();
-        assert!(rise.ends_with(",not_applicable"), "{rise}");
+        assert!(
+            rise.contains(",not_applicable,") && rise.ends_with(",not a metric of this command"),
+            "{rise}"
+        );
     }
 }
 
@@ -1142,4 +1229,137 @@ fn the_review_command_takes_a_command_and_a_load_profile() {
         assert!(!bad.status.success() && err.contains(flag), "{err}");
     }
     std::fs::remove_dir_all(&dir).ok();
+}
+
+/// One definition of each step metric: `hhra simulate`'s metrics.csv and `hhra review`'s
+/// tolerance.csv give the same rise and settling time, final error and pressures for the
+/// same run (condition 1, DOP853 at rtol 1e-8, the review's nominal solve). Before they
+/// were read apart (1 ms linear interpolation against refined crossings) they differed by
+/// 4.2e-3 ms in the rise time and 0.43 ms in the settling time.
+#[test]
+fn simulate_and_review_read_the_same_metrics() {
+    let exe = env!("CARGO_BIN_EXE_hhra");
+    let root = env!("CARGO_MANIFEST_DIR");
+    let dir = std::env::temp_dir().join(format!("hhra-one-metric-{}", std::process::id()));
+    let run = |args: &[&str]| {
+        let out = std::process::Command::new(exe).args(args).output().unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    };
+    let sim = dir.join("sim");
+    let rev = dir.join("rev");
+    run(&[
+        "simulate",
+        "--condition",
+        "all",
+        "--method",
+        "dop853",
+        "--out",
+        sim.to_str().unwrap(),
+    ]);
+    let review = format!("{root}/data/reviews/paper.toml");
+    run(&[
+        "review",
+        "--review",
+        &review,
+        "--condition",
+        "1",
+        "--samples",
+        "2",
+        "--out",
+        rev.to_str().unwrap(),
+    ]);
+    let table = |path: std::path::PathBuf| {
+        let text = std::fs::read_to_string(path).unwrap();
+        let mut lines = text
+            .lines()
+            .map(|l| l.split(',').map(str::to_string).collect::<Vec<_>>());
+        let header = lines.next().unwrap();
+        (header, lines.collect::<Vec<_>>())
+    };
+    let (mh, mrows) = table(sim.join("metrics.csv"));
+    let m1 = mrows.iter().find(|r| r[0] == "1").unwrap();
+    let sim_value = |name: &str| -> f64 {
+        m1[mh.iter().position(|h| h == name).unwrap()]
+            .parse()
+            .unwrap()
+    };
+    let (th, trows) = table(rev.join("tolerance.csv"));
+    let nominal = th.iter().position(|h| h == "nominal").unwrap();
+    let review_value = |metric: &str| -> f64 {
+        trows
+            .iter()
+            .find(|r| r[0] == "1" && r[1] == metric)
+            .unwrap()[nominal]
+            .parse()
+            .unwrap()
+    };
+    let pairs = [
+        ("rise_time_ms", 1e3 * sim_value("rise_time_s")),
+        ("settling_time_ms", 1e3 * sim_value("settling_time_s")),
+        ("overshoot_pct", sim_value("overshoot_pct")),
+        ("final_error_deg", sim_value("final_error_deg")),
+        (
+            "final_error_deg",
+            sim_value("final_error_rad").abs().to_degrees(),
+        ),
+        ("peak_pressure_mpa", sim_value("peak_pressure_mpa")),
+        (
+            "peak_pressure_mpa",
+            1e-6 * sim_value("peak_p1_pa").max(sim_value("peak_p2_pa")),
+        ),
+        ("min_pressure_mpa", sim_value("min_pressure_mpa")),
+    ];
+    for (metric, from_simulate) in pairs {
+        let from_review = review_value(metric);
+        assert!(
+            (from_simulate - from_review).abs() <= 1e-12 * from_review.abs().max(1e-9),
+            "{metric}: simulate {from_simulate}, review {from_review}"
+        );
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// rise_time_sensitivity.csv is the derivative's first-order change δα ∂t_r/∂α (the moving
+/// target 0.9 φ2(T) in it), against central differences of the re-simulated rise time at
+/// condition 9 (steps ±1e-4 α; the bar 1e-3 of the largest change).
+#[test]
+fn rise_time_changes_match_central_differences_of_the_rise_time() {
+    use hhra::metrics::{StepMetrics, rise_time_changes_of};
+    use hhra::solver::Method;
+    let c = Condition::table2(9).unwrap();
+    let p = Params::paper();
+    let law = OrificeLaw::SignedRoot;
+    let options = SensitivityOptions::default();
+    let params = [
+        ParamId::Kd,
+        ParamId::BetaE,
+        ParamId::J1,
+        ParamId::Mu2,
+        ParamId::Ps,
+    ];
+    let model = Model::new(&p, &c, law).unwrap();
+    let changes = rise_time_changes_of(&model, &c, &params, &options).unwrap();
+    let solve = SolveOptions::with_rtol(1e-11);
+    let rise = |id: ParamId, s: f64| {
+        let mut alpha = *model.alpha();
+        alpha[id.index()] *= 1.0 + s;
+        let m = Model::from_alpha(alpha, *model.aux(), &c, law);
+        StepMetrics::of(&m, &c, Method::Dop853, &solve)
+            .unwrap()
+            .rise_time_s
+    };
+    let largest = changes.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+    for (id, change) in params.iter().zip(&changes) {
+        let h = 1e-4;
+        // (t(α(1+h)) − t(α(1−h)))/(2h) is α ∂t/∂α; δα = 0.1 α
+        let fd = options.perturbation * (rise(*id, h) - rise(*id, -h)) / (2.0 * h);
+        assert!(
+            (change - fd).abs() < 1e-3 * largest,
+            "{id:?}: {change:e} s against {fd:e} s"
+        );
+    }
 }

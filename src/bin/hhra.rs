@@ -102,6 +102,9 @@ struct ReviewArgs {
     /// Monte Carlo samples per condition [default: the review file's].
     #[arg(long)]
     samples: Option<usize>,
+    /// Horizon T of the responses in s [default: the review file's `horizon_s`, else 0.3].
+    #[arg(long)]
+    horizon: Option<f64>,
     /// Relative tolerance of the solves [default: 1e-8].
     #[arg(long)]
     rtol: Option<f64>,
@@ -133,6 +136,9 @@ struct GlobalArgs {
     /// Seed of the scramble and the bootstrap [default: the review file's].
     #[arg(long)]
     seed: Option<u64>,
+    /// Horizon T of the responses in s [default: the review file's `horizon_s`, else 0.3].
+    #[arg(long)]
+    horizon: Option<f64>,
     /// Compute slice K of N of each condition's run into DIR/global_raw_C_KofN.bin, for
     /// `hhra global merge`.
     #[arg(long, value_name = "K/N")]
@@ -166,6 +172,11 @@ struct FrequencyArgs {
     /// [default: 0.5:200:40].
     #[arg(long)]
     freqs: Option<String>,
+    /// The transient in s simulated before a frequency's first measured period (the first
+    /// horizon is this plus three periods, doubled until the response settles) [default:
+    /// 0.3, the step response's horizon].
+    #[arg(long)]
+    horizon: Option<f64>,
     /// Relative tolerance of the solves.
     #[arg(long, default_value_t = 1e-9)]
     rtol: f64,
@@ -486,16 +497,17 @@ fn simulate(args: &SimulateArgs) -> Result<(), String> {
             );
             continue;
         }
-        let m = StepMetrics::new(&sol, c);
+        let m = StepMetrics::of(model, c, common.method(Method::Dopri5), &options)
+            .map_err(|e| format!("{}: {e}", c.label()))?;
         println!(
-            "{:>9} {:>9} {:>9} {:>11.2} {:>9.3}% {:>11.2} {:>8.2e} rad {:>8} {:>9}",
+            "{:>9} {:>9} {:>9} {:>11.4} {:>9.3}% {:>11.2} {:>9.2e}° {:>8} {:>9}",
             c.id(),
             c.amplitude_deg,
             c.load_nm,
             m.rise_time_s * 1e3,
             m.overshoot_pct,
             m.settling_time_s * 1e3,
-            m.final_error_rad,
+            m.final_error_deg,
             sol.stats.steps,
             sol.stats.rhs_evals
         );
@@ -548,7 +560,9 @@ fn sensitivity(args: &SensitivityArgs) -> Result<(), String> {
         );
         print!("{}", hhra::tables::ranking_table(&s));
         rows.extend(indices_rows(c, &s));
-        rise.extend(rise_time_rows(c, &s));
+        let changes = hhra::metrics::rise_time_changes_of(model, c, &ParamId::ALL, &options)
+            .map_err(|e| format!("{}: {e}", c.label()))?;
+        rise.extend(rise_time_rows(c, &s.params, &changes));
         let path = args.out.join(format!("dphi2_{}.csv", c.id()));
         with_file(&path, |w| write_dphi2_csv(w, &s)).map_err(|e| e.to_string())?;
     }
@@ -695,10 +709,13 @@ fn review(args: &ReviewArgs) -> Result<(), String> {
     if let Some(n) = args.samples {
         file.set_samples(n).map_err(|e| format!("--samples: {e}"))?;
     }
-    let inputs = args.inputs.parse(Condition::HORIZON)?;
+    if let Some(h) = args.horizon {
+        file.set_horizon(h).map_err(|e| format!("--horizon: {e}"))?;
+    }
+    let inputs = args.inputs.parse(file.horizon_s)?;
     let conditions = condition_numbers(&args.condition)?
         .into_iter()
-        .map(|n| inputs.apply(Condition::table2(n).map_err(|e| e.to_string())?))
+        .map(|n| inputs.apply(file.condition(n).map_err(|e| e.to_string())?))
         .collect::<Result<Vec<_>, _>>()?;
     let mut options = SensitivityOptions::default();
     if let Some(rtol) = args.rtol {
@@ -750,26 +767,25 @@ fn review(args: &ReviewArgs) -> Result<(), String> {
             .map_err(|e| e.to_string())?;
     }
     println!(
-        "{:<4} {:<18} {:>10} {:>10} {:>10} {:>8}  verdict",
-        "cond", "metric", "nominal", "σ (1st)", "margin", "yield"
+        "{:<4} {:<18} {:>10} {:>10} {:>10} {:>8} {:>17}  verdict",
+        "cond", "metric", "nominal", "σ (1st)", "margin", "yield", "95% interval"
     );
     for r in &reviews {
         if !r.condition.is_step_at_constant_load() {
             println!("     under {}", r.condition.label());
         }
         for m in &r.metrics {
-            if m.flag == Some(hhra::review::Flag::NotApplicable) {
+            if let Some(flag) = m.flag.filter(|f| f.is_not_applicable()) {
                 println!(
-                    "{:<4} {:<18} {:>10}  ({})",
+                    "{:<4} {:<18} {:>10}  ({flag})",
                     r.number,
                     m.metric.key(),
                     "—",
-                    hhra::review::Flag::NotApplicable
                 );
                 continue;
             }
             println!(
-                "{:<4} {:<18} {:>10.4} {:>10.3e} {:>10.4} {:>8}  {}{}",
+                "{:<4} {:<18} {:>10.4} {:>10.3e} {:>10.4} {:>8} {:>17}  {}{}{}",
                 r.number,
                 m.metric.key(),
                 m.nominal,
@@ -777,9 +793,27 @@ fn review(args: &ReviewArgs) -> Result<(), String> {
                 m.margin,
                 m.yield_mc
                     .map_or(String::new(), |(y, _, _)| format!("{:.2}%", 100.0 * y)),
+                m.yield_mc.map_or(String::new(), |(_, lo, hi)| format!(
+                    "{:.2}-{:.2}%",
+                    100.0 * lo,
+                    100.0 * hi
+                )),
                 m.verdict.name(),
+                decide_note(m.samples_to_decide, m.verdict),
                 m.flag.map_or(String::new(), |f| format!(" ({f})"))
             );
+            for (side, e) in ["low", "high"].iter().zip(&m.worst_error) {
+                if let Some(e) = e {
+                    println!("     the {side} worst case could not be solved: {e}");
+                }
+            }
+            if m.counts.no_value > 0 {
+                println!(
+                    "     {} of the solved samples have no {} (counted as missing the limit)",
+                    m.counts.no_value,
+                    m.metric.key()
+                );
+            }
         }
         if r.negative_pressure {
             println!(
@@ -788,9 +822,16 @@ fn review(args: &ReviewArgs) -> Result<(), String> {
                 r.number
             );
         }
+        if let Some(e) = &r.second_error {
+            println!(
+                "     condition {}: no second order ({e}); first order and Monte Carlo stand",
+                r.number
+            );
+        }
         if !r.failed.is_empty() {
             println!(
-                "     condition {}: {} of {} samples failed, e.g. sample {}: {}",
+                "     condition {}: {} of {} samples failed (each counted as missing every \
+                 limit), e.g. sample {}: {}",
                 r.number,
                 r.failed.len(),
                 file.monte_carlo.samples,
@@ -814,6 +855,10 @@ fn review(args: &ReviewArgs) -> Result<(), String> {
             }
         }
     }
+    println!(
+        "\na pass needs the yield's 95% lower bound to reach {:.2}% (target_yield)",
+        100.0 * file.monte_carlo.target_yield
+    );
     println!(
         "\n{} condition(s), {} Monte Carlo samples each, in {elapsed:.1} s ({:.2} ms a sample \
          including the nominal, worst-case and second-order solves, on {} threads)",
@@ -854,6 +899,11 @@ fn global(args: &GlobalArgs) -> Result<(), String> {
         .map_or(Ok(Params::paper()), Params::load)
         .map_err(|e| e.to_string())?;
     let mut review = Review::load(review_path, &params).map_err(|e| e.to_string())?;
+    if let Some(h) = args.horizon {
+        review
+            .set_horizon(h)
+            .map_err(|e| format!("--horizon: {e}"))?;
+    }
     if let Some(n) = args.samples {
         review
             .global
@@ -1038,46 +1088,52 @@ fn frequency(args: &FrequencyArgs) -> Result<(), String> {
         LawArg::Regularized => OrificeLaw::Regularized,
     };
     let start = std::time::Instant::now();
-    let (r, settings, alpha, sigma, reviewed): (FrequencyResponse, Settings, _, _, _) = match &args
-        .review
-    {
-        Some(path) => {
-            let review = hhra::review::Review::load(path, &params).map_err(|e| e.to_string())?;
-            let samples = review.frequency.as_ref().map_or(256, |f| f.samples);
-            let bar = progress_bar(samples as u64, "samples");
-            bar.set_message("Monte Carlo");
-            let rv = review_frequency(&params, &review, law, args.rtol, &|| bar.inc(1))
-                .map_err(|e| e.to_string())?;
-            bar.finish_and_clear();
-            let alpha = params.alpha_si();
-            (
-                rv.response.clone(),
-                rv.settings.clone(),
-                alpha,
-                Some(review.sigma_si()),
-                Some(rv),
-            )
-        }
-        None => {
-            let freqs = parse_freqs(args.freqs.as_deref().unwrap_or("0.5:200:40"))
-                .map_err(|e| format!("--freqs: {e}"))?;
-            let mut settings = Settings {
-                amplitude_deg: args.amplitude_deg.unwrap_or(2.0),
-                offset_deg: args.offset_deg.unwrap_or(45.0),
-                load_nm: args.load_nm.unwrap_or(0.0),
-                law,
-                ..Settings::default()
-            };
-            settings.solve.solve = SolveOptions::with_rtol(args.rtol);
-            let plant = Plant::new(&params, settings.clone()).map_err(|e| e.to_string())?;
-            let bar = progress_bar(freqs.len() as u64, "frequencies");
-            bar.set_message("sines");
-            let r =
-                frequency_response(&plant, &freqs, &|| bar.inc(1)).map_err(|e| e.to_string())?;
-            bar.finish_and_clear();
-            (r, settings, *plant.alpha(), None, None)
-        }
-    };
+    let (r, settings, alpha, sigma, reviewed): (FrequencyResponse, Settings, _, _, _) =
+        match &args.review {
+            Some(path) => {
+                let mut review =
+                    hhra::review::Review::load(path, &params).map_err(|e| e.to_string())?;
+                if let Some(h) = args.horizon {
+                    review
+                        .set_horizon(h)
+                        .map_err(|e| format!("--horizon: {e}"))?;
+                }
+                let samples = review.frequency.as_ref().map_or(256, |f| f.samples);
+                let bar = progress_bar(samples as u64, "samples");
+                bar.set_message("Monte Carlo");
+                let rv = review_frequency(&params, &review, law, args.rtol, &|| bar.inc(1))
+                    .map_err(|e| e.to_string())?;
+                bar.finish_and_clear();
+                let alpha = params.alpha_si();
+                (
+                    rv.response.clone(),
+                    rv.settings.clone(),
+                    alpha,
+                    Some(review.sigma_si()),
+                    Some(rv),
+                )
+            }
+            None => {
+                let freqs = parse_freqs(args.freqs.as_deref().unwrap_or("0.5:200:40"))
+                    .map_err(|e| format!("--freqs: {e}"))?;
+                let mut settings = Settings {
+                    amplitude_deg: args.amplitude_deg.unwrap_or(2.0),
+                    offset_deg: args.offset_deg.unwrap_or(45.0),
+                    load_nm: args.load_nm.unwrap_or(0.0),
+                    law,
+                    transient_s: args.horizon.unwrap_or(Condition::HORIZON),
+                    ..Settings::default()
+                };
+                settings.solve.solve = SolveOptions::with_rtol(args.rtol);
+                let plant = Plant::new(&params, settings.clone()).map_err(|e| e.to_string())?;
+                let bar = progress_bar(freqs.len() as u64, "frequencies");
+                bar.set_message("sines");
+                let r = frequency_response(&plant, &freqs, &|| bar.inc(1))
+                    .map_err(|e| e.to_string())?;
+                bar.finish_and_clear();
+                (r, settings, *plant.alpha(), None, None)
+            }
+        };
     let freqs: Vec<f64> = r.points.iter().map(|p| p.freq_hz).collect();
     println!(
         "{} frequencies from {} to {} Hz, a {}° sine about {}° at {} N·m, with the sensitivities of all 23 parameters{}: {:.2} s",
@@ -1130,12 +1186,12 @@ fn frequency(args: &FrequencyArgs) -> Result<(), String> {
     let mut files = vec!["frequency.csv".to_string(), "bandwidth.csv".to_string()];
     if let Some(rv) = &reviewed {
         println!(
-            "\n{:<13} {:>10} {:>10} {:>10} {:>10} {:>16} {:>8}",
-            "metric", "nominal", "σ (1st)", "MC mean", "MC σ", "yield", "verdict"
+            "\n{:<13} {:>10} {:>10} {:>10} {:>10} {:>9} {:>17}  verdict",
+            "metric", "nominal", "σ (1st)", "MC mean", "MC σ", "yield", "95% interval"
         );
         for m in &rv.metrics {
             println!(
-                "{:<13} {:>10.4} {:>10.4} {:>10.4} {:>10.4} {:>16} {:>8}",
+                "{:<13} {:>10.4} {:>10.4} {:>10.4} {:>10.4} {:>9} {:>17}  {}{}",
                 m.name,
                 m.nominal,
                 m.sigma_first,
@@ -1146,12 +1202,23 @@ fn frequency(args: &FrequencyArgs) -> Result<(), String> {
                         "{:.2}%",
                         100.0 * y
                     )),
-                m.verdict.name()
+                m.yield_mc.map_or(String::new(), |(_, lo, hi)| format!(
+                    "{:.2}-{:.2}%",
+                    100.0 * lo,
+                    100.0 * hi
+                )),
+                m.verdict.name(),
+                decide_note(m.samples_to_decide, m.verdict)
             );
         }
         println!(
-            "{} Monte Carlo samples, {} failed or left the grid",
-            rv.samples, rv.failed
+            "{} Monte Carlo samples, {} failed to solve, {} without every metric (crossing \
+             beyond the grid); each counts as missing the limits it has no value for. A pass \
+             needs the yield's 95% lower bound to reach {:.2}%",
+            rv.samples,
+            rv.solve_failed,
+            rv.failed - rv.solve_failed,
+            100.0 * rv.target_yield
         );
         write_frequency_review(&args.out, rv).map_err(|e| e.to_string())?;
         files.extend(
@@ -1217,5 +1284,18 @@ fn main() -> ExitCode {
             eprintln!("error: {e}");
             ExitCode::FAILURE
         }
+    }
+}
+
+/// What an undecided verdict needs: " (about N samples would decide it)".
+fn decide_note(samples: Option<usize>, verdict: hhra::review::Verdict) -> String {
+    match (verdict, samples) {
+        (hhra::review::Verdict::Undecided, Some(n)) => {
+            format!(" ({n} samples would decide it at this rate)")
+        }
+        (hhra::review::Verdict::Undecided, None) => {
+            " (the rate is too close to the target for sampling to decide)".into()
+        }
+        _ => String::new(),
     }
 }

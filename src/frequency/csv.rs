@@ -58,7 +58,7 @@ pub fn write_bandwidth(mut w: impl Write, r: &FrequencyResponse) -> std::io::Res
 /// Header of `frequency_review.csv`: each judged metric's nominal value, first-order σ,
 /// the Monte Carlo summary, the limit, margin, yield (with its 95% Wilson interval) and
 /// verdict.
-pub const FREQUENCY_REVIEW_HEADER: &str = "metric,nominal,sigma_first,mc_mean,mc_sigma,mc_p01,mc_p99,min,max,margin,yield,yield_lo,yield_hi,verdict";
+pub const FREQUENCY_REVIEW_HEADER: &str = "metric,nominal,sigma_first,mc_mean,mc_sigma,mc_p01,mc_p99,min,max,margin,yield,yield_lo,yield_hi,verdict,mc_used,mc_failed,mc_no_value,samples_to_decide,target_yield";
 
 /// Header of `frequency_contributions.csv`: each parameter's first-order effect
 /// ∂m/∂α σ on each judged metric and its share of σ².
@@ -82,7 +82,7 @@ pub fn write_frequency_review(
                 .map_or((None, None, None), |(a, b, c)| (Some(a), Some(b), Some(c)));
             writeln!(
                 w,
-                "{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+                "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
                 m.name,
                 num(m.nominal),
                 num(m.sigma_first),
@@ -96,7 +96,8 @@ pub fn write_frequency_review(
                 opt(y),
                 opt(lo),
                 opt(hi),
-                m.verdict.name()
+                m.verdict.name(),
+                crate::review::csv::evidence_fields(&m.counts, m.samples_to_decide, r.target_yield)
             )?;
         }
         Ok(())

@@ -89,6 +89,35 @@ impl Default for Settings {
 /// Most periods a measurement simulates before it gives up on settling.
 pub const MAX_PERIODS: usize = 4096;
 
+/// The longest horizon (s) a measurement simulates before it gives up on settling: with
+/// [`MAX_PERIODS`] it bounds a measurement's work at every frequency (4096 periods are
+/// 20.5 s at 200 Hz, 8192 s at 0.5 Hz). The actuator's own transient is about 0.3 s.
+pub const MAX_HORIZON_S: f64 = 30.0;
+
+/// The frequencies a response can be measured at (Hz): from [`MIN_FREQ_HZ`], where the
+/// first horizon (the transient and three periods) is 30 s of simulation, to
+/// [`MAX_FREQ_HZ`], below the 2.6 kHz hydraulic mode (MODEL.md), where the transient alone
+/// is 300 periods of 64 samples.
+pub const MIN_FREQ_HZ: f64 = 0.1;
+
+/// See [`MIN_FREQ_HZ`].
+pub const MAX_FREQ_HZ: f64 = 1000.0;
+
+fn check_freq(field: &'static str, f: f64) -> Result<(), CommandError> {
+    if f.is_finite() && (MIN_FREQ_HZ..=MAX_FREQ_HZ).contains(&f) {
+        Ok(())
+    } else {
+        Err(CommandError::OutOfRange {
+            field,
+            value: f,
+            allowed: format!(
+                "{MIN_FREQ_HZ} to {MAX_FREQ_HZ} Hz (below, a measurement's horizon grows \
+                 past {MAX_HORIZON_S} s; above, it nears the 2.6 kHz hydraulic mode)"
+            ),
+        })
+    }
+}
+
 /// One frequency's measurement.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Measured {
@@ -120,6 +149,16 @@ impl Plant {
     /// A validated parameter set under `settings`; the sine must stay inside the stroke.
     pub fn new(params: &Params, settings: Settings) -> Result<Self, Error> {
         params.validate()?;
+        if !(settings.amplitude_deg.is_finite() && settings.amplitude_deg > 0.0) {
+            return Err(CommandError::OutOfRange {
+                field: "amplitude_deg",
+                value: settings.amplitude_deg,
+                allowed: "(0, ∞)° (the sine's amplitude; its phase is measured against \
+                          u(t), so a negative one would read as the sine inverted)"
+                    .into(),
+            }
+            .into());
+        }
         if settings.samples_per_period < 8 || settings.samples_per_period > 4096 {
             return Err(CommandError::OutOfRange {
                 field: "samples_per_period",
@@ -203,19 +242,25 @@ impl Plant {
         sensitivities: bool,
     ) -> Result<Measured, Error> {
         let s = &self.settings;
-        if !(freq_hz.is_finite() && freq_hz > 0.0) {
-            return Err(CommandError::OutOfRange {
-                field: "freq_hz",
-                value: freq_hz,
-                allowed: "(0, ∞) Hz".into(),
-            }
-            .into());
-        }
+        check_freq("freq_hz", freq_hz)?;
         let n = s.samples_per_period;
+        // the horizon is bounded in periods and in time, so the search ends at every f
+        let most = MAX_PERIODS.min((MAX_HORIZON_S * freq_hz).floor() as usize);
         let mut periods = match discard {
             Some(d) => d + 2,
             None => (s.transient_s * freq_hz).ceil() as usize + 3,
         };
+        if periods > most.max(4) {
+            return Err(CommandError::OutOfRange {
+                field: "freq_hz",
+                value: freq_hz,
+                allowed: format!(
+                    "a frequency whose first horizon ({periods} periods) fits in \
+                     {MAX_HORIZON_S} s and {MAX_PERIODS} periods"
+                ),
+            }
+            .into());
+        }
         loop {
             let condition = self.condition(freq_hz, periods)?;
             let model = Model::from_alpha(self.alpha, self.aux, &condition, s.law);
@@ -251,18 +296,19 @@ impl Plant {
                 s.tolerance,
             );
             let Some(measured) = measured else {
-                if periods >= MAX_PERIODS {
+                if periods >= most {
                     return Err(CommandError::OutOfRange {
                         field: "freq_hz",
                         value: freq_hz,
                         allowed: format!(
-                            "a frequency whose response settles within {MAX_PERIODS} periods (to {:e})",
+                            "a frequency whose response settles within {most} periods \
+                             ({MAX_PERIODS} at most, {MAX_HORIZON_S} s at most) to {:e}",
                             s.tolerance
                         ),
                     }
                     .into());
                 }
-                periods = (2 * periods).min(MAX_PERIODS);
+                periods = (2 * periods).min(most);
                 continue;
             };
             return Ok(measured);
@@ -378,13 +424,7 @@ pub fn parse_freqs(spec: &str) -> Result<Vec<f64>, CommandError> {
         spec.split(',').map(number).collect::<Result<_, _>>()?
     };
     for (k, &f) in freqs.iter().enumerate() {
-        if !(f.is_finite() && f > 0.0) {
-            return Err(CommandError::OutOfRange {
-                field: "freqs",
-                value: f,
-                allowed: "(0, ∞) Hz".into(),
-            });
-        }
+        check_freq("freqs", f)?;
         if k > 0 && f <= freqs[k - 1] {
             return Err(bad(format!(
                 "{f} Hz does not follow {} Hz: frequencies must increase",

@@ -8,9 +8,11 @@
 //! draws: same seed, same sample, same parameters), each measured at the nominal grid's
 //! periods ([`super::remeasure`]) and its metrics found as the nominal's
 //! ([`super::bandwidth_values`]); a sample that fails to solve, or whose crossing leaves
-//! the grid, counts as missing the limit. The verdict is the step review's: fail if the
-//! nominal misses the limit, at risk if nominal ± 3σ (first order) crosses it or fewer than
-//! 99.73% of the samples meet it, pass otherwise.
+//! the grid, counts as missing the limit, and is counted ([`SampleCounts`]). The verdict is
+//! the step review's rule ([`crate::review`]'s module `assess`) without worst cases: fail
+//! if the nominal misses the limit, at risk if nominal ± 3σ (first order) crosses it or the
+//! yield's 95% upper bound is below the target, pass where its lower bound reaches the
+//! target, undecided (with the samples that would decide it) otherwise.
 
 use rayon::prelude::*;
 
@@ -18,8 +20,10 @@ use super::{FrequencyResponse, Plant, Settings, bandwidth_values, first_order_ba
 use crate::error::Error;
 use crate::model::OrificeLaw;
 use crate::params::Params;
-use crate::review::assess::{margin, verdict};
-use crate::review::{FrequencyRequirements, Limit, Review, Summary, Verdict, monte_carlo, wilson};
+use crate::review::assess::{Local, decide_at, margin, verdict};
+use crate::review::{
+    FrequencyRequirements, Limit, Review, SampleCounts, Summary, Verdict, monte_carlo, wilson,
+};
 
 /// The judged metrics, in the order of [`FrequencyRequirements::limits`].
 pub const JUDGED: [&str; 3] = ["bandwidth_hz", "phase_90_hz", "peak_gain_db"];
@@ -43,8 +47,13 @@ pub struct FrequencyMetricReview {
     pub margin: f64,
     /// Fraction of samples meeting the limit, with its 95% Wilson interval.
     pub yield_mc: Option<(f64, f64, f64)>,
+    /// What the Monte Carlo statistics stand on: samples with a value, failed to solve,
+    /// and solved without this metric (its crossing beyond the grid).
+    pub counts: SampleCounts,
     /// The verdict.
     pub verdict: Verdict,
+    /// For an undecided verdict, the samples that would decide it at the observed rate.
+    pub samples_to_decide: Option<usize>,
 }
 
 /// The frequency review: the nominal study, its first-order band and the judged metrics.
@@ -62,8 +71,13 @@ pub struct FrequencyReview {
     pub values: Vec<[f64; 3]>,
     /// Monte Carlo samples.
     pub samples: usize,
-    /// Samples that failed to solve or left the grid.
+    /// Samples that failed to solve or left the grid (any of the three metrics without a
+    /// value).
     pub failed: usize,
+    /// Samples whose solve failed.
+    pub solve_failed: usize,
+    /// The target yield the verdicts were judged against.
+    pub target_yield: f64,
 }
 
 /// The settings of a review's `[frequency]` section (its defaults without one).
@@ -89,12 +103,15 @@ pub fn review_frequency(
     let f = review.frequency.clone().unwrap_or_default();
     let mut settings = settings_of(&f, law);
     settings.solve.solve = crate::solver::SolveOptions::with_rtol(rtol);
+    // the review's horizon is how long the actuator is given to settle from rest: here,
+    // the transient before the first measured period
+    settings.transient_s = review.horizon_s;
     let plant = Plant::new(params, settings.clone())?;
     let response = super::frequency_response(&plant, &f.freqs, &|| {})?;
     let sigma = review.sigma_si();
     let band = first_order_band(&response.points, &sigma);
-    // each sample's three metrics, NaN where it failed
-    let values: Vec<[f64; 3]> = (0..f.samples as u64)
+    // each sample's three metrics, None where its solve failed
+    let solved: Vec<Option<[f64; 3]>> = (0..f.samples as u64)
         .into_par_iter()
         .map(|s| {
             let drawn = monte_carlo::draw(params, review, s);
@@ -108,15 +125,18 @@ pub fn review_frequency(
                             .map_or(f64::NAN, |x| x.value)
                     })
                 })
-                .unwrap_or([f64::NAN; 3]);
+                .ok();
             progress();
             v
         })
         .collect();
+    let solve_failed = solved.iter().filter(|v| v.is_none()).count();
+    let values: Vec<[f64; 3]> = solved.iter().map(|v| v.unwrap_or([f64::NAN; 3])).collect();
     let failed = values
         .iter()
         .filter(|v| v.iter().any(|x| x.is_nan()))
         .count();
+    let target = review.monte_carlo.target_yield;
     let metrics = JUDGED
         .iter()
         .enumerate()
@@ -135,16 +155,26 @@ pub fn review_frequency(
                 (ok as f64 / column.len() as f64, lo, hi)
             });
             let mc = Summary::of(column.iter().copied());
+            let counts = SampleCounts::of(solved.iter().flatten().map(|v| v[k]), solve_failed);
+            let verdict = verdict(
+                &limit,
+                m.value,
+                &Local::first_order(sigma_first),
+                yield_mc,
+                target,
+            );
             FrequencyMetricReview {
                 name,
                 nominal: m.value,
                 sigma_first,
                 effects,
-                verdict: verdict(&limit, m.value, sigma_first, (f64::NAN, f64::NAN), yield_mc),
+                verdict,
+                samples_to_decide: decide_at(verdict, yield_mc, target),
                 mc,
                 margin: margin(&limit, m.value),
                 limit,
                 yield_mc,
+                counts,
             }
         })
         .collect();
@@ -156,5 +186,7 @@ pub fn review_frequency(
         values,
         samples: f.samples,
         failed,
+        solve_failed,
+        target_yield: target,
     })
 }

@@ -225,7 +225,7 @@ impl Plan<'_> {
     /// (∂φ2/∂α_i at the output times), and the nominal first-order shares. `on_solve` is
     /// called as each row or point finishes.
     pub fn compute(&self, shard: Shard, on_solve: &(dyn Fn() + Sync)) -> Result<Raw, Error> {
-        let condition = Condition::table2(self.condition)?;
+        let condition = self.review.condition(self.condition)?;
         let inputs = self.inputs();
         if inputs.is_empty() {
             return Err(Error::ReviewFile {

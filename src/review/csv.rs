@@ -15,7 +15,7 @@ use crate::io::with_file;
 pub const METRIC_SENSITIVITIES_HEADER: &str =
     "condition,metric,param,nominal,d_metric_d_alpha,relative,flag";
 /// Header of `tolerance.csv`.
-pub const TOLERANCE_HEADER: &str = "condition,metric,nominal,sigma_first,mean_second,sigma_second,mc_mean,mc_sigma,mc_p01,mc_p99,worst_low,worst_high,limit_min,limit_max,verdict,yield_mc,yield_mc_lo,yield_mc_hi,margin,trust,flag";
+pub const TOLERANCE_HEADER: &str = "condition,metric,nominal,sigma_first,mean_second,sigma_second,mc_mean,mc_sigma,mc_p01,mc_p99,worst_low,worst_high,limit_min,limit_max,verdict,yield_mc,yield_mc_lo,yield_mc_hi,margin,trust,flag,mc_used,mc_failed,mc_no_value,samples_to_decide,target_yield,worst_low_error,worst_high_error,flag_reason";
 /// Header of `band_<N>.csv`.
 pub const BAND_HEADER: &str = "t_s,nominal_rad,sigma_first_rad,mean_second_rad,sigma_second_rad,mc_mean_rad,mc_sigma_rad,mc_p01_rad,mc_p99_rad";
 /// Header of `comparison.csv` (`--baseline`).
@@ -34,6 +34,32 @@ pub(crate) fn num(v: f64) -> String {
 
 fn opt(v: Option<f64>) -> String {
     v.map_or(String::new(), num)
+}
+
+/// A text field, quoted where it holds a comma, a quote or a line break (RFC 4180).
+pub(crate) fn text(v: &str) -> String {
+    if v.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", v.replace('"', "\"\""))
+    } else {
+        v.to_string()
+    }
+}
+
+/// The Monte Carlo evidence columns shared by `tolerance.csv` and
+/// `frequency_review.csv`: `mc_used,mc_failed,mc_no_value,samples_to_decide,target_yield`.
+pub(crate) fn evidence_fields(
+    counts: &super::assess::SampleCounts,
+    samples_to_decide: Option<usize>,
+    target_yield: f64,
+) -> String {
+    format!(
+        "{},{},{},{},{}",
+        counts.used,
+        counts.failed,
+        counts.no_value,
+        samples_to_decide.map_or(String::new(), |n| n.to_string()),
+        num(target_yield)
+    )
 }
 
 /// Rows of `metric_sensitivities.csv` for one condition: ∂m/∂α per unit of the parameter
@@ -90,6 +116,14 @@ pub fn tolerance_rows(r: &ConditionReview) -> Vec<String> {
                 num(m.margin),
                 m.trust.name(),
                 m.flag.map_or("", |f| f.code())
+            );
+            let _ = write!(
+                row,
+                ",{},{},{},{}",
+                evidence_fields(&m.counts, m.samples_to_decide, r.target_yield),
+                text(m.worst_error[0].as_deref().unwrap_or("")),
+                text(m.worst_error[1].as_deref().unwrap_or("")),
+                text(&m.flag.map_or(String::new(), |f| f.to_string()))
             );
             row
         })

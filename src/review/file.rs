@@ -2,6 +2,8 @@
 //! metrics and the Monte Carlo settings, in TOML (`data/reviews/paper.toml` is the example).
 //!
 //! ```toml
+//! horizon_s = 0.3         # the responses' horizon T (default 0.3, the paper's)
+//!
 //! [tolerances]            # half-width of each parameter's band; keys of data/params/paper.toml
 //! S1 = "0.2%"             # relative to the nominal value; uniform by default
 //! d1 = 0.0003             # absolute, in the parameter file's unit
@@ -17,6 +19,7 @@
 //! samples = 10000           # per condition
 //! rtol = 1e-7               # the samples' solves (default: SAMPLE_RTOL)
 //! seed = 1
+//! target_yield = 0.9973     # a pass needs the yield's 95% lower bound to reach it
 //!
 //! [global]                  # global sensitivity (module `global`); all optional
 //! samples = 1024            # base samples N of the Saltelli design, a power of two
@@ -30,7 +33,9 @@
 
 use std::path::Path;
 
+use super::assess::YIELD_AT_RISK;
 use super::metric::Metric;
+use crate::condition::Condition;
 use crate::error::{Error, ReviewError};
 use crate::params::{N_PARAMS, ParamId, Params, closest_key};
 
@@ -99,6 +104,9 @@ pub struct MonteCarlo {
     pub seed: u64,
     /// Relative tolerance of the samples' solves ([`SAMPLE_RTOL`] unless given).
     pub rtol: f64,
+    /// The yield a requirement must be shown to reach to pass (its 95% Wilson lower
+    /// bound), in (0, 1); [`YIELD_AT_RISK`] (99.73%) unless given.
+    pub target_yield: f64,
 }
 
 /// The samples' relative tolerance: a decade looser than the nominal solve's 1e-8, which
@@ -118,6 +126,7 @@ impl Default for MonteCarlo {
             samples: 10_000,
             seed: 1,
             rtol: SAMPLE_RTOL,
+            target_yield: YIELD_AT_RISK,
         }
     }
 }
@@ -229,6 +238,9 @@ pub struct Review {
     pub global: GlobalSettings,
     /// The frequency response's settings and requirements (`[frequency]`), if any.
     pub frequency: Option<FrequencyRequirements>,
+    /// The horizon T of the reviewed responses (s): `horizon_s`, the paper's 0.3 unless
+    /// given.
+    pub horizon_s: f64,
 }
 
 /// The `[frequency]` section: the sine the response is measured with, the grid, the
@@ -296,7 +308,17 @@ fn parse_frequency(
             }
         };
         match key.as_str() {
-            "amplitude_deg" => f.amplitude_deg = finite(value)?,
+            "amplitude_deg" => {
+                f.amplitude_deg = finite(value)?;
+                if f.amplitude_deg <= 0.0 {
+                    return Err(ReviewError::OutOfRange {
+                        key: name.clone(),
+                        value: f.amplitude_deg.to_string(),
+                        allowed: "(0, ∞)°: the sine's amplitude".into(),
+                        line,
+                    });
+                }
+            }
             "offset_deg" => f.offset_deg = finite(value)?,
             "load_nm" => f.load_nm = finite(value)?,
             "freqs" => {
@@ -382,6 +404,18 @@ impl Review {
             .collect()
     }
 
+    /// Table 2's condition `number` with this review's horizon.
+    pub fn condition(&self, number: usize) -> Result<Condition, Error> {
+        Ok(Condition::table2(number)?.with_grid(self.horizon_s, Condition::OUTPUT_DT)?)
+    }
+
+    /// Sets the horizon (a command line's `--horizon`), refused outside 0.01 s to
+    /// [`MAX_HORIZON_S`] as in the file.
+    pub fn set_horizon(&mut self, horizon_s: f64) -> Result<(), ReviewError> {
+        self.horizon_s = horizon(horizon_s, None)?;
+        Ok(())
+    }
+
     /// Sets the Monte Carlo samples per condition (a command line's `--samples`), refused
     /// outside 2 to [`MAX_SAMPLES`] as in the file.
     pub fn set_samples(&mut self, samples: usize) -> Result<(), ReviewError> {
@@ -429,9 +463,15 @@ impl Review {
             monte_carlo: MonteCarlo::default(),
             global: GlobalSettings::defaults(&[], 1),
             frequency: None,
+            horizon_s: Condition::HORIZON,
         };
         let mut global = None;
         for (section, value) in &root {
+            if section == "horizon_s" {
+                let line = lines.top_level(section);
+                review.horizon_s = horizon(expect_number(section.clone(), value, line)?, line)?;
+                continue;
+            }
             let table = value.as_table().ok_or_else(|| ReviewError::WrongType {
                 key: section.clone(),
                 expected: "a table, e.g. [tolerances]",
@@ -463,13 +503,31 @@ impl Review {
     }
 }
 
-const SECTIONS: [&str; 5] = [
+const SECTIONS: [&str; 6] = [
     "tolerances",
     "requirements",
     "monte-carlo",
     "global",
     "frequency",
+    "horizon_s",
 ];
+
+/// The longest horizon a review may ask for (s): its grid, bands and every sample's φ2 are
+/// kept at 1 ms.
+pub const MAX_HORIZON_S: f64 = 10.0;
+
+fn horizon(h: f64, line: Option<usize>) -> Result<f64, ReviewError> {
+    if (0.01..=MAX_HORIZON_S).contains(&h) {
+        Ok(h)
+    } else {
+        Err(ReviewError::OutOfRange {
+            key: "horizon_s".into(),
+            value: h.to_string(),
+            allowed: format!("0.01 to {MAX_HORIZON_S} s"),
+            line,
+        })
+    }
+}
 
 const GLOBAL_KEYS: [&str; 5] = ["samples", "dgsm-samples", "resamples", "seed", "groups"];
 
@@ -584,6 +642,19 @@ fn line_at(text: &str, offset: usize) -> usize {
 struct Lines<'a>(&'a str);
 
 impl Lines<'_> {
+    /// The line of a top-level key (before the first section).
+    fn top_level(&self, key: &str) -> Option<usize> {
+        self.0
+            .lines()
+            .take_while(|l| !l.trim_start().starts_with('['))
+            .position(|l| {
+                l.trim_start()
+                    .strip_prefix(key)
+                    .is_some_and(|rest| rest.trim_start().starts_with('='))
+            })
+            .map(|i| i + 1)
+    }
+
     fn key(&self, section: Option<&str>, key: &str) -> Option<usize> {
         let mut current: Option<String> = None;
         for (i, raw) in self.0.lines().enumerate() {
@@ -870,7 +941,7 @@ fn metric_key(key: &str, section: &str, line: Option<usize>) -> Result<Metric, R
 }
 
 /// The keys of `[monte-carlo]`.
-const MC_KEYS: [&str; 3] = ["samples", "seed", "rtol"];
+const MC_KEYS: [&str; 4] = ["samples", "seed", "rtol", "target_yield"];
 
 fn parse_monte_carlo(table: &toml::Table, lines: &Lines) -> Result<MonteCarlo, ReviewError> {
     let mut mc = MonteCarlo::default();
@@ -887,6 +958,20 @@ fn parse_monte_carlo(table: &toml::Table, lines: &Lines) -> Result<MonteCarlo, R
                 });
             }
             mc.rtol = r;
+            continue;
+        }
+        if key == "target_yield" {
+            let y = expect_number(key.clone(), value, line)?;
+            // below 50% a "pass" would claim little; at 1 no finite sample shows it
+            if !(0.5..1.0).contains(&y) {
+                return Err(ReviewError::OutOfRange {
+                    key: "target_yield".into(),
+                    value: y.to_string(),
+                    allowed: "0.5 to 1, 1 excluded (a fraction: 0.9973 for 99.73%)".into(),
+                    line,
+                });
+            }
+            mc.target_yield = y;
             continue;
         }
         let toml::Value::Integer(i) = value else {

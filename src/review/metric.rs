@@ -17,7 +17,11 @@
 //! a ramp, a profile), not the instantaneous phase of a sine or chirp, whose review is the
 //! frequency response's (module `frequency::review`); the pressure extremes mean the same
 //! under any command and any load profile. A metric that does not apply is flagged
-//! [`Flag::NotApplicable`], with no value.
+//! [`Flag::NotApplicable`], with no value. Nor do the metrics read against the settled end
+//! (rise, overshoot, settling, final error) where the command has not reached its final
+//! value by the horizon T ([`Command::final_time_s`] ≥ T: a slow ramp, a profile still
+//! moving): φ2(T) is then still moving and they would mean nothing. They are flagged
+//! [`Flag::Unfinished`], also `not_applicable` in the tables.
 //!
 //! **Their derivatives** from the trajectory sensitivities λ = ∂x/∂α at the located times
 //! (solved with those times among the outputs, on the solver's dense output):
@@ -137,6 +141,25 @@ impl Metric {
             Metric::PeakPressure | Metric::MinPressure => true,
         }
     }
+
+    /// Whether the metric is read against the response's settled end φ2(T) or u(T).
+    pub fn needs_settled_end(self) -> bool {
+        !matches!(self, Metric::PeakPressure | Metric::MinPressure)
+    }
+
+    /// Why the metric has no value under `condition`, if so: not one of its command's
+    /// ([`Flag::NotApplicable`]), or read against an end the command has not reached by
+    /// the horizon ([`Flag::Unfinished`]).
+    pub fn not_applicable(self, condition: &Condition) -> Option<Flag> {
+        if !self.applies_to(&condition.command) {
+            return Some(Flag::NotApplicable);
+        }
+        let unfinished = condition
+            .command
+            .final_time_s(condition.amplitude_deg)
+            .is_some_and(|t| t >= condition.horizon_s);
+        (unfinished && self.needs_settled_end()).then_some(Flag::Unfinished)
+    }
 }
 
 /// How a metric's derivative follows from λ at its time ([`MetricReading::gradient`]).
@@ -180,6 +203,10 @@ pub enum Flag {
     Tie,
     /// Not a metric of the condition's command ([`Metric::applies_to`]): no value.
     NotApplicable,
+    /// Read against the settled end, but the command reaches its final value only at or
+    /// after the horizon ([`Metric::not_applicable`]): no value. `not_applicable` in the
+    /// tables.
+    Unfinished,
 }
 
 impl Flag {
@@ -194,8 +221,13 @@ impl Flag {
             Flag::TurnsAtEdge => "turns_at_band_edge",
             Flag::ZeroError => "zero_error",
             Flag::Tie => "p1_p2_tie",
-            Flag::NotApplicable => "not_applicable",
+            Flag::NotApplicable | Flag::Unfinished => "not_applicable",
         }
+    }
+
+    /// Whether the metric has no value at all here (not merely no derivative).
+    pub fn is_not_applicable(self) -> bool {
+        matches!(self, Flag::NotApplicable | Flag::Unfinished)
     }
 }
 
@@ -218,6 +250,10 @@ impl std::fmt::Display for Flag {
             Flag::ZeroError => "zero final error: |u(T) − φ2(T)| has no derivative there",
             Flag::Tie => "p1 and p2 reach it within 0.1% of each other: a kink",
             Flag::NotApplicable => "not a metric of this command",
+            Flag::Unfinished => {
+                "the command reaches its final value only at or after the horizon: nothing \
+                 has settled (a longer --horizon, or a faster command)"
+            }
         })
     }
 }
@@ -401,6 +437,13 @@ fn bisect(f: impl Fn(f64) -> f64) -> f64 {
     0.5 * (lo + hi)
 }
 
+/// The largest p1 and p2 over a solution of `model` (Pa), each refined as the review's
+/// peak pressure is (module docs).
+pub(crate) fn chamber_peaks(model: &Model, solution: &Solution) -> [f64; 2] {
+    let tr = Trajectory::new(model, solution, 0);
+    [4, 5].map(|j| tr.extremum(j, 1.0).0)
+}
+
 /// A fine grid for reading metrics under `condition`: [0, T] at about `dt` (the horizon
 /// included), e.g. [`METRIC_DT`] or [`SAMPLE_DT`].
 pub fn metric_grid(condition: &Condition, dt: f64) -> Vec<f64> {
@@ -567,8 +610,8 @@ pub(crate) fn metrics_of_lane(
         pressure(Metric::MinPressure, -1.0),
     ];
     for r in &mut readings {
-        if !r.metric.applies_to(&condition.command) {
-            (r.value, r.t, r.flag) = (f64::NAN, t_end, Some(Flag::NotApplicable));
+        if let Some(flag) = r.metric.not_applicable(condition) {
+            (r.value, r.t, r.flag) = (f64::NAN, t_end, Some(flag));
         }
     }
     readings

@@ -19,18 +19,19 @@ pub mod monte_carlo;
 mod statistics;
 
 pub use assess::{
-    ConditionReview, MetricReview, Tightening, Trust, Verdict, YIELD_AT_RISK, critical_condition,
-    review_condition, review_conditions, review_under,
+    ConditionReview, MetricReview, SampleCounts, Tightening, Trust, Verdict, YIELD_AT_RISK,
+    critical_condition, review_condition, review_conditions, review_under,
 };
 pub use file::{
     Distribution, FrequencyRequirements, GlobalSettings, Limit, MAX_SAMPLE_RTOL, MAX_SAMPLES,
     MonteCarlo, Review, SAMPLE_RTOL, Tolerance,
 };
+pub(crate) use metric::chamber_peaks;
 pub use metric::{
     Flag, METRIC_DT, Metric, MetricReading, Reading, SAMPLE_DT, metric_grid, metrics_of,
     read_metrics,
 };
-pub use statistics::{Summary, Z95, wilson};
+pub use statistics::{MAX_SAMPLES_TO_DECIDE, Summary, Z95, samples_to_decide, wilson};
 
 use crate::condition::Condition;
 use crate::error::SolveError;

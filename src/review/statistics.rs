@@ -80,7 +80,52 @@ pub fn wilson(successes: usize, n: usize) -> (f64, f64) {
     if n == 0 {
         return (0.0, 1.0);
     }
-    let (n, p) = (n as f64, successes as f64 / n as f64);
+    wilson_at(successes as f64 / n as f64, n as f64)
+}
+
+/// Most samples [`samples_to_decide`] will name: beyond it a rate is taken as too close
+/// to the target for sampling to settle (it names none).
+pub const MAX_SAMPLES_TO_DECIDE: usize = 1_000_000_000;
+
+/// How many samples would settle whether a yield reaches `target`, if the rate stayed at
+/// the observed `rate`: the smallest n whose 95% Wilson interval at that rate lies wholly
+/// above the target (lower bound ≥ target) or wholly below it (upper bound < target).
+/// `None` where the rate equals the target or the n would exceed
+/// [`MAX_SAMPLES_TO_DECIDE`].
+///
+/// Both bounds move monotonically towards the rate as n grows, so the n is found by
+/// doubling and then bisection on the continuous n of [`wilson`]'s formula. For every sample
+/// meeting the limit (rate 1) the lower bound is n/(n + z²), so
+/// n = ⌈z² t / (1 − t)⌉: 1419 samples for t = 99.73%.
+pub fn samples_to_decide(rate: f64, target: f64) -> Option<usize> {
+    if !(rate.is_finite() && target > 0.0 && target < 1.0) || rate == target {
+        return None;
+    }
+    let decided = |n: usize| {
+        let (lo, hi) = wilson_at(rate, n as f64);
+        if rate > target {
+            lo >= target
+        } else {
+            hi < target
+        }
+    };
+    let mut hi = 1usize;
+    while !decided(hi) {
+        if hi >= MAX_SAMPLES_TO_DECIDE {
+            return None;
+        }
+        hi = (2 * hi).min(MAX_SAMPLES_TO_DECIDE);
+    }
+    let mut lo = hi / 2; // not decided (or 0)
+    while hi - lo > 1 {
+        let mid = lo + (hi - lo) / 2;
+        if decided(mid) { hi = mid } else { lo = mid }
+    }
+    Some(hi)
+}
+
+/// Wilson's 95% interval at proportion `p` of `n` trials (n real, > 0).
+fn wilson_at(p: f64, n: f64) -> (f64, f64) {
     let z2 = Z95 * Z95;
     let centre = (p + z2 / (2.0 * n)) / (1.0 + z2 / n);
     let half = Z95 * (p * (1.0 - p) / n + z2 / (4.0 * n * n)).sqrt() / (1.0 + z2 / n);
@@ -116,6 +161,30 @@ mod tests {
             (hi - 1.0).abs() < 1e-15 && (lo - 0.7225).abs() < 5e-5,
             "{lo} {hi}"
         );
+    }
+
+    /// Every sample meeting the limit: the lower bound n/(n + z²) reaches 99.73% at
+    /// n = z²·0.9973/0.0027 = 1418.9, so 1419 samples; 256 of 256 is not enough (98.52%).
+    /// Below the target, 9960 of 10⁴ is decided already (upper bound 99.71%), 99.6% from a
+    /// few hundred not yet.
+    #[test]
+    fn samples_to_decide_at_the_observed_rate() {
+        let t = 0.9973;
+        assert_eq!(samples_to_decide(1.0, t), Some(1419));
+        assert!(wilson(1418, 1418).0 < t && wilson(1419, 1419).0 >= t);
+        // n of n: the lower bound n/(n + z²), 98.52% at 256
+        let lo = wilson(256, 256).0;
+        assert!((lo - 256.0 / (256.0 + Z95 * Z95)).abs() < 1e-12 && (lo - 0.9852).abs() < 5e-5);
+        let n = samples_to_decide(0.996, t).unwrap();
+        assert!(n <= 10_000, "{n}");
+        assert!(wilson_at(0.996, n as f64).1 < t && wilson_at(0.996, (n - 1) as f64).1 >= t);
+        // closer to the target takes more: 99.9% against 99.73%
+        let m = samples_to_decide(0.999, t).unwrap();
+        assert!(m > 1419 && wilson_at(0.999, m as f64).0 >= t, "{m}");
+        assert!(wilson_at(0.999, (m - 1) as f64).0 < t);
+        assert_eq!(samples_to_decide(t, t), None);
+        assert_eq!(samples_to_decide(t + 1e-12, t), None);
+        assert_eq!(samples_to_decide(f64::NAN, t), None);
     }
 
     /// scipy.stats.chi2.ppf([0.025, 0.975], 99) = 73.361, 128.422: σ's interval for

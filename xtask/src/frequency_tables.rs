@@ -13,7 +13,7 @@ use hhra::frequency::review::FrequencyReview;
 use hhra::params::ParamId;
 use polars::prelude::*;
 
-use crate::tables::{Table, f64s, ordered_inner_join, strs};
+use crate::tables::{Table, f64s, i64s, opt_i64s, ordered_inner_join, strs};
 
 type R<T> = Result<T, String>;
 
@@ -70,6 +70,10 @@ impl FrequencyFrames {
             "max" => m.iter().map(|x| limit(x.limit.max)).collect::<Vec<_>>(),
             "yield" => m.iter().map(|x| x.yield_mc.map_or(f64::NAN, |y| y.0)).collect::<Vec<_>>(),
             "verdict" => m.iter().map(|x| x.verdict.name()).collect::<Vec<_>>(),
+            "mc_used" => m.iter().map(|x| x.counts.used as i64).collect::<Vec<_>>(),
+            "mc_failed" => m.iter().map(|x| x.counts.failed as i64).collect::<Vec<_>>(),
+            "mc_no_value" => m.iter().map(|x| x.counts.no_value as i64).collect::<Vec<_>>(),
+            "samples_to_decide" => m.iter().map(|x| x.samples_to_decide.map(|n| n as i64)).collect::<Vec<_>>(),
         )
         .map_err(err)?;
         let (mut metric, mut param, mut effect) = (Vec::new(), Vec::new(), Vec::new());
@@ -169,6 +173,12 @@ impl FrequencyFrames {
             strs(&data, "verdict")?,
             strs(&data, "param")?,
         );
+        let decide = opt_i64s(&data, "samples_to_decide")?;
+        let (used, failed, no_value) = (
+            i64s(&data, "mc_used")?,
+            i64s(&data, "mc_failed")?,
+            i64s(&data, "mc_no_value")?,
+        );
         let requirement: Vec<String> = (0..data.height())
             .map(|k| match (lo[k].is_finite(), hi[k].is_finite()) {
                 (true, true) => format!("{} to {}", lo[k], hi[k]),
@@ -185,7 +195,11 @@ impl FrequencyFrames {
             "σ Monte Carlo" => f4(&smc),
             "requirement" => requirement,
             "yield" => y.iter().map(|v| if v.is_finite() { format!("{:.1}%", 100.0 * v) } else { String::new() }).collect::<Vec<_>>(),
-            "verdict" => verdict,
+            "samples (failed)" => (0..data.height()).map(|k| format!("{} ({})", used[k] + failed[k] + no_value[k], failed[k] + no_value[k])).collect::<Vec<_>>(),
+            "verdict" => (0..data.height()).map(|k| match decide[k] {
+                Some(n) if verdict[k] == "undecided" => format!("undecided ({n} to decide)"),
+                _ => verdict[k].clone(),
+            }).collect::<Vec<_>>(),
             "leading tolerance" => (0..data.height()).map(|k| format!("{} ({:.0}% of σ²)", param[k], 100.0 * share[k])).collect::<Vec<_>>(),
         )
         .map_err(err)?;

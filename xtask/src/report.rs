@@ -601,10 +601,10 @@ pub fn check() -> R<()> {
     )
     .map_err(err)?;
     let rise = c7.metric(hhra::review::Metric::RiseTime);
-    let want_cell = format!(
-        "{} | {:.2}%",
+    let want_cell = crate::review_tables::verdict_cell(
         rise.verdict.name(),
-        100.0 * rise.yield_mc.map_or(f64::NAN, |y| y.0)
+        rise.yield_mc.map_or(f64::NAN, |y| y.0),
+        rise.samples_to_decide.map(|n| n as i64),
     );
     let verdicts = std::fs::read_to_string(tables.join("review_verdicts.csv")).map_err(err)?;
     let row = verdicts

@@ -13,7 +13,7 @@ use hhra::review::{ConditionReview, Metric, Review, Verdict, critical_condition}
 use polars::prelude::*;
 
 use crate::tables::{
-    Table, condition_headers, f64s, i64s, ordered_inner_join, pivot_by_condition, strs,
+    Table, condition_headers, f64s, i64s, opt_i64s, ordered_inner_join, pivot_by_condition, strs,
 };
 
 type R<T> = Result<T, String>;
@@ -35,6 +35,8 @@ pub struct ReviewFrames {
     negative: Vec<i64>,
     /// Monte Carlo samples per condition.
     samples: usize,
+    /// The target yield the verdicts were judged against.
+    target_yield: f64,
 }
 
 /// The long table of one design's reviews against the requirements of `review`.
@@ -77,6 +79,11 @@ fn long(reviews: &[ConditionReview], review: &Review) -> R<DataFrame> {
         "yield_mc" => f(&|_, m| opt(m.yield_mc.map(|y| y.0))),
         "yield_mc_lo" => f(&|_, m| opt(m.yield_mc.map(|y| y.1))),
         "yield_mc_hi" => f(&|_, m| opt(m.yield_mc.map(|y| y.2))),
+        "mc_used" => rows.iter().map(|(r, m)| r.metric(*m).counts.used as i64).collect::<Vec<_>>(),
+        "mc_failed" => rows.iter().map(|(r, m)| r.metric(*m).counts.failed as i64).collect::<Vec<_>>(),
+        "mc_no_value" => rows.iter().map(|(r, m)| r.metric(*m).counts.no_value as i64).collect::<Vec<_>>(),
+        "samples_to_decide" => rows.iter().map(|(r, m)| r.metric(*m).samples_to_decide.map(|n| n as i64)).collect::<Vec<_>>(),
+        "worst_error" => rows.iter().map(|(r, m)| r.metric(*m).worst_error.iter().flatten().next().cloned().unwrap_or_default()).collect::<Vec<_>>(),
         "verdict" => rows.iter().map(|(r, m)| r.metric(*m).verdict.name()).collect::<Vec<_>>(),
         "severity" => rows.iter().map(|(r, m)| r.metric(*m).verdict.severity() as i64).collect::<Vec<_>>(),
         "trust" => rows.iter().map(|(r, m)| r.metric(*m).trust.name()).collect::<Vec<_>>(),
@@ -106,6 +113,17 @@ fn limit(lo: f64, hi: f64) -> String {
         (true, false) => format!("≥ {lo}"),
         (false, true) => format!("≤ {hi}"),
         (false, false) => "—".into(),
+    }
+}
+
+/// A verdict table's cell: the verdict, then (after " | ", a line break in the report)
+/// the Monte Carlo yield, and for an undecided one the samples that would decide it.
+pub fn verdict_cell(verdict: &str, yield_mc: f64, samples_to_decide: Option<i64>) -> String {
+    match (verdict, yield_mc.is_finite(), samples_to_decide) {
+        ("", _, _) => "reported".into(),
+        ("undecided", true, Some(n)) => format!("undecided | {} | {n} to decide", pct(yield_mc)),
+        (v, true, _) => format!("{v} | {}", pct(yield_mc)),
+        (v, false, _) => v.to_string(),
     }
 }
 
@@ -159,7 +177,8 @@ impl ReviewFrames {
                 .filter(|r| r.negative_pressure)
                 .map(|r| r.number as i64)
                 .collect(),
-            samples: reviews.first().map_or(0, |r| r.samples),
+            samples: review.monte_carlo.samples,
+            target_yield: review.monte_carlo.target_yield,
         })
     }
 
@@ -192,14 +211,12 @@ impl ReviewFrames {
         let mut long = self.review.clone();
         let (verdict, y) = (strs(&long, "verdict")?, f64s(&long, "yield_mc")?);
         let flag = strs(&long, "flag")?;
-        let cells: Vec<String> = verdict
-            .iter()
-            .zip(&y)
-            .zip(&flag)
-            .map(|((v, y), f)| match (v.as_str(), y.is_finite()) {
-                ("", _) => "reported".into(),
-                (v, true) => format!("{v} | {}", pct(*y)),
-                (v, false) => format!("{v}{}", if f.is_empty() { "" } else { " *" }),
+        let decide = opt_i64s(&long, "samples_to_decide")?;
+        let cells: Vec<String> = (0..long.height())
+            .map(|k| {
+                let cell = verdict_cell(&verdict[k], y[k], decide[k]);
+                let unmarked = verdict[k].is_empty() || y[k].is_finite() || flag[k].is_empty();
+                if unmarked { cell } else { format!("{cell} *") }
             })
             .collect();
         long.with_column(Column::new("cell".into(), cells))
@@ -243,6 +260,11 @@ impl ReviewFrames {
         let (y, ylo, yhi) = (g("yield_mc")?, g("yield_mc_lo")?, g("yield_mc_hi")?);
         let (lo, hi) = (g("limit_min")?, g("limit_max")?);
         let mcs = g("mc_sigma")?;
+        let (used, failed, no_value) = (
+            i64s(&data, "mc_used")?,
+            i64s(&data, "mc_failed")?,
+            i64s(&data, "mc_no_value")?,
+        );
         let n = data.height();
         let s = |k: usize| {
             if sigma[k].is_finite() {
@@ -276,6 +298,7 @@ impl ReviewFrames {
             "worst case" => (0..n).map(|k| range(wl[k], wh[k], k)).collect::<Vec<_>>(),
             "Monte Carlo 1-99%" => (0..n).map(|k| range(p01[k], p99[k], k)).collect::<Vec<_>>(),
             "yield [95% interval]" => (0..n).map(|k| format!("{} [{:.2}, {:.2}]", pct(y[k]), 100.0 * ylo[k], 100.0 * yhi[k])).collect::<Vec<_>>(),
+            "samples (failed)" => (0..n).map(|k| format!("{} ({})", used[k] + no_value[k] + failed[k], failed[k] + no_value[k])).collect::<Vec<_>>(),
             "verdict" => strs(&data, "verdict")?,
         )
         .map_err(err)?;
@@ -355,22 +378,67 @@ impl ReviewFrames {
     fn findings(&self) -> R<Table> {
         let verdict = strs(&self.review, "verdict")?;
         let count = |v: Verdict| verdict.iter().filter(|x| *x == v.name()).count();
-        let (fail, risk, pass) = (
+        let (fail, risk, undecided, pass) = (
             count(Verdict::Fail),
             count(Verdict::AtRisk),
+            count(Verdict::Undecided),
             count(Verdict::Pass),
         );
-        let mut s = vec![format!(
-            "Of {} requirements (metric × condition), {fail} fail, {risk} are at risk and \
-             {pass} pass, judged on {} Monte Carlo samples per condition.",
-            fail + risk + pass,
-            self.samples
-        )];
+        let target = self.target_yield;
+        let mut s = vec![if undecided == 0 {
+            format!(
+                "Of {} requirements (metric × condition), {fail} fail, {risk} are at risk and \
+                 {pass} pass, judged on {} Monte Carlo samples per condition.",
+                fail + risk + pass,
+                self.samples
+            )
+        } else {
+            format!(
+                "Of {} requirements (metric × condition), {fail} fail, {risk} are at risk, \
+                 {pass} pass and {undecided} are undecided, judged on {} Monte Carlo samples \
+                 per condition.",
+                fail + risk + undecided + pass,
+                self.samples
+            )
+        }];
+        s.push(format!(
+            "A requirement passes only where the yield's 95% lower bound reaches {:.2}%; \
+             a sample that failed to solve, or without a value of the metric, counts as \
+             missing the limit.",
+            100.0 * target
+        ));
+        if undecided > 0 {
+            let most = opt_i64s(&self.review, "samples_to_decide")?
+                .into_iter()
+                .flatten()
+                .max();
+            s.push(match most {
+                Some(n) => format!(
+                    "Undecided: the samples cannot tell whether the yield reaches the target; \
+                     at the observed rates {n} samples per condition would decide them all."
+                ),
+                None => "Undecided: the samples cannot tell whether the yield reaches the \
+                         target, and at one observed rate no feasible number would."
+                    .to_string(),
+            });
+        }
+        let (used, failed) = (
+            i64s(&self.review, "mc_used")?,
+            i64s(&self.review, "mc_failed")?,
+        );
+        let lost = failed.iter().copied().max().unwrap_or(0);
+        if lost > 0 {
+            s.push(format!(
+                "Up to {lost} samples per condition failed to solve (each counted as missing \
+                 every limit); the fewest with a value of a metric: {}.",
+                used.iter().copied().min().unwrap_or(0)
+            ));
+        }
         let worst = self
             .review
             .clone()
             .lazy()
-            .filter(col("severity").gt_eq(lit(2)))
+            .filter(col("severity").gt_eq(lit(Verdict::AtRisk.severity() as i64)))
             .group_by_stable([col("metric_name")])
             .agg([
                 col("condition").count().alias("n"),

@@ -111,7 +111,7 @@ impl Frames {
         for r in runs {
             let s = &r.sensitivities;
             let ranking = s.ranking();
-            let dtr = hhra::metrics::rise_time_sensitivity(s);
+            let dtr = &r.rise_time_changes;
             for (j, id) in s.params.iter().enumerate() {
                 let k = ranking
                     .iter()
@@ -810,6 +810,16 @@ pub fn i64s(df: &DataFrame, name: &str) -> R<Vec<i64>> {
         .iter()
         .map(|v| v.unwrap_or(0))
         .collect())
+}
+
+/// An integer column with its nulls kept.
+pub fn opt_i64s(df: &DataFrame, name: &str) -> R<Vec<Option<i64>>> {
+    let c = df
+        .column(name)
+        .map_err(err)?
+        .cast(&DataType::Int64)
+        .map_err(err)?;
+    Ok(c.i64().map_err(err)?.iter().collect())
 }
 
 pub fn strs(df: &DataFrame, name: &str) -> R<Vec<String>> {
