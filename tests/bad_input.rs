@@ -198,6 +198,8 @@ mod review_files {
             Just("[requirements.condition-0]".to_string()),
             Just("[requirements.condition-x]".to_string()),
             Just("[tolerance]".to_string()),
+            Just("[global]".to_string()),
+            Just("[frequency]".to_string()),
         ];
         let key = prop_oneof![
             proptest::sample::select(
@@ -214,6 +216,22 @@ mod review_files {
             ),
             Just("samples".to_string()),
             Just("seed".to_string()),
+            Just("rtol".to_string()),
+            Just("target_yield".to_string()),
+            Just("horizon_s".to_string()),
+            proptest::sample::select(vec![
+                "dgsm-samples",
+                "resamples",
+                "groups",
+                "amplitude_deg",
+                "offset_deg",
+                "load_nm",
+                "freqs",
+                "bandwidth_hz",
+                "phase_90_hz",
+                "peak_gain_db",
+            ])
+            .prop_map(str::to_string),
             "[a-z_]{1,8}",
         ];
         let number = prop_oneof![
@@ -237,6 +255,19 @@ mod review_files {
             Just("{ tol = \"5%\", dist = \"cauchy\" }".to_string()),
             Just("true".to_string()),
             Just("[1, 2]".to_string()),
+            Just("[[\"K_d\", \"K_axv\"]]".to_string()),
+            Just("[[\"K_d\"], [\"nope\", \"K_p\"]]".to_string()),
+            proptest::sample::select(vec![
+                "\"0.5:200:40\"",
+                "\"0:10:5\"",
+                "\"5,2\"",
+                "\"1,1e9\"",
+                "\"1:2:100000\"",
+                "\"0.01:1:3\"",
+                "\"1,nan\"",
+                "\"a:b:c\"",
+            ])
+            .prop_map(str::to_string),
         ];
         prop_oneof![
             section,
@@ -262,6 +293,28 @@ mod review_files {
                         }
                     }
                     prop_assert!(r.monte_carlo.samples >= 2);
+                    let y = r.monte_carlo.target_yield;
+                    prop_assert!(y > 0.0 && y < 1.0, "target_yield {y}");
+                    prop_assert!(r.horizon_s.is_finite() && r.horizon_s > 0.0);
+                    prop_assert!(r.global.samples.is_power_of_two() && r.global.samples >= 2);
+                    for g in &r.global.groups {
+                        prop_assert!(g.len() >= 2);
+                        prop_assert!(g.iter().all(|p| r.tolerances[p.index()].is_some()));
+                    }
+                    if let Some(f) = &r.frequency {
+                        prop_assert!(f.samples >= 2 && !f.freqs.is_empty());
+                        prop_assert!(f.freqs.iter().all(|v| v.is_finite() && *v > 0.0));
+                        prop_assert!(f.freqs.windows(2).all(|w| w[0] < w[1]));
+                        prop_assert!(f.amplitude_deg.is_finite() && f.offset_deg.is_finite());
+                        // a sine the plant then refuses by name, or measures: never a hang
+                        let settings = hhra::frequency::review::settings_of(
+                            f,
+                            hhra::model::OrificeLaw::SignedRoot,
+                        );
+                        if let Err(e) = hhra::frequency::Plant::new(&params, settings) {
+                            prop_assert!(!e.to_string().is_empty());
+                        }
+                    }
                 }
                 Err(e) => prop_assert!(!e.to_string().is_empty()),
             }

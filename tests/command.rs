@@ -61,22 +61,32 @@ fn phi2(c: &Condition, rtol: f64) -> Vec<f64> {
     .component(0)
 }
 
+/// A profile that holds 0 for 50 ms and then steps to 135° gives the step response 50 ms
+/// late: at no load the actuator rests at u = 0, and the model is autonomous under a held
+/// command, so φ2(t) = φ2_step(t − 0.05). (A profile at the step's constant value would
+/// compute the step's numbers bitwise, by construction: no test.)
 #[test]
-fn a_profile_of_a_step_gives_the_step_response() {
-    let step = Condition::table2(9).unwrap();
+fn a_delayed_step_profile_gives_the_step_response_delayed() {
+    let step = Condition::table2(3).unwrap();
     let a = step.amplitude_rad();
-    let profile = Profile::parse(&format!("t_s,u_rad\n0,{a:e}\n0.3,{a:e}\n")).unwrap();
-    let from_csv = step
+    let profile = Profile::parse(&format!(
+        "t_s,u_rad\n0,0\n0.05,0\n0.050000001,{a:e}\n0.3,{a:e}\n"
+    ))
+    .unwrap();
+    let delayed = step
         .clone()
         .with_command(Command::Profile(Arc::new(profile)))
         .unwrap();
-    assert_eq!(from_csv.amplitude_deg, step.amplitude_deg);
-    let (x, y) = (phi2(&step, 1e-8), phi2(&from_csv, 1e-8));
-    let worst = x
-        .iter()
-        .zip(&y)
-        .fold(0.0_f64, |m, (a, b)| m.max((a - b).abs()));
-    assert!(worst <= 1e-9, "profile vs step: {worst:e} rad");
+    assert_eq!(delayed.amplitude_deg, step.amplitude_deg);
+    let (x, y) = (phi2(&step, 1e-10), phi2(&delayed, 1e-10));
+    // the output grid is 1 ms: sample k of the delayed run is sample k − 50 of the step's
+    assert!(
+        y[..50].iter().all(|v| v.abs() < 1e-12),
+        "it moved before the step"
+    );
+    let worst = (50..y.len()).fold(0.0_f64, |m, k| m.max((y[k] - x[k - 50]).abs()));
+    assert!(worst <= 1e-6, "delayed profile vs step: {worst:e} rad");
+    assert!((y[150] - x[150]).abs() > 0.1, "the delay shows");
 }
 
 #[test]
@@ -253,16 +263,58 @@ fn load_profile(text: &str) -> Arc<Profile> {
     Arc::new(Profile::parse_with(text, Profile::LOAD_HEADER).unwrap())
 }
 
+/// A load that drops from 200 to 100 N·m at t0 = 0.12 s gives, after t0, the response of
+/// the model at a constant 100 N·m continued from the state the 200 N·m response reached at
+/// t0: D of eq. (12) is affine in T_l, so the profile's term −(Q1 + Q2)/A (T_l(t) − T_l(0))
+/// on top of T_l(0) is the constant-load model at T_l(t). (A profile at the condition's
+/// constant load skips the term, the same bits by construction: no test.)
 #[test]
-fn a_constant_load_profile_gives_the_constant_load_response() {
-    let c = Condition::table2(9).unwrap();
-    let profiled = c
+fn a_load_step_continues_as_the_constant_load_model() {
+    let heavy = Condition::table2(9).unwrap();
+    let profiled = heavy
         .clone()
-        .with_load_profile(load_profile("t_s,t_l_nm\n0,200\n0.3,200\n"))
+        .with_load_profile(load_profile(
+            "t_s,t_l_nm\n0,200\n0.12,200\n0.120000001,100\n0.3,100\n",
+        ))
         .unwrap();
-    assert_eq!(profiled.load_nm, 200.0);
-    let (x, y) = (phi2(&c, 1e-8), phi2(&profiled, 1e-8));
-    assert_eq!(x, y, "a profile at the condition's load changes nothing");
+    let opts = SolveOptions::with_rtol(1e-10);
+    let run = |c: &Condition, y0: &[f64], t: &[f64]| {
+        let m = model(c);
+        solve(&m, y0, t, Method::Dop853, &opts).unwrap()
+    };
+    let before: Vec<f64> = (0..=120).map(|k| k as f64 * 1e-3).collect();
+    let after: Vec<f64> = (120..=300).map(|k| k as f64 * 1e-3).collect();
+    let first = run(&heavy, &model(&heavy).initial_state(), &before);
+    let at_t0 = first.state(first.t.len() - 1).to_vec();
+    let light = Condition::new(heavy.amplitude_deg, 100.0).unwrap();
+    let continued = run(&light, &at_t0, &after);
+    let whole = run(
+        &profiled,
+        &model(&profiled).initial_state(),
+        &profiled.output_times(),
+    );
+    let phi = whole.component(0);
+    let worst = (0..after.len()).fold(0.0_f64, |m, k| {
+        m.max((phi[120 + k] - continued.component(0)[k]).abs())
+    });
+    assert!(
+        worst <= 1e-6,
+        "load step vs the 100 N·m model: {worst:e} rad"
+    );
+    // and the drop shows: the 200 N·m response ends elsewhere
+    let heavy_end = *run(
+        &heavy,
+        &model(&heavy).initial_state(),
+        &heavy.output_times(),
+    )
+    .component(0)
+    .last()
+    .unwrap();
+    assert!(
+        (phi[300] - heavy_end).abs() > 1e-4,
+        "{} vs {heavy_end}",
+        phi[300]
+    );
 }
 
 #[test]

@@ -281,6 +281,13 @@ fn dgsm_bounds_the_total_index_at_every_time() {
         "{checked} (time, uniform input) pairs with ST >= 0.01; tightest bound/ST = {tightest:.3}"
     );
     assert!(checked > 300, "the check reached {checked} pairs only");
+    // and the bound is tight somewhere: bound/ST ≥ 1 by the theorem, 12/π² = 1.216 for a
+    // response linear in the input; a bound with a wrong constant (π for π², a missing
+    // (b − a)²) lands far from both
+    assert!(
+        (1.0..1.25).contains(&tightest),
+        "tightest bound/ST = {tightest}"
+    );
 }
 
 /// Review files and command-line values the global analysis refuses.
