@@ -153,8 +153,8 @@ impl Condition {
 
     /// The inputs of eq. (19) at t: the command and the load's change.
     #[inline]
-    pub fn inputs(&self, t: f64) -> crate::model::Inputs {
-        crate::model::Inputs {
+    pub fn inputs(&self, t: f64) -> crate::command::Inputs {
+        crate::command::Inputs {
             u: self.command_rad(t),
             load_change: self.load_change(t),
         }

@@ -62,6 +62,7 @@
 pub mod command;
 pub mod condition;
 pub mod error;
+pub mod format;
 pub mod frequency;
 pub mod global;
 pub mod io;
@@ -72,11 +73,14 @@ pub mod params;
 #[cfg(feature = "plot")]
 pub mod plot;
 pub mod review;
+pub mod sampling;
 pub mod scalar;
 pub mod sensitivity;
 pub mod solver;
+pub mod stats;
 pub mod study;
 pub mod tables;
+pub mod verdict;
 
 pub use error::Error;
 

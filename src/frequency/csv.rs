@@ -4,8 +4,8 @@
 use std::io::Write;
 
 use super::FrequencyResponse;
-use crate::params::ParamId;
-use crate::review::csv::num;
+use crate::format::num;
+use crate::params::{N_PARAMS, ParamId};
 
 /// Header of `frequency.csv`: gain relative to the commanded amplitude, phase of φ2
 /// relative to u (negative: behind), the distortion, the linearized model beside, and the
@@ -97,7 +97,7 @@ pub fn write_frequency_review(
                 opt(lo),
                 opt(hi),
                 m.verdict.name(),
-                crate::review::csv::evidence_fields(&m.counts, m.samples_to_decide, r.target_yield)
+                crate::format::evidence_fields(&m.counts, m.samples_to_decide, r.target_yield)
             )?;
         }
         Ok(())
@@ -105,17 +105,13 @@ pub fn write_frequency_review(
     with_file(&dir.join("frequency_contributions.csv"), |w| {
         writeln!(w, "{FREQUENCY_CONTRIBUTIONS_HEADER}")?;
         for m in &r.metrics {
-            let total: f64 = m.effects.iter().map(|e| e * e).sum();
-            for (id, e) in ParamId::ALL.iter().zip(&m.effects) {
+            let shares = crate::stats::shares_of(&crate::stats::variance_parts(
+                m.effects.iter().copied(),
+                [1.0; N_PARAMS],
+            ));
+            for ((id, e), share) in ParamId::ALL.iter().zip(&m.effects).zip(shares) {
                 if *e != 0.0 {
-                    writeln!(
-                        w,
-                        "{},{},{},{}",
-                        m.name,
-                        id.info().key,
-                        num(*e),
-                        num(e * e / total)
-                    )?;
+                    writeln!(w, "{},{},{},{}", m.name, id.info().key, num(*e), num(share))?;
                 }
             }
         }

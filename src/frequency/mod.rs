@@ -42,6 +42,7 @@ use crate::model::{Model, OrificeLaw};
 use crate::params::{N_AUX, N_PARAMS, ParamId, Params};
 use crate::sensitivity::{SensitivityOptions, first_order};
 use crate::solver::{Method, SolveOptions, solve};
+use crate::stats::{sigma_of, variance_parts};
 
 pub use linear::Linearization;
 
@@ -763,13 +764,7 @@ fn peak(
 /// σ² = Σ_j (∂g/∂α_j σ_j)², for the σ of each parameter in SI units (`sigma_si`, indexed
 /// by [`ParamId::index`]; 0 for held ones). The points must carry sensitivities.
 pub fn first_order_band(points: &[Measured], sigma_si: &[f64; N_PARAMS]) -> Vec<(f64, f64)> {
-    let rss = |d: &[f64]| {
-        d.iter()
-            .zip(sigma_si)
-            .map(|(d, s)| (d * s).powi(2))
-            .sum::<f64>()
-            .sqrt()
-    };
+    let rss = |d: &[f64]| sigma_of(&variance_parts(d.iter().copied(), sigma_si.iter().copied()));
     points
         .iter()
         .map(|p| (rss(&p.d_gain_db), rss(&p.d_phase_deg)))
@@ -787,7 +782,7 @@ impl Metric {
             .zip(sigma_si)
             .map(|((r, a), s)| if *s == 0.0 { 0.0 } else { r / a * s })
             .collect();
-        let sigma = effects.iter().map(|e| e * e).sum::<f64>().sqrt();
+        let sigma = sigma_of(&variance_parts(effects.iter().copied(), [1.0; N_PARAMS]));
         (sigma, effects)
     }
 }

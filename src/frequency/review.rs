@@ -20,10 +20,10 @@ use super::{FrequencyResponse, Plant, Settings, bandwidth_values, first_order_ba
 use crate::error::Error;
 use crate::model::OrificeLaw;
 use crate::params::Params;
-use crate::review::assess::{Local, decide_at, margin, verdict};
-use crate::review::{
-    FrequencyRequirements, Limit, Review, SampleCounts, Summary, Verdict, monte_carlo, wilson,
-};
+use crate::review::{FrequencyRequirements, Review};
+use crate::sampling as monte_carlo;
+use crate::stats::Summary;
+use crate::verdict::{Limit, Local, SampleCounts, Verdict, decide_at, margin, verdict};
 
 /// The judged metrics, in the order of [`FrequencyRequirements::limits`].
 pub const JUDGED: [&str; 3] = ["bandwidth_hz", "phase_90_hz", "peak_gain_db"];
@@ -151,8 +151,7 @@ pub fn review_frequency(
             let column: Vec<f64> = values.iter().map(|v| v[k]).collect();
             let yield_mc = limit.is_set().then(|| {
                 let ok = column.iter().filter(|v| limit.accepts(**v)).count();
-                let (lo, hi) = wilson(ok, column.len());
-                (ok as f64 / column.len() as f64, lo, hi)
+                crate::stats::yield_of(ok, column.len())
             });
             let mc = Summary::of(column.iter().copied());
             let counts = SampleCounts::of(solved.iter().flatten().map(|v| v[k]), solve_failed);

@@ -34,13 +34,14 @@ pub use raw::Raw;
 
 use crate::condition::Condition;
 use crate::error::{Error, ReviewError};
+use crate::metrics::{Metric, metric_sensitivities};
 use crate::model::{Model, OrificeLaw};
 use crate::params::{ParamId, Params};
-use crate::review::monte_carlo::{LANES, solve_samples};
-use crate::review::{Distribution, Metric, Review, metric_sensitivities};
+use crate::review::Review;
+use crate::sampling::{LANES, solve_samples};
 use crate::sensitivity::{SensitivityOptions, first_order};
-use crate::solver::SolveOptions;
-use sequence::{ScrambledSobol, normal_quantile};
+use crate::stats::{normal_quantile, variance_parts};
+use sequence::ScrambledSobol;
 use sobol::{Design, Estimates, Index};
 
 /// One slice K of N of a run (K from 1).
@@ -174,10 +175,7 @@ impl Plan<'_> {
             let tol = self.review.tolerances[id.index()]
                 .as_ref()
                 .expect("an input has a tolerance");
-            let offset = match tol.dist {
-                Distribution::Uniform => tol.half_width * (2.0 * u - 1.0),
-                Distribution::Normal { .. } => tol.sigma() * normal_quantile(u),
-            };
+            let offset = tol.offset(u, normal_quantile);
             p.set_unchecked(*id, self.params.get(*id) + offset);
         }
         p
@@ -203,7 +201,7 @@ impl Plan<'_> {
     /// runs are never merged.
     pub fn fingerprint(&self) -> u64 {
         let text = format!(
-            "{}|{:?}|{:?}|{:?}|{}|{:?}|{:?}|{:?}|{:?}",
+            "{}|{:?}|{:?}|{:?}|{}|{:?}|{:?}|{:?}|{:?}|{}",
             crate::VERSION,
             self.params,
             self.review.tolerances,
@@ -213,6 +211,7 @@ impl Plan<'_> {
             self.law,
             self.options.method,
             self.options.solve,
+            self.review.horizon_s,
         );
         // FNV-1a, 64 bits
         text.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
@@ -261,10 +260,7 @@ impl Plan<'_> {
         // the rows in batches of LANES from 0: a shard is a run of whole batches
         let batches = self.rows_part(&design, shard);
         let draw = |r: usize| self.row_params(&design, r);
-        let solve = SolveOptions {
-            rtol: self.review.monte_carlo.rtol,
-            ..self.options.solve.clone()
-        };
+        let solve = self.review.monte_carlo.sample_solve(&self.options.solve);
         let results = solve_samples(
             batches.clone(),
             &draw,
@@ -368,11 +364,10 @@ impl Plan<'_> {
         let sigma = self.review.sigma_si();
         let factors = self.factors();
         let shares = |grad: &dyn Fn(usize) -> f64| {
-            let parts: Vec<f64> = inputs
-                .iter()
-                .enumerate()
-                .map(|(j, p)| (grad(j) * sigma[p.index()]).powi(2))
-                .collect();
+            let parts = variance_parts(
+                (0..inputs.len()).map(grad),
+                inputs.iter().map(|p| sigma[p.index()]),
+            );
             let total: f64 = parts.iter().sum();
             factors
                 .iter()
@@ -441,6 +436,23 @@ pub struct GlobalResult {
     pub bound_hi: Vec<Vec<f64>>,
     /// Rows of the Saltelli design that failed (left out as NaN), and DGSM points.
     pub failed: (usize, usize),
+}
+
+impl GlobalResult {
+    /// Σ S1 of φ2 over the individual inputs at output time `k`: 1 where the response is
+    /// additive, below it by the interactions' share.
+    pub fn phi2_s1_sum(&self, k: usize) -> f64 {
+        self.phi2[k][..self.inputs].iter().map(|i| i.s1).sum()
+    }
+}
+
+/// The positions of the `n` factors of `indices` with the largest S_T, largest first
+/// (ties in their order).
+pub fn leading(indices: &[sobol::Index], n: usize) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..indices.len()).collect();
+    order.sort_by(|&a, &b| indices[b].st.total_cmp(&indices[a].st));
+    order.truncate(n);
+    order
 }
 
 /// The indices of a complete [`Raw`] (a whole run, or merged shards).

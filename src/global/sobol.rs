@@ -29,7 +29,8 @@
 use rayon::prelude::*;
 
 use super::sequence::ScrambledSobol;
-use crate::review::{Z95, monte_carlo::uniform};
+use crate::sampling::uniform;
+use crate::stats::Z95;
 
 /// The Saltelli design of `base` base samples over `inputs` unit-cube inputs with `groups`
 /// (each a set of input positions, at least two) as extra factors.

@@ -176,25 +176,7 @@ pub fn valve_flows<D: Scalar>(
     )
 }
 
-/// The inputs of eq. (19) at one time: the command u(t) (rad) and the load torque's change
-/// T_l(t) − T_l(0) (N·m) from the constant the coefficient D/A was computed with.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Inputs {
-    /// u(t) (rad).
-    pub u: f64,
-    /// T_l(t) − T_l(0) (N·m); 0 for a constant load.
-    pub load_change: f64,
-}
-
-impl Inputs {
-    /// The command `u` under a constant load.
-    pub fn command(u: f64) -> Self {
-        Self {
-            u,
-            load_change: 0.0,
-        }
-    }
-}
+pub use crate::command::Inputs;
 
 /// Number of [`Coefficients`] through which α enters f: the coordinates of the
 /// parameter space as the right-hand side sees it (see [`Coefficients::active`]).

@@ -7,9 +7,10 @@ use std::io::Write;
 use std::path::Path;
 
 use super::assess::ConditionReview;
-use super::metric::Metric;
 use crate::error::Error;
+use crate::format::{evidence_fields, num, opt, text};
 use crate::io::with_file;
+use crate::metrics::Metric;
 
 /// Header of `metric_sensitivities.csv`.
 pub const METRIC_SENSITIVITIES_HEADER: &str =
@@ -22,45 +23,6 @@ pub const BAND_HEADER: &str = "t_s,nominal_rad,sigma_first_rad,mean_second_rad,s
 pub const COMPARISON_HEADER: &str = "condition,metric,nominal,baseline_nominal,delta_nominal,sigma_first,baseline_sigma_first,mc_sigma,baseline_mc_sigma,yield_mc,baseline_yield_mc,delta_yield_mc,verdict,baseline_verdict";
 /// Header of `contributions.csv`.
 pub const CONTRIBUTIONS_HEADER: &str = "condition,metric,param,share_pct";
-
-/// A number, or an empty field for NaN (every review and global CSV file).
-pub(crate) fn num(v: f64) -> String {
-    if v.is_nan() {
-        String::new()
-    } else {
-        format!("{v:e}")
-    }
-}
-
-fn opt(v: Option<f64>) -> String {
-    v.map_or(String::new(), num)
-}
-
-/// A text field, quoted where it holds a comma, a quote or a line break (RFC 4180).
-pub(crate) fn text(v: &str) -> String {
-    if v.contains([',', '"', '\n', '\r']) {
-        format!("\"{}\"", v.replace('"', "\"\""))
-    } else {
-        v.to_string()
-    }
-}
-
-/// The Monte Carlo evidence columns shared by `tolerance.csv` and
-/// `frequency_review.csv`: `mc_used,mc_failed,mc_no_value,samples_to_decide,target_yield`.
-pub(crate) fn evidence_fields(
-    counts: &super::assess::SampleCounts,
-    samples_to_decide: Option<usize>,
-    target_yield: f64,
-) -> String {
-    format!(
-        "{},{},{},{},{}",
-        counts.used,
-        counts.failed,
-        counts.no_value,
-        samples_to_decide.map_or(String::new(), |n| n.to_string()),
-        num(target_yield)
-    )
-}
 
 /// Rows of `metric_sensitivities.csv` for one condition: ∂m/∂α per unit of the parameter
 /// file (per degree for angles) and α ∂m/∂α in the metric's unit.

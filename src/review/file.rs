@@ -33,11 +33,11 @@
 
 use std::path::Path;
 
-use super::assess::YIELD_AT_RISK;
-use super::metric::Metric;
 use crate::condition::Condition;
 use crate::error::{Error, ReviewError};
+use crate::metrics::Metric;
 use crate::params::{N_PARAMS, ParamId, Params, closest_key};
+use crate::verdict::{Limit, YIELD_AT_RISK};
 
 /// How a parameter is distributed within its band.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -63,35 +63,23 @@ pub struct Tolerance {
 }
 
 impl Tolerance {
+    /// The offset from the nominal value (the parameter file's unit) at the point `u` of
+    /// (0, 1): w(2u − 1) for a uniform band, σ·z(u) for a normal one, `z` giving the
+    /// standard normal deviate of `u` (Box–Muller for the Monte Carlo, the quantile for
+    /// the Sobol design). The one map from the unit cube to the tolerance box.
+    pub fn offset(&self, u: f64, z: impl FnOnce(f64) -> f64) -> f64 {
+        match self.dist {
+            Distribution::Uniform => self.half_width * (2.0 * u - 1.0),
+            Distribution::Normal { .. } => self.sigma() * z(u),
+        }
+    }
+
     /// The standard deviation, in the parameter file's unit.
     pub fn sigma(&self) -> f64 {
         match self.dist {
             Distribution::Uniform => self.half_width / 3f64.sqrt(),
             Distribution::Normal { sigmas } => self.half_width / sigmas,
         }
-    }
-}
-
-/// A limit on one metric: a minimum, a maximum or both.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Limit {
-    /// Lowest acceptable value, in the metric's unit.
-    pub min: Option<f64>,
-    /// Highest acceptable value, in the metric's unit.
-    pub max: Option<f64>,
-}
-
-impl Limit {
-    /// Whether `value` meets the limit (NaN never does).
-    pub fn accepts(&self, value: f64) -> bool {
-        !value.is_nan()
-            && self.min.is_none_or(|lo| value >= lo)
-            && self.max.is_none_or(|hi| value <= hi)
-    }
-
-    /// Whether the limit constrains anything.
-    pub fn is_set(&self) -> bool {
-        self.min.is_some() || self.max.is_some()
     }
 }
 
@@ -107,6 +95,17 @@ pub struct MonteCarlo {
     /// The yield a requirement must be shown to reach to pass (its 95% Wilson lower
     /// bound), in (0, 1); [`YIELD_AT_RISK`] (99.73%) unless given.
     pub target_yield: f64,
+}
+
+impl MonteCarlo {
+    /// The samples' solves: `base` at the samples' own tolerance ([`SAMPLE_RTOL`] unless
+    /// the file gives one), suited to the statistics.
+    pub fn sample_solve(&self, base: &crate::solver::SolveOptions) -> crate::solver::SolveOptions {
+        crate::solver::SolveOptions {
+            rtol: self.rtol,
+            ..base.clone()
+        }
+    }
 }
 
 /// The samples' relative tolerance: a decade looser than the nominal solve's 1e-8, which

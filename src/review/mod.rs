@@ -14,102 +14,30 @@
 pub(crate) mod assess;
 pub mod csv;
 mod file;
-mod metric;
-pub mod monte_carlo;
-mod statistics;
+/// The Monte Carlo draws and batched sample solves (module [`crate::sampling`]).
+pub use crate::sampling as monte_carlo;
 
+pub use crate::metrics::{
+    Flag, METRIC_DT, Metric, MetricReading, MetricSensitivities, Reading, SAMPLE_DT, metric_grid,
+    metric_sensitivities, metrics_of, read_metrics,
+};
+pub use crate::stats::{MAX_SAMPLES_TO_DECIDE, Summary, Z95, samples_to_decide, wilson};
+pub use crate::verdict::{Limit, SampleCounts, Verdict, YIELD_AT_RISK};
 pub use assess::{
-    ConditionReview, MetricReview, SampleCounts, Tightening, Trust, Verdict, YIELD_AT_RISK,
-    critical_condition, review_condition, review_conditions, review_under,
+    ConditionReview, MetricReview, Tightening, Trust, critical_condition, review_condition,
+    review_conditions, review_under,
 };
 pub use file::{
-    Distribution, FrequencyRequirements, GlobalSettings, Limit, MAX_SAMPLE_RTOL, MAX_SAMPLES,
-    MonteCarlo, Review, SAMPLE_RTOL, Tolerance,
+    Distribution, FrequencyRequirements, GlobalSettings, MAX_SAMPLE_RTOL, MAX_SAMPLES, MonteCarlo,
+    Review, SAMPLE_RTOL, Tolerance,
 };
-pub(crate) use metric::chamber_peaks;
-pub use metric::{
-    Flag, METRIC_DT, Metric, MetricReading, Reading, SAMPLE_DT, metric_grid, metrics_of,
-    read_metrics,
-};
-pub use statistics::{MAX_SAMPLES_TO_DECIDE, Summary, Z95, samples_to_decide, wilson};
 
 use crate::condition::Condition;
 use crate::error::SolveError;
 use crate::model::Model;
 use crate::params::ParamId;
-use crate::sensitivity::{Sensitivities, SensitivityOptions, first_order};
-
-/// The metrics of one condition and their derivatives.
-#[derive(Debug, Clone, PartialEq)]
-pub struct MetricSensitivities {
-    /// The metrics as read off the nominal response, in [`Metric::ALL`]'s order.
-    pub readings: Vec<MetricReading>,
-    /// The parameters, in the order of the gradients.
-    pub params: Vec<ParamId>,
-    /// ∂m/∂α_j in the metric's unit per SI unit of α_j (per radian for angles):
-    /// `gradient[metric][j]`; NaN where the metric is flagged.
-    pub gradient: Vec<Vec<f64>>,
-    /// The trajectory sensitivities on `grid` ∪ the metrics' times.
-    pub sensitivities: Sensitivities,
-}
-
-impl MetricSensitivities {
-    /// α_j ∂m/∂α_j (the metric's unit), α in SI units.
-    pub fn relative(&self, metric: Metric, j: usize, model: &Model) -> f64 {
-        self.gradient[metric.index()][j] * model.alpha()[self.params[j].index()]
-    }
-
-    /// The position of output time `t` (one of the grid's or the metrics' times) among the
-    /// solved ones.
-    pub fn index_of(&self, t: f64) -> usize {
-        time_index(&self.sensitivities.t, t)
-    }
-}
-
-/// The position of `t` in the increasing `times` (the last one for t beyond them).
-fn time_index(times: &[f64], t: f64) -> usize {
-    times.partition_point(|&s| s < t).min(times.len() - 1)
-}
-
-/// Reads the metrics of `model` under `condition` and differentiates them with respect to
-/// `params`: the state on [`metric_grid`] at [`METRIC_DT`] locates each metric's time, and one sensitivity
-/// solve on `grid` with those times added gives λ there (`grid` is what the caller wants
-/// the trajectory sensitivities on, e.g. the condition's output times).
-pub fn metric_sensitivities(
-    model: &Model,
-    condition: &Condition,
-    params: &[ParamId],
-    grid: &[f64],
-    options: &SensitivityOptions,
-) -> Result<MetricSensitivities, SolveError> {
-    let readings = read_metrics(model, condition, options.method, &options.solve)?;
-    let mut times = grid.to_vec();
-    times.extend(readings.iter().map(|r| r.t));
-    times.sort_by(f64::total_cmp);
-    times.dedup();
-    let sensitivities = first_order(model, params, &times, options)?;
-    let end = times.len() - 1;
-    let command_at_end = condition.command_rad(times[end]);
-    let gradient = readings
-        .iter()
-        .map(|r| {
-            let k = time_index(&times, r.t);
-            let x = (&sensitivities.x[k], &sensitivities.x[end]);
-            (0..params.len())
-                .map(|j| {
-                    let l = &sensitivities.lambda[j];
-                    r.gradient(command_at_end, x, (&l[k], &l[end]))
-                })
-                .collect()
-        })
-        .collect();
-    Ok(MetricSensitivities {
-        readings,
-        params: params.to_vec(),
-        gradient,
-        sensitivities,
-    })
-}
+use crate::sensitivity::SensitivityOptions;
+use crate::stats::{shares_of, sigma_of, variance_parts};
 
 /// First-order tolerance bands of one condition (eq. above): σ of φ2 on the grid, σ of each
 /// metric, and each parameter's share of each metric's variance.
@@ -139,25 +67,17 @@ pub fn first_order_bands(
         .iter()
         .map(|&t| {
             let k = ms.index_of(t);
-            let var: f64 = (0..ms.params.len())
-                .map(|j| (s.lambda[j][k][0] * sigma[j]).powi(2))
-                .sum();
-            var.sqrt()
+            let lambda = (0..ms.params.len()).map(|j| s.lambda[j][k][0]);
+            sigma_of(&variance_parts(lambda, sigma.iter().copied()))
         })
         .collect();
     let parts: Vec<Vec<f64>> = ms
         .gradient
         .iter()
-        .map(|g| g.iter().zip(&sigma).map(|(g, s)| (g * s).powi(2)).collect())
+        .map(|g| variance_parts(g.iter().copied(), sigma.iter().copied()))
         .collect();
-    let metric_sigma = std::array::from_fn(|i| parts[i].iter().sum::<f64>().sqrt());
-    let share = parts
-        .iter()
-        .map(|p| {
-            let total: f64 = p.iter().sum();
-            p.iter().map(|v| v / total).collect()
-        })
-        .collect();
+    let metric_sigma = std::array::from_fn(|i| sigma_of(&parts[i]));
+    let share = parts.iter().map(|p| shares_of(p)).collect();
     FirstOrderBands {
         t: grid.to_vec(),
         phi2_sigma,

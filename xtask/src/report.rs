@@ -635,8 +635,8 @@ pub fn check() -> R<()> {
         &|| {},
     )
     .map_err(err)?;
-    let last = g9.phi2.last().ok_or("no output time")?;
-    let want_sum = format!("{:.3}", last[..g9.inputs].iter().map(|i| i.s1).sum::<f64>());
+    let last = g9.phi2.len().checked_sub(1).ok_or("no output time")?;
+    let want_sum = format!("{:.3}", g9.phi2_s1_sum(last));
     let phi2 = std::fs::read_to_string(tables.join("global_phi2.csv")).map_err(err)?;
     let row = phi2
         .lines()

@@ -1,4 +1,8 @@
-//! Monte Carlo over the tolerance bands: the reference the Taylor bands are judged by.
+//! Sampling the tolerance box: the draws of the Monte Carlo (the reference the Taylor
+//! bands are judged by), the map from a point of the unit cube to the parameters
+//! ([`crate::review::Tolerance::offset`], shared with the Saltelli design of `global`), and
+//! the batched solves of many samples that the review, the global indices and the
+//! frequency review all run.
 //!
 //! Sample s draws every toleranced parameter from its distribution with uniforms that
 //! depend on the seed, s and the parameter only (a counter-based generator: SplitMix64's
@@ -19,12 +23,12 @@
 
 use rayon::prelude::*;
 
-use super::file::{Distribution, Review};
-use super::metric::{Metric, SAMPLE_DT, metric_grid, metrics_of_lane};
 use crate::condition::Condition;
 use crate::error::SolveError;
+use crate::metrics::{Metric, SAMPLE_DT, metric_grid, metrics_of_lane};
 use crate::model::{Model, N_STATES, OrificeLaw};
 use crate::params::{ParamId, Params};
+use crate::review::Review;
 use crate::solver::{Method, OdeSystem, Solution, SolveOptions, solve};
 
 /// Samples solved together on one step sequence.
@@ -120,14 +124,11 @@ pub fn draw(params: &Params, review: &Review, index: u64) -> Params {
         };
         let stream = 2 * id.index() as u64;
         let u = uniform(seed, index, stream);
-        let offset = match tol.dist {
-            Distribution::Uniform => tol.half_width * (2.0 * u - 1.0),
-            Distribution::Normal { .. } => {
-                let v = uniform(seed, index, stream + 1);
-                let z = (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos();
-                tol.sigma() * z
-            }
-        };
+        // a normal deviate by Box–Muller on u and a second uniform
+        let offset = tol.offset(u, |u| {
+            let v = uniform(seed, index, stream + 1);
+            (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+        });
         p.set_unchecked(id, params.get(id) + offset);
     }
     p

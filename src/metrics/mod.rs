@@ -2,11 +2,12 @@
 //!
 //! Section 4.1 of the paper: "the rise time was regarded as the evaluation index ... the
 //! time when the initial value reaches 90% of the steady-state value". The metrics are
-//! defined and read once, in the review's module `metric` ([`crate::review::read_metrics`]:
-//! the state solved at [`METRIC_DT`], crossings and extrema refined on the quintic Hermite
-//! interpolant, the steady-state value φ2(T)). [`StepMetrics`] is the same reading in the
-//! units of `metrics.csv`, with each chamber's peak beside; `hhra simulate`, the study and
-//! the report read it, the review and the global indices read the readings themselves.
+//! defined and read once, here ([`read_metrics`], module `reading`: the state solved at
+//! [`METRIC_DT`], crossings and extrema refined on the quintic Hermite interpolant, the
+//! steady-state value φ2(T)), and differentiated here ([`metric_sensitivities`]).
+//! [`StepMetrics`] is the same reading in the units of `metrics.csv`, with each chamber's
+//! peak beside; `hhra simulate`, the study and the report read it, the review, the global
+//! indices and the frequency review read the readings themselves.
 //!
 //! [`rise_time`] reads the same definition off a sampled response that has no model
 //! behind it (a measured one), linearly between the samples.
@@ -14,7 +15,16 @@
 use crate::condition::Condition;
 use crate::error::SolveError;
 use crate::model::Model;
-use crate::review::{METRIC_DT, Metric, MetricReading, metric_grid, metrics_of};
+mod reading;
+
+pub use reading::{
+    Flag, METRIC_DT, Metric, MetricReading, Reading, SAMPLE_DT, metric_grid, metrics_of,
+    read_metrics,
+};
+pub(crate) use reading::{chamber_peaks, metrics_of_lane};
+
+use crate::params::ParamId;
+use crate::sensitivity::{Sensitivities, SensitivityOptions, first_order};
 use crate::solver::{Method, Solution, SolveOptions, solve};
 
 /// Metrics of one step response, as the review reads them.
@@ -79,7 +89,7 @@ impl StepMetrics {
         let readings = metrics_of(model, condition, solution);
         let value = |m: Metric| readings[m.index()].value;
         let final_phi2_rad = solution.y[(solution.t.len() - 1) * solution.dim];
-        let [peak_p1_pa, peak_p2_pa] = crate::review::chamber_peaks(model, solution);
+        let [peak_p1_pa, peak_p2_pa] = chamber_peaks(model, solution);
         Self {
             rise_time_s: value(Metric::RiseTime) / 1e3,
             overshoot_pct: value(Metric::Overshoot),
@@ -101,13 +111,13 @@ impl StepMetrics {
         method: Method,
         options: &SolveOptions,
     ) -> Result<Vec<MetricReading>, SolveError> {
-        crate::review::read_metrics(model, condition, method, options)
+        read_metrics(model, condition, method, options)
     }
 }
 
 /// The first-order change of the rise time (s) when each parameter is raised by δα_j:
 /// δα_j ∂t_r/∂α_j, `gradient` being the review's ∂t_r/∂α in ms per SI unit
-/// ([`crate::review::MetricSensitivities::gradient`], which holds the implicit-function
+/// ([`MetricSensitivities::gradient`], which holds the implicit-function
 /// derivative with the moving target 0.9 φ2(T) in it) and `delta` the δα_j. NaN where the
 /// rise time has no derivative.
 pub fn rise_time_changes(gradient_ms: &[f64], delta: &[f64]) -> Vec<f64> {
@@ -119,16 +129,101 @@ pub fn rise_time_changes(gradient_ms: &[f64], delta: &[f64]) -> Vec<f64> {
 }
 
 /// [`rise_time_changes`] of `params` for `model` under `condition`: one metric-sensitivity
-/// solve ([`crate::review::metric_sensitivities`]), δα_j = `perturbation`·α_j.
+/// solve ([`metric_sensitivities`]), δα_j = `perturbation`·α_j.
 pub fn rise_time_changes_of(
     model: &Model,
     condition: &Condition,
-    params: &[crate::params::ParamId],
-    options: &crate::sensitivity::SensitivityOptions,
+    params: &[ParamId],
+    options: &SensitivityOptions,
 ) -> Result<Vec<f64>, SolveError> {
-    let ms = crate::review::metric_sensitivities(model, condition, params, &[0.0], options)?;
+    let ms = metric_sensitivities(model, condition, params, &[0.0], options)?;
     Ok(rise_time_changes(
         &ms.gradient[Metric::RiseTime.index()],
         &ms.sensitivities.delta,
     ))
+}
+
+/// The metrics of one condition and their derivatives.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MetricSensitivities {
+    /// The metrics as read off the nominal response, in [`Metric::ALL`]'s order.
+    pub readings: Vec<MetricReading>,
+    /// The parameters, in the order of the gradients.
+    pub params: Vec<ParamId>,
+    /// ∂m/∂α_j in the metric's unit per SI unit of α_j (per radian for angles):
+    /// `gradient[metric][j]`; NaN where the metric is flagged.
+    pub gradient: Vec<Vec<f64>>,
+    /// The trajectory sensitivities on `grid` ∪ the metrics' times.
+    pub sensitivities: Sensitivities,
+}
+
+impl MetricSensitivities {
+    /// α_j ∂m/∂α_j (the metric's unit), α in SI units.
+    pub fn relative(&self, metric: Metric, j: usize, model: &Model) -> f64 {
+        self.gradient[metric.index()][j] * model.alpha()[self.params[j].index()]
+    }
+
+    /// The position of output time `t` (one of the grid's or the metrics' times) among the
+    /// solved ones.
+    pub fn index_of(&self, t: f64) -> usize {
+        time_index(&self.sensitivities.t, t)
+    }
+}
+
+/// The position of `t` in the increasing `times` (the last one for t beyond them).
+fn time_index(times: &[f64], t: f64) -> usize {
+    times.partition_point(|&s| s < t).min(times.len() - 1)
+}
+
+/// Reads the metrics of `model` under `condition` and differentiates them with respect to
+/// `params`: the state on [`metric_grid`] at [`METRIC_DT`] locates each metric's time, and one sensitivity
+/// solve on `grid` with those times added gives λ there (`grid` is what the caller wants
+/// the trajectory sensitivities on, e.g. the condition's output times).
+pub fn metric_sensitivities(
+    model: &Model,
+    condition: &Condition,
+    params: &[ParamId],
+    grid: &[f64],
+    options: &SensitivityOptions,
+) -> Result<MetricSensitivities, SolveError> {
+    let readings = read_metrics(model, condition, options.method, &options.solve)?;
+    let mut times = grid.to_vec();
+    times.extend(readings.iter().map(|r| r.t));
+    times.sort_by(f64::total_cmp);
+    times.dedup();
+    let sensitivities = first_order(model, params, &times, options)?;
+    let end = times.len() - 1;
+    let command_at_end = condition.command_rad(times[end]);
+    let gradient = readings
+        .iter()
+        .map(|r| {
+            let k = time_index(&times, r.t);
+            let x = (&sensitivities.x[k], &sensitivities.x[end]);
+            (0..params.len())
+                .map(|j| {
+                    let l = &sensitivities.lambda[j];
+                    r.gradient(command_at_end, x, (&l[k], &l[end]))
+                })
+                .collect()
+        })
+        .collect();
+    Ok(MetricSensitivities {
+        readings,
+        params: params.to_vec(),
+        gradient,
+        sensitivities,
+    })
+}
+
+/// The tracking error of a solution of `model` under any command: the largest |u(t) − φ2(t)|
+/// over its output times and u(T) − φ2(T) at the last (rad).
+pub fn tracking_error(model: &Model, solution: &Solution) -> (f64, f64) {
+    let error: Vec<f64> = solution
+        .t
+        .iter()
+        .zip(solution.component(0))
+        .map(|(&t, phi)| model.input(t) - phi)
+        .collect();
+    let worst = error.iter().fold(0.0_f64, |m, e| m.max(e.abs()));
+    (worst, error.last().copied().unwrap_or(f64::NAN))
 }

@@ -1,0 +1,215 @@
+//! `hhra frequency`: the frequency response, its bandwidth and its review.
+
+use std::path::PathBuf;
+
+use crate::common::*;
+use crate::review::decide_note;
+use clap::Args;
+use hhra::condition::Condition;
+use hhra::io::with_file;
+use hhra::model::OrificeLaw;
+use hhra::params::Params;
+use hhra::solver::SolveOptions;
+
+#[derive(Args)]
+pub(crate) struct FrequencyArgs {
+    /// Parameter file (TOML, Table 1's units) on top of the paper's set.
+    #[arg(long)]
+    pub(crate) params: Option<PathBuf>,
+    /// Review file: its tolerances and `[frequency]` section (the sine, the grid, the
+    /// limits on bandwidth_hz, phase_90_hz and peak_gain_db, the Monte Carlo samples)
+    /// judge the design: frequency_review.csv, frequency_contributions.csv,
+    /// frequency_band.csv, and the band in the Bode plot.
+    #[arg(long, conflicts_with_all = ["amplitude_deg", "offset_deg", "load_nm", "freqs"])]
+    pub(crate) review: Option<PathBuf>,
+    /// Sine amplitude in degrees [default: 2].
+    #[arg(long, allow_negative_numbers = true)]
+    pub(crate) amplitude_deg: Option<f64>,
+    /// Offset the sine swings about, in degrees [default: 45].
+    #[arg(long, allow_negative_numbers = true)]
+    pub(crate) offset_deg: Option<f64>,
+    /// Load torque in N·m [default: 0].
+    #[arg(long, allow_negative_numbers = true)]
+    pub(crate) load_nm: Option<f64>,
+    /// Frequencies: `LO:HI:N` (N log-spaced from LO to HI Hz) or a list `F1,F2,…`
+    /// [default: 0.5:200:40].
+    #[arg(long)]
+    pub(crate) freqs: Option<String>,
+    /// The transient in s simulated before a frequency's first measured period (the first
+    /// horizon is this plus three periods, doubled until the response settles) [default:
+    /// 0.3, the step response's horizon].
+    #[arg(long)]
+    pub(crate) horizon: Option<f64>,
+    /// Relative tolerance of the solves.
+    #[arg(long, default_value_t = 1e-9)]
+    pub(crate) rtol: f64,
+    /// Orifice law of the valve.
+    #[arg(long, value_enum, default_value = "signed-root")]
+    pub(crate) law: LawArg,
+    /// Output directory; created (with its parents) if missing.
+    #[arg(long)]
+    pub(crate) out: PathBuf,
+}
+
+pub(crate) fn frequency(args: &FrequencyArgs) -> Result<(), String> {
+    use hhra::frequency::csv::{write_bandwidth, write_frequency, write_frequency_review};
+    use hhra::frequency::review::review_frequency;
+    use hhra::frequency::{FrequencyResponse, Plant, Settings, frequency_response, parse_freqs};
+    let params = match &args.params {
+        Some(path) => Params::load(path),
+        None => Ok(Params::paper()),
+    }
+    .map_err(|e| e.to_string())?;
+    let law = match args.law {
+        LawArg::SignedRoot => OrificeLaw::SignedRoot,
+        LawArg::Regularized => OrificeLaw::Regularized,
+    };
+    let start = std::time::Instant::now();
+    let (r, settings, alpha, sigma, reviewed): (FrequencyResponse, Settings, _, _, _) =
+        match &args.review {
+            Some(path) => {
+                let mut review =
+                    hhra::review::Review::load(path, &params).map_err(|e| e.to_string())?;
+                if let Some(h) = args.horizon {
+                    review
+                        .set_horizon(h)
+                        .map_err(|e| format!("--horizon: {e}"))?;
+                }
+                let samples = review.frequency.as_ref().map_or(256, |f| f.samples);
+                let bar = progress_bar(samples as u64, "samples");
+                bar.set_message("Monte Carlo");
+                let rv = review_frequency(&params, &review, law, args.rtol, &|| bar.inc(1))
+                    .map_err(|e| e.to_string())?;
+                bar.finish_and_clear();
+                let alpha = params.alpha_si();
+                (
+                    rv.response.clone(),
+                    rv.settings.clone(),
+                    alpha,
+                    Some(review.sigma_si()),
+                    Some(rv),
+                )
+            }
+            None => {
+                let freqs = parse_freqs(args.freqs.as_deref().unwrap_or("0.5:200:40"))
+                    .map_err(|e| format!("--freqs: {e}"))?;
+                let mut settings = Settings {
+                    amplitude_deg: args.amplitude_deg.unwrap_or(2.0),
+                    offset_deg: args.offset_deg.unwrap_or(45.0),
+                    load_nm: args.load_nm.unwrap_or(0.0),
+                    law,
+                    transient_s: args.horizon.unwrap_or(Condition::HORIZON),
+                    ..Settings::default()
+                };
+                settings.solve.solve = SolveOptions::with_rtol(args.rtol);
+                let plant = Plant::new(&params, settings.clone()).map_err(|e| e.to_string())?;
+                let bar = progress_bar(freqs.len() as u64, "frequencies");
+                bar.set_message("sines");
+                let r = frequency_response(&plant, &freqs, &|| bar.inc(1))
+                    .map_err(|e| e.to_string())?;
+                bar.finish_and_clear();
+                (r, settings, *plant.alpha(), None, None)
+            }
+        };
+    let freqs: Vec<f64> = r.points.iter().map(|p| p.freq_hz).collect();
+    println!(
+        "{} frequencies from {} to {} Hz, a {}° sine about {}° at {} N·m, with the sensitivities of all 23 parameters{}: {:.2} s",
+        freqs.len(),
+        freqs[0],
+        freqs[freqs.len() - 1],
+        settings.amplitude_deg,
+        settings.offset_deg,
+        settings.load_nm,
+        if reviewed.is_some() {
+            " and the Monte Carlo"
+        } else {
+            ""
+        },
+        start.elapsed().as_secs_f64()
+    );
+    println!(
+        "{:>10} {:>9} {:>10} {:>12} {:>13} {:>14}",
+        "f [Hz]", "gain [dB]", "phase [°]", "distortion", "linear [dB]", "linear [°]"
+    );
+    for (p, (lg, lp)) in r.points.iter().zip(&r.linear) {
+        println!(
+            "{:>10.3} {:>9.3} {:>10.2} {:>11.3}% {:>13.3} {:>14.2}",
+            p.freq_hz, p.gain_db, p.phase_deg, p.distortion_pct, lg, lp
+        );
+    }
+    for m in &r.metrics {
+        let top = m
+            .relative
+            .iter()
+            .zip(hhra::params::ParamId::ALL)
+            .filter(|(v, _)| v.is_finite())
+            .max_by(|a, b| a.0.abs().total_cmp(&b.0.abs()));
+        match top {
+            Some((v, id)) if m.value.is_finite() => println!(
+                "{:<13} {:>10.4}   largest α∂m/∂α: {} {:+.4}",
+                m.name,
+                m.value,
+                id.label(),
+                v
+            ),
+            _ if m.value.is_finite() => println!("{:<13} {:>10.4}", m.name, m.value),
+            _ => println!("{:<13} beyond the grid", m.name),
+        }
+    }
+    with_file(&args.out.join("frequency.csv"), |w| write_frequency(w, &r))
+        .map_err(|e| e.to_string())?;
+    with_file(&args.out.join("bandwidth.csv"), |w| write_bandwidth(w, &r))
+        .map_err(|e| e.to_string())?;
+    let mut files = vec!["frequency.csv".to_string(), "bandwidth.csv".to_string()];
+    if let Some(rv) = &reviewed {
+        println!(
+            "\n{:<13} {:>10} {:>10} {:>10} {:>10} {:>9} {:>17}  verdict",
+            "metric", "nominal", "σ (1st)", "MC mean", "MC σ", "yield", "95% interval"
+        );
+        for m in &rv.metrics {
+            println!(
+                "{:<13} {:>10.4} {:>10.4} {:>10.4} {:>10.4} {:>9} {:>17}  {}{}",
+                m.name,
+                m.nominal,
+                m.sigma_first,
+                m.mc.mean,
+                m.mc.sigma,
+                m.yield_mc
+                    .map_or("no limit".to_string(), |(y, _, _)| format!(
+                        "{:.2}%",
+                        100.0 * y
+                    )),
+                m.yield_mc.map_or(String::new(), |(_, lo, hi)| format!(
+                    "{:.2}-{:.2}%",
+                    100.0 * lo,
+                    100.0 * hi
+                )),
+                m.verdict.name(),
+                decide_note(m.samples_to_decide, m.verdict)
+            );
+        }
+        println!(
+            "{} Monte Carlo samples, {} failed to solve, {} without every metric (crossing \
+             beyond the grid); each counts as missing the limits it has no value for. A pass \
+             needs the yield's 95% lower bound to reach {:.2}%",
+            rv.samples,
+            rv.solve_failed,
+            rv.failed - rv.solve_failed,
+            100.0 * rv.target_yield
+        );
+        write_frequency_review(&args.out, rv).map_err(|e| e.to_string())?;
+        files.extend(
+            [
+                "frequency_review.csv",
+                "frequency_contributions.csv",
+                "frequency_band.csv",
+            ]
+            .map(String::from),
+        );
+    }
+    let figures = hhra::plot::render_frequency(&r, &settings, &alpha, sigma.as_ref(), &args.out)
+        .map_err(|e| e.to_string())?;
+    files.extend(figures.iter().map(|s| format!("{s}.svg/.png")));
+    println!("wrote {} ({})", args.out.display(), files.join(", "));
+    Ok(())
+}

@@ -1,0 +1,240 @@
+//! `hhra review`: the design review of a review file, its tables and figures.
+
+use std::path::PathBuf;
+
+use crate::common::*;
+use clap::Args;
+use hhra::model::OrificeLaw;
+use hhra::params::Params;
+use hhra::solver::SolveOptions;
+
+#[derive(Args)]
+pub(crate) struct ReviewArgs {
+    /// Parameter file (TOML, Table 1's units) on top of the paper's set.
+    #[arg(long)]
+    pub(crate) params: Option<PathBuf>,
+    /// Review file: tolerances, requirements, Monte Carlo settings.
+    #[arg(long)]
+    pub(crate) review: PathBuf,
+    /// Parameter file of a baseline design to compare with: reviewed with the same review
+    /// file into DIR/baseline/, and DIR/comparison.csv beside.
+    #[arg(long)]
+    pub(crate) baseline: Option<PathBuf>,
+    /// Table 2 condition 1..9, or `all`.
+    #[arg(long)]
+    pub(crate) condition: String,
+    /// Reviewed under this command or load profile instead of the step (the metrics a
+    /// command has not are flagged `not_applicable`; a sine's review is `hhra frequency
+    /// --review`'s).
+    #[command(flatten)]
+    pub(crate) inputs: InputArgs,
+    /// Monte Carlo samples per condition [default: the review file's].
+    #[arg(long)]
+    pub(crate) samples: Option<usize>,
+    /// Horizon T of the responses in s [default: the review file's `horizon_s`, else 0.3].
+    #[arg(long)]
+    pub(crate) horizon: Option<f64>,
+    /// Relative tolerance of the solves [default: 1e-8].
+    #[arg(long)]
+    pub(crate) rtol: Option<f64>,
+    /// Output directory; created (with its parents) if missing.
+    #[arg(long)]
+    pub(crate) out: PathBuf,
+}
+
+pub(crate) fn review(args: &ReviewArgs) -> Result<(), String> {
+    use hhra::review::{Review, review_under};
+    use hhra::sensitivity::SensitivityOptions;
+    let params = args
+        .params
+        .as_ref()
+        .map_or(Ok(Params::paper()), Params::load)
+        .map_err(|e| e.to_string())?;
+    let mut file = Review::load(&args.review, &params).map_err(|e| e.to_string())?;
+    if let Some(n) = args.samples {
+        file.set_samples(n).map_err(|e| format!("--samples: {e}"))?;
+    }
+    if let Some(h) = args.horizon {
+        file.set_horizon(h).map_err(|e| format!("--horizon: {e}"))?;
+    }
+    let inputs = args.inputs.parse(file.horizon_s)?;
+    let conditions = condition_numbers(&args.condition)?
+        .into_iter()
+        .map(|n| inputs.apply(file.condition(n).map_err(|e| e.to_string())?))
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut options = SensitivityOptions::default();
+    if let Some(rtol) = args.rtol {
+        options.solve = SolveOptions::with_rtol(rtol);
+    }
+    let baseline = match &args.baseline {
+        Some(path) => {
+            let p = Params::load(path).map_err(|e| e.to_string())?;
+            let r = file.load_for(&args.review, &p).map_err(|e| e.to_string())?;
+            Some((p, r))
+        }
+        None => None,
+    };
+    let designs = 1 + usize::from(baseline.is_some());
+    let total = (designs * conditions.len() * file.monte_carlo.samples) as u64;
+    let bar = progress_bar(total, "samples");
+    let run = |params: &Params, review: &Review, prefix: &str| {
+        let on_sample = || bar.inc(1);
+        conditions
+            .iter()
+            .map(|c| {
+                bar.set_message(format!("{prefix}condition {}", c.id()));
+                review_under(
+                    params,
+                    review,
+                    c,
+                    OrificeLaw::SignedRoot,
+                    &options,
+                    &on_sample,
+                )
+                .map_err(|e| format!("{prefix}{}: {e}", c.label()))
+            })
+            .collect::<Result<Vec<_>, _>>()
+    };
+    let started = std::time::Instant::now();
+    let reviews = run(&params, &file, "")?;
+    let elapsed = started.elapsed().as_secs_f64();
+    let base_reviews = match &baseline {
+        Some((p, r)) => Some(run(p, r, "baseline ")?),
+        None => None,
+    };
+    bar.finish_and_clear();
+    hhra::review::csv::write_review(&args.out, &reviews).map_err(|e| e.to_string())?;
+    let figures = hhra::plot::render_review(&reviews, &args.out).map_err(|e| e.to_string())?;
+    if let Some(base) = &base_reviews {
+        hhra::review::csv::write_review(&args.out.join("baseline"), base)
+            .map_err(|e| e.to_string())?;
+        hhra::review::csv::write_comparison(&args.out.join("comparison.csv"), &reviews, base)
+            .map_err(|e| e.to_string())?;
+    }
+    println!(
+        "{:<4} {:<18} {:>10} {:>10} {:>10} {:>8} {:>17}  verdict",
+        "cond", "metric", "nominal", "σ (1st)", "margin", "yield", "95% interval"
+    );
+    for r in &reviews {
+        if !r.condition.is_step_at_constant_load() {
+            println!("     under {}", r.condition.label());
+        }
+        for m in &r.metrics {
+            if let Some(flag) = m.flag.filter(|f| f.is_not_applicable()) {
+                println!(
+                    "{:<4} {:<18} {:>10}  ({flag})",
+                    r.number,
+                    m.metric.key(),
+                    "—",
+                );
+                continue;
+            }
+            println!(
+                "{:<4} {:<18} {:>10.4} {:>10.3e} {:>10.4} {:>8} {:>17}  {}{}{}",
+                r.number,
+                m.metric.key(),
+                m.nominal,
+                m.sigma_first,
+                m.margin,
+                m.yield_mc
+                    .map_or(String::new(), |(y, _, _)| format!("{:.2}%", 100.0 * y)),
+                m.yield_mc.map_or(String::new(), |(_, lo, hi)| format!(
+                    "{:.2}-{:.2}%",
+                    100.0 * lo,
+                    100.0 * hi
+                )),
+                m.verdict.name(),
+                decide_note(m.samples_to_decide, m.verdict),
+                m.flag.map_or(String::new(), |f| format!(" ({f})"))
+            );
+            for (side, e) in ["low", "high"].iter().zip(&m.worst_error) {
+                if let Some(e) = e {
+                    println!("     the {side} worst case could not be solved: {e}");
+                }
+            }
+            if m.counts.no_value > 0 {
+                println!(
+                    "     {} of the solved samples have no {} (counted as missing the limit)",
+                    m.counts.no_value,
+                    m.metric.key()
+                );
+            }
+        }
+        if r.negative_pressure {
+            println!(
+                "     condition {}: a chamber pressure goes below zero; the model has no \
+                 cavitation, so the prediction there is not physical",
+                r.number
+            );
+        }
+        if let Some(e) = &r.second_error {
+            println!(
+                "     condition {}: no second order ({e}); first order and Monte Carlo stand",
+                r.number
+            );
+        }
+        if !r.failed.is_empty() {
+            println!(
+                "     condition {}: {} of {} samples failed (each counted as missing every \
+                 limit), e.g. sample {}: {}",
+                r.number,
+                r.failed.len(),
+                file.monte_carlo.samples,
+                r.failed[0].0,
+                r.failed[0].1
+            );
+        }
+    }
+    if let Some(base) = &base_reviews {
+        println!("\nagainst the baseline (candidate − baseline):");
+        for (c, b) in reviews.iter().zip(base) {
+            for (m, mb) in c.metrics.iter().zip(&b.metrics) {
+                println!(
+                    "{:<4} {:<18} {:>+10.4}  {} → {}",
+                    c.number,
+                    m.metric.key(),
+                    m.nominal - mb.nominal,
+                    mb.verdict.name(),
+                    m.verdict.name()
+                );
+            }
+        }
+    }
+    println!(
+        "\na pass needs the yield's 95% lower bound to reach {:.2}% (target_yield)",
+        100.0 * file.monte_carlo.target_yield
+    );
+    println!(
+        "\n{} condition(s), {} Monte Carlo samples each, in {elapsed:.1} s ({:.2} ms a sample \
+         including the nominal, worst-case and second-order solves, on {} threads)",
+        conditions.len(),
+        file.monte_carlo.samples,
+        1e3 * elapsed / (conditions.len() * file.monte_carlo.samples) as f64,
+        rayon::current_num_threads()
+    );
+    let also = if base_reviews.is_some() {
+        " (the baseline's in baseline/, and comparison.csv)"
+    } else {
+        ""
+    };
+    println!(
+        "\nwrote metric_sensitivities.csv, tolerance.csv, contributions.csv, band_N.csv and \
+         the figures {}{also} to {}",
+        figures.join(", "),
+        args.out.display()
+    );
+    Ok(())
+}
+
+/// What an undecided verdict needs: " (about N samples would decide it)".
+pub(crate) fn decide_note(samples: Option<usize>, verdict: hhra::review::Verdict) -> String {
+    match (verdict, samples) {
+        (hhra::review::Verdict::Undecided, Some(n)) => {
+            format!(" ({n} samples would decide it at this rate)")
+        }
+        (hhra::review::Verdict::Undecided, None) => {
+            " (the rate is too close to the target for sampling to decide)".into()
+        }
+        _ => String::new(),
+    }
+}
