@@ -195,7 +195,7 @@ impl FrequencyFrames {
             "σ Monte Carlo" => f4(&smc),
             "requirement" => requirement,
             "yield" => y.iter().map(|v| if v.is_finite() { format!("{:.1}%", 100.0 * v) } else { String::new() }).collect::<Vec<_>>(),
-            "samples (failed)" => (0..data.height()).map(|k| format!("{} ({})", used[k] + failed[k] + no_value[k], failed[k] + no_value[k])).collect::<Vec<_>>(),
+            "samples" => (0..data.height()).map(|k| crate::review_tables::samples_cell(used[k], failed[k], no_value[k])).collect::<Vec<_>>(),
             "verdict" => (0..data.height()).map(|k| match decide[k] {
                 Some(n) if verdict[k] == "undecided" => format!("undecided ({n} to decide)"),
                 _ => verdict[k].clone(),
@@ -241,6 +241,7 @@ impl FrequencyFrames {
         let m = &self.metrics;
         let (names, nominal, verdict) =
             (strs(m, "metric")?, f64s(m, "nominal")?, strs(m, "verdict")?);
+        let decide = opt_i64s(m, "samples_to_decide")?;
         let value = |name: &str| {
             names
                 .iter()
@@ -273,8 +274,12 @@ impl FrequencyFrames {
             )
         });
         for (k, name) in names.iter().enumerate() {
-            if !verdict[k].is_empty() {
-                s.push(format!("{name}: {}.", verdict[k]));
+            match decide[k] {
+                Some(n) if verdict[k] == "undecided" => s.push(format!(
+                    "{name}: undecided: the samples cannot tell whether the yield reaches the target; {n} would decide it at the observed rate."
+                )),
+                _ if !verdict[k].is_empty() => s.push(format!("{name}: {}.", verdict[k])),
+                _ => {}
             }
         }
         let display = df!("finding" => s).map_err(err)?;

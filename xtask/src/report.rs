@@ -145,14 +145,7 @@ fn content_hash(bytes: &[u8]) -> String {
 
 /// The date for the title page: SOURCE_DATE_EPOCH when set, else today (UTC).
 fn report_date() -> String {
-    let secs = std::env::var("SOURCE_DATE_EPOCH")
-        .ok()
-        .and_then(|s| s.parse::<i64>().ok())
-        .unwrap_or_else(|| {
-            std::time::SystemTime::now()
-                .duration_since(std::time::UNIX_EPOCH)
-                .map_or(0, |d| d.as_secs() as i64)
-        });
+    let secs = report_epoch();
     // civil date from days since 1970-01-01 (Howard Hinnant's algorithm)
     let z = secs.div_euclid(86400) + 719468;
     let era = z.div_euclid(146097);
@@ -164,6 +157,18 @@ fn report_date() -> String {
     let m = if mp < 10 { mp + 3 } else { mp - 9 };
     let y = yoe + era * 400 + i64::from(m <= 2);
     format!("{y:04}-{m:02}-{d:02}")
+}
+
+/// The report's time (s since 1970): `SOURCE_DATE_EPOCH` if set, else now.
+fn report_epoch() -> i64 {
+    std::env::var("SOURCE_DATE_EPOCH")
+        .ok()
+        .and_then(|s| s.parse::<i64>().ok())
+        .unwrap_or_else(|| {
+            std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0, |d| d.as_secs() as i64)
+        })
 }
 
 /// Runs the analysis, builds the tables and renders the PDF; returns the typst inputs used.
@@ -530,7 +535,16 @@ fn render(typst: &Path, inputs: &Inputs, pdf: &Path, step: &str) -> R<()> {
             "--ignore-system-fonts",
             "--font-path",
         ])
-        .arg(root.join("assets/fonts"));
+        .arg(root.join("assets/fonts"))
+        // the PDF's creation date is the report's day, so the same inputs on the same day
+        // give the same bytes (typst would stamp the second)
+        .arg("--creation-timestamp")
+        .arg(
+            report_epoch()
+                .div_euclid(86400)
+                .saturating_mul(86400)
+                .to_string(),
+        );
     for (k, v) in inputs {
         c.args(["--input", &format!("{k}={v}")]);
     }

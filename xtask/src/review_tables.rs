@@ -127,6 +127,18 @@ pub fn verdict_cell(verdict: &str, yield_mc: f64, samples_to_decide: Option<i64>
     }
 }
 
+/// The samples a yield stands on: "10000", or "10000 | 12 failed, 3 without a value" (a
+/// line break in the report) where some have no value.
+pub fn samples_cell(used: i64, failed: i64, no_value: i64) -> String {
+    let drawn = used + failed + no_value;
+    match (failed, no_value) {
+        (0, 0) => drawn.to_string(),
+        (f, 0) => format!("{drawn} | {f} failed"),
+        (0, v) => format!("{drawn} | {v} without a value"),
+        (f, v) => format!("{drawn} | {f} failed, {v} without a value"),
+    }
+}
+
 fn pct(v: f64) -> String {
     if v.is_finite() {
         format!("{:.2}%", 100.0 * v)
@@ -298,7 +310,7 @@ impl ReviewFrames {
             "worst case" => (0..n).map(|k| range(wl[k], wh[k], k)).collect::<Vec<_>>(),
             "Monte Carlo 1-99%" => (0..n).map(|k| range(p01[k], p99[k], k)).collect::<Vec<_>>(),
             "yield [95% interval]" => (0..n).map(|k| format!("{} [{:.2}, {:.2}]", pct(y[k]), 100.0 * ylo[k], 100.0 * yhi[k])).collect::<Vec<_>>(),
-            "samples (failed)" => (0..n).map(|k| format!("{} ({})", used[k] + no_value[k] + failed[k], failed[k] + no_value[k])).collect::<Vec<_>>(),
+            "samples" => (0..n).map(|k| samples_cell(used[k], failed[k], no_value[k])).collect::<Vec<_>>(),
             "verdict" => strs(&data, "verdict")?,
         )
         .map_err(err)?;
