@@ -296,6 +296,7 @@ mod review_files {
                     let y = r.monte_carlo.target_yield;
                     prop_assert!(y > 0.0 && y < 1.0, "target_yield {y}");
                     prop_assert!(r.horizon_s.is_finite() && r.horizon_s > 0.0);
+                    prop_assert!(r.monte_carlo.samples <= Review::max_samples(r.horizon_s));
                     prop_assert!(r.global.samples.is_power_of_two() && r.global.samples >= 2);
                     for g in &r.global.groups {
                         prop_assert!(g.len() >= 2);

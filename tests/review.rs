@@ -305,6 +305,26 @@ mod review_file {
             0.999
         );
         assert_eq!(parse("").unwrap().monte_carlo.target_yield, 0.9973);
+        // every sample's φ2 is kept: at most 4 GiB of them, 1.75 million samples at the
+        // paper's 301 output times, 53 thousand over 10 s
+        assert_eq!(Review::max_samples(0.3), (4usize << 30) / (8 * (301 + 6)));
+        let e = refused("[monte-carlo]\nsamples = 2000000\n", "samples", 2);
+        assert!(e.contains("GiB"), "{e}");
+        refused(
+            "horizon_s = 10\n[monte-carlo]\nsamples = 60000\n",
+            "samples",
+            3,
+        );
+        let mut r = parse("horizon_s = 10\n").unwrap();
+        assert!(r.set_samples(60_000).is_err() && r.set_samples(50_000).is_ok());
+        assert!(r.set_horizon(0.3).is_ok());
+        let mut r = parse("[monte-carlo]\nsamples = 60000\n").unwrap();
+        assert!(
+            r.set_horizon(10.0).is_err(),
+            "60000 samples over 10 s exceed 4 GiB"
+        );
+        refused("horizon_s = 0\n", "horizon_s", 1);
+        refused("horizon_s = 11\n", "horizon_s", 1);
         // a command line's --samples, by the file's rule
         let mut r = parse("").unwrap();
         let e = r.set_samples(1).expect_err("one sample must be refused");

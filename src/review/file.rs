@@ -411,18 +411,30 @@ impl Review {
     /// Sets the horizon (a command line's `--horizon`), refused outside 0.01 s to
     /// [`MAX_HORIZON_S`] as in the file.
     pub fn set_horizon(&mut self, horizon_s: f64) -> Result<(), ReviewError> {
-        self.horizon_s = horizon(horizon_s, None)?;
+        let h = horizon(horizon_s, None)?;
+        check_kept(self.monte_carlo.samples, h, None)?;
+        self.horizon_s = h;
         Ok(())
     }
 
     /// Sets the Monte Carlo samples per condition (a command line's `--samples`), refused
-    /// outside 2 to [`MAX_SAMPLES`] as in the file.
+    /// outside 2 to [`MAX_SAMPLES`] as in the file, and beyond what [`KEPT_BYTES`] holds at
+    /// the review's horizon.
     pub fn set_samples(&mut self, samples: usize) -> Result<(), ReviewError> {
         if !(2..=MAX_SAMPLES).contains(&samples) {
             return Err(samples_out_of_range(samples.to_string(), None));
         }
+        check_kept(samples, self.horizon_s, None)?;
         self.monte_carlo.samples = samples;
         Ok(())
+    }
+
+    /// The most Monte Carlo samples a condition may have at horizon `horizon_s`: every
+    /// sample's φ2 is kept on the 1 ms output grid (and its metrics), at most
+    /// [`KEPT_BYTES`] of them.
+    pub fn max_samples(horizon_s: f64) -> usize {
+        let per_sample = 8 * (kept_points(horizon_s) + Metric::COUNT);
+        (KEPT_BYTES / per_sample).min(MAX_SAMPLES)
     }
 
     /// The review file at `path` read again for another design `params` (a baseline: its
@@ -431,6 +443,7 @@ impl Review {
     pub fn load_for(&self, path: impl AsRef<Path>, params: &Params) -> Result<Self, Error> {
         let mut other = Self::load(path, params)?;
         other.monte_carlo = self.monte_carlo;
+        other.horizon_s = self.horizon_s;
         Ok(other)
     }
 
@@ -494,6 +507,11 @@ impl Review {
             }
         }
         check_edges(&review, params, &lines)?;
+        check_kept(
+            review.monte_carlo.samples,
+            review.horizon_s,
+            lines.key(Some("monte-carlo"), "samples"),
+        )?;
         review.global = GlobalSettings::defaults(&review.toleranced(), review.monte_carlo.seed);
         if let Some(table) = global {
             parse_global(table, &lines, &mut review)?;
@@ -1003,6 +1021,33 @@ fn parse_monte_carlo(table: &toml::Table, lines: &Lines) -> Result<MonteCarlo, R
         }
     }
     Ok(mc)
+}
+
+/// The bytes the Monte Carlo of one condition may keep (4 GiB): φ2 of every sample on
+/// the output grid, for its per-time statistics, and its metrics.
+pub const KEPT_BYTES: usize = 4 << 30;
+
+/// Output times of a response over `horizon_s` at 1 ms.
+fn kept_points(horizon_s: f64) -> usize {
+    (horizon_s / Condition::OUTPUT_DT).ceil() as usize + 1
+}
+
+fn check_kept(samples: usize, horizon_s: f64, line: Option<usize>) -> Result<(), ReviewError> {
+    let most = Review::max_samples(horizon_s);
+    if samples > most {
+        return Err(ReviewError::OutOfRange {
+            key: "samples".into(),
+            value: samples.to_string(),
+            allowed: format!(
+                "2 to {most} at a horizon of {horizon_s} s: every sample's φ2 is kept at {} \
+                 output times, {} GiB at most",
+                kept_points(horizon_s),
+                KEPT_BYTES >> 30
+            ),
+            line,
+        });
+    }
+    Ok(())
 }
 
 fn samples_out_of_range(value: String, line: Option<usize>) -> ReviewError {

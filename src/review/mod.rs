@@ -28,8 +28,8 @@ pub use assess::{
     review_conditions, review_under,
 };
 pub use file::{
-    Distribution, FrequencyRequirements, GlobalSettings, MAX_SAMPLE_RTOL, MAX_SAMPLES, MonteCarlo,
-    Review, SAMPLE_RTOL, Tolerance,
+    Distribution, FrequencyRequirements, GlobalSettings, KEPT_BYTES, MAX_SAMPLE_RTOL, MAX_SAMPLES,
+    MonteCarlo, Review, SAMPLE_RTOL, Tolerance,
 };
 
 use crate::condition::Condition;
