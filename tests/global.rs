@@ -386,7 +386,7 @@ fn the_command_line_runs_shards_and_merges() {
     let run = |extra: &[&str], out: &std::path::Path| {
         std::process::Command::new(exe)
             .args(["global", "--review", review, "--condition", "9"])
-            .args(["--samples", "8", "--dgsm-samples", "4", "--out"])
+            .args(["--base-samples", "8", "--dgsm-samples", "4", "--out"])
             .arg(out)
             .args(extra)
             .output()
@@ -449,7 +449,7 @@ fn the_command_line_runs_shards_and_merges() {
             review,
             "--condition",
             "9",
-            "--samples",
+            "--base-samples",
             "1000",
             "--out",
         ])
@@ -457,7 +457,10 @@ fn the_command_line_runs_shards_and_merges() {
         .output()
         .unwrap();
     let e = String::from_utf8_lossy(&e.stderr).to_string();
-    assert!(e.contains("--samples") && e.contains("power of two"), "{e}");
+    assert!(
+        e.contains("--base-samples") && e.contains("power of two"),
+        "{e}"
+    );
     assert!(
         !dir.join("refused").exists(),
         "nothing is written for a refused run"

@@ -20,11 +20,12 @@ pub(crate) struct FrequencyArgs {
     /// limits on bandwidth_hz, phase_90_hz and peak_gain_db, the Monte Carlo samples)
     /// judge the design: frequency_review.csv, frequency_contributions.csv,
     /// frequency_band.csv, and the band in the Bode plot.
-    #[arg(long, conflicts_with_all = ["amplitude_deg", "offset_deg", "load_nm", "freqs"])]
+    #[arg(long, conflicts_with_all = ["sine_amplitude_deg", "offset_deg", "load_nm", "freqs"])]
     pub(crate) review: Option<PathBuf>,
-    /// Sine amplitude in degrees [default: 2].
+    /// Sine amplitude in degrees, > 0 [default: 2] (named apart from the step amplitude
+    /// `--amplitude-deg` of simulate and sensitivity).
     #[arg(long, allow_negative_numbers = true)]
-    pub(crate) amplitude_deg: Option<f64>,
+    pub(crate) sine_amplitude_deg: Option<f64>,
     /// Offset the sine swings about, in degrees [default: 45].
     #[arg(long, allow_negative_numbers = true)]
     pub(crate) offset_deg: Option<f64>,
@@ -94,7 +95,7 @@ pub(crate) fn frequency(args: &FrequencyArgs) -> Result<(), String> {
                 let freqs = parse_freqs(args.freqs.as_deref().unwrap_or("0.5:200:40"))
                     .map_err(|e| format!("--freqs: {e}"))?;
                 let mut settings = Settings {
-                    amplitude_deg: args.amplitude_deg.unwrap_or(2.0),
+                    amplitude_deg: args.sine_amplitude_deg.unwrap_or(2.0),
                     offset_deg: args.offset_deg.unwrap_or(45.0),
                     load_nm: args.load_nm.unwrap_or(0.0),
                     law,

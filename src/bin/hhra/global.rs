@@ -21,9 +21,10 @@ pub(crate) struct GlobalArgs {
     /// Table 2 condition 1..9, or `all`.
     #[arg(long, required = true)]
     pub(crate) condition: Option<String>,
-    /// Base samples N of the Saltelli design, a power of two [default: the review file's].
+    /// Base samples N of the Saltelli design, a power of two [default: the review file's]
+    /// (`--samples` is the review's Monte Carlo samples; this one is named apart).
     #[arg(long)]
-    pub(crate) samples: Option<usize>,
+    pub(crate) base_samples: Option<usize>,
     /// DGSM points [default: the review file's].
     #[arg(long)]
     pub(crate) dgsm_samples: Option<usize>,
@@ -79,11 +80,11 @@ pub(crate) fn global(args: &GlobalArgs) -> Result<(), String> {
             .set_horizon(h)
             .map_err(|e| format!("--horizon: {e}"))?;
     }
-    if let Some(n) = args.samples {
+    if let Some(n) = args.base_samples {
         review
             .global
             .set_samples(n)
-            .map_err(|e| format!("--samples: {e}"))?;
+            .map_err(|e| format!("--base-samples: {e}"))?;
     }
     if let Some(n) = args.dgsm_samples {
         review
