@@ -155,9 +155,43 @@ impl Local {
     }
 }
 
+/// A requirement judged by [`judge`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Judged {
+    /// The yield and its 95% Wilson interval (`None` without a limit).
+    pub yield_mc: Option<(f64, f64, f64)>,
+    /// The verdict.
+    pub verdict: Verdict,
+    /// For an undecided verdict, the samples that would decide it at the observed rate.
+    pub samples_to_decide: Option<usize>,
+}
+
+/// Judges `limit` on a quantity whose nominal value is `nominal`: the yield is the fraction
+/// of the `drawn` samples whose `values` meet the limit (a sample missing from `values`, or
+/// NaN there, misses it), then the module's rule against `target`.
+pub(crate) fn judge(
+    limit: &Limit,
+    nominal: f64,
+    local: &Local,
+    values: impl IntoIterator<Item = f64>,
+    drawn: usize,
+    target: f64,
+) -> Judged {
+    let yield_mc = limit.is_set().then(|| {
+        let met = values.into_iter().filter(|v| limit.accepts(*v)).count();
+        crate::stats::yield_of(met, drawn)
+    });
+    let verdict = verdict(limit, nominal, local, yield_mc, target);
+    Judged {
+        yield_mc,
+        verdict,
+        samples_to_decide: decide_at(verdict, yield_mc, target),
+    }
+}
+
 /// The verdict of the module's rule from the nominal value, the local evidence and the
 /// yield (rate, 95% lower and upper bound) against the target yield.
-pub(crate) fn verdict(
+fn verdict(
     limit: &Limit,
     nominal: f64,
     local: &Local,
@@ -187,11 +221,7 @@ pub(crate) fn verdict(
 }
 
 /// How many samples would decide an undecided verdict at the observed yield.
-pub(crate) fn decide_at(
-    verdict: Verdict,
-    yield_mc: Option<(f64, f64, f64)>,
-    target: f64,
-) -> Option<usize> {
+fn decide_at(verdict: Verdict, yield_mc: Option<(f64, f64, f64)>, target: f64) -> Option<usize> {
     match (verdict, yield_mc) {
         (Verdict::Undecided, Some((rate, _, _))) => samples_to_decide(rate, target),
         _ => None,

@@ -285,6 +285,18 @@ fn bad_frequency_requests_are_refused() {
     );
     assert!(e("1,5000").contains("`freqs` = 5000"));
     assert!(e("1,inf").contains("`freqs` = inf"));
+    // a first horizon past 30 s (a 40 s transient at 1 Hz: 43 periods) is refused before
+    // it is solved; the search's doublings stop at 30 s too
+    let slow = Plant::new(
+        &Params::paper(),
+        Settings {
+            transient_s: 40.0,
+            ..Settings::default()
+        },
+    )
+    .unwrap();
+    let err = slow.measure(1.0, None, false).unwrap_err().to_string();
+    assert!(err.contains("`freq_hz`") && err.contains("30 s"), "{err}");
     // a sine of no or negative amplitude, refused before anything is solved
     for amplitude_deg in [0.0, -2.0, f64::NAN] {
         let err = Plant::new(

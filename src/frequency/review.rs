@@ -23,7 +23,7 @@ use crate::params::Params;
 use crate::review::{FrequencyRequirements, Review};
 use crate::sampling as monte_carlo;
 use crate::stats::Summary;
-use crate::verdict::{Limit, Local, SampleCounts, Verdict, decide_at, margin, verdict};
+use crate::verdict::{Judged, Limit, Local, SampleCounts, Verdict, judge, margin};
 
 /// The judged metrics, in the order of [`FrequencyRequirements::limits`].
 pub const JUDGED: [&str; 3] = ["bandwidth_hz", "phase_90_hz", "peak_gain_db"];
@@ -149,17 +149,18 @@ pub fn review_frequency(
             let (sigma_first, effects) = m.first_order(plant.alpha(), &sigma);
             let limit = f.limits[k];
             let column: Vec<f64> = values.iter().map(|v| v[k]).collect();
-            let yield_mc = limit.is_set().then(|| {
-                let ok = column.iter().filter(|v| limit.accepts(**v)).count();
-                crate::stats::yield_of(ok, column.len())
-            });
             let mc = Summary::of(column.iter().copied());
             let counts = SampleCounts::of(solved.iter().flatten().map(|v| v[k]), solve_failed);
-            let verdict = verdict(
+            let Judged {
+                yield_mc,
+                verdict,
+                samples_to_decide,
+            } = judge(
                 &limit,
                 m.value,
                 &Local::first_order(sigma_first),
-                yield_mc,
+                column.iter().copied(),
+                column.len(),
                 target,
             );
             FrequencyMetricReview {
@@ -168,7 +169,7 @@ pub fn review_frequency(
                 sigma_first,
                 effects,
                 verdict,
-                samples_to_decide: decide_at(verdict, yield_mc, target),
+                samples_to_decide,
                 mc,
                 margin: margin(&limit, m.value),
                 limit,

@@ -103,16 +103,6 @@ impl StepMetrics {
             min_pressure_mpa: value(Metric::MinPressure),
         }
     }
-
-    /// The readings behind these metrics (for their flags), from the same solve.
-    pub fn readings(
-        model: &Model,
-        condition: &Condition,
-        method: Method,
-        options: &SolveOptions,
-    ) -> Result<Vec<MetricReading>, SolveError> {
-        read_metrics(model, condition, method, options)
-    }
 }
 
 /// The first-order change of the rise time (s) when each parameter is raised by δα_j:

@@ -27,8 +27,8 @@ use crate::sampling as monte_carlo;
 use crate::sensitivity::SensitivityOptions;
 use crate::sensitivity::second_order::{SecondOrderOptions, second_order};
 use crate::solver::solve;
-use crate::stats::{Summary, yield_of};
-use crate::verdict::{Limit, Local, SampleCounts, Verdict, decide_at, margin, verdict};
+use crate::stats::Summary;
+use crate::verdict::{Judged, Limit, Local, SampleCounts, Verdict, judge, margin};
 
 /// Which tolerance propagation agrees with the Monte Carlo reference.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -329,19 +329,24 @@ pub fn review_under(
         };
         let counts = SampleCounts::of(mc.metrics.iter().map(|m| m[i]), mc.failed.len());
         debug_assert_eq!(counts.drawn(), total);
-        let yield_mc = judged.is_set().then(|| {
-            let met = mc.metrics.iter().filter(|m| judged.accepts(m[i])).count();
-            yield_of(met, total)
-        });
         let margin = margin(&judged, reading.value);
-        let target = review.monte_carlo.target_yield;
         let local = Local {
             sigma: sigma_first,
             worst,
             worst_failed: worst_error.iter().any(Option::is_some),
         };
-        let verdict = verdict(&judged, reading.value, &local, yield_mc, target);
-        let samples_to_decide = decide_at(verdict, yield_mc, target);
+        let Judged {
+            yield_mc,
+            verdict,
+            samples_to_decide,
+        } = judge(
+            &judged,
+            reading.value,
+            &local,
+            mc.metrics.iter().map(|m| m[i]),
+            total,
+            review.monte_carlo.target_yield,
+        );
         let second = (mean_second[i], sigma_second[i]);
         let trust = trust(reading.flag, (reading.value, sigma_first), second, &summary);
         metrics.push(MetricReview {

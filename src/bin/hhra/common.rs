@@ -232,3 +232,10 @@ pub(crate) fn progress_bar(total: u64, unit: &str) -> indicatif::ProgressBar {
     }
     bar
 }
+
+/// A yield's 95% interval as the tables print it, "99.62-100.00%" (empty without a limit).
+pub(crate) fn yield_interval(yield_mc: Option<(f64, f64, f64)>) -> String {
+    yield_mc.map_or(String::new(), |(_, lo, hi)| {
+        format!("{:.2}-{:.2}%", 100.0 * lo, 100.0 * hi)
+    })
+}

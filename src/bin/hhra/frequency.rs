@@ -180,11 +180,7 @@ pub(crate) fn frequency(args: &FrequencyArgs) -> Result<(), String> {
                         "{:.2}%",
                         100.0 * y
                     )),
-                m.yield_mc.map_or(String::new(), |(_, lo, hi)| format!(
-                    "{:.2}-{:.2}%",
-                    100.0 * lo,
-                    100.0 * hi
-                )),
+                yield_interval(m.yield_mc),
                 m.verdict.name(),
                 decide_note(m.samples_to_decide, m.verdict)
             );

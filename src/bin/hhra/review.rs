@@ -138,11 +138,7 @@ pub(crate) fn review(args: &ReviewArgs) -> Result<(), String> {
                 m.margin,
                 m.yield_mc
                     .map_or(String::new(), |(y, _, _)| format!("{:.2}%", 100.0 * y)),
-                m.yield_mc.map_or(String::new(), |(_, lo, hi)| format!(
-                    "{:.2}-{:.2}%",
-                    100.0 * lo,
-                    100.0 * hi
-                )),
+                yield_interval(m.yield_mc),
                 m.verdict.name(),
                 decide_note(m.samples_to_decide, m.verdict),
                 m.flag.map_or(String::new(), |f| format!(" ({f})"))
