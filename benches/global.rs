@@ -7,30 +7,25 @@
 //! about 50 × the shard plus the analysis. Run with `cargo bench --bench global`.
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use hhra::global::{Plan, Shard, analyse};
+use hhra::ReviewFile;
+use hhra::global::{Shard, analyse};
 use hhra::prelude::*;
-use hhra::review::{Review, monte_carlo};
+use hhra::review::monte_carlo;
 use hhra::sensitivity::SensitivityOptions;
 use std::hint::black_box;
 
 fn global(c: &mut Criterion) {
     let params = Params::paper();
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/data/reviews/paper.toml");
-    let mut review = Review::load(path, &params).unwrap();
+    let mut review = ReviewFile::load(path, &params).unwrap();
     review.global.set_samples(4096).unwrap();
     review.global.set_dgsm_samples(512).unwrap();
-    review.monte_carlo.samples = 256;
+    review.spread.monte_carlo.samples = 256;
     let options = SensitivityOptions::default();
-    let plan = Plan {
-        params: &params,
-        review: &review,
-        condition: 9,
-        law: OrificeLaw::SignedRoot,
-        options: &options,
-    };
+    let plan = review.global_plan(&params, 9, OrificeLaw::SignedRoot, &options);
     let cond = Condition::table2(9).unwrap();
     let solve = SolveOptions {
-        rtol: review.monte_carlo.rtol,
+        rtol: review.spread.monte_carlo.rtol,
         ..options.solve.clone()
     };
     let mut group = c.benchmark_group("global_condition9");
@@ -39,7 +34,7 @@ fn global(c: &mut Criterion) {
         b.iter(|| {
             monte_carlo::run(
                 black_box(&params),
-                &review,
+                &review.spread,
                 &cond,
                 OrificeLaw::SignedRoot,
                 (options.method, &solve),

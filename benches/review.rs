@@ -6,9 +6,10 @@
 //! conditions against their first-order solves. Run with `cargo bench --bench review`.
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use hhra::ReviewFile;
 use hhra::prelude::*;
 use hhra::review::{
-    Review, first_order_bands, metric_sensitivities, monte_carlo, read_metrics, second_order_band,
+    first_order_bands, metric_sensitivities, monte_carlo, read_metrics, second_order_band,
 };
 use hhra::sensitivity::second_order::{SecondOrderOptions, second_order};
 use hhra::sensitivity::{SensitivityOptions, first_order};
@@ -24,10 +25,10 @@ fn review(c: &mut Criterion) {
         "/data/reviews/paper.toml"
     ))
     .unwrap();
-    let mut file = Review::from_toml_str(&text, &params).unwrap();
-    file.monte_carlo.samples = 256;
-    let toleranced = file.toleranced();
-    let sigma = file.sigma_si();
+    let mut file = ReviewFile::from_toml_str(&text, &params).unwrap();
+    file.spread.monte_carlo.samples = 256;
+    let toleranced = file.spread.toleranced();
+    let sigma = file.spread.sigma_si();
     let options = SensitivityOptions::default();
 
     let mut group = c.benchmark_group("review_condition9");
@@ -54,19 +55,19 @@ fn review(c: &mut Criterion) {
                 &SecondOrderOptions::default(),
             )
             .unwrap();
-            second_order_band(&so, &file)
+            second_order_band(&so, &file.spread.tolerances)
         })
     });
     // as review_condition solves the samples: at the review file's sample tolerance
     let sample_solve = hhra::solver::SolveOptions {
-        rtol: file.monte_carlo.rtol,
+        rtol: file.spread.monte_carlo.rtol,
         ..options.solve.clone()
     };
     group.bench_function("monte_carlo_256_samples_all_threads", |b| {
         b.iter(|| {
             monte_carlo::run(
                 black_box(&params),
-                &file,
+                &file.spread,
                 &cond,
                 OrificeLaw::SignedRoot,
                 (options.method, &sample_solve),

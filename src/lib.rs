@@ -53,8 +53,15 @@
 //!   figures, the tables, the notebooks and the report.
 //! - [`metrics`]: rise time, overshoot, settling, final error, peak pressures, and the rise
 //!   time's first-order sensitivity.
+//! - [`tolerance`]: the tolerance box (each parameter's band and distribution, `[tolerances]`).
+//! - [`sampling`]: the Monte Carlo settings (`[monte-carlo]`), the draws, the batched sample
+//!   solves; [`sampling::Spread`] is what every sampled analysis takes.
+//! - [`review`]: the step review against `[requirements]`: bands, worst cases, verdicts.
 //! - [`global`]: Sobol indices and DGSM of φ2 over time and of the review's metrics,
-//!   over the review's tolerance box; shardable.
+//!   over the tolerance box (`[global]`); shardable.
+//! - [`frequency`]: sine responses, bandwidth and peak, and their review (`[frequency]`).
+//! - [`review_file`]: the review file, which composes the sections above; review, global
+//!   and frequency never import one another.
 //! - [`paper`]: the paper's printed numbers that hhra is checked against.
 //! - [`plot`] (feature `plot`): every figure of the paper.
 //! - [`tables`]: plain-text tables for terminals and notebooks.
@@ -73,16 +80,20 @@ pub mod params;
 #[cfg(feature = "plot")]
 pub mod plot;
 pub mod review;
+pub mod review_file;
 pub mod sampling;
 pub mod scalar;
+mod section;
 pub mod sensitivity;
 pub mod solver;
 pub mod stats;
 pub mod study;
 pub mod tables;
+pub mod tolerance;
 pub mod verdict;
 
 pub use error::Error;
+pub use review_file::ReviewFile;
 
 /// hhra's version.
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");

@@ -1,8 +1,19 @@
-//! Sampling the tolerance box: the draws of the Monte Carlo (the reference the Taylor
-//! bands are judged by), the map from a point of the unit cube to the parameters
-//! ([`crate::review::Tolerance::offset`], shared with the Saltelli design of `global`), and
-//! the batched solves of many samples that the review, the global indices and the
-//! frequency review all run.
+//! Sampling the tolerance box: the Monte Carlo settings (the review file's `[monte-carlo]`
+//! and its horizon, gathered with the tolerances in [`Spread`], which the step review, the
+//! global indices and the frequency review all take), the draws of the Monte Carlo (the
+//! reference the Taylor bands are judged by, through [`crate::tolerance::Tolerance::offset`],
+//! the map from the unit cube that the Saltelli design of `global` shares), and the
+//! batched solves of many samples that those three all run.
+//!
+//! ```toml
+//! horizon_s = 0.3           # the responses' horizon T (top level; the paper's 0.3 unless given)
+//!
+//! [monte-carlo]
+//! samples = 10000           # per condition
+//! rtol = 1e-7               # the samples' solves (default: SAMPLE_RTOL)
+//! seed = 1
+//! target_yield = 0.9973     # a pass needs the yield's 95% lower bound to reach it
+//! ```
 //!
 //! Sample s draws every toleranced parameter from its distribution with uniforms that
 //! depend on the seed, s and the parameter only (a counter-based generator: SplitMix64's
@@ -24,12 +35,279 @@
 use rayon::prelude::*;
 
 use crate::condition::Condition;
-use crate::error::SolveError;
+use crate::error::{Error, ReviewError, SolveError};
 use crate::metrics::{Metric, SAMPLE_DT, metric_grid, metrics_of_lane};
 use crate::model::{Model, N_STATES, OrificeLaw};
-use crate::params::{ParamId, Params};
-use crate::review::Review;
+use crate::params::{N_PARAMS, ParamId, Params, closest_key};
+use crate::section::{Lines, expect_number};
 use crate::solver::{Method, OdeSystem, Solution, SolveOptions, solve};
+use crate::tolerance::Tolerances;
+use crate::verdict::YIELD_AT_RISK;
+
+/// Monte Carlo settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MonteCarlo {
+    /// Samples per condition.
+    pub samples: usize,
+    /// Seed: a sample's draw depends on it and the sample's index only.
+    pub seed: u64,
+    /// Relative tolerance of the samples' solves ([`SAMPLE_RTOL`] unless given).
+    pub rtol: f64,
+    /// The yield a requirement must be shown to reach to pass (its 95% Wilson lower
+    /// bound), in (0, 1); [`YIELD_AT_RISK`] (99.73%) unless given.
+    pub target_yield: f64,
+}
+
+impl MonteCarlo {
+    /// The samples' solves: `base` at the samples' own tolerance ([`SAMPLE_RTOL`] unless
+    /// the file gives one), suited to the statistics.
+    pub fn sample_solve(&self, base: &crate::solver::SolveOptions) -> crate::solver::SolveOptions {
+        crate::solver::SolveOptions {
+            rtol: self.rtol,
+            ..base.clone()
+        }
+    }
+}
+
+/// The samples' relative tolerance: a decade looser than the nominal solve's 1e-8, which
+/// takes a sixth off a sample. With the example file at condition 9 (3000 samples,
+/// against the same samples at 1e-8) the means, σ and percentiles of every metric and of
+/// φ2(t) move by at most 2e-5 of their σ (tests/review.rs; measured 1.1e-5, in φ2's
+/// percentiles of the first milliseconds), three orders below the Monte Carlo's own
+/// standard error (σ/√N = 0.01 σ at 10⁴ samples).
+pub const SAMPLE_RTOL: f64 = 1e-7;
+
+/// The loosest `rtol` a review file may give its samples.
+pub const MAX_SAMPLE_RTOL: f64 = 1e-4;
+
+impl Default for MonteCarlo {
+    fn default() -> Self {
+        Self {
+            samples: 10_000,
+            seed: 1,
+            rtol: SAMPLE_RTOL,
+            target_yield: YIELD_AT_RISK,
+        }
+    }
+}
+
+/// Most Monte Carlo samples a review may ask for per condition.
+pub const MAX_SAMPLES: usize = 10_000_000;
+
+/// What a sampled analysis of a design draws from and solves over: the tolerance box, the
+/// Monte Carlo settings and the horizon T of the responses. The step review, the global
+/// indices and the frequency review each take one, with their own settings beside it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Spread {
+    /// The tolerance of each parameter.
+    pub tolerances: Tolerances,
+    /// The Monte Carlo settings.
+    pub monte_carlo: MonteCarlo,
+    /// The horizon T of the responses (s): the paper's 0.3 unless given.
+    pub horizon_s: f64,
+}
+
+impl Default for Spread {
+    fn default() -> Self {
+        Self {
+            tolerances: Tolerances::default(),
+            monte_carlo: MonteCarlo::default(),
+            horizon_s: Condition::HORIZON,
+        }
+    }
+}
+
+impl Spread {
+    /// The σ of every parameter in SI units (radians for angles), 0 where held.
+    pub fn sigma_si(&self) -> [f64; N_PARAMS] {
+        self.tolerances.sigma_si()
+    }
+
+    /// The parameters with a tolerance, in Table 1's order.
+    pub fn toleranced(&self) -> Vec<ParamId> {
+        self.tolerances.toleranced()
+    }
+
+    /// Table 2's condition `number` with this horizon.
+    pub fn condition(&self, number: usize) -> Result<Condition, Error> {
+        Ok(Condition::table2(number)?.with_grid(self.horizon_s, Condition::OUTPUT_DT)?)
+    }
+
+    /// Sets the horizon (a command line's `--horizon`), refused outside 0.01 s to
+    /// [`MAX_HORIZON_S`] as in the file, and where the samples would no longer fit in
+    /// [`KEPT_BYTES`].
+    pub fn set_horizon(&mut self, horizon_s: f64) -> Result<(), ReviewError> {
+        let h = horizon(horizon_s, None)?;
+        check_kept(self.monte_carlo.samples, h, None)?;
+        self.horizon_s = h;
+        Ok(())
+    }
+
+    /// Sets the Monte Carlo samples per condition (a command line's `--samples`), refused
+    /// outside 2 to [`MAX_SAMPLES`] as in the file, and beyond what [`KEPT_BYTES`] holds at
+    /// this horizon.
+    pub fn set_samples(&mut self, samples: usize) -> Result<(), ReviewError> {
+        if !(2..=MAX_SAMPLES).contains(&samples) {
+            return Err(samples_out_of_range(samples.to_string(), None));
+        }
+        check_kept(samples, self.horizon_s, None)?;
+        self.monte_carlo.samples = samples;
+        Ok(())
+    }
+
+    /// The most Monte Carlo samples a condition may have at horizon `horizon_s`: [`run`]
+    /// keeps every sample's φ2 on the 1 ms output grid (and its metrics), at most
+    /// [`KEPT_BYTES`] of them.
+    pub fn max_samples(horizon_s: f64) -> usize {
+        let per_sample = 8 * (kept_points(horizon_s) + Metric::COUNT);
+        (KEPT_BYTES / per_sample).min(MAX_SAMPLES)
+    }
+
+    /// Reads the top-level `horizon_s` of a file.
+    pub(crate) fn parse_horizon(
+        value: &toml::Value,
+        line: Option<usize>,
+    ) -> Result<f64, ReviewError> {
+        horizon(expect_number("horizon_s".into(), value, line)?, line)
+    }
+
+    /// Checks the samples against the memory bound at the horizon (the file's
+    /// `[monte-carlo] samples` on `line`).
+    pub(crate) fn check_kept(&self, line: Option<usize>) -> Result<(), ReviewError> {
+        check_kept(self.monte_carlo.samples, self.horizon_s, line)
+    }
+}
+
+/// The keys of `[monte-carlo]`.
+const MC_KEYS: [&str; 4] = ["samples", "seed", "rtol", "target_yield"];
+
+impl MonteCarlo {
+    /// Reads `[monte-carlo]`.
+    pub(crate) fn parse(table: &toml::Table, lines: &Lines) -> Result<MonteCarlo, ReviewError> {
+        let mut mc = MonteCarlo::default();
+        for (key, value) in table {
+            let line = lines.key(Some("monte-carlo"), key);
+            if key == "rtol" {
+                let r = expect_number(key.clone(), value, line)?;
+                if !(1e-13..=MAX_SAMPLE_RTOL).contains(&r) {
+                    return Err(ReviewError::OutOfRange {
+                        key: "rtol".into(),
+                        value: r.to_string(),
+                        allowed: format!("1e-13 to {MAX_SAMPLE_RTOL:e}"),
+                        line,
+                    });
+                }
+                mc.rtol = r;
+                continue;
+            }
+            if key == "target_yield" {
+                let y = expect_number(key.clone(), value, line)?;
+                // below 50% a "pass" would claim little; at 1 no finite sample shows it
+                if !(0.5..1.0).contains(&y) {
+                    return Err(ReviewError::OutOfRange {
+                        key: "target_yield".into(),
+                        value: y.to_string(),
+                        allowed: "0.5 to 1, 1 excluded (a fraction: 0.9973 for 99.73%)".into(),
+                        line,
+                    });
+                }
+                mc.target_yield = y;
+                continue;
+            }
+            let toml::Value::Integer(i) = value else {
+                if !MC_KEYS.contains(&key.as_str()) {
+                    return Err(unknown_mc_key(key, line));
+                }
+                return Err(ReviewError::WrongType {
+                    key: key.clone(),
+                    expected: "a whole number",
+                    found: value.type_str(),
+                    line,
+                });
+            };
+            match key.as_str() {
+                "samples" => {
+                    mc.samples = usize::try_from(*i)
+                        .ok()
+                        .filter(|n| (2..=MAX_SAMPLES).contains(n))
+                        .ok_or_else(|| samples_out_of_range(i.to_string(), line))?;
+                }
+                "seed" => {
+                    mc.seed = u64::try_from(*i).map_err(|_| ReviewError::OutOfRange {
+                        key: "seed".into(),
+                        value: i.to_string(),
+                        allowed: "[0, 2^63)".into(),
+                        line,
+                    })?;
+                }
+                _ => return Err(unknown_mc_key(key, line)),
+            }
+        }
+        Ok(mc)
+    }
+}
+
+/// The bytes the Monte Carlo of one condition may keep (4 GiB): φ2 of every sample on
+/// the output grid, for its per-time statistics, and its metrics ([`run`]).
+pub const KEPT_BYTES: usize = 4 << 30;
+
+/// Output times of a response over `horizon_s` at 1 ms.
+fn kept_points(horizon_s: f64) -> usize {
+    (horizon_s / Condition::OUTPUT_DT).ceil() as usize + 1
+}
+
+fn check_kept(samples: usize, horizon_s: f64, line: Option<usize>) -> Result<(), ReviewError> {
+    let most = Spread::max_samples(horizon_s);
+    if samples > most {
+        return Err(ReviewError::OutOfRange {
+            key: "samples".into(),
+            value: samples.to_string(),
+            allowed: format!(
+                "2 to {most} at a horizon of {horizon_s} s: every sample's φ2 is kept at {} \
+                 output times, {} GiB at most",
+                kept_points(horizon_s),
+                KEPT_BYTES >> 30
+            ),
+            line,
+        });
+    }
+    Ok(())
+}
+
+fn samples_out_of_range(value: String, line: Option<usize>) -> ReviewError {
+    ReviewError::OutOfRange {
+        key: "samples".into(),
+        value,
+        allowed: format!("2 to {MAX_SAMPLES}"),
+        line,
+    }
+}
+
+fn unknown_mc_key(key: &str, line: Option<usize>) -> ReviewError {
+    ReviewError::UnknownKey {
+        key: key.to_string(),
+        section: "[monte-carlo]".into(),
+        line,
+        suggestion: closest_key(key, MC_KEYS.into_iter()),
+    }
+}
+
+/// The longest horizon a review may ask for (s): its grid, bands and every sample's φ2 are
+/// kept at 1 ms.
+pub const MAX_HORIZON_S: f64 = 10.0;
+
+fn horizon(h: f64, line: Option<usize>) -> Result<f64, ReviewError> {
+    if (0.01..=MAX_HORIZON_S).contains(&h) {
+        Ok(h)
+    } else {
+        Err(ReviewError::OutOfRange {
+            key: "horizon_s".into(),
+            value: h.to_string(),
+            allowed: format!("0.01 to {MAX_HORIZON_S} s"),
+            line,
+        })
+    }
+}
 
 /// Samples solved together on one step sequence.
 pub const LANES: usize = 8;
@@ -115,11 +393,11 @@ pub fn uniform(seed: u64, sample: u64, stream: u64) -> f64 {
 }
 
 /// The parameters of sample `index`: each toleranced parameter drawn from its band.
-pub fn draw(params: &Params, review: &Review, index: u64) -> Params {
-    let seed = review.monte_carlo.seed;
+pub fn draw(params: &Params, spread: &Spread, index: u64) -> Params {
+    let seed = spread.monte_carlo.seed;
     let mut p = params.clone();
     for id in ParamId::ALL {
-        let Some(tol) = &review.tolerances[id.index()] else {
+        let Some(tol) = spread.tolerances.get(id) else {
             continue;
         };
         let stream = 2 * id.index() as u64;
@@ -152,18 +430,18 @@ pub struct Samples {
     pub failed: Vec<(usize, String)>,
 }
 
-/// Draws and solves `review.monte_carlo.samples` samples of `params` under `condition`
+/// Draws and solves `spread.monte_carlo.samples` samples of `params` under `condition`
 /// on all of rayon's threads, calling `on_sample` as each finishes (for a progress bar).
 pub fn run(
     params: &Params,
-    review: &Review,
+    spread: &Spread,
     condition: &Condition,
     law: OrificeLaw,
     solver: (Method, &SolveOptions),
     on_sample: &(dyn Fn() + Sync),
 ) -> Samples {
-    let n = review.monte_carlo.samples;
-    let draw_sample = |s: usize| draw(params, review, s as u64);
+    let n = spread.monte_carlo.samples;
+    let draw_sample = |s: usize| draw(params, spread, s as u64);
     let results = solve_samples(0..n, &draw_sample, condition, law, solver, on_sample);
     let mut samples = Samples {
         t: condition.output_times(),

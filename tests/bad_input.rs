@@ -183,8 +183,9 @@ proptest! {
 }
 
 mod review_files {
+    use hhra::ReviewFile;
     use hhra::params::{ParamId, Params};
-    use hhra::review::{Metric, Review};
+    use hhra::review::Metric;
     use proptest::prelude::*;
 
     /// A line of a review file: a section header or a key with a value, from the real
@@ -284,23 +285,23 @@ mod review_files {
         fn random_review_files_never_panic(lines in proptest::collection::vec(line(), 0..12)) {
             let text = lines.join("\n");
             let params = Params::paper();
-            match Review::from_toml_str(&text, &params) {
+            match ReviewFile::from_toml_str(&text, &params) {
                 Ok(r) => {
-                    for (i, t) in r.tolerances.iter().enumerate() {
+                    for (i, t) in r.spread.tolerances.0.iter().enumerate() {
                         if let Some(t) = t {
                             prop_assert!(t.half_width.is_finite() && t.half_width >= 0.0);
                             prop_assert!(t.sigma().is_finite(), "{} {t:?}", ParamId::ALL[i].info().key);
                         }
                     }
-                    prop_assert!(r.monte_carlo.samples >= 2);
-                    let y = r.monte_carlo.target_yield;
+                    prop_assert!(r.spread.monte_carlo.samples >= 2);
+                    let y = r.spread.monte_carlo.target_yield;
                     prop_assert!(y > 0.0 && y < 1.0, "target_yield {y}");
-                    prop_assert!(r.horizon_s.is_finite() && r.horizon_s > 0.0);
-                    prop_assert!(r.monte_carlo.samples <= Review::max_samples(r.horizon_s));
+                    prop_assert!(r.spread.horizon_s.is_finite() && r.spread.horizon_s > 0.0);
+                    prop_assert!(r.spread.monte_carlo.samples <= hhra::sampling::Spread::max_samples(r.spread.horizon_s));
                     prop_assert!(r.global.samples.is_power_of_two() && r.global.samples >= 2);
                     for g in &r.global.groups {
                         prop_assert!(g.len() >= 2);
-                        prop_assert!(g.iter().all(|p| r.tolerances[p.index()].is_some()));
+                        prop_assert!(g.iter().all(|p| r.spread.tolerances[p.index()].is_some()));
                     }
                     if let Some(f) = &r.frequency {
                         prop_assert!(f.samples >= 2 && !f.freqs.is_empty());

@@ -333,9 +333,10 @@ fn bad_frequency_requests_are_refused() {
 
 #[test]
 fn the_frequency_review_matches_an_independent_monte_carlo() {
+    use hhra::ReviewFile;
     use hhra::frequency::review::{JUDGED, review_frequency, settings_of};
     use hhra::model::OrificeLaw;
-    use hhra::review::{Review, Verdict, monte_carlo};
+    use hhra::review::{Verdict, monte_carlo};
     let params = Params::paper();
     let text = std::fs::read_to_string(concat!(
         env!("CARGO_MANIFEST_DIR"),
@@ -344,10 +345,18 @@ fn the_frequency_review_matches_an_independent_monte_carlo() {
     .unwrap()
     .replace("samples = 256 ", "samples = 64 ")
     .replace("freqs = \"0.5:200:40\"", "freqs = \"0.5:50:12\"");
-    let review = Review::from_toml_str(&text, &params).unwrap();
+    let review = ReviewFile::from_toml_str(&text, &params).unwrap();
     let f = review.frequency.clone().unwrap();
     assert_eq!(f.samples, 64);
-    let r = review_frequency(&params, &review, OrificeLaw::SignedRoot, 1e-9, &|| {}).unwrap();
+    let r = review_frequency(
+        &params,
+        &review.spread,
+        &review.frequency_or_default(),
+        OrificeLaw::SignedRoot,
+        1e-9,
+        &|| {},
+    )
+    .unwrap();
     assert_eq!(r.values.len(), 64);
     // the review measures each sample at the nominal's windows; measured from scratch here,
     // each with its own settling (in parallel), every sample agrees to the settling
@@ -356,7 +365,7 @@ fn the_frequency_review_matches_an_independent_monte_carlo() {
     let own: Vec<[f64; 3]> = (0..64u64)
         .into_par_iter()
         .map(|s| {
-            let drawn = monte_carlo::draw(&params, &review, s);
+            let drawn = monte_carlo::draw(&params, &review.spread, s);
             let plant = Plant::new(&drawn, settings_of(&f, OrificeLaw::SignedRoot)).unwrap();
             let points = response(&plant, &f.freqs, false, &|| {}).unwrap();
             let m = bandwidth_values(&plant, &points).unwrap();
@@ -417,10 +426,10 @@ fn the_frequency_review_matches_an_independent_monte_carlo() {
 
 #[test]
 fn bad_frequency_sections_are_refused_by_key() {
-    use hhra::review::Review;
+    use hhra::ReviewFile;
     let params = Params::paper();
     let e = |section: &str| {
-        Review::from_toml_str(&format!("[frequency]\n{section}\n"), &params)
+        ReviewFile::from_toml_str(&format!("[frequency]\n{section}\n"), &params)
             .unwrap_err()
             .to_string()
     };

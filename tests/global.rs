@@ -1,17 +1,18 @@
 //! Global sensitivity: the Saltelli estimators on functions with known indices, the
 //! distributions of the design's points, DGSM's bound, shards merged bitwise, refusals.
 
+use hhra::ReviewFile;
 use hhra::global::sequence::ScrambledSobol;
 use hhra::global::sobol::{Design, Index, estimate, resamples};
 use hhra::global::{Plan, Raw, Shard, analyse, global_condition};
 use hhra::model::OrificeLaw;
 use hhra::params::{ParamId, Params};
-use hhra::review::{Distribution, Review};
 use hhra::sensitivity::SensitivityOptions;
+use hhra::tolerance::Distribution;
 
-fn example_review() -> Review {
+fn example_review() -> ReviewFile {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/data/reviews/paper.toml");
-    Review::load(path, &Params::paper()).unwrap()
+    ReviewFile::load(path, &Params::paper()).unwrap()
 }
 
 fn within(i: &Index, s1: f64, st: f64) -> bool {
@@ -87,7 +88,7 @@ fn a_linear_response_has_its_shares_as_indices() {
     let options = SensitivityOptions::default();
     let plan = plan_of(&params, &review, 9, &options);
     let inputs = plan.inputs();
-    let sigma = review.sigma_si();
+    let sigma = review.spread.sigma_si();
     // y = Σ c_i (α_i − α_i0) / σ_i with c_i = 1..k: share_i = c_i² / Σ c²
     let design = Design {
         base: 2048,
@@ -131,7 +132,7 @@ fn a_linear_response_has_its_shares_as_indices() {
     assert!((s1_sum - 1.0).abs() < 0.02, "Σ S1 = {s1_sum}");
     // the normal inputs really are normal: their mapped values have σ within 3% of the file's
     for id in inputs {
-        let tol = review.tolerances[id.index()].as_ref().unwrap();
+        let tol = review.spread.tolerances[id.index()].as_ref().unwrap();
         if let Distribution::Normal { .. } = tol.dist {
             let x: Vec<f64> = (0..design.base)
                 .map(|j| {
@@ -154,20 +155,14 @@ fn a_linear_response_has_its_shares_as_indices() {
 /// The plan of condition `n` for the paper's parameters under `review`.
 fn plan_of<'a>(
     params: &'a Params,
-    review: &'a Review,
+    review: &'a ReviewFile,
     n: usize,
     options: &'a SensitivityOptions,
 ) -> Plan<'a> {
-    Plan {
-        params,
-        review,
-        condition: n,
-        law: OrificeLaw::SignedRoot,
-        options,
-    }
+    review.global_plan(params, n, OrificeLaw::SignedRoot, options)
 }
 
-fn small_review(samples: usize, dgsm: usize) -> Review {
+fn small_review(samples: usize, dgsm: usize) -> ReviewFile {
     let mut review = example_review();
     review.global.set_samples(samples).unwrap();
     review.global.set_dgsm_samples(dgsm).unwrap();
@@ -230,7 +225,7 @@ fn shards_merge_into_the_single_run_bitwise() {
     let mut other = other_review.clone();
     other.global.seed += 1;
     let other_plan = Plan {
-        review: &other,
+        settings: &other.global,
         ..plan
     };
     let foreign = other_plan
@@ -259,7 +254,7 @@ fn dgsm_bounds_the_total_index_at_every_time() {
     let mut tightest = f64::INFINITY;
     for (k, t) in r.t.iter().enumerate().skip(1) {
         for (i, id) in inputs.iter().enumerate() {
-            let tol = review.tolerances[id.index()].as_ref().unwrap();
+            let tol = review.spread.tolerances[id.index()].as_ref().unwrap();
             if tol.dist != Distribution::Uniform || r.phi2[k][i].st < 0.01 {
                 continue;
             }
@@ -300,7 +295,7 @@ fn bad_global_settings_are_refused() {
     ))
     .unwrap();
     let refuse = |extra: &str| {
-        Review::from_toml_str(&format!("{base}\n{extra}"), &params)
+        ReviewFile::from_toml_str(&format!("{base}\n{extra}"), &params)
             .unwrap_err()
             .to_string()
     };
@@ -356,7 +351,8 @@ fn bad_global_settings_are_refused() {
     );
     // a review without tolerances has nothing to analyse
     let empty =
-        Review::from_toml_str("[requirements]\nrise_time_ms = { max = 125 }\n", &params).unwrap();
+        ReviewFile::from_toml_str("[requirements]\nrise_time_ms = { max = 125 }\n", &params)
+            .unwrap();
     let options = SensitivityOptions::default();
     let plan = plan_of(&params, &empty, 9, &options);
     let e = plan.compute(Shard::WHOLE, &|| {}).unwrap_err().to_string();

@@ -310,24 +310,20 @@ fn second_order_figures() {
 /// outline is that metric's largest S_T.
 #[test]
 fn global_figures_draw_the_indices() {
-    use hhra::global::{Plan, global_condition};
-    use hhra::review::{Metric, Review};
+    use hhra::ReviewFile;
+    use hhra::global::global_condition;
+    use hhra::review::Metric;
     let params = hhra::params::Params::paper();
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/data/reviews/paper.toml");
-    let mut review = Review::load(path, &params).unwrap();
+    let mut review = ReviewFile::load(path, &params).unwrap();
     review.global.set_samples(16).unwrap();
     review.global.set_dgsm_samples(4).unwrap();
     let options = hhra::sensitivity::SensitivityOptions::default();
     let results: Vec<_> = [3, 9]
         .into_iter()
         .map(|n| {
-            let plan = Plan {
-                params: &params,
-                review: &review,
-                condition: n,
-                law: hhra::model::OrificeLaw::SignedRoot,
-                options: &options,
-            };
+            let plan =
+                review.global_plan(&params, n, hhra::model::OrificeLaw::SignedRoot, &options);
             global_condition(&plan, &|| {}).unwrap()
         })
         .collect();
@@ -382,14 +378,14 @@ fn global_figures_draw_the_indices() {
 
 #[test]
 fn frequency_figures_draw_the_response_and_its_band() {
+    use hhra::ReviewFile;
     use hhra::frequency::{Plant, Settings, first_order_band, frequency_response, parse_freqs};
-    use hhra::review::Review;
     let params = hhra::params::Params::paper();
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/data/reviews/paper.toml");
-    let review = Review::load(path, &params).unwrap();
+    let review = ReviewFile::load(path, &params).unwrap();
     let plant = Plant::new(&params, Settings::default()).unwrap();
     let r = frequency_response(&plant, &parse_freqs("1:50:6").unwrap(), &|| {}).unwrap();
-    let sigma = review.sigma_si();
+    let sigma = review.spread.sigma_si();
     let band = first_order_band(&r.points, &sigma);
     let (_, fig) = hhra::plot::render_svg((1000, 800), |a| {
         hhra::plot::bode(a, &r, "test", Some(&band))

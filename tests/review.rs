@@ -113,12 +113,14 @@ fn assert_metric_derivatives(m: &Model, c: &Condition, eps: f64, what: &str) -> 
 }
 
 mod review_file {
+    use hhra::ReviewFile;
     use hhra::error::ReviewError;
     use hhra::params::{ParamId, Params};
-    use hhra::review::{Distribution, Metric, Review};
+    use hhra::review::Metric;
+    use hhra::tolerance::Distribution;
 
-    fn parse(text: &str) -> Result<Review, ReviewError> {
-        Review::from_toml_str(text, &Params::paper())
+    fn parse(text: &str) -> Result<ReviewFile, ReviewError> {
+        ReviewFile::from_toml_str(text, &Params::paper())
     }
 
     /// The refusal's message, which must name `key` and stand at `line`.
@@ -139,20 +141,25 @@ mod review_file {
         .unwrap();
         let r = parse(&text).unwrap();
         let p = Params::paper();
-        let s1 = r.tolerances[ParamId::S1.index()].as_ref().unwrap();
+        let s1 = r.spread.tolerances[ParamId::S1.index()].as_ref().unwrap();
         assert!((s1.half_width - 0.002 * p.get(ParamId::S1)).abs() < 1e-15);
         assert!((s1.sigma() - s1.half_width / 3f64.sqrt()).abs() < 1e-18);
-        let beta = r.tolerances[ParamId::BetaE.index()].as_ref().unwrap();
+        let beta = r.spread.tolerances[ParamId::BetaE.index()]
+            .as_ref()
+            .unwrap();
         assert_eq!(beta.dist, Distribution::Normal { sigmas: 3.0 });
         assert!((beta.sigma() - 0.2 * p.get(ParamId::BetaE) / 3.0).abs() < 1e-3);
         // ψ1 ± 0.05° absolute, σ in radians
-        let sigma = r.sigma_si()[ParamId::Psi1.index()];
+        let sigma = r.spread.sigma_si()[ParamId::Psi1.index()];
         assert!((sigma - 0.05f64.to_radians() / 3f64.sqrt()).abs() < 1e-15);
-        assert!(r.tolerances[ParamId::Phi20.index()].is_none());
-        assert_eq!(r.limit(1, Metric::RiseTime).max, Some(125.0));
-        assert_eq!(r.limit(9, Metric::RiseTime).max, Some(130.0));
-        assert_eq!(r.limit(9, Metric::MinPressure).min, Some(0.0));
-        assert_eq!((r.monte_carlo.samples, r.monte_carlo.seed), (10_000, 1));
+        assert!(r.spread.tolerances[ParamId::Phi20.index()].is_none());
+        assert_eq!(r.requirements.limit(1, Metric::RiseTime).max, Some(125.0));
+        assert_eq!(r.requirements.limit(9, Metric::RiseTime).max, Some(130.0));
+        assert_eq!(r.requirements.limit(9, Metric::MinPressure).min, Some(0.0));
+        assert_eq!(
+            (r.spread.monte_carlo.samples, r.spread.monte_carlo.seed),
+            (10_000, 1)
+        );
     }
 
     #[test]
@@ -300,14 +307,18 @@ mod review_file {
         assert_eq!(
             parse("[monte-carlo]\ntarget_yield = 0.999\n")
                 .unwrap()
+                .spread
                 .monte_carlo
                 .target_yield,
             0.999
         );
-        assert_eq!(parse("").unwrap().monte_carlo.target_yield, 0.9973);
+        assert_eq!(parse("").unwrap().spread.monte_carlo.target_yield, 0.9973);
         // every sample's φ2 is kept: at most 4 GiB of them, 1.75 million samples at the
         // paper's 301 output times, 53 thousand over 10 s
-        assert_eq!(Review::max_samples(0.3), (4usize << 30) / (8 * (301 + 6)));
+        assert_eq!(
+            hhra::sampling::Spread::max_samples(0.3),
+            (4usize << 30) / (8 * (301 + 6))
+        );
         let e = refused("[monte-carlo]\nsamples = 2000000\n", "samples", 2);
         assert!(e.contains("GiB"), "{e}");
         refused(
@@ -316,22 +327,25 @@ mod review_file {
             3,
         );
         let mut r = parse("horizon_s = 10\n").unwrap();
-        assert!(r.set_samples(60_000).is_err() && r.set_samples(50_000).is_ok());
-        assert!(r.set_horizon(0.3).is_ok());
+        assert!(r.spread.set_samples(60_000).is_err() && r.spread.set_samples(50_000).is_ok());
+        assert!(r.spread.set_horizon(0.3).is_ok());
         let mut r = parse("[monte-carlo]\nsamples = 60000\n").unwrap();
         assert!(
-            r.set_horizon(10.0).is_err(),
+            r.spread.set_horizon(10.0).is_err(),
             "60000 samples over 10 s exceed 4 GiB"
         );
         refused("horizon_s = 0\n", "horizon_s", 1);
         refused("horizon_s = 11\n", "horizon_s", 1);
         // a command line's --samples, by the file's rule
         let mut r = parse("").unwrap();
-        let e = r.set_samples(1).expect_err("one sample must be refused");
+        let e = r
+            .spread
+            .set_samples(1)
+            .expect_err("one sample must be refused");
         assert!(e.to_string().contains("samples"), "{e}");
-        assert_eq!(r.monte_carlo.samples, 10_000);
-        r.set_samples(2).unwrap();
-        assert_eq!(r.monte_carlo.samples, 2);
+        assert_eq!(r.spread.monte_carlo.samples, 10_000);
+        r.spread.set_samples(2).unwrap();
+        assert_eq!(r.spread.monte_carlo.samples, 2);
     }
 
     #[test]
@@ -342,18 +356,19 @@ mod review_file {
 
 mod propagation {
     use super::model;
+    use hhra::ReviewFile;
     use hhra::condition::Condition;
     use hhra::model::{Model, OrificeLaw};
     use hhra::params::{ParamId, Params};
     use hhra::review::{
-        Metric, Review, Summary, first_order_bands, metric_second_order, metric_sensitivities,
-        monte_carlo, second_order_band,
+        Metric, Summary, first_order_bands, metric_second_order, metric_sensitivities, monte_carlo,
+        second_order_band,
     };
     use hhra::sensitivity::SensitivityOptions;
     use hhra::sensitivity::second_order::{SecondOrderOptions, second_order};
 
     /// Every parameter with a uniform ±`tol` band, `samples` samples.
-    pub(super) fn review(tol: &str, samples: usize, seed: u64) -> Review {
+    pub(super) fn review(tol: &str, samples: usize, seed: u64) -> ReviewFile {
         let mut text = String::from("[tolerances]\n");
         for p in ParamId::ALL {
             // the initial angle and the stroke are of the test rig, not of the actuator
@@ -364,7 +379,7 @@ mod propagation {
         text.push_str(&format!(
             "[monte-carlo]\nsamples = {samples}\nseed = {seed}\n"
         ));
-        Review::from_toml_str(&text, &Params::paper()).unwrap()
+        ReviewFile::from_toml_str(&text, &Params::paper()).unwrap()
     }
 
     /// With every tolerance at 0.1% the response is linear over the band: first order's σ
@@ -387,17 +402,17 @@ mod propagation {
         let options = SensitivityOptions::default();
         let grid = c.output_times();
         let ms = metric_sensitivities(&m, c, &ParamId::ALL, &grid, &options).unwrap();
-        let bands = first_order_bands(&ms, &r.sigma_si(), &grid);
+        let bands = first_order_bands(&ms, &r.spread.sigma_si(), &grid);
         let mc = monte_carlo::run(
             &Params::paper(),
-            &r,
+            &r.spread,
             c,
             m.law(),
             (options.method, &options.solve),
             &|| {},
         );
         assert!(mc.failed.is_empty(), "{what}: {:?}", mc.failed.first());
-        let (_, sigma2) = metric_second_order(&m, c, &ms, &r, &options).unwrap();
+        let (_, sigma2) = metric_second_order(&m, c, &ms, &r.spread.tolerances, &options).unwrap();
         for metric in Metric::ALL {
             let i = metric.index();
             if ms.readings[i].flag.is_some() {
@@ -426,7 +441,7 @@ mod propagation {
             &SecondOrderOptions::for_condition(c),
         )
         .unwrap();
-        let band2 = second_order_band(&so, &r);
+        let band2 = second_order_band(&so, &r.spread.tolerances);
         let mut outside = 0;
         for (k, &t) in grid.iter().enumerate().skip(1) {
             let s = Summary::of(mc.phi2.iter().map(|phi| phi[k]));
@@ -452,7 +467,7 @@ mod propagation {
         let (m, c) = model(5);
         let r = review("5%", 64, 3);
         let options = SensitivityOptions::default();
-        let run = |threads: usize, r: &Review| {
+        let run = |threads: usize, r: &ReviewFile| {
             rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
                 .build()
@@ -460,7 +475,7 @@ mod propagation {
                 .install(|| {
                     monte_carlo::run(
                         &Params::paper(),
-                        r,
+                        &r.spread,
                         &c,
                         m.law(),
                         (options.method, &options.solve),
@@ -487,11 +502,11 @@ mod propagation {
         let (m, c) = model(9);
         let r = review("5%", 13, 7);
         let options = SensitivityOptions::default();
-        let solve_options = SolveOptions::with_rtol(r.monte_carlo.rtol);
-        let run = |r: &Review| {
+        let solve_options = SolveOptions::with_rtol(r.spread.monte_carlo.rtol);
+        let run = |r: &ReviewFile| {
             monte_carlo::run(
                 &Params::paper(),
-                r,
+                &r.spread,
                 &c,
                 m.law(),
                 (options.method, &solve_options),
@@ -501,13 +516,13 @@ mod propagation {
         let thirteen = run(&r);
         assert_eq!(thirteen.metrics.len(), 13);
         let mut five = r.clone();
-        five.monte_carlo.samples = 5;
+        five.spread.monte_carlo.samples = 5;
         let five = run(&five);
         assert_eq!(five.metrics[..], thirteen.metrics[..5]);
         assert_eq!(five.phi2[..], thirteen.phi2[..5]);
         let grid = metric_grid(&c, SAMPLE_DT);
         for s in [0, 6, 12] {
-            let p = monte_carlo::draw(&Params::paper(), &r, s as u64);
+            let p = monte_carlo::draw(&Params::paper(), &r.spread, s as u64);
             let alone = hhra::model::Model::new(&p, &c, m.law()).unwrap();
             let sol = solve(
                 &alone,
@@ -543,7 +558,8 @@ mod propagation {
     /// 0.34 σ): the troughs of the 2.6 kHz ringing fall between the points.
     #[test]
     fn sample_tolerance_and_grid_are_suited_to_the_statistics() {
-        use hhra::review::{SAMPLE_DT, SAMPLE_RTOL, metric_grid, metrics_of};
+        use hhra::review::{SAMPLE_DT, metric_grid, metrics_of};
+        use hhra::sampling::SAMPLE_RTOL;
         use hhra::solver::{Method, SolveOptions, solve};
         let (m, c) = model(9);
         let text = std::fs::read_to_string(concat!(
@@ -551,13 +567,13 @@ mod propagation {
             "/data/reviews/paper.toml"
         ))
         .unwrap();
-        let mut r = Review::from_toml_str(&text, &Params::paper()).unwrap();
-        r.monte_carlo.samples = 3000;
+        let mut r = ReviewFile::from_toml_str(&text, &Params::paper()).unwrap();
+        r.spread.monte_carlo.samples = 3000;
         let run = |rtol: f64| {
             let options = SolveOptions::with_rtol(rtol);
             monte_carlo::run(
                 &Params::paper(),
-                &r,
+                &r.spread,
                 &c,
                 m.law(),
                 (Method::Dop853, &options),
@@ -598,7 +614,7 @@ mod propagation {
             let grid = metric_grid(&c, dt);
             let options = SolveOptions::with_rtol(SAMPLE_RTOL);
             Summary::of((0..300).map(|s| {
-                let p = monte_carlo::draw(&Params::paper(), &r, s);
+                let p = monte_carlo::draw(&Params::paper(), &r.spread, s);
                 let alone = hhra::model::Model::new(&p, &c, m.law()).unwrap();
                 let sol = solve(
                     &alone,
@@ -622,21 +638,26 @@ mod propagation {
     /// files carry the contract's columns.
     #[test]
     fn verdicts_and_yields_of_limits_about_the_nominal() {
-        use hhra::review::{Verdict, csv, review_condition};
+        use hhra::review::{Verdict, csv};
         let base = "[tolerances]\nbeta_e = \"10%\"\nK_axv = \"5%\"\nK_p = \"2%\"\n\
                     [monte-carlo]\nsamples = 400\nseed = 11\n";
         let p = Params::paper();
         let options = SensitivityOptions::default();
         let law = hhra::model::OrificeLaw::SignedRoot;
-        let r0 = Review::from_toml_str(base, &p).unwrap();
-        let first = review_condition(&p, &r0, 5, law, &options, &|| {}).unwrap();
+        let r0 = ReviewFile::from_toml_str(base, &p).unwrap();
+        let first = r0
+            .step_review(&p, law, &options)
+            .condition(5, &|| {})
+            .unwrap();
         let rise = &first.metrics[Metric::RiseTime.index()];
         let (nominal, sigma) = (rise.nominal, rise.sigma_first);
         assert!(sigma > 0.0 && rise.verdict == Verdict::NotJudged);
         let judged = |max: f64| {
             let text = format!("{base}[requirements]\nrise_time_ms = {{ max = {max} }}\n");
-            let r = Review::from_toml_str(&text, &p).unwrap();
-            review_condition(&p, &r, 5, law, &options, &|| {}).unwrap()
+            let r = ReviewFile::from_toml_str(&text, &p).unwrap();
+            r.step_review(&p, law, &options)
+                .condition(5, &|| {})
+                .unwrap()
         };
         let far = judged(nominal + 10.0 * sigma);
         let m = &far.metrics[Metric::RiseTime.index()];
@@ -657,8 +678,11 @@ mod propagation {
             base,
             nominal + 10.0 * sigma
         );
-        let r = Review::from_toml_str(&text, &p).unwrap();
-        let lenient = review_condition(&p, &r, 5, law, &options, &|| {}).unwrap();
+        let r = ReviewFile::from_toml_str(&text, &p).unwrap();
+        let lenient = r
+            .step_review(&p, law, &options)
+            .condition(5, &|| {})
+            .unwrap();
         let m = &lenient.metrics[Metric::RiseTime.index()];
         assert_eq!((m.verdict, m.samples_to_decide), (Verdict::Pass, None));
         let near = judged(nominal + 0.5 * sigma);
@@ -711,16 +735,19 @@ mod propagation {
     /// risk, however far the nominal is from the limit.
     #[test]
     fn failed_samples_are_counted_against_the_yield() {
-        use hhra::review::{Verdict, review_condition};
+        use hhra::review::Verdict;
         let mut p = Params::paper();
         p.set(ParamId::Phi2Max, 149.5).unwrap();
         let text = "[tolerances]\nphi2_max = 0.6\nK_axv = \"5%\"\n\
                     [requirements]\nrise_time_ms = { max = 1000 }\n\
                     [monte-carlo]\nsamples = 200\nseed = 3\n";
-        let review = Review::from_toml_str(text, &p).unwrap();
+        let review = ReviewFile::from_toml_str(text, &p).unwrap();
         let options = SensitivityOptions::default();
         let law = hhra::model::OrificeLaw::SignedRoot;
-        let r = review_condition(&p, &review, 3, law, &options, &|| {}).unwrap();
+        let r = review
+            .step_review(&p, law, &options)
+            .condition(3, &|| {})
+            .unwrap();
         let m = r.metric(Metric::RiseTime);
         let failed = r.failed.len();
         // a uniform band: P(φ2max < 149°) = 1/12, and some more overshoot into the stop
@@ -730,7 +757,7 @@ mod propagation {
         assert_eq!(r.samples + failed, 200);
         let (y, _, hi) = m.yield_mc.unwrap();
         assert_eq!(y, m.counts.used as f64 / 200.0);
-        assert!(hi < review.monte_carlo.target_yield);
+        assert!(hi < review.spread.monte_carlo.target_yield);
         assert!(m.margin > 800.0);
         assert_eq!(m.verdict, Verdict::AtRisk);
     }
@@ -747,17 +774,19 @@ mod propagation {
     /// bands), which the review marks `monte carlo only`.
     #[test]
     fn second_order_band_improves_on_first_where_first_is_off() {
-        use hhra::review::review_condition;
         let p = Params::paper();
         let text = std::fs::read_to_string(concat!(
             env!("CARGO_MANIFEST_DIR"),
             "/data/reviews/paper.toml"
         ))
         .unwrap();
-        let mut r = Review::from_toml_str(&text, &p).unwrap();
-        r.monte_carlo.samples = 4000;
+        let mut r = ReviewFile::from_toml_str(&text, &p).unwrap();
+        r.spread.monte_carlo.samples = 4000;
         let law = hhra::model::OrificeLaw::SignedRoot;
-        let c = review_condition(&p, &r, 9, law, &SensitivityOptions::default(), &|| {}).unwrap();
+        let c = r
+            .step_review(&p, law, &SensitivityOptions::default())
+            .condition(9, &|| {})
+            .unwrap();
         let second = c.second.as_ref().unwrap();
         let (mut off, mut worse) = (0, Vec::new());
         for k in 1..c.bands.t.len() {
@@ -904,14 +933,18 @@ fn the_review_command_writes_both_designs_and_their_comparison() {
 /// nominal + 3σ).
 #[test]
 fn critical_condition_tightening_and_review_figures() {
-    use hhra::review::{Review, critical_condition, first_order_bands, review_conditions};
+    use hhra::ReviewFile;
+    use hhra::review::{critical_condition, first_order_bands};
     let p = Params::paper();
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/data/reviews/paper.toml");
-    let mut r = Review::load(path, &p).unwrap();
-    r.monte_carlo.samples = 40;
+    let mut r = ReviewFile::load(path, &p).unwrap();
+    r.spread.monte_carlo.samples = 40;
     let law = OrificeLaw::SignedRoot;
     let options = SensitivityOptions::default();
-    let reviews = review_conditions(&p, &r, &[1, 7], law, &options, &|_| {}, &|| {}).unwrap();
+    let reviews = r
+        .step_review(&p, law, &options)
+        .conditions(&[1, 7], &|_| {}, &|| {})
+        .unwrap();
     // rise time: pass at 1, at risk at 7 (the nominal 118 ms against 125)
     assert_eq!(critical_condition(&reviews, Metric::RiseTime), Some(1));
     // overshoot: none at 7 (flagged), so condition 1
@@ -921,11 +954,11 @@ fn critical_condition_tightening_and_review_figures() {
     let t = c.tightening(Metric::RiseTime).unwrap();
     assert_eq!(t.param, ParamId::Kaxv);
     let mut halved = r.clone();
-    halved.tolerances[t.param.index()]
+    halved.spread.tolerances[t.param.index()]
         .as_mut()
         .unwrap()
         .half_width *= 0.5;
-    let bands = first_order_bands(&c.sensitivities, &halved.sigma_si(), &c.bands.t);
+    let bands = first_order_bands(&c.sensitivities, &halved.spread.sigma_si(), &c.bands.t);
     let again = bands.metric_sigma[Metric::RiseTime.index()];
     assert!(
         (t.sigma_halved - again).abs() <= 1e-12 * again,
@@ -969,11 +1002,12 @@ fn critical_condition_tightening_and_review_figures() {
 mod under_commands {
     use super::assert_metric_derivatives;
     use super::propagation::assert_sigmas_within_monte_carlo;
+    use hhra::ReviewFile;
     use hhra::command::{Command, Profile};
     use hhra::condition::Condition;
     use hhra::model::{Model, OrificeLaw};
     use hhra::params::Params;
-    use hhra::review::{Flag, Metric, Review, Trust, Verdict, review_under};
+    use hhra::review::{Flag, Metric, Trust, Verdict};
     use hhra::sensitivity::SensitivityOptions;
     use hhra::solver::{Method, SolveOptions, solve};
     use std::sync::Arc;
@@ -1131,22 +1165,17 @@ mod under_commands {
     fn metrics_a_command_lacks_are_shown_not_judged() {
         let root = env!("CARGO_MANIFEST_DIR");
         let p = Params::paper();
-        let mut r = Review::load(
+        let mut r = ReviewFile::load(
             std::path::Path::new(&format!("{root}/data/reviews/paper.toml")),
             &p,
         )
         .unwrap();
-        r.set_samples(32).unwrap();
+        r.spread.set_samples(32).unwrap();
         let c = at9(Command::sine(2.0, 5.0, 45.0));
-        let review = review_under(
-            &p,
-            &r,
-            &c,
-            OrificeLaw::SignedRoot,
-            &SensitivityOptions::default(),
-            &|| {},
-        )
-        .unwrap();
+        let review = r
+            .step_review(&p, OrificeLaw::SignedRoot, &SensitivityOptions::default())
+            .under(&c, &|| {})
+            .unwrap();
         assert_eq!(review.number, 9);
         for m in &review.metrics {
             let lacking = !m.metric.applies_to(&c.command);

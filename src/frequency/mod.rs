@@ -32,6 +32,7 @@ pub mod csv;
 pub mod fourier;
 pub mod linear;
 pub mod review;
+pub mod settings;
 
 use rayon::prelude::*;
 
@@ -45,6 +46,7 @@ use crate::solver::{Method, SolveOptions, solve};
 use crate::stats::{sigma_of, variance_parts};
 
 pub use linear::Linearization;
+pub use settings::FrequencyRequirements;
 
 /// How the response is measured.
 #[derive(Debug, Clone, PartialEq)]

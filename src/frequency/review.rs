@@ -16,12 +16,12 @@
 
 use rayon::prelude::*;
 
+use super::settings::FrequencyRequirements;
 use super::{FrequencyResponse, Plant, Settings, bandwidth_values, first_order_band, remeasure};
 use crate::error::Error;
 use crate::model::OrificeLaw;
 use crate::params::Params;
-use crate::review::{FrequencyRequirements, Review};
-use crate::sampling as monte_carlo;
+use crate::sampling::{self as monte_carlo, Spread};
 use crate::stats::Summary;
 use crate::verdict::{Judged, Limit, Local, SampleCounts, Verdict, judge, margin};
 
@@ -91,30 +91,31 @@ pub fn settings_of(f: &FrequencyRequirements, law: OrificeLaw) -> Settings {
     }
 }
 
-/// Reviews the frequency metrics of `params` under `review` (its `[frequency]` section, or
-/// the defaults), the solves at `rtol`; `progress` is called once per Monte Carlo sample.
+/// Reviews the frequency metrics of `params` built within `spread` against `f` (a review
+/// file's `[frequency]`, or the defaults), the solves at `rtol`; `progress` is called once
+/// per Monte Carlo sample.
 pub fn review_frequency(
     params: &Params,
-    review: &Review,
+    spread: &Spread,
+    f: &FrequencyRequirements,
     law: OrificeLaw,
     rtol: f64,
     progress: &(dyn Fn() + Sync),
 ) -> Result<FrequencyReview, Error> {
-    let f = review.frequency.clone().unwrap_or_default();
-    let mut settings = settings_of(&f, law);
+    let mut settings = settings_of(f, law);
     settings.solve.solve = crate::solver::SolveOptions::with_rtol(rtol);
     // the review's horizon is how long the actuator is given to settle from rest: here,
     // the transient before the first measured period
-    settings.transient_s = review.horizon_s;
+    settings.transient_s = spread.horizon_s;
     let plant = Plant::new(params, settings.clone())?;
     let response = super::frequency_response(&plant, &f.freqs, &|| {})?;
-    let sigma = review.sigma_si();
+    let sigma = spread.sigma_si();
     let band = first_order_band(&response.points, &sigma);
     // each sample's three metrics, None where its solve failed
     let solved: Vec<Option<[f64; 3]>> = (0..f.samples as u64)
         .into_par_iter()
         .map(|s| {
-            let drawn = monte_carlo::draw(params, review, s);
+            let drawn = monte_carlo::draw(params, spread, s);
             let q = plant.with_alpha(drawn.alpha_si());
             let v = remeasure(&q, &response.points)
                 .and_then(|points| bandwidth_values(&q, &points))
@@ -136,7 +137,7 @@ pub fn review_frequency(
         .iter()
         .filter(|v| v.iter().any(|x| x.is_nan()))
         .count();
-    let target = review.monte_carlo.target_yield;
+    let target = spread.monte_carlo.target_yield;
     let metrics = JUDGED
         .iter()
         .enumerate()

@@ -10,7 +10,7 @@ use super::sobol::Index;
 use crate::error::Error;
 use crate::format::num;
 use crate::io::with_file;
-use crate::review::Metric;
+use crate::metrics::Metric;
 
 /// Header of `sobol_<N>.csv`: `share` is the nominal first-order variance share.
 pub const SOBOL_HEADER: &str = "t_s,param,s1,s1_lo,s1_hi,st,st_lo,st_hi,share,variance";

@@ -14,8 +14,8 @@
 //!
 //! The interval of ν_i is the normal one of a mean, ν ± z s/√N_d.
 
-use crate::review::{Distribution, Tolerance};
 use crate::stats::Z95;
+use crate::tolerance::{Distribution, Tolerance};
 
 /// ν of every input at every output column, with 95% intervals.
 #[derive(Debug, Clone, PartialEq)]

@@ -24,6 +24,7 @@ pub mod csv;
 pub mod dgsm;
 mod raw;
 pub mod sequence;
+pub mod settings;
 pub mod sobol;
 
 use std::ops::Range;
@@ -31,16 +32,18 @@ use std::ops::Range;
 use rayon::prelude::*;
 
 pub use raw::Raw;
+pub use settings::GlobalSettings;
 
 use crate::condition::Condition;
 use crate::error::{Error, ReviewError};
 use crate::metrics::{Metric, metric_sensitivities};
 use crate::model::{Model, OrificeLaw};
 use crate::params::{ParamId, Params};
-use crate::review::Review;
+use crate::sampling::Spread;
 use crate::sampling::{LANES, solve_samples};
 use crate::sensitivity::{SensitivityOptions, first_order};
 use crate::stats::{normal_quantile, variance_parts};
+use crate::tolerance::Tolerances;
 use sequence::ScrambledSobol;
 use sobol::{Design, Estimates, Index};
 
@@ -106,8 +109,10 @@ impl Factor {
 pub struct Plan<'a> {
     /// The design.
     pub params: &'a Params,
-    /// Its tolerances and the `[global]` settings.
-    pub review: &'a Review,
+    /// Its tolerances, the Monte Carlo settings (the rows' rtol) and the horizon.
+    pub spread: &'a Spread,
+    /// The `[global]` settings.
+    pub settings: &'a GlobalSettings,
     /// Table 2's condition, 1-9.
     pub condition: usize,
     /// The orifice law.
@@ -123,15 +128,14 @@ const DGSM_SEED: u64 = 0xd65d_0001;
 impl Plan<'_> {
     /// The toleranced parameters (the inputs), in Table 1's order.
     pub fn inputs(&self) -> Vec<ParamId> {
-        self.review.toleranced()
+        self.spread.toleranced()
     }
 
     /// The Saltelli design (inputs, groups, base samples).
     pub fn design(&self) -> Design {
         let inputs = self.inputs();
         let groups = self
-            .review
-            .global
+            .settings
             .groups
             .iter()
             .map(|g| {
@@ -148,7 +152,7 @@ impl Plan<'_> {
         Design {
             inputs: inputs.len(),
             groups,
-            base: self.review.global.samples,
+            base: self.settings.samples,
         }
     }
 
@@ -158,8 +162,7 @@ impl Plan<'_> {
             .into_iter()
             .map(|p| Factor { members: vec![p] })
             .chain(
-                self.review
-                    .global
+                self.settings
                     .groups
                     .iter()
                     .map(|g| Factor { members: g.clone() }),
@@ -172,7 +175,7 @@ impl Plan<'_> {
     pub fn params_at(&self, u: &[f64]) -> Params {
         let mut p = self.params.clone();
         for (id, &u) in self.inputs().iter().zip(u) {
-            let tol = self.review.tolerances[id.index()]
+            let tol = self.spread.tolerances[id.index()]
                 .as_ref()
                 .expect("an input has a tolerance");
             let offset = tol.offset(u, normal_quantile);
@@ -184,13 +187,13 @@ impl Plan<'_> {
     /// The parameters of design row `row` (rows past the last repeat the last: they only
     /// fill the last batch).
     pub fn row_params(&self, design: &Design, row: usize) -> Params {
-        let seq = ScrambledSobol::new(self.review.global.seed);
+        let seq = ScrambledSobol::new(self.settings.seed);
         self.params_at(&design.point(&seq, row.min(design.rows() - 1)))
     }
 
     /// The parameters of DGSM point `d`.
     pub fn dgsm_params(&self, d: usize) -> Params {
-        let seq = ScrambledSobol::new(self.review.global.seed ^ DGSM_SEED);
+        let seq = ScrambledSobol::new(self.settings.seed ^ DGSM_SEED);
         let u: Vec<f64> = (0..self.inputs().len())
             .map(|i| seq.coordinate(d, i))
             .collect();
@@ -204,14 +207,14 @@ impl Plan<'_> {
             "{}|{:?}|{:?}|{:?}|{}|{:?}|{:?}|{:?}|{:?}|{}",
             crate::VERSION,
             self.params,
-            self.review.tolerances,
-            self.review.global,
-            self.review.monte_carlo.rtol,
+            self.spread.tolerances,
+            self.settings,
+            self.spread.monte_carlo.rtol,
             self.condition,
             self.law,
             self.options.method,
             self.options.solve,
-            self.review.horizon_s,
+            self.spread.horizon_s,
         );
         // FNV-1a, 64 bits
         text.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
@@ -224,7 +227,7 @@ impl Plan<'_> {
     /// (∂φ2/∂α_i at the output times), and the nominal first-order shares. `on_solve` is
     /// called as each row or point finishes.
     pub fn compute(&self, shard: Shard, on_solve: &(dyn Fn() + Sync)) -> Result<Raw, Error> {
-        let condition = self.review.condition(self.condition)?;
+        let condition = self.spread.condition(self.condition)?;
         let inputs = self.inputs();
         if inputs.is_empty() {
             return Err(Error::ReviewFile {
@@ -237,8 +240,7 @@ impl Plan<'_> {
             });
         }
         if let Some(p) = self
-            .review
-            .global
+            .settings
             .groups
             .iter()
             .flatten()
@@ -260,7 +262,7 @@ impl Plan<'_> {
         // the rows in batches of LANES from 0: a shard is a run of whole batches
         let batches = self.rows_part(&design, shard);
         let draw = |r: usize| self.row_params(&design, r);
-        let solve = self.review.monte_carlo.sample_solve(&self.options.solve);
+        let solve = self.spread.monte_carlo.sample_solve(&self.options.solve);
         let results = solve_samples(
             batches.clone(),
             &draw,
@@ -283,7 +285,7 @@ impl Plan<'_> {
                 }
             }
         }
-        let dgsm = shard.part(self.review.global.dgsm_samples);
+        let dgsm = shard.part(self.settings.dgsm_samples);
         let gradients: Vec<Vec<f64>> = dgsm
             .clone()
             .into_par_iter()
@@ -304,12 +306,12 @@ impl Plan<'_> {
             rows: batches,
             values,
             failed,
-            dgsm_points: self.review.global.dgsm_samples,
+            dgsm_points: self.settings.dgsm_samples,
             dgsm_rows: dgsm,
             gradients: gradients.concat(),
             dgsm_failed,
-            resamples: self.review.global.resamples,
-            seed: self.review.global.seed,
+            resamples: self.settings.resamples,
+            seed: self.settings.seed,
             poincare: self.poincare(),
             phi2_share,
             metric_share,
@@ -343,11 +345,11 @@ impl Plan<'_> {
 
     /// The Poincaré constant of each input (SI units squared).
     fn poincare(&self) -> Vec<f64> {
-        let sigma = self.review.sigma_si();
+        let sigma = self.spread.sigma_si();
         self.inputs()
             .iter()
             .map(|p| {
-                let tol = self.review.tolerances[p.index()]
+                let tol = self.spread.tolerances[p.index()]
                     .as_ref()
                     .expect("toleranced");
                 dgsm::poincare_constant(tol, sigma[p.index()])
@@ -361,7 +363,7 @@ impl Plan<'_> {
         let model = Model::new(self.params, condition, self.law)?;
         let inputs = self.inputs();
         let ms = metric_sensitivities(&model, condition, &inputs, t, self.options)?;
-        let sigma = self.review.sigma_si();
+        let sigma = self.spread.sigma_si();
         let factors = self.factors();
         let shares = |grad: &dyn Fn(usize) -> f64| {
             let parts = variance_parts(
@@ -529,7 +531,7 @@ pub fn global_condition(plan: &Plan, on_solve: &(dyn Fn() + Sync)) -> Result<Glo
 }
 
 /// The solves of one condition's run: the design's rows and the DGSM points.
-pub fn solves(review: &Review) -> usize {
-    let k = review.toleranced().len();
-    review.global.samples * (k + review.global.groups.len() + 2) + review.global.dgsm_samples
+pub fn solves(tolerances: &Tolerances, settings: &GlobalSettings) -> usize {
+    let k = tolerances.toleranced().len();
+    settings.samples * (k + settings.groups.len() + 2) + settings.dgsm_samples
 }

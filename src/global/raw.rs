@@ -12,7 +12,7 @@ use std::path::Path;
 
 use super::sobol::Design;
 use crate::error::Error;
-use crate::review::Metric;
+use crate::metrics::Metric;
 
 /// The raw outputs of a run's slice (all of it for a whole run or merged shards).
 #[derive(Debug, Clone, PartialEq)]

@@ -13,7 +13,7 @@
 //! order when its σ is within 3% (or inside the interval) and its mean as close; otherwise
 //! only Monte Carlo.
 
-use super::file::Review;
+use super::Requirements;
 use super::{
     FirstOrderBands, MetricSensitivities, SecondOrderBand, first_order_bands, metric_second_order,
     metric_sensitivities, second_order_band,
@@ -23,11 +23,12 @@ use crate::error::Error;
 use crate::metrics::{Flag, Metric, SAMPLE_DT, metric_grid, metrics_of};
 use crate::model::{Model, OrificeLaw};
 use crate::params::{ParamId, Params};
-use crate::sampling as monte_carlo;
+use crate::sampling::{self as monte_carlo, Spread};
 use crate::sensitivity::SensitivityOptions;
 use crate::sensitivity::second_order::{SecondOrderOptions, second_order};
 use crate::solver::solve;
 use crate::stats::Summary;
+use crate::tolerance::Tolerances;
 use crate::verdict::{Judged, Limit, Local, SampleCounts, Verdict, judge, margin};
 
 /// Which tolerance propagation agrees with the Monte Carlo reference.
@@ -205,193 +206,219 @@ pub fn critical_condition(reviews: &[ConditionReview], metric: Metric) -> Option
         .map(|(i, _)| i)
 }
 
-/// Reviews `params` under each of Table 2's conditions `numbers` (in that order), calling
-/// `on_condition` as each starts and `on_sample` as each Monte Carlo sample finishes.
-pub fn review_conditions(
-    params: &Params,
-    review: &Review,
-    numbers: &[usize],
-    law: OrificeLaw,
-    options: &SensitivityOptions,
-    on_condition: &dyn Fn(usize),
-    on_sample: &(dyn Fn() + Sync),
-) -> Result<Vec<ConditionReview>, Error> {
-    numbers
-        .iter()
-        .map(|&n| {
-            on_condition(n);
-            review_condition(params, review, n, law, options, on_sample)
-        })
-        .collect()
+/// What a step review of one design is run on (as [`crate::global::Plan`] is for the
+/// global analysis).
+#[derive(Debug, Clone, Copy)]
+pub struct Plan<'a> {
+    /// The design.
+    pub params: &'a Params,
+    /// Its tolerances, the Monte Carlo settings and the horizon.
+    pub spread: &'a Spread,
+    /// The limits the metrics are judged by.
+    pub requirements: &'a Requirements,
+    /// The orifice law.
+    pub law: OrificeLaw,
+    /// The method and tolerances of the nominal and worst-case solves (the samples' at the
+    /// spread's `rtol`).
+    pub options: &'a SensitivityOptions,
 }
 
-/// Reviews `params` under Table 2's condition `number` (at the review's horizon) against
-/// `review`, calling
-/// `on_sample` as each Monte Carlo sample finishes.
-pub fn review_condition(
-    params: &Params,
-    review: &Review,
-    number: usize,
-    law: OrificeLaw,
-    options: &SensitivityOptions,
-    on_sample: &(dyn Fn() + Sync),
-) -> Result<ConditionReview, Error> {
-    let condition = review.condition(number)?;
-    review_under(params, review, &condition, law, options, on_sample)
-}
+impl Plan<'_> {
+    /// Reviews the design under each of Table 2's conditions `numbers` (in that order),
+    /// calling `on_condition` as each starts and `on_sample` as each Monte Carlo sample
+    /// finishes.
+    pub fn conditions(
+        &self,
+        numbers: &[usize],
+        on_condition: &dyn Fn(usize),
+        on_sample: &(dyn Fn() + Sync),
+    ) -> Result<Vec<ConditionReview>, Error> {
+        numbers
+            .iter()
+            .map(|&n| {
+                on_condition(n);
+                self.condition(n, on_sample)
+            })
+            .collect()
+    }
 
-/// Reviews `params` under any condition against `review`: a Table 2 condition with another
-/// command or a load profile, say. Its number picks the review file's per-condition limits
-/// (a condition without one is judged by the general requirements). The bands of φ2
-/// (first order, second order at [`SecondOrderOptions::step_for`] the condition, Monte
-/// Carlo) hold for any command; the metrics that do not apply to the command
-/// ([`Metric::applies_to`]) are flagged and not judged.
-pub fn review_under(
-    params: &Params,
-    review: &Review,
-    condition: &Condition,
-    law: OrificeLaw,
-    options: &SensitivityOptions,
-    on_sample: &(dyn Fn() + Sync),
-) -> Result<ConditionReview, Error> {
-    let number = condition.number.unwrap_or(0);
-    let condition = condition.clone();
-    let model = Model::new(params, &condition, law)?;
-    let grid = condition.output_times();
-    let toleranced = review.toleranced();
-    let ms = metric_sensitivities(&model, &condition, &toleranced, &grid, options)?;
-    let bands = first_order_bands(&ms, &review.sigma_si(), &grid);
-    // second order is an estimate beside Monte Carlo: where its perturbed solves fail (a
-    // band's edge that reaches an end stop, say) it is left out and said so, not fatal
-    let none = || ([f64::NAN; Metric::COUNT], [f64::NAN; Metric::COUNT]);
-    let mut second_error = None;
-    let (second, (mean_second, sigma_second)) = if toleranced.is_empty() {
-        (None, none())
-    } else {
-        let so = second_order(
-            &model,
-            &toleranced,
-            &grid,
-            &SecondOrderOptions::for_condition(&condition),
-        )
-        .map_err(|e| second_error = Some(format!("φ2's second-order band: {e}")))
-        .ok();
-        let metrics =
-            metric_second_order(&model, &condition, &ms, review, options).unwrap_or_else(|e| {
-                second_error.get_or_insert(format!("the metrics' second order: {e}"));
-                none()
-            });
-        (so.map(|so| second_order_band(&so, review)), metrics)
-    };
-    let sample_solve = review.monte_carlo.sample_solve(&options.solve);
-    let mc = monte_carlo::run(
-        params,
-        review,
-        &condition,
-        law,
-        (options.method, &sample_solve),
-        on_sample,
-    );
-    let nominal_phi2: Vec<f64> = grid
-        .iter()
-        .map(|&t| ms.sensitivities.x[ms.index_of(t)][0])
-        .collect();
-    let mc_phi2 = (0..grid.len())
-        .map(|k| Summary::of(mc.phi2.iter().map(|phi| phi[k])))
-        .collect();
-    let total = review.monte_carlo.samples;
-    let mut metrics = Vec::with_capacity(Metric::COUNT);
-    for metric in Metric::ALL {
-        let i = metric.index();
-        let reading = &ms.readings[i];
-        let summary = Summary::of(mc.metrics.iter().map(|m| m[i]));
-        let limit = review.limit(number, metric);
-        // a vertex that cannot be solved is a result (a build within tolerance that hits an
-        // end stop), not a reason to abandon the review
-        let (worst, worst_error) = if reading.flag.is_some() {
-            ((f64::NAN, f64::NAN), [None, None])
+    /// Reviews the design under Table 2's condition `number` (at the spread's horizon),
+    /// calling `on_sample` as each Monte Carlo sample finishes.
+    pub fn condition(
+        &self,
+        number: usize,
+        on_sample: &(dyn Fn() + Sync),
+    ) -> Result<ConditionReview, Error> {
+        self.under(&self.spread.condition(number)?, on_sample)
+    }
+
+    /// Reviews the design under any condition: a Table 2 condition with another command or
+    /// a load profile, say. Its number picks the per-condition limits (a condition without
+    /// one is judged by the general requirements). The bands of φ2 (first order, second
+    /// order at [`SecondOrderOptions::step_for`] the condition, Monte Carlo) hold for any
+    /// command; the metrics that do not apply to the command ([`Metric::applies_to`]) are
+    /// flagged and not judged.
+    pub fn under(
+        &self,
+        condition: &Condition,
+        on_sample: &(dyn Fn() + Sync),
+    ) -> Result<ConditionReview, Error> {
+        let Plan {
+            params,
+            spread,
+            requirements,
+            law,
+            options,
+        } = *self;
+        let number = condition.number.unwrap_or(0);
+        let condition = condition.clone();
+        let model = Model::new(params, &condition, law)?;
+        let grid = condition.output_times();
+        let toleranced = spread.toleranced();
+        let ms = metric_sensitivities(&model, &condition, &toleranced, &grid, options)?;
+        let bands = first_order_bands(&ms, &spread.sigma_si(), &grid);
+        // second order is an estimate beside Monte Carlo: where its perturbed solves fail (a
+        // band's edge that reaches an end stop, say) it is left out and said so, not fatal
+        let none = || ([f64::NAN; Metric::COUNT], [f64::NAN; Metric::COUNT]);
+        let mut second_error = None;
+        let (second, (mean_second, sigma_second)) = if toleranced.is_empty() {
+            (None, none())
         } else {
-            let vertex =
-                |s: f64| match worst_case(params, review, &ms, metric, s, &condition, law, options)
-                {
+            let so = second_order(
+                &model,
+                &toleranced,
+                &grid,
+                &SecondOrderOptions::for_condition(&condition),
+            )
+            .map_err(|e| second_error = Some(format!("φ2's second-order band: {e}")))
+            .ok();
+            let metrics = metric_second_order(&model, &condition, &ms, &spread.tolerances, options)
+                .unwrap_or_else(|e| {
+                    second_error.get_or_insert(format!("the metrics' second order: {e}"));
+                    none()
+                });
+            (
+                so.map(|so| second_order_band(&so, &spread.tolerances)),
+                metrics,
+            )
+        };
+        let sample_solve = spread.monte_carlo.sample_solve(&options.solve);
+        let mc = monte_carlo::run(
+            params,
+            spread,
+            &condition,
+            law,
+            (options.method, &sample_solve),
+            on_sample,
+        );
+        let nominal_phi2: Vec<f64> = grid
+            .iter()
+            .map(|&t| ms.sensitivities.x[ms.index_of(t)][0])
+            .collect();
+        let mc_phi2 = (0..grid.len())
+            .map(|k| Summary::of(mc.phi2.iter().map(|phi| phi[k])))
+            .collect();
+        let total = spread.monte_carlo.samples;
+        let mut metrics = Vec::with_capacity(Metric::COUNT);
+        for metric in Metric::ALL {
+            let i = metric.index();
+            let reading = &ms.readings[i];
+            let summary = Summary::of(mc.metrics.iter().map(|m| m[i]));
+            let limit = requirements.limit(number, metric);
+            // a vertex that cannot be solved is a result (a build within tolerance that hits an
+            // end stop), not a reason to abandon the review
+            let (worst, worst_error) = if reading.flag.is_some() {
+                ((f64::NAN, f64::NAN), [None, None])
+            } else {
+                let vertex = |s: f64| match worst_case(
+                    params,
+                    &spread.tolerances,
+                    &ms,
+                    metric,
+                    s,
+                    &condition,
+                    law,
+                    options,
+                ) {
                     Ok(v) => (v, None),
                     Err(e) => (f64::NAN, Some(e.to_string())),
                 };
-            let ((low, e_low), (high, e_high)) = (vertex(-1.0), vertex(1.0));
-            ((low, high), [e_low, e_high])
-        };
-        let sigma_first = bands.metric_sigma[i];
-        // a limit on a metric the command does not have is shown, not judged
-        let judged = if reading.flag.is_some_and(Flag::is_not_applicable) {
-            Limit::default()
-        } else {
-            limit
-        };
-        let counts = SampleCounts::of(mc.metrics.iter().map(|m| m[i]), mc.failed.len());
-        debug_assert_eq!(counts.drawn(), total);
-        let margin = margin(&judged, reading.value);
-        let local = Local {
-            sigma: sigma_first,
-            worst,
-            worst_failed: worst_error.iter().any(Option::is_some),
-        };
-        let Judged {
-            yield_mc,
-            verdict,
-            samples_to_decide,
-        } = judge(
-            &judged,
-            reading.value,
-            &local,
-            mc.metrics.iter().map(|m| m[i]),
-            total,
-            review.monte_carlo.target_yield,
-        );
-        let second = (mean_second[i], sigma_second[i]);
-        let trust = trust(reading.flag, (reading.value, sigma_first), second, &summary);
-        metrics.push(MetricReview {
-            metric,
-            nominal: reading.value,
-            flag: reading.flag,
-            sigma_first,
-            mean_second: mean_second[i],
-            sigma_second: sigma_second[i],
-            mc: summary,
-            worst,
-            worst_error,
-            limit,
-            margin,
-            yield_mc,
-            counts,
-            verdict,
-            samples_to_decide,
-            trust,
-        });
+                let ((low, e_low), (high, e_high)) = (vertex(-1.0), vertex(1.0));
+                ((low, high), [e_low, e_high])
+            };
+            let sigma_first = bands.metric_sigma[i];
+            // a limit on a metric the command does not have is shown, not judged
+            let judged = if reading.flag.is_some_and(Flag::is_not_applicable) {
+                Limit::default()
+            } else {
+                limit
+            };
+            let counts = SampleCounts::of(mc.metrics.iter().map(|m| m[i]), mc.failed.len());
+            debug_assert_eq!(counts.drawn(), total);
+            let margin = margin(&judged, reading.value);
+            let local = Local {
+                sigma: sigma_first,
+                worst,
+                worst_failed: worst_error.iter().any(Option::is_some),
+            };
+            let Judged {
+                yield_mc,
+                verdict,
+                samples_to_decide,
+            } = judge(
+                &judged,
+                reading.value,
+                &local,
+                mc.metrics.iter().map(|m| m[i]),
+                total,
+                spread.monte_carlo.target_yield,
+            );
+            let second = (mean_second[i], sigma_second[i]);
+            let trust = trust(reading.flag, (reading.value, sigma_first), second, &summary);
+            metrics.push(MetricReview {
+                metric,
+                nominal: reading.value,
+                flag: reading.flag,
+                sigma_first,
+                mean_second: mean_second[i],
+                sigma_second: sigma_second[i],
+                mc: summary,
+                worst,
+                worst_error,
+                limit,
+                margin,
+                yield_mc,
+                counts,
+                verdict,
+                samples_to_decide,
+                trust,
+            });
+        }
+        let negative_pressure = ms.readings[Metric::MinPressure.index()].value < 0.0;
+        Ok(ConditionReview {
+            number,
+            condition,
+            metrics,
+            sensitivities: ms,
+            bands,
+            second,
+            nominal_phi2,
+            mc_phi2,
+            model,
+            samples: mc.phi2.len(),
+            failed: mc.failed,
+            negative_pressure,
+            target_yield: spread.monte_carlo.target_yield,
+            second_error,
+        })
     }
-    let negative_pressure = ms.readings[Metric::MinPressure.index()].value < 0.0;
-    Ok(ConditionReview {
-        number,
-        condition,
-        metrics,
-        sensitivities: ms,
-        bands,
-        second,
-        nominal_phi2,
-        mc_phi2,
-        model,
-        samples: mc.phi2.len(),
-        failed: mc.failed,
-        negative_pressure,
-        target_yield: review.monte_carlo.target_yield,
-        second_error,
-    })
 }
 
 /// The metric at the vertex of the tolerance box that moves it in direction `s` (±1).
 #[allow(clippy::too_many_arguments)]
 fn worst_case(
     params: &Params,
-    review: &Review,
+    tolerances: &Tolerances,
     ms: &MetricSensitivities,
     metric: Metric,
     s: f64,
@@ -402,7 +429,7 @@ fn worst_case(
     let mut vertex = params.clone();
     for (j, id) in ms.params.iter().enumerate() {
         let g = ms.gradient[metric.index()][j];
-        if let Some(t) = &review.tolerances[id.index()]
+        if let Some(t) = tolerances.get(*id)
             && g != 0.0
         {
             vertex.set_unchecked(*id, params.get(*id) + s * g.signum() * t.half_width);

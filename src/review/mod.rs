@@ -1,8 +1,9 @@
 //! Design review: does an actuator meet its requirements once every part is built within
 //! its tolerances?
 //!
-//! A review file ([`Review`], module `file`) gives each parameter's tolerance band and
-//! distribution, the limits on the step metrics ([`Metric`]) and the Monte Carlo settings.
+//! A review file ([`crate::ReviewFile`]) gives each parameter's tolerance band and
+//! distribution ([`crate::tolerance`]), the Monte Carlo settings ([`crate::sampling`]) and
+//! the limits on the step metrics ([`Requirements`], read here from `[requirements]`).
 //! This module reads the metrics off the response and differentiates them with respect
 //! to the parameters (module `metric`: the implicit-function derivative at crossings, the
 //! envelope theorem at extrema), the first step of propagating the tolerances: to first
@@ -13,7 +14,7 @@
 
 pub(crate) mod assess;
 pub mod csv;
-mod file;
+mod requirements;
 /// The Monte Carlo draws and batched sample solves (module [`crate::sampling`]).
 pub use crate::sampling as monte_carlo;
 
@@ -23,14 +24,8 @@ pub use crate::metrics::{
 };
 pub use crate::stats::{MAX_SAMPLES_TO_DECIDE, Summary, Z95, samples_to_decide, wilson};
 pub use crate::verdict::{Limit, SampleCounts, Verdict, YIELD_AT_RISK};
-pub use assess::{
-    ConditionReview, MetricReview, Tightening, Trust, critical_condition, review_condition,
-    review_conditions, review_under,
-};
-pub use file::{
-    Distribution, FrequencyRequirements, GlobalSettings, KEPT_BYTES, MAX_SAMPLE_RTOL, MAX_SAMPLES,
-    MonteCarlo, Review, SAMPLE_RTOL, Tolerance,
-};
+pub use assess::{ConditionReview, MetricReview, Plan, Tightening, Trust, critical_condition};
+pub use requirements::Requirements;
 
 use crate::condition::Condition;
 use crate::error::SolveError;
@@ -38,6 +33,7 @@ use crate::model::Model;
 use crate::params::ParamId;
 use crate::sensitivity::SensitivityOptions;
 use crate::stats::{shares_of, sigma_of, variance_parts};
+use crate::tolerance::{Distribution, Tolerances};
 
 /// First-order tolerance bands of one condition (eq. above): σ of φ2 on the grid, σ of each
 /// metric, and each parameter's share of each metric's variance.
@@ -104,12 +100,12 @@ pub struct SecondOrderBand {
 }
 
 /// [`SecondOrderBand`] of φ2 from the Hessian `so` of the toleranced parameters of
-/// `review` (in `so`'s parameter order).
+/// `tolerances` (in `so`'s parameter order).
 pub fn second_order_band(
     so: &crate::sensitivity::second_order::SecondOrder,
-    review: &Review,
+    tolerances: &Tolerances,
 ) -> SecondOrderBand {
-    let moments = Moments::new(&so.first.params, review);
+    let moments = Moments::new(&so.first.params, tolerances);
     let (mut mean, mut sigma) = (Vec::new(), Vec::new());
     for k in 0..so.first.t.len() {
         let (shift, var) = moments.of(|i| so.first.lambda[i][k][0], |i, j| so.mu(i, j)[k][0]);
@@ -127,19 +123,17 @@ struct Moments {
 }
 
 impl Moments {
-    fn new(params: &[ParamId], review: &Review) -> Self {
-        let sigma_si = review.sigma_si();
+    fn new(params: &[ParamId], tolerances: &Tolerances) -> Self {
+        let sigma_si = tolerances.sigma_si();
         let s2: Vec<f64> = params.iter().map(|q| sigma_si[q.index()].powi(2)).collect();
         let var_sq = params
             .iter()
             .zip(&s2)
-            .map(
-                |(q, s2)| match review.tolerances[q.index()].as_ref().map(|t| t.dist) {
-                    Some(Distribution::Normal { .. }) => 2.0 * s2 * s2,
-                    Some(Distribution::Uniform) => 0.8 * s2 * s2,
-                    None => 0.0,
-                },
-            )
+            .map(|(q, s2)| match tolerances.get(*q).map(|t| t.dist) {
+                Some(Distribution::Normal { .. }) => 2.0 * s2 * s2,
+                Some(Distribution::Uniform) => 0.8 * s2 * s2,
+                None => 0.0,
+            })
             .collect();
         Self { s2, var_sq }
     }
@@ -176,7 +170,7 @@ pub fn metric_second_order(
     model: &Model,
     condition: &Condition,
     ms: &MetricSensitivities,
-    review: &Review,
+    tolerances: &Tolerances,
     options: &SensitivityOptions,
 ) -> Result<([f64; Metric::COUNT], [f64; Metric::COUNT]), SolveError> {
     let p = ms.params.len();
@@ -202,7 +196,7 @@ pub fn metric_second_order(
             .collect();
         columns.push((column, flagged));
     }
-    let moments = Moments::new(&ms.params, review);
+    let moments = Moments::new(&ms.params, tolerances);
     let mut mean = [f64::NAN; Metric::COUNT];
     let mut sigma = [f64::NAN; Metric::COUNT];
     for m in 0..Metric::COUNT {

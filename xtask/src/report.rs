@@ -20,7 +20,7 @@ use hhra::sensitivity::SensitivityOptions;
 use hhra::sensitivity::second_order::SecondOrderOptions;
 use hhra::study::Study;
 
-use hhra::review::{Review, review_conditions};
+use hhra::ReviewFile;
 
 use crate::frequency_tables::FrequencyFrames;
 use crate::global_tables::GlobalFrames;
@@ -323,14 +323,14 @@ pub fn report(args: &[String]) -> R<Inputs> {
 /// and review (the same file, read against the baseline's nominal values).
 struct ReviewPlan {
     name: String,
-    review: Review,
+    review: ReviewFile,
     baseline: Option<Baseline>,
 }
 
 struct Baseline {
     name: String,
     params: Params,
-    review: Review,
+    review: ReviewFile,
 }
 
 fn file_name(p: &Path) -> String {
@@ -348,9 +348,10 @@ impl ReviewPlan {
         samples: Option<usize>,
     ) -> R<Self> {
         let refused = |e: hhra::error::Error| format!("the review file was refused: {e}");
-        let mut review = Review::load(path, params).map_err(refused)?;
+        let mut review = ReviewFile::load(path, params).map_err(refused)?;
         if let Some(n) = samples {
             review
+                .spread
                 .set_samples(n)
                 .map_err(|e| format!("--samples: {e}"))?;
         }
@@ -380,15 +381,17 @@ impl ReviewPlan {
         let numbers: Vec<usize> = (1..=9).collect();
         let options = SensitivityOptions::default();
         let law = hhra::model::OrificeLaw::SignedRoot;
-        let review = |name: &str, p: &Params, r: &Review| {
+        let review = |name: &str, p: &Params, r: &ReviewFile| {
             let start = Instant::now();
             let on_condition = |n: usize| eprintln!("  {name}: condition {n} …");
-            let reviews = review_conditions(p, r, &numbers, law, &options, &on_condition, &|| {})
+            let reviews = r
+                .step_review(p, law, &options)
+                .conditions(&numbers, &on_condition, &|| {})
                 .map_err(|e| format!("{name}: {e}"))?;
             eprintln!(
                 "  {name}: {} conditions, {} Monte Carlo samples each, in {:.1} s",
                 reviews.len(),
-                r.monte_carlo.samples,
+                r.spread.monte_carlo.samples,
                 start.elapsed().as_secs_f64()
             );
             Ok::<_, String>(reviews)
@@ -426,7 +429,7 @@ pub const GLOBAL_CONDITIONS: [usize; 3] = [3, 6, 9];
 /// files), its figures into `figures` and its tables (polars) into `tables`.
 fn global_section(
     params: &Params,
-    review: &Review,
+    review: &ReviewFile,
     dir: &Path,
     figures: &Path,
     tables: &Path,
@@ -437,13 +440,7 @@ fn global_section(
         .iter()
         .map(|&n| {
             eprintln!("  global: condition {n} …");
-            let plan = hhra::global::Plan {
-                params,
-                review,
-                condition: n,
-                law: hhra::model::OrificeLaw::SignedRoot,
-                options: &options,
-            };
+            let plan = review.global_plan(params, n, hhra::model::OrificeLaw::SignedRoot, &options);
             hhra::global::global_condition(&plan, &|| {}).map_err(|e| format!("global {n}: {e}"))
         })
         .collect::<R<Vec<_>>>()?;
@@ -481,15 +478,22 @@ fn write_section(
 /// into `figures` and its tables (polars) into `tables`.
 fn frequency_section(
     params: &Params,
-    review: &Review,
+    review: &ReviewFile,
     dir: &Path,
     figures: &Path,
     tables: &Path,
 ) -> R<()> {
     let start = Instant::now();
     let law = hhra::model::OrificeLaw::SignedRoot;
-    let r = hhra::frequency::review::review_frequency(params, review, law, 1e-9, &|| {})
-        .map_err(|e| format!("frequency: {e}"))?;
+    let r = hhra::frequency::review::review_frequency(
+        params,
+        &review.spread,
+        &review.frequency_or_default(),
+        law,
+        1e-9,
+        &|| {},
+    )
+    .map_err(|e| format!("frequency: {e}"))?;
     eprintln!(
         "  frequency: {} frequencies, {} Monte Carlo samples in {:.1} s",
         r.response.points.len(),
@@ -506,7 +510,7 @@ fn frequency_section(
     })
     .map_err(err)?;
     hhra::frequency::csv::write_frequency_review(dir, &r).map_err(err)?;
-    let sigma = review.sigma_si();
+    let sigma = review.spread.sigma_si();
     let stems = hhra::plot::render_frequency(
         &r.response,
         &r.settings,
@@ -602,18 +606,15 @@ pub fn check() -> R<()> {
     ])?;
     let tables = pdf.with_extension("data").join("report");
     // the review's verdict table against the library's review of condition 7, done here
-    let mut rv = Review::load(&review_file, &Params::paper()).map_err(err)?;
-    rv.monte_carlo.samples = CHECK_SAMPLES;
+    let mut rv = ReviewFile::load(&review_file, &Params::paper()).map_err(err)?;
+    rv.spread.monte_carlo.samples = CHECK_SAMPLES;
     let law = hhra::model::OrificeLaw::SignedRoot;
-    let c7 = hhra::review::review_condition(
-        &Params::paper(),
-        &rv,
-        7,
-        law,
-        &SensitivityOptions::default(),
-        &|| {},
-    )
-    .map_err(err)?;
+    let paper = Params::paper();
+    let options = SensitivityOptions::default();
+    let c7 = rv
+        .step_review(&paper, law, &options)
+        .condition(7, &|| {})
+        .map_err(err)?;
     let rise = c7.metric(hhra::review::Metric::RiseTime);
     let want_cell = crate::review_tables::verdict_cell(
         rise.verdict.name(),
@@ -637,18 +638,8 @@ pub fn check() -> R<()> {
     );
     // the global table's Σ S1 of φ2 at 300 ms, condition 9, against a separate run here
     rv.global.set_samples(CHECK_GLOBAL_SAMPLES).map_err(err)?;
-    let options = SensitivityOptions::default();
-    let g9 = hhra::global::global_condition(
-        &hhra::global::Plan {
-            params: &Params::paper(),
-            review: &rv,
-            condition: 9,
-            law,
-            options: &options,
-        },
-        &|| {},
-    )
-    .map_err(err)?;
+    let g9 = hhra::global::global_condition(&rv.global_plan(&paper, 9, law, &options), &|| {})
+        .map_err(err)?;
     let last = g9.phi2.len().checked_sub(1).ok_or("no output time")?;
     let want_sum = format!("{:.3}", g9.phi2_s1_sum(last));
     let phi2 = std::fs::read_to_string(tables.join("global_phi2.csv")).map_err(err)?;

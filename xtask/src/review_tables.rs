@@ -9,7 +9,8 @@
 //! the details of each requirement, the validity pivot, the tolerance to tighten per
 //! metric, the comparison with a baseline, and the verdict page's sentences.
 
-use hhra::review::{ConditionReview, Metric, Review, Verdict, critical_condition};
+use hhra::ReviewFile;
+use hhra::review::{ConditionReview, Metric, Verdict, critical_condition};
 use polars::prelude::*;
 
 use crate::tables::{
@@ -40,7 +41,7 @@ pub struct ReviewFrames {
 }
 
 /// The long table of one design's reviews against the requirements of `review`.
-fn long(reviews: &[ConditionReview], review: &Review) -> R<DataFrame> {
+fn long(reviews: &[ConditionReview], review: &ReviewFile) -> R<DataFrame> {
     let rows: Vec<(&ConditionReview, Metric)> = reviews
         .iter()
         .flat_map(|r| Metric::ALL.into_iter().map(move |m| (r, m)))
@@ -58,7 +59,7 @@ fn long(reviews: &[ConditionReview], review: &Review) -> R<DataFrame> {
         "metric_name" => rows.iter().map(|(_, m)| format!("{} [{}]", m.name(), m.unit())).collect::<Vec<_>>(),
         // the file's requirement for every condition (overrides show in each row's limits)
         "requirement" => rows.iter().map(|(_, m)| {
-            let l = review.requirements[m.index()];
+            let l = review.requirements.limits[m.index()];
             format!("{} [{}] {}", m.name(), m.unit(), limit(opt(l.min), opt(l.max)))
         }).collect::<Vec<_>>(),
         "nominal" => f(&|_, m| m.nominal),
@@ -152,7 +153,7 @@ impl ReviewFrames {
     pub fn new(
         reviews: &[ConditionReview],
         baseline: Option<&[ConditionReview]>,
-        review: &Review,
+        review: &ReviewFile,
     ) -> R<Self> {
         let (mut metric, mut cond, mut param, mut tol) = (vec![], vec![], vec![], vec![]);
         let (mut share, mut sigma, mut halved) = (vec![], vec![], vec![]);
@@ -167,7 +168,7 @@ impl ReviewFrames {
             cond.push(reviews[i].number as i64);
             param.push(t.param.label());
             tol.push(
-                review.tolerances[t.param.index()]
+                review.spread.tolerances[t.param.index()]
                     .as_ref()
                     .map_or(String::new(), |t| t.written.clone()),
             );
@@ -189,8 +190,8 @@ impl ReviewFrames {
                 .filter(|r| r.negative_pressure)
                 .map(|r| r.number as i64)
                 .collect(),
-            samples: review.monte_carlo.samples,
-            target_yield: review.monte_carlo.target_yield,
+            samples: review.spread.monte_carlo.samples,
+            target_yield: review.spread.monte_carlo.target_yield,
         })
     }
 

@@ -17,10 +17,10 @@ use std::io::Write;
 use std::path::Path;
 use std::process::Command;
 
+use hhra::ReviewFile;
 use hhra::global::{GlobalResult, Plan, Raw, Shard, analyse};
 use hhra::model::OrificeLaw;
 use hhra::params::Params;
-use hhra::review::Review;
 use hhra::sensitivity::SensitivityOptions;
 
 use crate::{project_root, python_env, run};
@@ -61,17 +61,11 @@ fn run_global(plan: &Plan) -> Result<(Raw, GlobalResult), String> {
 pub fn check() -> Result<(), String> {
     let root = project_root();
     let params = Params::paper();
-    let mut review =
-        Review::load(root.join("data/reviews/paper.toml"), &params).map_err(|e| e.to_string())?;
+    let mut review = ReviewFile::load(root.join("data/reviews/paper.toml"), &params)
+        .map_err(|e| e.to_string())?;
     review.global.set_samples(BASE).map_err(|e| e.to_string())?;
     let options = SensitivityOptions::default();
-    let plan = Plan {
-        params: &params,
-        review: &review,
-        condition: CONDITION,
-        law: OrificeLaw::SignedRoot,
-        options: &options,
-    };
+    let plan = review.global_plan(&params, CONDITION, OrificeLaw::SignedRoot, &options);
     let started = std::time::Instant::now();
     let (raw, first) = run_global(&plan)?;
     eprintln!(
@@ -85,7 +79,7 @@ pub fn check() -> Result<(), String> {
         .join("salib-check");
     std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     // the design's parameter values (file units), the outputs, hhra's indices
-    let inputs = review.toleranced();
+    let inputs = review.spread.toleranced();
     let design = &raw.design;
     write_f64(
         &dir.join("x.bin"),
@@ -136,7 +130,7 @@ pub fn check() -> Result<(), String> {
     let mut other = review.clone();
     other.global.seed = review.global.seed.wrapping_add(1_000_003);
     let (_, second) = run_global(&Plan {
-        review: &other,
+        settings: &other.global,
         ..plan
     })?;
     let (mut pairs, mut s1_in, mut st_in, mut both_in) = (0usize, 0usize, 0usize, 0usize);

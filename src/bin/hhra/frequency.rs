@@ -66,52 +66,61 @@ pub(crate) fn frequency(args: &FrequencyArgs) -> Result<(), String> {
         LawArg::Regularized => OrificeLaw::Regularized,
     };
     let start = std::time::Instant::now();
-    let (r, settings, alpha, sigma, reviewed): (FrequencyResponse, Settings, _, _, _) =
-        match &args.review {
-            Some(path) => {
-                let mut review =
-                    hhra::review::Review::load(path, &params).map_err(|e| e.to_string())?;
-                if let Some(h) = args.horizon {
-                    review
-                        .set_horizon(h)
-                        .map_err(|e| format!("--horizon: {e}"))?;
-                }
-                let samples = review.frequency.as_ref().map_or(256, |f| f.samples);
-                let bar = progress_bar(samples as u64, "samples");
-                bar.set_message("Monte Carlo");
-                let rv = review_frequency(&params, &review, law, args.rtol, &|| bar.inc(1))
-                    .map_err(|e| e.to_string())?;
-                bar.finish_and_clear();
-                let alpha = params.alpha_si();
-                (
-                    rv.response.clone(),
-                    rv.settings.clone(),
-                    alpha,
-                    Some(review.sigma_si()),
-                    Some(rv),
-                )
+    let (r, settings, alpha, sigma, reviewed): (FrequencyResponse, Settings, _, _, _) = match &args
+        .review
+    {
+        Some(path) => {
+            let mut review = hhra::ReviewFile::load(path, &params).map_err(|e| e.to_string())?;
+            if let Some(h) = args.horizon {
+                review
+                    .spread
+                    .set_horizon(h)
+                    .map_err(|e| format!("--horizon: {e}"))?;
             }
-            None => {
-                let freqs = parse_freqs(args.freqs.as_deref().unwrap_or("0.5:200:40"))
-                    .map_err(|e| format!("--freqs: {e}"))?;
-                let mut settings = Settings {
-                    amplitude_deg: args.sine_amplitude_deg.unwrap_or(2.0),
-                    offset_deg: args.offset_deg.unwrap_or(45.0),
-                    load_nm: args.load_nm.unwrap_or(0.0),
-                    law,
-                    transient_s: args.horizon.unwrap_or(Condition::HORIZON),
-                    ..Settings::default()
-                };
-                settings.solve.solve = SolveOptions::with_rtol(args.rtol);
-                let plant = Plant::new(&params, settings.clone()).map_err(|e| e.to_string())?;
-                let bar = progress_bar(freqs.len() as u64, "frequencies");
-                bar.set_message("sines");
-                let r = frequency_response(&plant, &freqs, &|| bar.inc(1))
-                    .map_err(|e| e.to_string())?;
-                bar.finish_and_clear();
-                (r, settings, *plant.alpha(), None, None)
-            }
-        };
+            let requirements = review.frequency_or_default();
+            let samples = requirements.samples;
+            let bar = progress_bar(samples as u64, "samples");
+            bar.set_message("Monte Carlo");
+            let rv = review_frequency(
+                &params,
+                &review.spread,
+                &requirements,
+                law,
+                args.rtol,
+                &|| bar.inc(1),
+            )
+            .map_err(|e| e.to_string())?;
+            bar.finish_and_clear();
+            let alpha = params.alpha_si();
+            (
+                rv.response.clone(),
+                rv.settings.clone(),
+                alpha,
+                Some(review.spread.sigma_si()),
+                Some(rv),
+            )
+        }
+        None => {
+            let freqs = parse_freqs(args.freqs.as_deref().unwrap_or("0.5:200:40"))
+                .map_err(|e| format!("--freqs: {e}"))?;
+            let mut settings = Settings {
+                amplitude_deg: args.sine_amplitude_deg.unwrap_or(2.0),
+                offset_deg: args.offset_deg.unwrap_or(45.0),
+                load_nm: args.load_nm.unwrap_or(0.0),
+                law,
+                transient_s: args.horizon.unwrap_or(Condition::HORIZON),
+                ..Settings::default()
+            };
+            settings.solve.solve = SolveOptions::with_rtol(args.rtol);
+            let plant = Plant::new(&params, settings.clone()).map_err(|e| e.to_string())?;
+            let bar = progress_bar(freqs.len() as u64, "frequencies");
+            bar.set_message("sines");
+            let r =
+                frequency_response(&plant, &freqs, &|| bar.inc(1)).map_err(|e| e.to_string())?;
+            bar.finish_and_clear();
+            (r, settings, *plant.alpha(), None, None)
+        }
+    };
     let freqs: Vec<f64> = r.points.iter().map(|p| p.freq_hz).collect();
     println!(
         "{} frequencies from {} to {} Hz, a {}° sine about {}° at {} N·m, with the sensitivities of all 23 parameters{}: {:.2} s",

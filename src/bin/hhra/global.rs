@@ -58,8 +58,8 @@ pub(crate) enum GlobalCommand {
 }
 
 pub(crate) fn global(args: &GlobalArgs) -> Result<(), String> {
-    use hhra::global::{Plan, Raw, Shard, analyse, solves};
-    use hhra::review::Review;
+    use hhra::ReviewFile;
+    use hhra::global::{Raw, Shard, analyse, solves};
     use hhra::sensitivity::SensitivityOptions;
     if let Some(GlobalCommand::Merge { dirs, out }) = &args.merge {
         return global_merge(dirs, out);
@@ -74,9 +74,10 @@ pub(crate) fn global(args: &GlobalArgs) -> Result<(), String> {
         .as_ref()
         .map_or(Ok(Params::paper()), Params::load)
         .map_err(|e| e.to_string())?;
-    let mut review = Review::load(review_path, &params).map_err(|e| e.to_string())?;
+    let mut review = ReviewFile::load(review_path, &params).map_err(|e| e.to_string())?;
     if let Some(h) = args.horizon {
         review
+            .spread
             .set_horizon(h)
             .map_err(|e| format!("--horizon: {e}"))?;
     }
@@ -101,7 +102,7 @@ pub(crate) fn global(args: &GlobalArgs) -> Result<(), String> {
     };
     let numbers = condition_numbers(condition)?;
     let options = SensitivityOptions::default();
-    let per_condition = solves(&review) as u64;
+    let per_condition = solves(&review.spread.tolerances, &review.global) as u64;
     let total = per_condition * numbers.len() as u64 / shard.count as u64;
     let bar = progress_bar(total, "solves");
     std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
@@ -110,13 +111,7 @@ pub(crate) fn global(args: &GlobalArgs) -> Result<(), String> {
     let mut analysing = 0.0;
     for &n in &numbers {
         bar.set_message(format!("condition {n}"));
-        let plan = Plan {
-            params: &params,
-            review: &review,
-            condition: n,
-            law: OrificeLaw::SignedRoot,
-            options: &options,
-        };
+        let plan = review.global_plan(&params, n, OrificeLaw::SignedRoot, &options);
         let raw = plan
             .compute(shard, &|| bar.inc(1))
             .map_err(|e| format!("condition {n}: {e}"))?;

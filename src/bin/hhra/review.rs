@@ -43,24 +43,28 @@ pub(crate) struct ReviewArgs {
 }
 
 pub(crate) fn review(args: &ReviewArgs) -> Result<(), String> {
-    use hhra::review::{Review, review_under};
+    use hhra::ReviewFile;
     use hhra::sensitivity::SensitivityOptions;
     let params = args
         .params
         .as_ref()
         .map_or(Ok(Params::paper()), Params::load)
         .map_err(|e| e.to_string())?;
-    let mut file = Review::load(&args.review, &params).map_err(|e| e.to_string())?;
+    let mut file = ReviewFile::load(&args.review, &params).map_err(|e| e.to_string())?;
     if let Some(n) = args.samples {
-        file.set_samples(n).map_err(|e| format!("--samples: {e}"))?;
+        file.spread
+            .set_samples(n)
+            .map_err(|e| format!("--samples: {e}"))?;
     }
     if let Some(h) = args.horizon {
-        file.set_horizon(h).map_err(|e| format!("--horizon: {e}"))?;
+        file.spread
+            .set_horizon(h)
+            .map_err(|e| format!("--horizon: {e}"))?;
     }
-    let inputs = args.inputs.parse(file.horizon_s)?;
+    let inputs = args.inputs.parse(file.spread.horizon_s)?;
     let conditions = condition_numbers(&args.condition)?
         .into_iter()
-        .map(|n| inputs.apply(file.condition(n).map_err(|e| e.to_string())?))
+        .map(|n| inputs.apply(file.spread.condition(n).map_err(|e| e.to_string())?))
         .collect::<Result<Vec<_>, _>>()?;
     let mut options = SensitivityOptions::default();
     if let Some(rtol) = args.rtol {
@@ -75,23 +79,17 @@ pub(crate) fn review(args: &ReviewArgs) -> Result<(), String> {
         None => None,
     };
     let designs = 1 + usize::from(baseline.is_some());
-    let total = (designs * conditions.len() * file.monte_carlo.samples) as u64;
+    let total = (designs * conditions.len() * file.spread.monte_carlo.samples) as u64;
     let bar = progress_bar(total, "samples");
-    let run = |params: &Params, review: &Review, prefix: &str| {
+    let run = |params: &Params, review: &ReviewFile, prefix: &str| {
         let on_sample = || bar.inc(1);
+        let plan = review.step_review(params, OrificeLaw::SignedRoot, &options);
         conditions
             .iter()
             .map(|c| {
                 bar.set_message(format!("{prefix}condition {}", c.id()));
-                review_under(
-                    params,
-                    review,
-                    c,
-                    OrificeLaw::SignedRoot,
-                    &options,
-                    &on_sample,
-                )
-                .map_err(|e| format!("{prefix}{}: {e}", c.label()))
+                plan.under(c, &on_sample)
+                    .map_err(|e| format!("{prefix}{}: {e}", c.label()))
             })
             .collect::<Result<Vec<_>, _>>()
     };
@@ -175,7 +173,7 @@ pub(crate) fn review(args: &ReviewArgs) -> Result<(), String> {
                  limit), e.g. sample {}: {}",
                 r.number,
                 r.failed.len(),
-                file.monte_carlo.samples,
+                file.spread.monte_carlo.samples,
                 r.failed[0].0,
                 r.failed[0].1
             );
@@ -198,14 +196,14 @@ pub(crate) fn review(args: &ReviewArgs) -> Result<(), String> {
     }
     println!(
         "\na pass needs the yield's 95% lower bound to reach {:.2}% (target_yield)",
-        100.0 * file.monte_carlo.target_yield
+        100.0 * file.spread.monte_carlo.target_yield
     );
     println!(
         "\n{} condition(s), {} Monte Carlo samples each, in {elapsed:.1} s ({:.2} ms a sample \
          including the nominal, worst-case and second-order solves, on {} threads)",
         conditions.len(),
-        file.monte_carlo.samples,
-        1e3 * elapsed / (conditions.len() * file.monte_carlo.samples) as f64,
+        file.spread.monte_carlo.samples,
+        1e3 * elapsed / (conditions.len() * file.spread.monte_carlo.samples) as f64,
         rayon::current_num_threads()
     );
     let also = if base_reviews.is_some() {
