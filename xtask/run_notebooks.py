@@ -1,12 +1,22 @@
 """Executes the evcxr notebooks headless (nbclient) for `cargo xtask notebooks`.
 
 usage: run_notebooks.py (check|write) NOTEBOOK...
+       run_notebooks.py stale-check PROJECT_ROOT WORK_DIR
 
 check: executes each notebook and fails if any cell errs or if the outputs differ from the
        ones stored in the file (stale outputs); the file is not changed.
 write: executes each notebook and writes it back with its outputs.
+stale-check: the kernels' persistent build never serves an edited hhra: a scratch copy of
+       the project in WORK_DIR, a notebook that prints one of its public constants, the
+       constant edited, the notebook executed again on the same work directory; fails
+       unless the second run prints the new value.
+
+The kernel is the project's (`rust` through JUPYTER_PATH, `xtask/evcxr_kernel.py`); the
+notebooks run one after another, so they share one persistent work directory.
 """
 import os
+import re
+import shutil
 import sys
 import time
 
@@ -34,21 +44,72 @@ def outputs(nb):
     return result
 
 
+def execute(nb, cwd):
+    """Executes `nb` in `cwd` with the project's Rust kernel; the outputs of its code cells."""
+    client = NotebookClient(
+        nb, timeout=1800, kernel_name="rust", resources={"metadata": {"path": cwd}}
+    )
+    client.execute()
+    return outputs(nb)
+
+
+def stale_check(root, work):
+    """See the module's doc: `stale-check`."""
+    start = time.time()
+    scratch = os.path.join(work, "hhra")
+    shutil.rmtree(scratch, ignore_errors=True)
+    os.makedirs(scratch)
+    for name in ("Cargo.toml", "README.md"):
+        shutil.copy2(os.path.join(root, name), scratch)
+    for name in ("src", "benches", "assets"):
+        shutil.copytree(os.path.join(root, name), os.path.join(scratch, name))
+    constant = os.path.join(scratch, "src", "sampling.rs")
+    pattern = re.compile(r"pub const MAX_SAMPLES: usize = ([0-9_]+);")
+    text = open(constant).read()
+    found = pattern.search(text)
+    if not found:
+        sys.exit(f"stale-check: no `pub const MAX_SAMPLES` in {constant}")
+    before = int(found.group(1).replace("_", ""))
+    after = before + 1
+    nb = nbformat.v4.new_notebook()
+    nb.cells = [
+        # the notebooks' own first lines, so the dependencies' build is the one they share
+        nbformat.v4.new_code_cell(
+            f':opt 2\n:cache 4000\n:dep hhra = {{ path = "{scratch}" }}'
+        ),
+        nbformat.v4.new_code_cell("println!(\"{}\", hhra::sampling::MAX_SAMPLES);"),
+    ]
+    printed = []
+    for expected in (before, after):
+        if expected == after:
+            open(constant, "w").write(pattern.sub(f"pub const MAX_SAMPLES: usize = {after};", text))
+        out = execute(nbformat.from_dict(nb), work)
+        value = "".join(o.get("text", "") for o in out[1] if o.get("name") == "stdout").strip()
+        printed.append(value)
+        if value != str(expected):
+            sys.exit(
+                f"stale-check: the notebook printed {value!r} where hhra's constant is "
+                f"{expected} (the runs printed {printed}): a stale build served an edited hhra"
+            )
+    print(
+        f"stale-check: an edited hhra is rebuilt ({before} then {after}) "
+        f"in {time.time() - start:.0f} s",
+        file=sys.stderr,
+    )
+
+
 def main():
     mode, paths = sys.argv[1], sys.argv[2:]
+    if mode == "stale-check":
+        stale_check(*paths)
+        return
     failed = False
     for path in paths:
         start = time.time()
         nb = nbformat.read(path, as_version=4)
         stored = outputs(nb)
-        client = NotebookClient(
-            nb,
-            timeout=1800,
-            kernel_name="rust",
-            resources={"metadata": {"path": os.path.dirname(os.path.abspath(path))}},
-        )
         try:
-            client.execute()
+            execute(nb, os.path.dirname(os.path.abspath(path)))
         except CellExecutionError as e:
             print(f"{path}: a cell failed:\n{e}", file=sys.stderr)
             failed = True

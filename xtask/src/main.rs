@@ -22,6 +22,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
 use std::time::Instant;
 
+mod budget;
 mod frequency_tables;
 mod global_tables;
 mod report;
@@ -34,6 +35,12 @@ pub(crate) fn project_root() -> PathBuf {
         .parent()
         .expect("xtask lives one level below the root")
         .to_path_buf()
+}
+
+/// The target directory cargo builds into (`CARGO_TARGET_DIR`, else `target/`), absolute.
+pub(crate) fn target_dir() -> PathBuf {
+    let root = project_root();
+    std::env::var_os("CARGO_TARGET_DIR").map_or_else(|| root.join("target"), |d| root.join(d))
 }
 
 pub(crate) fn cargo() -> Command {
@@ -121,29 +128,43 @@ fn figures(args: &[String]) -> Result<(), String> {
 }
 
 fn ci() -> Result<(), String> {
-    let mut fmt = cargo();
-    fmt.args(["fmt", "--all", "--check"]);
-    run("1/6 format", fmt)?;
-    let mut clippy = cargo();
-    clippy.args([
-        "clippy",
-        "--workspace",
-        "--all-targets",
-        "--",
-        "-D",
-        "warnings",
-    ]);
-    run("2/6 clippy", clippy)?;
+    let mut clock = budget::Clock::start();
+    clock.step("1/6 format", || {
+        let mut fmt = cargo();
+        fmt.args(["fmt", "--all", "--check"]);
+        run("1/6 format", fmt)
+    })?;
+    clock.step("2/6 clippy", || {
+        let mut clippy = cargo();
+        clippy.args([
+            "clippy",
+            "--workspace",
+            "--all-targets",
+            "--",
+            "-D",
+            "warnings",
+        ]);
+        run("2/6 clippy", clippy)
+    })?;
     // the library's tests (xtask's own checks are the report's, below)
-    let mut test = cargo();
-    test.args(["test", "-p", "hhra"]);
-    run("3/6 tests", test)?;
-    eprintln!("\n==> [4/6 report] the report's checks, through the library");
-    report::check()?;
-    eprintln!("\n==> [5/6 salib] the global indices against SALib");
-    salib_check::check()?;
-    eprintln!("\n==> [6/6 notebooks] executed headless, outputs compared with the stored ones");
-    notebooks(&[])?;
+    clock.step("3/6 tests", || {
+        let mut test = cargo();
+        test.args(["test", "-p", "hhra"]);
+        run("3/6 tests", test)
+    })?;
+    clock.step("4/6 report", || {
+        eprintln!("\n==> [4/6 report] the report's checks, through the library");
+        report::check()
+    })?;
+    clock.step("5/6 salib", || {
+        eprintln!("\n==> [5/6 salib] the global indices against SALib");
+        salib_check::check()
+    })?;
+    clock.step("6/6 notebooks", || {
+        eprintln!("\n==> [6/6 notebooks] executed headless, outputs compared with the stored ones");
+        notebooks(&[])
+    })?;
+    clock.finish()?;
     eprintln!("\nci: all checks passed");
     Ok(())
 }
@@ -166,9 +187,14 @@ tasks:
                               --global adds the Sobol indices over the tolerance box
                               (conditions 3, 6, 9)
   notebooks [--write]         execute the notebooks headless (installs nbclient and
-                              evcxr_jupyter if missing); fails on errors or stale outputs
+                              evcxr_jupyter if missing), one after another on one kept
+                              build of hhra (target/evcxr/); fails on errors or stale
+                              outputs, or if an edited hhra is not rebuilt
   lab [ARGS...]               open the notebooks in JupyterLab with the Rust kernel
-                              (installs JupyterLab and evcxr_jupyter if missing)
+                              (installs JupyterLab and evcxr_jupyter if missing); each
+                              open notebook keeps a build of its own in target/evcxr/
+  baseline                    this machine's time for CI's fixed baseline (s), which
+                              scales the steps' budgets (xtask/src/budget.rs)
   salib-check                 hhra's Sobol indices of condition 9 (N = 1024) against
                               SALib's sobol.analyze on the same outputs (installs the
                               pinned SALib into .venv-notebooks/), and an independent
@@ -186,6 +212,10 @@ fn main() -> ExitCode {
         Some("salib-check") => salib_check::check(),
         Some("notebooks") => notebooks(&args[1..]),
         Some("lab") => lab(&args[1..]),
+        Some("baseline") => {
+            println!("{:.3}", budget::baseline_s());
+            Ok(())
+        }
         Some("help" | "--help" | "-h") | None => {
             println!("{USAGE}");
             Ok(())
@@ -208,6 +238,8 @@ fn main() -> ExitCode {
 struct NotebookEnv {
     python: PathBuf,
     path: std::ffi::OsString,
+    /// Where the project's Rust kernelspec is ([`write_kernelspec`]): `JUPYTER_PATH`.
+    jupyter_path: PathBuf,
 }
 
 /// The project's Python environment `.venv-notebooks/` (created if missing) with
@@ -277,12 +309,52 @@ fn notebook_env(with_lab: bool) -> Result<NotebookEnv, String> {
     let mut reg = Command::new(&evcxr);
     reg.arg("--install");
     run("register the Rust kernel", reg)?;
+    let jupyter_path = write_kernelspec(&python, &evcxr)?;
     let mut path = std::ffi::OsString::from(cargo_bin.as_os_str());
     path.push(":");
     path.push(venv.join("bin").as_os_str());
     path.push(":");
     path.push(std::env::var_os("PATH").unwrap_or_default());
-    Ok(NotebookEnv { python, path })
+    Ok(NotebookEnv {
+        python,
+        path,
+        jupyter_path,
+    })
+}
+
+/// The notebooks' work directories, one per running kernel (`xtask/evcxr_kernel.py`), under
+/// the target directory so that `cargo clean` clears them.
+fn evcxr_pool() -> PathBuf {
+    target_dir().join("evcxr")
+}
+
+/// Writes the kernelspec `rust` that `cargo xtask notebooks` and `cargo xtask lab` run the
+/// notebooks with (found first through `JUPYTER_PATH`, the directory returned): evcxr_jupyter
+/// started by `xtask/evcxr_kernel.py` on a persistent work directory of [`evcxr_pool`], so
+/// that hhra is built once for every notebook and every restart, not once per kernel.
+fn write_kernelspec(python: &Path, evcxr: &Path) -> Result<PathBuf, String> {
+    let jupyter = evcxr_pool().join("jupyter");
+    let dir = jupyter.join("kernels/rust");
+    // evcxr's own files (its logo, its version.txt: a kernel that finds another version
+    // there installs itself over the spec), then the spec that starts it our way
+    let mut install = Command::new(evcxr);
+    install.arg("--install").env("JUPYTER_PATH", &jupyter);
+    run("the Rust kernel for the notebooks' kept builds", install)?;
+    let quote = |p: &Path| {
+        let s = p.to_string_lossy();
+        format!("\"{}\"", s.replace('\\', "\\\\").replace('"', "\\\""))
+    };
+    let spec = format!(
+        "{{\n  \"argv\": [{}, {}, {}, \"{{connection_file}}\"],\n  \"display_name\": \"Rust\",\n  \
+         \"interrupt_mode\": \"message\",\n  \"language\": \"rust\",\n  \"env\": {{\"HHRA_EVCXR_POOL\": {}}}\n}}\n",
+        quote(python),
+        quote(&project_root().join("xtask/evcxr_kernel.py")),
+        quote(evcxr),
+        quote(&evcxr_pool()),
+    );
+    let path = dir.join("kernel.json");
+    std::fs::write(&path, spec).map_err(|e| format!("{}: {e}", path.display()))?;
+    Ok(jupyter)
 }
 
 /// `cargo xtask lab`: opens the notebooks in JupyterLab with the Rust kernel, both installed
@@ -294,7 +366,8 @@ fn lab(args: &[String]) -> Result<(), String> {
     c.args(["-m", "jupyter", "lab", "--notebook-dir"])
         .arg(project_root().join("notebooks"))
         .args(args)
-        .env("PATH", &env.path);
+        .env("PATH", &env.path)
+        .env("JUPYTER_PATH", &env.jupyter_path);
     run("jupyter lab", c)
 }
 
@@ -319,6 +392,19 @@ fn notebooks(args: &[String]) -> Result<(), String> {
     c.arg(root.join("xtask/run_notebooks.py"))
         .arg(if write { "write" } else { "check" })
         .args(&books)
-        .env("PATH", &env.path);
-    run("execute the notebooks", c)
+        .env("PATH", &env.path)
+        .env("JUPYTER_PATH", &env.jupyter_path);
+    run("execute the notebooks", c)?;
+    if write {
+        return Ok(());
+    }
+    // the persistent build must never serve an edited hhra
+    let mut c = Command::new(&env.python);
+    c.arg(root.join("xtask/run_notebooks.py"))
+        .arg("stale-check")
+        .arg(&root)
+        .arg(evcxr_pool().join("stale-check"))
+        .env("PATH", &env.path)
+        .env("JUPYTER_PATH", &env.jupyter_path);
+    run("an edited hhra is rebuilt for the notebooks", c)
 }

@@ -73,10 +73,7 @@ pub fn check() -> Result<(), String> {
         raw.design.rows(),
         started.elapsed().as_secs_f64()
     );
-    let dir = std::env::var_os("CARGO_TARGET_DIR")
-        .map(std::path::PathBuf::from)
-        .unwrap_or_else(|| root.join("target"))
-        .join("salib-check");
+    let dir = crate::target_dir().join("salib-check");
     std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     // the design's parameter values (file units), the outputs, hhra's indices
     let inputs = review.spread.toleranced();
