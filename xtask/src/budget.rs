@@ -18,7 +18,7 @@ pub const BUDGETS: [(&str, f64); 6] = [
     ("2/6 clippy", 240.0),
     ("3/6 tests", 600.0),
     ("4/6 report", 720.0),
-    ("5/6 salib", 150.0),
+    ("5/6 salib", 180.0),
     ("6/6 notebooks", 1320.0),
 ];
 
