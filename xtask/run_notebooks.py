@@ -19,6 +19,7 @@ import re
 import shutil
 import sys
 import time
+from datetime import datetime
 
 import nbformat
 from nbclient import NotebookClient
@@ -42,6 +43,18 @@ def outputs(nb):
             cell_out.append(kept)
         result.append(cell_out)
     return result
+
+
+def cell_seconds(nb):
+    """Each code cell's time from input to reply (nbclient's `execution` timestamps)."""
+    seconds = []
+    for cell in nb.cells:
+        ex = cell.get("metadata", {}).get("execution", {})
+        a, b = ex.get("iopub.execute_input"), ex.get("shell.execute_reply")
+        if cell.cell_type == "code" and a and b:
+            parse = lambda x: datetime.fromisoformat(x.replace("Z", "+00:00"))
+            seconds.append((parse(b) - parse(a)).total_seconds())
+    return seconds
 
 
 def execute(nb, cwd):
@@ -135,7 +148,9 @@ def main():
                 failed = True
         else:
             nbformat.write(nb, path)
-        print(f"{path}: executed in {time.time() - start:.0f} s", file=sys.stderr)
+        cells = cell_seconds(nb)
+        first = f"; first cell {cells[0]:.1f} s, the others {' '.join(f'{c:.1f}' for c in cells[1:])} s" if cells else ""
+        print(f"{path}: executed in {time.time() - start:.0f} s{first}", file=sys.stderr)
     sys.exit(1 if failed else 0)
 
 

@@ -74,11 +74,12 @@ impl Clock {
         }
     }
 
-    /// Runs step `name` (one of [`BUDGETS`]) and records its time.
+    /// Runs step `name` (one of [`BUDGETS`]; `f` is given the name to show) and records
+    /// its time.
     pub fn step(
         &mut self,
         name: &'static str,
-        f: impl FnOnce() -> Result<(), String>,
+        f: impl FnOnce(&str) -> Result<(), String>,
     ) -> Result<(), String> {
         let budget = BUDGETS
             .iter()
@@ -86,7 +87,7 @@ impl Clock {
             .map(|(_, b)| *b)
             .ok_or_else(|| format!("ci: the step `{name}` has no budget in xtask/src/budget.rs"))?;
         let start = Instant::now();
-        f()?;
+        f(name)?;
         self.rows
             .push((name, start.elapsed().as_secs_f64(), budget * self.scale));
         Ok(())

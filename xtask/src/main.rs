@@ -129,12 +129,12 @@ fn figures(args: &[String]) -> Result<(), String> {
 
 fn ci() -> Result<(), String> {
     let mut clock = budget::Clock::start();
-    clock.step("1/6 format", || {
+    clock.step("1/6 format", |step| {
         let mut fmt = cargo();
         fmt.args(["fmt", "--all", "--check"]);
-        run("1/6 format", fmt)
+        run(step, fmt)
     })?;
-    clock.step("2/6 clippy", || {
+    clock.step("2/6 clippy", |step| {
         let mut clippy = cargo();
         clippy.args([
             "clippy",
@@ -144,24 +144,24 @@ fn ci() -> Result<(), String> {
             "-D",
             "warnings",
         ]);
-        run("2/6 clippy", clippy)
+        run(step, clippy)
     })?;
     // the library's tests (xtask's own checks are the report's, below)
-    clock.step("3/6 tests", || {
+    clock.step("3/6 tests", |step| {
         let mut test = cargo();
         test.args(["test", "-p", "hhra"]);
-        run("3/6 tests", test)
+        run(step, test)
     })?;
-    clock.step("4/6 report", || {
-        eprintln!("\n==> [4/6 report] the report's checks, through the library");
+    clock.step("4/6 report", |step| {
+        eprintln!("\n==> [{step}] the report's checks, through the library");
         report::check()
     })?;
-    clock.step("5/6 salib", || {
-        eprintln!("\n==> [5/6 salib] the global indices against SALib");
+    clock.step("5/6 salib", |step| {
+        eprintln!("\n==> [{step}] the global indices against SALib");
         salib_check::check()
     })?;
-    clock.step("6/6 notebooks", || {
-        eprintln!("\n==> [6/6 notebooks] executed headless, outputs compared with the stored ones");
+    clock.step("6/6 notebooks", |step| {
+        eprintln!("\n==> [{step}] executed headless, outputs compared with the stored ones");
         notebooks(&[])
     })?;
     clock.finish()?;
