@@ -25,9 +25,9 @@ pub const BUDGETS: [(&str, f64); 6] = [
 /// A step fails the budget beyond this multiple of its scaled budget.
 pub const OVER: f64 = 1.5;
 
-/// [`baseline_s`] on the reference machine (`cargo xtask baseline`: 1.50 and 1.62 s,
-/// 2026-12-21).
-pub const REFERENCE_BASELINE_S: f64 = 1.5;
+/// [`baseline_s`] on the reference machine (`cargo xtask baseline`, built in the xtask
+/// profile: 0.77-0.91 s over five runs, 2026-12-21; 1.50-1.62 s in the dev profile before).
+pub const REFERENCE_BASELINE_S: f64 = 0.85;
 
 /// The machine's time for a fixed workload (s): the step response of Table 2's condition 9
 /// solved 200 times with DOP853 at rtol 1e-10, on one thread, the best of three runs. It is
