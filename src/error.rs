@@ -203,6 +203,44 @@ impl ReviewError {
     }
 }
 
+/// A calibration file, its data or its fit that hhra refuses.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum CalibrationError {
+    /// The calibration file (TOML) itself: syntax, keys, types, ranges.
+    #[error(transparent)]
+    File(#[from] ReviewError),
+    /// A data file of an experiment.
+    #[error("{}{}: {reason}", data.display(), AtLine(*line))]
+    Data {
+        /// The data file.
+        data: PathBuf,
+        /// Its line (1-based, the header is line 1), where one is at fault.
+        line: Option<usize>,
+        /// What is wrong and what to do.
+        reason: String,
+    },
+    /// The fit did not converge: nothing it wrote may look converged.
+    #[error("the fit did not converge after {iterations} iterations: {reason}")]
+    NotConverged {
+        /// Iterations taken.
+        iterations: usize,
+        /// Why it stopped.
+        reason: String,
+    },
+}
+
+/// ` (line N)` or nothing, after a file name.
+struct AtLine(Option<usize>);
+
+impl fmt::Display for AtLine {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.0 {
+            Some(line) => write!(f, ", line {line}"),
+            None => Ok(()),
+        }
+    }
+}
+
 /// An operating condition that cannot be simulated.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum ConditionError {
@@ -384,6 +422,18 @@ pub enum Error {
     /// An integration failed.
     #[error(transparent)]
     Solve(#[from] SolveError),
+    /// A calibration file was refused.
+    #[error("{}: {source}", path.display())]
+    CalibrationFile {
+        /// The file.
+        path: PathBuf,
+        /// Why (boxed: it carries the TOML refusal and the data file's).
+        #[source]
+        source: Box<CalibrationError>,
+    },
+    /// A calibration (its data or its fit) was refused.
+    #[error(transparent)]
+    Calibration(#[from] CalibrationError),
     /// A global analysis's raw file that cannot be read.
     #[error("{}: {reason}", path.display())]
     RawFile {

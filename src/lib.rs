@@ -60,12 +60,15 @@
 //! - [`global`]: Sobol indices and DGSM of φ2 over time and of the review's metrics,
 //!   over the tolerance box (`[global]`); shardable.
 //! - [`frequency`]: sine responses, bandwidth and peak, and their review (`[frequency]`).
+//! - [`calibration`]: the parameters no drawing gives, fitted to recorded responses
+//!   (Levenberg–Marquardt on the exact sensitivities), with their covariance and intervals.
 //! - [`review_file`]: the review file, which composes the sections above; review, global
 //!   and frequency never import one another.
 //! - [`paper`]: the paper's printed numbers that hhra is checked against.
 //! - [`plot`] (feature `plot`): every figure of the paper.
 //! - [`tables`]: plain-text tables for terminals and notebooks.
 //! - [`io`]: one CSV writer per file the CLI and the xtask write.
+pub mod calibration;
 pub mod command;
 pub mod condition;
 pub mod error;

@@ -1,10 +1,11 @@
 //! The `hhra` command line. It parses arguments, calls the library once per command,
 //! writes the files with the library's writers and prints; every number comes from the
 //! library. One file per subcommand (`simulate`, `sensitivity` with `second-order`,
-//! `figures`, `review`, `global`, `frequency`), the arguments they share in `common`.
+//! `figures`, `review`, `global`, `frequency`, `calibrate`), the arguments they share in `common`.
 //!
 //! Output files go where `--out` says; missing parent directories are created.
 
+mod calibrate;
 mod common;
 mod figures;
 mod frequency;
@@ -19,6 +20,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use hhra::params::Params;
 
+use crate::calibrate::*;
 use crate::figures::*;
 use crate::frequency::*;
 use crate::global::*;
@@ -78,6 +80,12 @@ enum Command {
     /// beside: frequency.csv (gain, phase, distortion) and bandwidth.csv (bandwidth, −3 dB
     /// and −90° frequencies, peak, and their relative sensitivities to all 23 parameters).
     Frequency(FrequencyArgs),
+    /// Calibration to measured responses: the file's parameters fitted by weighted least
+    /// squares (Levenberg–Marquardt, exact sensitivities) to its experiments, with their
+    /// covariance and Wald intervals: fit.csv, correlation.csv, residuals.csv, weights.csv,
+    /// fit_summary.csv, starts.csv and fitted.toml. `hhra calibrate synthesize` writes
+    /// synthetic rig data with a known truth.
+    Calibrate(CalibrateArgs),
     /// Prints the full parameter set (the paper's, or a file's on top of it) as TOML.
     Params {
         /// Parameter file on top of the paper's set.
@@ -98,6 +106,7 @@ fn main() -> ExitCode {
         Command::Review(args) => review(args),
         Command::Global(args) => global(args),
         Command::Frequency(args) => frequency(args),
+        Command::Calibrate(args) => calibrate(args),
         Command::Figures {
             params,
             out,

@@ -1,0 +1,211 @@
+//! `hhra calibrate`: the fit of a calibration file's parameters to its experiments, and
+//! `hhra calibrate synthesize`: rig data from a known parameter set, for trying it out.
+
+use std::path::PathBuf;
+
+use clap::{Args, Subcommand};
+use hhra::calibration::{
+    CalibrationFile, FitOptions, Observable, csv::write_fit, fit_multistart, synthetic::synthesize,
+};
+use hhra::condition::Condition;
+use hhra::params::Params;
+
+#[derive(Args)]
+#[command(args_conflicts_with_subcommands = true)]
+pub(crate) struct CalibrateArgs {
+    #[command(subcommand)]
+    pub(crate) command: Option<CalibrateCommand>,
+    /// Parameter file the fit starts from (TOML, Table 1's units) on top of the paper's
+    /// set.
+    #[arg(long)]
+    pub(crate) params: Option<PathBuf>,
+    /// Calibration file: the parameters to fit, their bounds, the experiments.
+    #[arg(long, required = true)]
+    pub(crate) calibration: Option<PathBuf>,
+    /// Starts: the file's start, then N − 1 of a Latin hypercube in the log-bounds, fitted
+    /// in parallel; the least χ² is kept and the starts that reached it are counted.
+    #[arg(long, default_value_t = 1)]
+    pub(crate) starts: usize,
+    /// Seed of the starts' hypercube.
+    #[arg(long, default_value_t = 1)]
+    pub(crate) seed: u64,
+    /// Output directory; created (with its parents) if missing.
+    #[arg(long, required = true)]
+    pub(crate) out: Option<PathBuf>,
+}
+
+#[derive(Subcommand)]
+pub(crate) enum CalibrateCommand {
+    /// Writes a data file (t_s and the chosen columns) of a parameter set's response with
+    /// Gaussian noise, a function of the seed only: synthetic rig data with a known truth.
+    Synthesize {
+        /// The truth: a parameter file on top of the paper's set.
+        #[arg(long)]
+        params: Option<PathBuf>,
+        /// Table 2 condition 1..9.
+        #[arg(long)]
+        condition: usize,
+        /// Columns and their noise σ, e.g. `phi2_rad=2e-4,p1_pa=5e4,p2_pa=5e4`.
+        #[arg(long)]
+        sigma: String,
+        /// Samples at 1 kHz after the step (the encoder's rate).
+        #[arg(long, default_value_t = 300)]
+        samples: usize,
+        /// Seed of the noise.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// The data file to write.
+        #[arg(long)]
+        out: PathBuf,
+    },
+}
+
+fn load_params(path: Option<&PathBuf>) -> Result<Params, String> {
+    path.map_or(Ok(Params::paper()), Params::load)
+        .map_err(|e| e.to_string())
+}
+
+pub(crate) fn calibrate(args: &CalibrateArgs) -> Result<(), String> {
+    if let Some(CalibrateCommand::Synthesize {
+        params,
+        condition,
+        sigma,
+        samples,
+        seed,
+        out,
+    }) = &args.command
+    {
+        return synthesize_file(params.as_ref(), *condition, sigma, *samples, *seed, out);
+    }
+    let (Some(calibration), Some(out)) = (&args.calibration, &args.out) else {
+        return Err("calibrate needs --calibration FILE and --out DIR".into());
+    };
+    if args.starts == 0 {
+        return Err("--starts = 0: allowed at least 1 (the file's start)".into());
+    }
+    let params = load_params(args.params.as_ref())?;
+    let file = CalibrationFile::load(calibration, &params).map_err(|e| e.to_string())?;
+    let n: usize = file.experiments.iter().map(|e| e.len()).sum();
+    eprintln!(
+        "calibrate: {} parameters to {} experiments ({n} values), {} start{}",
+        file.fit.len(),
+        file.experiments.len(),
+        args.starts,
+        if args.starts == 1 { "" } else { "s" }
+    );
+    let m = fit_multistart(
+        &params,
+        &file,
+        &FitOptions::default(),
+        args.starts,
+        args.seed,
+    )
+    .map_err(|e| e.to_string())?;
+    let f = &m.best;
+    write_fit(out, f).map_err(|e| e.to_string())?;
+    hhra::io::with_file(&out.join("starts.csv"), |w| {
+        use std::io::Write;
+        writeln!(w, "start,chi2,reached_best,error")?;
+        for (i, o) in m.outcomes.iter().enumerate() {
+            match o {
+                Ok(c) => writeln!(
+                    w,
+                    "{i},{c:e},{},",
+                    c - f.chi2 < hhra::calibration::fit::SAME_MINIMUM
+                )?,
+                Err(e) => writeln!(w, "{i},,false,\"{}\"", e.replace('"', "'"))?,
+            }
+        }
+        Ok(())
+    })
+    .map_err(|e| e.to_string())?;
+    let ci = f.wald_interval(0.95);
+    let rse = f.rel_std_error();
+    println!(
+        "{:<8} {:>12} {:>12} {:>9} {:>25}",
+        "param", "initial", "estimate", "rel s.e.", "95% interval (Wald)"
+    );
+    for (j, id) in f.params.iter().enumerate() {
+        println!(
+            "{:<8} {:>12.5e} {:>12.5e} {:>9} {:>25}",
+            id.info().key,
+            f.initial[j],
+            f.estimate[j],
+            rse[j].map_or("—".into(), |s| format!("{:.2}%", 100.0 * s)),
+            ci[j].map_or("not claimed".into(), |(a, b)| format!("[{a:.4e}, {b:.4e}]"))
+        );
+    }
+    println!(
+        "χ² = {:.1}, dof = {}, χ²/dof = {:.3}{}; {} of {} starts reached it ({} converged)",
+        f.chi2,
+        f.dof,
+        f.reduced_chi2(),
+        if f.sigma_estimated {
+            " (some σ estimated from the residuals: the intervals use s²C)"
+        } else {
+            ""
+        },
+        m.reached_best,
+        m.starts,
+        m.outcomes.iter().filter(|o| o.is_ok()).count()
+    );
+    for w in f.warnings() {
+        println!("warning: {w}");
+    }
+    println!("wrote {}", out.display());
+    Ok(())
+}
+
+fn synthesize_file(
+    params: Option<&PathBuf>,
+    condition: usize,
+    sigma: &str,
+    samples: usize,
+    seed: u64,
+    out: &PathBuf,
+) -> Result<(), String> {
+    let truth = load_params(params)?;
+    let mut columns = Vec::new();
+    for part in sigma.split(',').filter(|s| !s.trim().is_empty()) {
+        let (name, value) = part
+            .split_once('=')
+            .ok_or_else(|| format!("--sigma `{part}`: write column=σ, e.g. phi2_rad=2e-4"))?;
+        let o = Observable::from_column(name.trim()).ok_or_else(|| {
+            format!(
+                "--sigma: unknown column `{name}`: the columns are phi2_rad, p1_pa, p2_pa, xv_m"
+            )
+        })?;
+        let s: f64 = value
+            .trim()
+            .parse()
+            .map_err(|_| format!("--sigma {name} = `{value}` is not a number"))?;
+        if !(s.is_finite() && s >= 0.0) {
+            return Err(format!("--sigma {name} = {s}: allowed a finite σ ≥ 0"));
+        }
+        columns.push((o, s));
+    }
+    if columns.is_empty() {
+        return Err("--sigma names no column".into());
+    }
+    if samples == 0 || samples > 300_000 {
+        return Err(format!(
+            "--samples = {samples}: allowed 1 to 300000 (300 s at 1 kHz)"
+        ));
+    }
+    let c = Condition::table2(condition).map_err(|e| format!("--condition: {e}"))?;
+    let horizon = samples as f64 * 1e-3;
+    let c = if horizon > c.horizon_s {
+        c.with_grid(horizon, Condition::OUTPUT_DT)
+            .map_err(|e| format!("--samples: {e}"))?
+    } else {
+        c
+    };
+    let t: Vec<f64> = (1..=samples).map(|k| k as f64 * 1e-3).collect();
+    let e = synthesize("synthetic", &truth, &c, &t, &columns, seed).map_err(|e| e.to_string())?;
+    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    }
+    std::fs::write(out, e.to_csv()).map_err(|e| format!("{}: {e}", out.display()))?;
+    eprintln!("wrote {} ({samples} samples)", out.display());
+    Ok(())
+}

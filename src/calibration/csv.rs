@@ -1,0 +1,130 @@
+//! The files of `hhra calibrate` (contracts: other programs read them; columns may be
+//! added, never renamed).
+
+use std::io::Write;
+use std::path::Path;
+
+use crate::calibration::fit::Fit;
+use crate::error::Error;
+use crate::io::with_file;
+
+/// Header of `fit.csv`. `profile_lo`/`profile_hi` are empty until profiles are computed;
+/// an interval that cannot be claimed (no covariance) is empty, never a number.
+pub const FIT_HEADER: &str = "param,initial,estimate,std_error,rel_std_error,ci95_lo,ci95_hi,profile_lo,profile_hi,unit,min,max,at_bound";
+
+/// Header of `correlation.csv`.
+pub const CORRELATION_HEADER: &str = "param_i,param_j,correlation";
+
+/// Header of `residuals.csv`.
+pub const RESIDUALS_HEADER: &str = "experiment,column,t_s,measured,fitted,residual,normalized";
+
+/// Header of `fit_summary.csv`: one row, the fit as a whole.
+pub const SUMMARY_HEADER: &str = "chi2,n_data,dof,reduced_chi2,iterations,gradient_start,gradient_end,sigma_estimated,covariance";
+
+/// Header of `weights.csv`: the σ of each column of each experiment.
+pub const WEIGHTS_HEADER: &str = "experiment,column,sigma,estimated,rms";
+
+fn opt(v: Option<f64>) -> String {
+    v.map(|v| format!("{v:e}")).unwrap_or_default()
+}
+
+/// Writes `fit.csv`, `correlation.csv`, `residuals.csv`, `weights.csv`, `fit_summary.csv`
+/// and `fitted.toml` (the parameter file with the estimates) into `dir`.
+pub fn write_fit(dir: &Path, fit: &Fit) -> Result<(), Error> {
+    let se = fit.std_error();
+    let rse = fit.rel_std_error();
+    let ci = fit.wald_interval(0.95);
+    with_file(&dir.join("fit.csv"), |w| {
+        writeln!(w, "{FIT_HEADER}")?;
+        for (j, id) in fit.params.iter().enumerate() {
+            let info = id.info();
+            let (lo, hi) = ci[j].map_or((None, None), |(a, b)| (Some(a), Some(b)));
+            writeln!(
+                w,
+                "{},{:e},{:e},{},{},{},{},,,{},{:e},{:e},{}",
+                info.key,
+                fit.initial[j],
+                fit.estimate[j],
+                opt(se[j]),
+                opt(rse[j]),
+                opt(lo),
+                opt(hi),
+                info.unit,
+                fit.bounds[j].0,
+                fit.bounds[j].1,
+                fit.at_bound[j]
+            )?;
+        }
+        Ok(())
+    })?;
+    with_file(&dir.join("correlation.csv"), |w| {
+        writeln!(w, "{CORRELATION_HEADER}")?;
+        if let Some(c) = fit.correlation() {
+            for (i, a) in fit.params.iter().enumerate() {
+                for (j, b) in fit.params.iter().enumerate() {
+                    writeln!(w, "{},{},{:.6}", a.info().key, b.info().key, c[i][j])?;
+                }
+            }
+        }
+        Ok(())
+    })?;
+    with_file(&dir.join("residuals.csv"), |w| {
+        writeln!(w, "{RESIDUALS_HEADER}")?;
+        for (e, p) in fit.predictions.iter().enumerate() {
+            for (observable, measured, model) in &p.columns {
+                let sigma = fit
+                    .weights
+                    .iter()
+                    .find(|c| c.experiment == e && c.observable == *observable)
+                    .map_or(f64::NAN, |c| c.sigma);
+                for ((t, m), y) in p.t.iter().zip(measured).zip(model) {
+                    let r = m - y;
+                    writeln!(
+                        w,
+                        "{},{},{t:?},{m:e},{y:e},{r:e},{:e}",
+                        p.name,
+                        observable.column(),
+                        r / sigma
+                    )?;
+                }
+            }
+        }
+        Ok(())
+    })?;
+    with_file(&dir.join("weights.csv"), |w| {
+        writeln!(w, "{WEIGHTS_HEADER}")?;
+        for c in &fit.weights {
+            writeln!(
+                w,
+                "{},{},{:e},{},{:e}",
+                fit.predictions[c.experiment].name,
+                c.observable.column(),
+                c.sigma,
+                c.estimated,
+                c.rms
+            )?;
+        }
+        Ok(())
+    })?;
+    with_file(&dir.join("fit_summary.csv"), |w| {
+        writeln!(w, "{SUMMARY_HEADER}")?;
+        writeln!(
+            w,
+            "{:e},{},{},{:.6},{},{:e},{:e},{},{}",
+            fit.chi2,
+            fit.n_data,
+            fit.dof,
+            fit.reduced_chi2(),
+            fit.iterations,
+            fit.gradient.0,
+            fit.gradient.1,
+            fit.sigma_estimated,
+            if fit.covariance.is_some() {
+                "positive-definite"
+            } else {
+                "singular"
+            }
+        )
+    })?;
+    fit.fitted.save(dir.join("fitted.toml"))
+}

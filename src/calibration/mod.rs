@@ -1,0 +1,22 @@
+//! Calibration: the parameters no drawing gives (valve gain, bulk modulus, friction,
+//! leakage), estimated from responses recorded on the rig.
+//!
+//! - [`file`]: the calibration file (TOML: what to fit, the bounds, the experiments and
+//!   the validation experiments) and its data files (CSV: `t_s` and any of `phi2_rad`,
+//!   `p1_pa`, `p2_pa`, `xv_m`), every refusal with its file, line and what to do.
+//! - [`fit`]: weighted least squares in log-parameters by Levenberg–Marquardt with the
+//!   Jacobian from the exact trajectory sensitivities (eq. 20b) at the sample times; at
+//!   the optimum χ², its degrees of freedom, the covariance (JᵀWJ)⁻¹, the correlations and
+//!   the Wald intervals.
+//! - [`synthetic`]: rig data synthesised from a known parameter set with noise, for the
+//!   tests and the example.
+//! - [`csv`]: the files of `hhra calibrate` (`fit.csv`, `correlation.csv`,
+//!   `residuals.csv`).
+
+pub mod csv;
+pub mod file;
+pub mod fit;
+pub mod synthetic;
+
+pub use file::{CalibrationFile, Experiment, Observable, Series};
+pub use fit::{Fit, FitOptions, JacobianSource, Multistart, fit, fit_multistart};

@@ -1,0 +1,427 @@
+//! Calibration against synthetic rig data with a known truth: the fit recovers it within
+//! its intervals, stops at a minimum, agrees with a fit by central differences, and refuses
+//! bad input by name.
+
+use std::path::PathBuf;
+
+use hhra::calibration::{
+    CalibrationFile, FitOptions, JacobianSource, Observable, fit, synthetic::synthesize,
+};
+use hhra::condition::Condition;
+use hhra::error::CalibrationError;
+use hhra::params::{ParamId, Params};
+
+/// The actuator on the rig: the paper's with the parameters no drawing gives changed.
+fn truth() -> Params {
+    let mut p = Params::paper();
+    for (id, f) in [
+        (ParamId::BetaE, 1.01),
+        (ParamId::Cip, 0.6),
+        (ParamId::Kd, 1.05),
+        (ParamId::Mu1, 1.2),
+        (ParamId::Zeta, 0.9),
+    ] {
+        p.set(id, p.get(id) * f).unwrap();
+    }
+    p
+}
+
+const SIGMA: [(Observable, f64); 3] = [
+    (Observable::Phi2, 2e-4),
+    (Observable::P1, 5e4),
+    (Observable::P2, 5e4),
+];
+
+/// 300 samples at 1 kHz after the step.
+fn times() -> Vec<f64> {
+    (1..=300).map(|k| k as f64 * 1e-3).collect()
+}
+
+/// A calibration file over the given experiments' data (synthesised with `seed`).
+fn file_for(fit_keys: &[&str], conditions: &[usize], seed: u64) -> CalibrationFile {
+    file_of(&truth(), fit_keys, conditions, seed, "")
+}
+
+/// [`file_for`] with another truth, and `extra` (e.g. `[bounds]`) after `fit`.
+fn file_of(
+    truth: &Params,
+    fit_keys: &[&str],
+    conditions: &[usize],
+    seed: u64,
+    extra: &str,
+) -> CalibrationFile {
+    let experiments: Vec<_> = conditions
+        .iter()
+        .map(|&n| {
+            let e = synthesize(
+                &format!("rig-{n}"),
+                truth,
+                &Condition::table2(n).unwrap(),
+                &times(),
+                &SIGMA,
+                seed.wrapping_mul(31).wrapping_add(n as u64),
+            )
+            .unwrap();
+            (n, e.to_csv())
+        })
+        .collect();
+    let mut toml = format!(
+        "fit = [{}]\n",
+        fit_keys
+            .iter()
+            .map(|k| format!("\"{k}\""))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    toml.push_str(extra);
+    for (n, _) in &experiments {
+        toml.push_str(&format!(
+            "\n[[experiment]]\nname = \"rig-{n}\"\ncondition = {n}\ndata = \"rig_{n}.csv\"\n\
+             sigma = {{ phi2_rad = 2e-4, p1_pa = 5e4, p2_pa = 5e4 }}\n"
+        ));
+    }
+    CalibrationFile::from_toml_str(&toml, &Params::paper(), &|data| {
+        let n: usize = data
+            .trim_start_matches("rig_")
+            .trim_end_matches(".csv")
+            .parse()
+            .unwrap();
+        let csv = experiments.iter().find(|(m, _)| *m == n).unwrap().1.clone();
+        Ok((PathBuf::from(data), csv))
+    })
+    .unwrap()
+}
+
+const FIVE: [&str; 5] = ["beta_e", "C_ip", "K_d", "mu1", "zeta"];
+
+#[test]
+fn the_fit_recovers_the_truth_within_its_intervals_and_stops_at_a_minimum() {
+    let file = file_for(&FIVE, &[2, 8], 1);
+    let f = fit(&Params::paper(), &file, &FitOptions::default()).unwrap();
+    let truth = truth();
+    let se = f.rel_std_error();
+    for (j, id) in f.params.iter().enumerate() {
+        let t = truth.get(*id);
+        let s = se[j].expect("an identifiable set has a covariance");
+        // the estimate's error in θ = ln α against its standard error: |z| < 4 fails
+        // with probability 6e-5 for a correct fit (and the start is 5-25% off)
+        let z = (f.estimate[j] / t).ln() / s;
+        assert!(
+            z.abs() < 4.0,
+            "{}: estimate {} truth {t} z = {z}",
+            id.info().key,
+            f.estimate[j]
+        );
+        assert!(s < 0.1, "{}: relative standard error {s}", id.info().key);
+        let start_off = (f.initial[j] / t).ln().abs() / s;
+        assert!(
+            start_off > 5.0,
+            "{}: the start is already at the truth",
+            id.info().key
+        );
+    }
+    // the optimum is a minimum: the gradient fell six orders below its start
+    assert!(
+        f.gradient.1 <= 1e-6 * f.gradient.0,
+        "gradient {:e} from {:e}",
+        f.gradient.1,
+        f.gradient.0
+    );
+    // with the noise's σ, χ²/dof is near 1 (N = 1800: its sd is √(2/1795) = 0.033)
+    assert!(
+        (f.reduced_chi2() - 1.0).abs() < 0.15,
+        "χ²/dof = {}",
+        f.reduced_chi2()
+    );
+    assert_eq!(f.n_data, 2 * 300 * 3);
+    assert_eq!(f.dof, 1800 - 5);
+}
+
+#[test]
+fn the_sensitivity_fit_agrees_with_a_central_difference_fit() {
+    let file = file_for(&FIVE, &[2, 8], 2);
+    let exact = fit(&Params::paper(), &file, &FitOptions::default()).unwrap();
+    // the differences' solves at 1e-12 (a central difference over h = 1e-5 amplifies the
+    // solver's error 10⁵ times; the sensitivity solves underflow their step at a Δ = 0
+    // crossing there, and keep the default 1e-10)
+    let fd = fit(
+        &Params::paper(),
+        &file,
+        &FitOptions {
+            jacobian: JacobianSource::CentralDifference,
+            rtol: 1e-12,
+            ..FitOptions::default()
+        },
+    )
+    .unwrap();
+    let se = exact.rel_std_error();
+    for (j, id) in exact.params.iter().enumerate() {
+        let d = (exact.estimate[j] / fd.estimate[j]).ln() / se[j].unwrap();
+        assert!(
+            d.abs() < 1e-3,
+            "{}: {} against {} ({d} standard errors)",
+            id.info().key,
+            exact.estimate[j],
+            fd.estimate[j]
+        );
+    }
+    // the covariances agree too (J differs by the difference's truncation only)
+    let (a, b) = (exact.covariance.unwrap(), fd.covariance.unwrap());
+    for (j, (ra, rb)) in a.iter().zip(&b).enumerate() {
+        assert!(
+            (ra[j] / rb[j] - 1.0).abs() < 1e-3,
+            "{j}: {} {}",
+            ra[j],
+            rb[j]
+        );
+    }
+}
+
+#[test]
+fn a_column_without_sigma_is_weighted_by_its_residual_scale() {
+    let mut file = file_for(&FIVE, &[8], 3);
+    for s in &mut file.experiments[0].series {
+        s.sigma = None;
+    }
+    let f = fit(&Params::paper(), &file, &FitOptions::default()).unwrap();
+    assert!(f.sigma_estimated);
+    for w in &f.weights {
+        let noise = SIGMA.iter().find(|(o, _)| *o == w.observable).unwrap().1;
+        // 300 residuals: the σ estimate's sd is 1/√600 = 4%
+        assert!(
+            (w.sigma / noise - 1.0).abs() < 0.2,
+            "{}: σ {} against the noise's {noise}",
+            w.observable.column(),
+            w.sigma
+        );
+    }
+}
+
+fn refusal(toml: &str, csv: &str) -> String {
+    let csv = csv.to_string();
+    CalibrationFile::from_toml_str(toml, &Params::paper(), &|d| {
+        Ok((PathBuf::from(d), csv.clone()))
+    })
+    .unwrap_err()
+    .to_string()
+}
+
+const ONE: &str =
+    "fit = [\"beta_e\"]\n[[experiment]]\nname = \"a\"\ncondition = 2\ndata = \"a.csv\"\n";
+
+#[test]
+fn bad_input_is_refused_by_name() {
+    let good = "t_s,phi2_rad\n0.001,0.1\n0.002,0.2\n";
+    assert!(
+        CalibrationFile::from_toml_str(ONE, &Params::paper(), &|d| Ok((
+            PathBuf::from(d),
+            good.into()
+        )))
+        .is_ok()
+    );
+    let cases: [(&str, &str, &str); 10] = [
+        (
+            ONE,
+            "t_s,phi2_deg\n0.001,0.1\n",
+            "unknown column `phi2_deg`",
+        ),
+        (
+            ONE,
+            "t_s,phi2_rad\n0.002,0.1\n0.001,0.2\n",
+            "line 3: t_s = 0.001 comes before",
+        ),
+        (
+            ONE,
+            "t_s,phi2_rad\n0.001,0.1\n0.001,0.2\n",
+            "line 3: t_s = 0.001 repeats",
+        ),
+        (
+            ONE,
+            "t_s,phi2_rad\n0.001,NaN\n",
+            "line 2: `phi2_rad` = NaN is not finite",
+        ),
+        (
+            ONE,
+            "t_s,phi2_rad\n0.001\n",
+            "line 2: has 1 fields, the header 2",
+        ),
+        (ONE, "t_s,phi2_rad\n", "has a header but no rows"),
+        (ONE, "t_s\n0.001\n", "has no measured column"),
+        (ONE, "t_s,phi2_rad\n-0.001,0.1\n", "before the step"),
+        (
+            &ONE.replace("beta_e", "beta"),
+            good,
+            "unknown key `beta` in `fit`",
+        ),
+        (
+            &format!("{ONE}sigma = {{ phi2_rad = 0 }}\n"),
+            good,
+            "`experiment[1].sigma.phi2_rad` = 0 is out of range",
+        ),
+    ];
+    for (toml, csv, expected) in cases {
+        let e = refusal(toml, csv);
+        assert!(e.contains(expected), "expected `{expected}` in: {e}");
+    }
+    // no experiment
+    let e = refusal("fit = [\"beta_e\"]\n", good);
+    assert!(e.contains("`experiment` is missing"), "{e}");
+    // a σ for a column the data lack
+    let e = refusal(&format!("{ONE}sigma = {{ p1_pa = 5e4 }}\n"), good);
+    assert!(e.contains("a σ for a column the data file has"), "{e}");
+    // times beyond what the model can be solved to
+    let e = refusal(ONE, "t_s,phi2_rad\n1e9,0.1\n");
+    assert!(e.contains("beyond the horizon"), "{e}");
+}
+
+#[test]
+fn a_fit_that_cannot_converge_says_so() {
+    let file = file_for(&FIVE, &[8], 4);
+    let r = fit(
+        &Params::paper(),
+        &file,
+        &FitOptions {
+            max_iterations: 1,
+            ..FitOptions::default()
+        },
+    );
+    match r {
+        Err(hhra::Error::Calibration(CalibrationError::NotConverged { iterations, .. })) => {
+            assert_eq!(iterations, 1)
+        }
+        other => panic!("expected NotConverged, got {other:?}"),
+    }
+}
+
+#[test]
+fn the_ringing_makes_local_minima_and_the_multistart_finds_the_truth() {
+    // β_e 15% above the paper's: the 2.6 kHz ringing sampled at 1 kHz aliases, and the fit
+    // from the paper's value stops in a minimum that is not the truth's
+    let mut truth = Params::paper();
+    truth
+        .set(ParamId::BetaE, truth.get(ParamId::BetaE) * 1.15)
+        .unwrap();
+    truth
+        .set(ParamId::Kd, truth.get(ParamId::Kd) * 1.05)
+        .unwrap();
+    let file = file_of(
+        &truth,
+        &["beta_e", "K_d"],
+        &[8],
+        5,
+        "[bounds]\nbeta_e = { min = 6e8, max = 9e8 }\n",
+    );
+    let options = FitOptions::default();
+    let local = fit(&Params::paper(), &file, &options).unwrap();
+    assert!(
+        local.reduced_chi2() > 10.0,
+        "χ²/dof = {}",
+        local.reduced_chi2()
+    );
+    let w = local.warnings();
+    assert!(
+        w.iter()
+            .any(|w| w.contains("local minimum") && w.contains("does not fit")),
+        "{w:?}"
+    );
+    let m = hhra::calibration::fit_multistart(&Params::paper(), &file, &options, 8, 1).unwrap();
+    assert_eq!(m.starts, 8);
+    assert_eq!(m.outcomes.len(), 8);
+    // the file's start is among those that missed it
+    assert!(
+        m.outcomes[0]
+            .as_ref()
+            .is_ok_and(|c| c - m.best.chi2 > 100.0)
+    );
+    assert!(
+        m.reached_best >= 1 && m.reached_best < 8,
+        "{}",
+        m.reached_best
+    );
+    let best = &m.best;
+    assert!(
+        (best.reduced_chi2() - 1.0).abs() < 0.2,
+        "χ²/dof = {}",
+        best.reduced_chi2()
+    );
+    assert!(best.warnings().is_empty(), "{:?}", best.warnings());
+    for (j, id) in best.params.iter().enumerate() {
+        let z = (best.estimate[j] / truth.get(*id)).ln() / best.rel_std_error()[j].unwrap();
+        assert!(z.abs() < 4.0, "{}: z = {z}", id.info().key);
+    }
+}
+
+fn example(file: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("data/calibration")
+        .join(file)
+}
+
+#[test]
+fn the_example_data_are_the_truths_noisy_response() {
+    // data/calibration/rig_N.csv as `hhra calibrate synthesize --params truth.toml
+    // --condition N --seed N --sigma phi2_rad=2e-4,p1_pa=5e4,p2_pa=5e4` writes it
+    let truth = Params::load(example("truth.toml")).unwrap();
+    for n in [2, 5, 8] {
+        let e = synthesize(
+            "synthetic",
+            &truth,
+            &Condition::table2(n).unwrap(),
+            &times(),
+            &SIGMA,
+            n as u64,
+        )
+        .unwrap();
+        let committed = std::fs::read_to_string(example(&format!("rig_{n}.csv"))).unwrap();
+        assert!(
+            e.to_csv() == committed,
+            "rig_{n}.csv is not the truth's response"
+        );
+    }
+}
+
+#[test]
+fn the_example_calibrates_to_its_truth_through_the_cli() {
+    let out = std::env::temp_dir().join(format!("hhra-calibrate-{}", std::process::id()));
+    let status = std::process::Command::new(env!("CARGO_BIN_EXE_hhra"))
+        .args(["calibrate", "--calibration"])
+        .arg(example("example.toml"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        status.status.success(),
+        "{}",
+        String::from_utf8_lossy(&status.stderr)
+    );
+    let fit = std::fs::read_to_string(out.join("fit.csv")).unwrap();
+    let mut lines = fit.lines();
+    let header = lines.next().unwrap();
+    assert!(header.starts_with(
+        "param,initial,estimate,std_error,rel_std_error,ci95_lo,ci95_hi,profile_lo,profile_hi"
+    ));
+    let truth = Params::load(example("truth.toml")).unwrap();
+    let mut rows = 0;
+    for line in lines {
+        let f: Vec<&str> = line.split(',').collect();
+        let id = ParamId::from_key(f[0]).unwrap();
+        let (lo, hi): (f64, f64) = (f[5].parse().unwrap(), f[6].parse().unwrap());
+        let t = truth.get(id);
+        assert!(lo < t && t < hi, "{}: truth {t} outside [{lo}, {hi}]", f[0]);
+        rows += 1;
+    }
+    assert_eq!(rows, 5);
+    let fitted = Params::load(out.join("fitted.toml")).unwrap();
+    let est: f64 = fit
+        .lines()
+        .nth(1)
+        .unwrap()
+        .split(',')
+        .nth(2)
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert_eq!(fitted.get(ParamId::BetaE), est);
+    let _ = std::fs::remove_dir_all(&out);
+}
