@@ -10,16 +10,17 @@
 use std::time::Instant;
 
 /// The steps of `cargo xtask ci`, in order, with their budgets (s) on the reference
-/// machine, fresh: the measured times (README, "What a fresh machine costs") with some room.
-/// The report's includes installing typst (9.3 min), the notebooks' installing
-/// evcxr_jupyter (6.8 min) and building hhra's dependencies in evcxr (5 min).
+/// machine, fresh: the measured times (README, "What a fresh machine costs": a2865a9,
+/// baseline 0.79 s, so ×0.93) with some room. The report's includes installing typst
+/// (13.1 min), the notebooks' installing evcxr_jupyter (8.1 min) and building hhra's
+/// dependencies in evcxr (the first notebook, 5.3 min).
 pub const BUDGETS: [(&str, f64); 6] = [
     ("1/6 format", 30.0),
     ("2/6 clippy", 240.0),
-    ("3/6 tests", 600.0),
-    ("4/6 report", 720.0),
+    ("3/6 tests", 840.0),
+    ("4/6 report", 960.0),
     ("5/6 salib", 180.0),
-    ("6/6 notebooks", 1320.0),
+    ("6/6 notebooks", 1560.0),
 ];
 
 /// A step fails the budget beyond this multiple of its scaled budget.
