@@ -152,6 +152,21 @@ pub(crate) fn calibrate(args: &CalibrateArgs) -> Result<(), String> {
     for w in f.warnings() {
         println!("warning: {w}");
     }
+    if !file.validation.is_empty() {
+        // said, not dropped: the file's validation experiments are read and checked, but
+        // their prediction (and its band) is not computed yet
+        println!(
+            "note: {} validation experiment{} read ({}) but not predicted: hhra does not yet \
+             predict validation experiments",
+            file.validation.len(),
+            if file.validation.len() == 1 { "" } else { "s" },
+            file.validation
+                .iter()
+                .map(|e| e.name.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
     println!("wrote {}", out.display());
     Ok(())
 }
