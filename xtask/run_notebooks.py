@@ -72,10 +72,16 @@ def stale_check(root, work):
     scratch = os.path.join(work, "hhra")
     shutil.rmtree(scratch, ignore_errors=True)
     os.makedirs(scratch)
+    # copied without their times: a copy keeping the project's (older) modification times
+    # is older than the kept build of an earlier run's edited copy, and cargo, which
+    # compares times, would serve that build (it did: a second CI run on one target
+    # directory printed the edited value before the edit)
     for name in ("Cargo.toml", "README.md"):
-        shutil.copy2(os.path.join(root, name), scratch)
+        shutil.copy(os.path.join(root, name), scratch)
     for name in ("src", "benches", "assets"):
-        shutil.copytree(os.path.join(root, name), os.path.join(scratch, name))
+        shutil.copytree(
+            os.path.join(root, name), os.path.join(scratch, name), copy_function=shutil.copy
+        )
     constant = os.path.join(scratch, "src", "sampling.rs")
     pattern = re.compile(r"pub const MAX_SAMPLES: usize = ([0-9_]+);")
     text = open(constant).read()
