@@ -384,7 +384,7 @@ fn parse_experiments(
     let Some(v) = table.get(section) else {
         return Ok(Vec::new());
     };
-    let header = lines.key(None, &format!("[{section}]"));
+    let header = nth_header(lines.0, section, 0);
     let list = v.as_array().ok_or_else(|| ReviewError::WrongType {
         key: section.into(),
         expected: "an array of tables [[…]]",
