@@ -425,3 +425,98 @@ fn the_example_calibrates_to_its_truth_through_the_cli() {
     assert_eq!(fitted.get(ParamId::BetaE), est);
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// Experiments of conditions 2 and 8 of `truth` with the given columns, fitting `fit` from
+/// the paper's values within ×/÷ 10.
+fn file_with_columns(
+    truth: &Params,
+    fit: &[ParamId],
+    columns: &[(Observable, f64)],
+    seed: u64,
+) -> CalibrationFile {
+    let experiments = [2, 8]
+        .iter()
+        .map(|&n| {
+            synthesize(
+                &format!("rig-{n}"),
+                truth,
+                &Condition::table2(n).unwrap(),
+                &times(),
+                columns,
+                seed + n as u64,
+            )
+            .unwrap()
+        })
+        .collect();
+    let paper = Params::paper();
+    CalibrationFile {
+        fit: fit.to_vec(),
+        bounds: fit
+            .iter()
+            .map(|id| (paper.get(*id) / 10.0, paper.get(*id) * 10.0))
+            .collect(),
+        experiments,
+        validation: Vec::new(),
+    }
+}
+
+/// K_d with K_axv from φ2 and the pressures: only their product enters, so the fit claims
+/// no interval and names the product; with the spool position measured they separate.
+#[test]
+fn a_non_identifiable_pair_claims_no_interval_and_names_the_product() {
+    let pair = [ParamId::Kd, ParamId::Kaxv];
+    let mut truth = Params::paper();
+    truth
+        .set(ParamId::Kd, 1.05 * truth.get(ParamId::Kd))
+        .unwrap();
+    truth
+        .set(ParamId::Kaxv, 0.95 * truth.get(ParamId::Kaxv))
+        .unwrap();
+    let file = file_with_columns(&truth, &pair, &SIGMA, 3);
+    let f = fit(&Params::paper(), &file, &FitOptions::default()).unwrap();
+    assert_eq!(f.null_directions.len(), 1);
+    assert!(f.covariance.is_none());
+    assert!(f.wald_interval(0.95).iter().all(Option::is_none));
+    assert_eq!(f.collinearity, Some(f64::INFINITY));
+    let warnings = f.warnings().join("\n");
+    assert!(
+        warnings.contains("only K_d·K_axv is determined, not K_d and K_axv apart"),
+        "{warnings}"
+    );
+    // the product is what the data pin down: the truth's, to the noise
+    let product = f.estimate[0] * f.estimate[1];
+    let want = truth.get(ParamId::Kd) * truth.get(ParamId::Kaxv);
+    assert!(
+        (product / want - 1.0).abs() < 1e-3,
+        "{product} against {want}"
+    );
+    let dir = tempfile_dir("non-identifiable");
+    hhra::calibration::csv::write_fit(&dir, &f).unwrap();
+    let csv = std::fs::read_to_string(dir.join("fit.csv")).unwrap();
+    for line in csv.lines().skip(1) {
+        let cells: Vec<&str> = line.split(',').collect();
+        // std_error, rel_std_error, ci95_lo, ci95_hi: empty, never a number
+        assert!(cells[3..7].iter().all(|c| c.is_empty()), "{line}");
+    }
+
+    let mut columns = SIGMA.to_vec();
+    columns.push((Observable::Xv, 1e-6));
+    let file = file_with_columns(&truth, &pair, &columns, 3);
+    let f = fit(&Params::paper(), &file, &FitOptions::default()).unwrap();
+    assert!(f.null_directions.is_empty());
+    let gamma = f.collinearity.unwrap();
+    assert!(gamma.is_finite() && gamma < 100.0, "γ = {gamma}");
+    for ((id, est), se) in pair.iter().zip(&f.estimate).zip(f.std_error()) {
+        let t = truth.get(*id);
+        assert!(
+            (est - t).abs() < 4.0 * se.unwrap(),
+            "{id:?}: {est} against {t}"
+        );
+    }
+}
+
+fn tempfile_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("hhra-calibration-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}

@@ -1,12 +1,16 @@
 //! The files of `hhra calibrate` (contracts: other programs read them; columns may be
-//! added, never renamed).
+//! added, never renamed): the fit's (`fit.csv`, `correlation.csv`, `residuals.csv`,
+//! `weights.csv`, `fit_summary.csv`, `fitted.toml`) and the identifiability analysis's
+//! (`identifiability.csv`, `collinearity.csv`, `importance.csv`).
 
 use std::io::Write;
 use std::path::Path;
 
 use crate::calibration::fit::Fit;
+use crate::calibration::identifiability::{Identifiability, NULL_THRESHOLD};
 use crate::error::Error;
 use crate::io::with_file;
+use crate::params::ParamId;
 
 /// Header of `fit.csv`. `profile_lo`/`profile_hi` are empty until profiles are computed;
 /// an interval that cannot be claimed (no covariance) is empty, never a number.
@@ -23,6 +27,20 @@ pub const SUMMARY_HEADER: &str = "chi2,n_data,dof,reduced_chi2,iterations,gradie
 
 /// Header of `weights.csv`: the σ of each column of each experiment.
 pub const WEIGHTS_HEADER: &str = "experiment,column,sigma,estimated,rms";
+
+/// Header of `identifiability.csv`: one row per direction (rank 1 = largest singular
+/// value) and parameter; `std_error` = 1/s_r is the standard error of the combination
+/// Σ component·ln α, `identifiable` whether s_r/s_1 ≥ the null threshold.
+pub const IDENTIFIABILITY_HEADER: &str =
+    "rank,singular_value,relative,param,component,std_error,identifiable,threshold";
+
+/// Header of `collinearity.csv`: Brun et al.'s γ of the fitted set (`set` = fitted) and of
+/// every subset of 2 to 6 of the 10 most sensitive parameters (`set` = top10); `inf` where
+/// the subset holds an exact null direction.
+pub const COLLINEARITY_HEADER: &str = "params,gamma,size,set";
+
+/// Header of `importance.csv`: Brun et al.'s δ^msqr = ‖S_i‖/√N of each parameter.
+pub const IMPORTANCE_HEADER: &str = "param,importance,rank";
 
 fn opt(v: Option<f64>) -> String {
     v.map(|v| format!("{v:e}")).unwrap_or_default()
@@ -127,4 +145,80 @@ pub fn write_fit(dir: &Path, fit: &Fit) -> Result<(), Error> {
         )
     })?;
     fit.fitted.save(dir.join("fitted.toml"))
+}
+
+fn keys(ids: &[ParamId]) -> String {
+    ids.iter()
+        .map(|id| id.info().key)
+        .collect::<Vec<_>>()
+        .join("+")
+}
+
+/// Writes `identifiability.csv`, `collinearity.csv` (the fitted set first) and
+/// `importance.csv` into `dir`.
+pub fn write_identifiability(
+    dir: &Path,
+    analysis: &Identifiability,
+    fitted: &[ParamId],
+) -> Result<(), Error> {
+    with_file(&dir.join("identifiability.csv"), |w| {
+        writeln!(w, "{IDENTIFIABILITY_HEADER}")?;
+        for (r, (s, v)) in analysis
+            .singular_values
+            .iter()
+            .zip(&analysis.directions)
+            .enumerate()
+        {
+            let rel = analysis.relative(r);
+            for (id, c) in analysis.params.iter().zip(v) {
+                writeln!(
+                    w,
+                    "{},{s:e},{rel:e},{},{c:.9},{:e},{},{NULL_THRESHOLD:e}",
+                    r + 1,
+                    id.info().key,
+                    1.0 / s,
+                    rel >= NULL_THRESHOLD
+                )?;
+            }
+        }
+        Ok(())
+    })?;
+    with_file(&dir.join("collinearity.csv"), |w| {
+        writeln!(w, "{COLLINEARITY_HEADER}")?;
+        if fitted.len() > 1 {
+            writeln!(
+                w,
+                "{},{:e},{},fitted",
+                keys(fitted),
+                analysis.collinearity(fitted),
+                fitted.len()
+            )?;
+        }
+        for (k, g) in analysis.collinearity_subsets(10, 6) {
+            writeln!(w, "{},{g:e},{},top10", keys(&k), k.len())?;
+        }
+        Ok(())
+    })?;
+    with_file(&dir.join("importance.csv"), |w| {
+        writeln!(w, "{IMPORTANCE_HEADER}")?;
+        for (rank, id) in analysis
+            .most_sensitive(analysis.params.len())
+            .iter()
+            .enumerate()
+        {
+            let i = analysis
+                .params
+                .iter()
+                .position(|p| p == id)
+                .expect("listed");
+            writeln!(
+                w,
+                "{},{:e},{}",
+                id.info().key,
+                analysis.importance[i],
+                rank + 1
+            )?;
+        }
+        Ok(())
+    })
 }

@@ -29,6 +29,7 @@
 use rayon::prelude::*;
 
 use crate::calibration::file::{CalibrationFile, Experiment, Observable};
+use crate::calibration::identifiability::{COLLINEARITY_LIMIT, NULL_THRESHOLD, describe_null};
 use crate::error::{CalibrationError, Error};
 use crate::model::{Model, OrificeLaw};
 use crate::params::{ParamId, Params};
@@ -142,6 +143,15 @@ pub struct Fit {
     pub weights: Vec<ColumnWeight>,
     /// ‖Jᵀr‖∞ at the start and at the optimum.
     pub gradient: (f64, f64),
+    /// Singular values of the weighted J (in ln α) at the optimum, descending.
+    pub singular_values: Vec<f64>,
+    /// The directions of the fitted set (in ln α, the fit's order) the data do not change
+    /// (relative singular value below [`NULL_THRESHOLD`]); where there are any, no
+    /// covariance is claimed.
+    pub null_directions: Vec<Vec<f64>>,
+    /// Brun et al.'s collinearity index γ of the fitted set, 1/σ_min of the weighted J
+    /// with unit columns (`None` for one parameter; see [`crate::calibration::identifiability`]).
+    pub collinearity: Option<f64>,
     /// Iterations of the last fit (and, summed, all σ rounds).
     pub iterations: usize,
     /// The model with the estimates against each experiment.
@@ -173,14 +183,38 @@ impl Fit {
                 ));
             }
         }
-        if self.covariance.is_none() {
+        for v in &self.null_directions {
+            w.push(format!(
+                "the data cannot tell the fitted parameters apart: {}; no interval is \
+                 claimed. Fit the combination (fix all but one of them), or add data that \
+                 separates them",
+                describe_null(v, &self.params)
+            ));
+        }
+        if self.covariance.is_none() && self.null_directions.is_empty() {
             w.push(
-                "JᵀWJ is singular: the data cannot tell the fitted parameters apart, and no \
-                 interval is claimed"
+                "JᵀWJ is not positive definite: the data cannot tell the fitted parameters \
+                 apart, and no interval is claimed"
                     .into(),
             );
         }
+        if let Some(g) = self.collinearity.filter(|g| *g > COLLINEARITY_LIMIT) {
+            w.push(format!(
+                "the fitted set's collinearity index is {g:.3} (above {COLLINEARITY_LIMIT}, \
+                 Brun et al.'s limit): the estimates trade against one another, see the \
+                 correlations"
+            ));
+        }
         w
+    }
+
+    /// The σ of each column of each experiment, in the file's order.
+    pub fn sigma_by_experiment(&self) -> Vec<Vec<f64>> {
+        let mut out = vec![Vec::new(); self.predictions.len()];
+        for w in &self.weights {
+            out[w.experiment].push(w.sigma);
+        }
+        out
     }
 
     /// χ² / (N − p).
@@ -254,6 +288,62 @@ struct Evaluation {
     model: Vec<Vec<Vec<f64>>>,
 }
 
+/// The model's states (and, with `jacobian`, their sensitivities λ_j = ∂x/∂α_j to `ids`)
+/// at an experiment's sample times.
+pub(crate) struct Response {
+    /// x(t_k) at the experiment's times.
+    pub x: Vec<[f64; 6]>,
+    /// `lambda[j][k]` = ∂x/∂α_j at t_k (SI units), with `jacobian`.
+    pub lambda: Option<Vec<Vec<[f64; 6]>>>,
+}
+
+/// The response of `params` under experiment `e`'s condition at its sample times: the
+/// integration starts at t = 0, the step, and is read from the solver's dense output.
+pub(crate) fn response(
+    params: &Params,
+    e: &Experiment,
+    ids: &[ParamId],
+    jacobian: bool,
+    options: &FitOptions,
+) -> Result<Response, Error> {
+    let model = Model::new(params, &e.condition, options.law)?;
+    let skip = usize::from(e.t[0] > 0.0);
+    let mut t = Vec::with_capacity(e.t.len() + skip);
+    if skip == 1 {
+        t.push(0.0);
+    }
+    t.extend_from_slice(&e.t);
+    if jacobian {
+        let s = first_order(
+            &model,
+            ids,
+            &t,
+            &SensitivityOptions {
+                solve: SolveOptions::with_rtol(options.rtol),
+                ..SensitivityOptions::default()
+            },
+        )?;
+        Ok(Response {
+            x: s.x[skip..].to_vec(),
+            lambda: Some(s.lambda.into_iter().map(|l| l[skip..].to_vec()).collect()),
+        })
+    } else {
+        let sol = solve(
+            &model,
+            &model.initial_state(),
+            &t,
+            Method::Dop853,
+            &SolveOptions::with_rtol(options.rtol),
+        )?;
+        Ok(Response {
+            x: (skip..t.len())
+                .map(|k| std::array::from_fn(|r| sol.y[k * sol.dim + r]))
+                .collect(),
+            lambda: None,
+        })
+    }
+}
+
 fn evaluate(
     params: &Params,
     fit: &[ParamId],
@@ -269,58 +359,23 @@ fn evaluate(
     let p = fit.len();
     let parts = experiments
         .par_iter()
-        .map(|e| -> Result<_, Error> {
-            let model = Model::new(params, &e.condition, options.law)?;
-            // the integration starts at t = 0, the step
-            let skip = usize::from(e.t[0] > 0.0);
-            let mut t = Vec::with_capacity(e.t.len() + skip);
-            if skip == 1 {
-                t.push(0.0);
-            }
-            t.extend_from_slice(&e.t);
-            let (x, lambda) = if jacobian {
-                let s = first_order(
-                    &model,
-                    fit,
-                    &t,
-                    &SensitivityOptions {
-                        solve: SolveOptions::with_rtol(options.rtol),
-                        ..SensitivityOptions::default()
-                    },
-                )?;
-                (s.x, Some(s.lambda))
-            } else {
-                let sol = solve(
-                    &model,
-                    &model.initial_state(),
-                    &t,
-                    Method::Dop853,
-                    &SolveOptions::with_rtol(options.rtol),
-                )?;
-                let x = (0..t.len())
-                    .map(|k| std::array::from_fn(|r| sol.y[k * sol.dim + r]))
-                    .collect::<Vec<[f64; 6]>>();
-                (x, None)
-            };
-            Ok((skip, x, lambda))
-        })
+        .map(|e| response(params, e, fit, jacobian, options))
         .collect::<Result<Vec<_>, Error>>()?;
     let mut out = Evaluation {
         r: Vec::new(),
         j: Vec::new(),
         model: Vec::new(),
     };
-    for ((e, s), (skip, x, lambda)) in experiments.iter().zip(sigma).zip(parts) {
+    for ((e, s), response) in experiments.iter().zip(sigma).zip(parts) {
         let mut columns = Vec::new();
         for (series, &sig) in e.series.iter().zip(s) {
             let state = series.observable.state();
-            let y: Vec<f64> = (0..e.t.len()).map(|k| x[k + skip][state]).collect();
+            let y: Vec<f64> = response.x.iter().map(|x| x[state]).collect();
             for (k, (&meas, &model)) in series.values.iter().zip(&y).enumerate() {
                 out.r.push((meas - model) / sig);
-                if let Some(lambda) = &lambda {
+                if let Some(lambda) = &response.lambda {
                     for (jj, id) in fit.iter().enumerate() {
-                        out.j
-                            .push(-alpha[id.index()] * lambda[jj][k + skip][state] / sig);
+                        out.j.push(-alpha[id.index()] * lambda[jj][k][state] / sig);
                     }
                 }
             }
@@ -691,12 +746,40 @@ fn fit_from(
         gradient_start = None;
     };
     let (a, g) = normal_equations(&e, p);
-    let covariance = a.clone().cholesky().map(|c| {
-        let inv = c.inverse();
-        (0..p)
-            .map(|i| (0..p).map(|j| inv[(i, j)]).collect())
-            .collect()
+    // a direction of the fitted set the data do not change has no interval, however the
+    // round-off of JᵀJ lets its Cholesky factor pass
+    let jm = nalgebra::DMatrix::from_row_slice(e.r.len(), p, &e.j);
+    let (singular, directions) = crate::calibration::identifiability::right_singular(&jm);
+    let collinearity = (p > 1).then(|| {
+        let mut unit = jm.clone();
+        for mut c in unit.column_iter_mut() {
+            let n = c.norm();
+            if n > 0.0 {
+                c /= n;
+            }
+        }
+        let (s, _) = crate::calibration::identifiability::right_singular(&unit);
+        crate::calibration::identifiability::gamma_of(s.last().copied().unwrap_or(0.0))
     });
+    let top = singular.first().copied().unwrap_or(0.0);
+    let null_directions: Vec<Vec<f64>> = singular
+        .iter()
+        .zip(directions)
+        .filter(|(s, _)| {
+            s.partial_cmp(&&(NULL_THRESHOLD * top)) != Some(std::cmp::Ordering::Greater)
+        })
+        .map(|(_, v)| v)
+        .collect();
+    let covariance = a
+        .clone()
+        .cholesky()
+        .filter(|_| null_directions.is_empty())
+        .map(|c| {
+            let inv = c.inverse();
+            (0..p)
+                .map(|i| (0..p).map(|j| inv[(i, j)]).collect())
+                .collect()
+        });
     let fitted = with_theta(params, &file.fit, &theta_opt).expect("the optimum was evaluated");
     let estimate: Vec<f64> = file.fit.iter().map(|id| fitted.get(*id)).collect();
     let at_bound = estimate
@@ -749,6 +832,9 @@ fn fit_from(
         sigma_estimated: estimated,
         weights,
         gradient: (first_start.unwrap_or(f64::NAN), g.amax()),
+        singular_values: singular,
+        null_directions,
+        collinearity,
         iterations: total_iterations,
         predictions,
     })

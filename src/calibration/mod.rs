@@ -8,6 +8,9 @@
 //!   Jacobian from the exact trajectory sensitivities (eq. 20b) at the sample times; at
 //!   the optimum χ², its degrees of freedom, the covariance (JᵀWJ)⁻¹, the correlations and
 //!   the Wald intervals.
+//! - [`identifiability`]: what the data can tell apart, over all 23 parameters: the
+//!   singular values and directions of the scaled sensitivity matrix, the exact null
+//!   directions, Brun et al.'s collinearity index of parameter subsets.
 //! - [`synthetic`]: rig data synthesised from a known parameter set with noise, for the
 //!   tests and the example.
 //! - [`csv`]: the files of `hhra calibrate` (`fit.csv`, `correlation.csv`,
@@ -16,7 +19,9 @@
 pub mod csv;
 pub mod file;
 pub mod fit;
+pub mod identifiability;
 pub mod synthetic;
 
 pub use file::{CalibrationFile, Experiment, Observable, Series};
 pub use fit::{Fit, FitOptions, JacobianSource, Multistart, fit, fit_multistart};
+pub use identifiability::Identifiability;

@@ -4,8 +4,12 @@
 use std::path::PathBuf;
 
 use clap::{Args, Subcommand};
+use hhra::calibration::identifiability::{COLLINEARITY_LIMIT, NULL_THRESHOLD, carriers};
 use hhra::calibration::{
-    CalibrationFile, FitOptions, Observable, csv::write_fit, fit_multistart, synthetic::synthesize,
+    CalibrationFile, Fit, FitOptions, Identifiability, Observable,
+    csv::{write_fit, write_identifiability},
+    fit_multistart,
+    synthetic::synthesize,
 };
 use hhra::condition::Condition;
 use hhra::params::Params;
@@ -152,6 +156,10 @@ pub(crate) fn calibrate(args: &CalibrateArgs) -> Result<(), String> {
     for w in f.warnings() {
         println!("warning: {w}");
     }
+    let analysis = Identifiability::of_fit(f, &file.experiments, &FitOptions::default())
+        .map_err(|e| e.to_string())?;
+    write_identifiability(out, &analysis, &f.params).map_err(|e| e.to_string())?;
+    print_identifiability(&analysis, f);
     if !file.validation.is_empty() {
         // said, not dropped: the file's validation experiments are read and checked, but
         // their prediction (and its band) is not computed yet
@@ -169,6 +177,44 @@ pub(crate) fn calibrate(args: &CalibrateArgs) -> Result<(), String> {
     }
     println!("wrote {}", out.display());
     Ok(())
+}
+
+/// The identifiability analysis in a few lines: how many directions the data determine, the
+/// weakest of them, the fitted set's collinearity.
+fn print_identifiability(analysis: &Identifiability, fit: &Fit) {
+    let n = analysis.n_identifiable();
+    println!(
+        "identifiability over all {} parameters: the data determine {n} directions \
+         (s_r/s_1 ≥ {NULL_THRESHOLD:.0e}); {} are exact null directions (products and \
+         shared coefficients: identifiability.csv)",
+        analysis.params.len(),
+        analysis.params.len() - n
+    );
+    for r in n.saturating_sub(3)..n {
+        let c = carriers(&analysis.directions[r], &analysis.params);
+        println!(
+            "  direction {:>2}: s = {:.3e}, std. error {:.3} in ln α, along {}",
+            r + 1,
+            analysis.singular_values[r],
+            analysis.direction_std_error(r),
+            c.iter()
+                .take(4)
+                .map(|(id, v)| format!("{v:+.2} ln {}", id.info().key))
+                .collect::<Vec<_>>()
+                .join(" ")
+        );
+    }
+    if fit.params.len() > 1 {
+        let g = analysis.collinearity(&fit.params);
+        println!(
+            "collinearity index of the fitted set: γ = {g:.3} ({})",
+            if g <= COLLINEARITY_LIMIT {
+                format!("identifiable: at most Brun et al.'s {COLLINEARITY_LIMIT}")
+            } else {
+                format!("above Brun et al.'s {COLLINEARITY_LIMIT}: poorly identifiable")
+            }
+        );
+    }
 }
 
 fn synthesize_file(
