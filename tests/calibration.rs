@@ -384,7 +384,7 @@ fn the_example_data_are_the_truths_noisy_response() {
 fn the_example_calibrates_to_its_truth_through_the_cli() {
     let out = std::env::temp_dir().join(format!("hhra-calibrate-{}", std::process::id()));
     let status = std::process::Command::new(env!("CARGO_BIN_EXE_hhra"))
-        .args(["calibrate", "--calibration"])
+        .args(["calibrate", "--profiles", "--calibration"])
         .arg(example("example.toml"))
         .arg("--out")
         .arg(&out)
@@ -409,9 +409,30 @@ fn the_example_calibrates_to_its_truth_through_the_cli() {
         let (lo, hi): (f64, f64) = (f[5].parse().unwrap(), f[6].parse().unwrap());
         let t = truth.get(id);
         assert!(lo < t && t < hi, "{}: truth {t} outside [{lo}, {hi}]", f[0]);
+        let (plo, phi): (f64, f64) = (f[7].parse().unwrap(), f[8].parse().unwrap());
+        assert!(
+            plo < t && t < phi,
+            "{}: truth {t} outside the profile's [{plo}, {phi}]",
+            f[0]
+        );
+        let profile = std::fs::read_to_string(out.join(format!("profile_{}.csv", f[0]))).unwrap();
+        assert!(profile.starts_with("value,chi2,delta_chi2"));
+        assert!(
+            profile.lines().count() > 21,
+            "{} points",
+            profile.lines().count() - 1
+        );
         rows += 1;
     }
     assert_eq!(rows, 5);
+    for name in [
+        "identifiability.csv",
+        "collinearity.csv",
+        "importance.csv",
+        "profiles.csv",
+    ] {
+        assert!(out.join(name).exists(), "{name}");
+    }
     let fitted = Params::load(out.join("fitted.toml")).unwrap();
     let est: f64 = fit
         .lines()
@@ -491,7 +512,7 @@ fn a_non_identifiable_pair_claims_no_interval_and_names_the_product() {
         "{product} against {want}"
     );
     let dir = tempfile_dir("non-identifiable");
-    hhra::calibration::csv::write_fit(&dir, &f).unwrap();
+    hhra::calibration::csv::write_fit(&dir, &f, &[]).unwrap();
     let csv = std::fs::read_to_string(dir.join("fit.csv")).unwrap();
     for line in csv.lines().skip(1) {
         let cells: Vec<&str> = line.split(',').collect();
@@ -512,6 +533,72 @@ fn a_non_identifiable_pair_claims_no_interval_and_names_the_product() {
             (est - t).abs() < 4.0 * se.unwrap(),
             "{id:?}: {est} against {t}"
         );
+    }
+}
+
+/// The profile likelihood re-optimises the others, so its interval follows χ² itself, not
+/// its curvature at the optimum: on the five-parameter fit, whose model is nearly linear in
+/// ln α over the intervals, each end lies within 15% of the Wald half-width of the Wald end
+/// (C_ip's, the widest, 10% measured); a profile that did not re-optimise would be narrower
+/// by 30% (measured when the re-optimisation stopped early).
+#[test]
+fn the_profiles_close_near_the_wald_intervals_and_pass_through_the_optimum() {
+    use hhra::calibration::profile::{ProfileOptions, profiles};
+    let file = file_for(&FIVE, &[2, 8], 1);
+    let f = fit(&Params::paper(), &file, &FitOptions::default()).unwrap();
+    let ps = profiles(&file, &f, &ProfileOptions::default()).unwrap();
+    let wald = f.wald_interval(0.95);
+    for (j, p) in ps.iter().enumerate() {
+        let key = p.param.info().key;
+        assert!(p.closes(), "{key}");
+        assert_eq!(p.failed(), 0, "{key}");
+        assert!(p.lower_minimum.is_none(), "{key}");
+        assert!(p.points.len() >= 21, "{key}: {} points", p.points.len());
+        let (wlo, whi) = wald[j].unwrap();
+        let (plo, phi) = (p.interval.0.unwrap(), p.interval.1.unwrap());
+        let half = (whi / wlo).ln() / 2.0;
+        for (w, q) in [(wlo, plo), (whi, phi)] {
+            let off = (q / w).ln().abs() / half;
+            assert!(
+                off < 0.15,
+                "{key}: profile end {q:e} against Wald's {w:e} ({off:.3})"
+            );
+        }
+        // the profile's least Δχ² is at the estimate
+        let min = p
+            .points
+            .iter()
+            .filter_map(|q| q.chi2.as_ref().ok())
+            .fold(f64::INFINITY, |m, c| m.min(*c));
+        assert!(min > p.chi2_min - 1e-3, "{key}: {min} below {}", p.chi2_min);
+    }
+}
+
+/// K_d with K_axv from φ2 and the pressures: the profile of K_d is flat (K_axv makes up
+/// for it) and closes on neither side.
+#[test]
+fn the_profile_of_a_non_identifiable_parameter_is_flat_and_does_not_close() {
+    use hhra::calibration::profile::{ProfileOptions, profile};
+    let pair = [ParamId::Kd, ParamId::Kaxv];
+    let mut truth = Params::paper();
+    truth
+        .set(ParamId::Kd, 1.05 * truth.get(ParamId::Kd))
+        .unwrap();
+    let mut file = file_with_columns(&truth, &pair, &SIGMA, 3);
+    // room for K_axv to make up for K_d anywhere in K_d's bounds
+    let k = Params::paper().get(ParamId::Kaxv);
+    file.bounds[1] = (k / 100.0, k * 100.0);
+    let f = fit(&Params::paper(), &file, &FitOptions::default()).unwrap();
+    let p = profile(&file, &f, 0, &ProfileOptions::default()).unwrap();
+    assert_eq!(p.interval, (None, None));
+    assert!(!p.closes());
+    // from one bound of K_d to the other
+    let (lo, hi) = f.bounds[0];
+    assert!((p.points[0].value / lo - 1.0).abs() < 1e-9);
+    assert!((p.points.last().unwrap().value / hi - 1.0).abs() < 1e-9);
+    for q in &p.points {
+        let d = q.chi2.as_ref().unwrap() - p.chi2_min;
+        assert!(d.abs() < 1e-2, "Δχ² = {d} at K_d = {}", q.value);
     }
 }
 

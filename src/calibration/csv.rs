@@ -8,6 +8,7 @@ use std::path::Path;
 
 use crate::calibration::fit::Fit;
 use crate::calibration::identifiability::{Identifiability, NULL_THRESHOLD};
+use crate::calibration::profile::Profile;
 use crate::error::Error;
 use crate::io::with_file;
 use crate::params::ParamId;
@@ -46,9 +47,18 @@ fn opt(v: Option<f64>) -> String {
     v.map(|v| format!("{v:e}")).unwrap_or_default()
 }
 
-/// Writes `fit.csv`, `correlation.csv`, `residuals.csv`, `weights.csv`, `fit_summary.csv`
-/// and `fitted.toml` (the parameter file with the estimates) into `dir`.
-pub fn write_fit(dir: &Path, fit: &Fit) -> Result<(), Error> {
+/// Header of `profile_<param>.csv`: one row per grid point; a point whose re-optimisation
+/// failed has empty χ² and its error.
+pub const PROFILE_HEADER: &str = "value,chi2,delta_chi2,converged,error";
+
+/// Header of `profiles.csv`: each profile's interval (an end is empty where the profile does
+/// not close on that side) and its points.
+pub const PROFILES_HEADER: &str = "param,estimate,profile_lo,profile_hi,closes_lo,closes_hi,threshold,points,failed,lower_minimum";
+
+/// Writes `fit.csv` (with the profile intervals of `profiles`, where computed),
+/// `correlation.csv`, `residuals.csv`, `weights.csv`, `fit_summary.csv` and `fitted.toml`
+/// (the parameter file with the estimates) into `dir`.
+pub fn write_fit(dir: &Path, fit: &Fit, profiles: &[Profile]) -> Result<(), Error> {
     let se = fit.std_error();
     let rse = fit.rel_std_error();
     let ci = fit.wald_interval(0.95);
@@ -57,9 +67,13 @@ pub fn write_fit(dir: &Path, fit: &Fit) -> Result<(), Error> {
         for (j, id) in fit.params.iter().enumerate() {
             let info = id.info();
             let (lo, hi) = ci[j].map_or((None, None), |(a, b)| (Some(a), Some(b)));
+            let (plo, phi) = profiles
+                .iter()
+                .find(|p| p.param == *id)
+                .map_or((None, None), |p| p.interval);
             writeln!(
                 w,
-                "{},{:e},{:e},{},{},{},{},,,{},{:e},{:e},{}",
+                "{},{:e},{:e},{},{},{},{},{},{},{},{:e},{:e},{}",
                 info.key,
                 fit.initial[j],
                 fit.estimate[j],
@@ -67,6 +81,8 @@ pub fn write_fit(dir: &Path, fit: &Fit) -> Result<(), Error> {
                 opt(rse[j]),
                 opt(lo),
                 opt(hi),
+                opt(plo),
+                opt(phi),
                 info.unit,
                 fit.bounds[j].0,
                 fit.bounds[j].1,
@@ -217,6 +233,54 @@ pub fn write_identifiability(
                 id.info().key,
                 analysis.importance[i],
                 rank + 1
+            )?;
+        }
+        Ok(())
+    })
+}
+
+/// Writes `profile_<param>.csv` for each profile and `profiles.csv`.
+pub fn write_profiles(dir: &Path, fit: &Fit, profiles: &[Profile]) -> Result<(), Error> {
+    for p in profiles {
+        with_file(
+            &dir.join(format!("profile_{}.csv", p.param.info().key)),
+            |w| {
+                writeln!(w, "{PROFILE_HEADER}")?;
+                for pt in &p.points {
+                    match &pt.chi2 {
+                        Ok(c) => writeln!(w, "{:e},{c:e},{:e},true,", pt.value, c - p.chi2_min)?,
+                        Err(e) => {
+                            writeln!(w, "{:e},,,false,\"{}\"", pt.value, e.replace('"', "'"))?
+                        }
+                    }
+                }
+                Ok(())
+            },
+        )?;
+    }
+    with_file(&dir.join("profiles.csv"), |w| {
+        writeln!(w, "{PROFILES_HEADER}")?;
+        for p in profiles {
+            let j = fit
+                .params
+                .iter()
+                .position(|id| *id == p.param)
+                .expect("fitted");
+            writeln!(
+                w,
+                "{},{:e},{},{},{},{},{:.6},{},{},{}",
+                p.param.info().key,
+                fit.estimate[j],
+                opt(p.interval.0),
+                opt(p.interval.1),
+                p.interval.0.is_some(),
+                p.interval.1.is_some(),
+                p.threshold,
+                p.points.len(),
+                p.failed(),
+                p.lower_minimum
+                    .map(|(_, c)| format!("{c:e}"))
+                    .unwrap_or_default()
             )?;
         }
         Ok(())

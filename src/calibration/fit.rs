@@ -280,12 +280,13 @@ impl Fit {
 }
 
 /// Residuals and (with `jacobian`) J of every experiment at `params`, the weights applied.
-struct Evaluation {
-    r: Vec<f64>,
+pub(crate) struct Evaluation {
+    /// Weighted residuals (measured − model)/σ, experiment by experiment, column by column.
+    pub r: Vec<f64>,
     /// Row-major N × p.
-    j: Vec<f64>,
+    pub j: Vec<f64>,
     /// Model values per experiment and column.
-    model: Vec<Vec<Vec<f64>>>,
+    pub model: Vec<Vec<Vec<f64>>>,
 }
 
 /// The model's states (and, with `jacobian`, their sensitivities λ_j = ∂x/∂α_j to `ids`)
@@ -313,21 +314,7 @@ pub(crate) fn response(
         t.push(0.0);
     }
     t.extend_from_slice(&e.t);
-    if jacobian {
-        let s = first_order(
-            &model,
-            ids,
-            &t,
-            &SensitivityOptions {
-                solve: SolveOptions::with_rtol(options.rtol),
-                ..SensitivityOptions::default()
-            },
-        )?;
-        Ok(Response {
-            x: s.x[skip..].to_vec(),
-            lambda: Some(s.lambda.into_iter().map(|l| l[skip..].to_vec()).collect()),
-        })
-    } else {
+    let states = || -> Result<Vec<[f64; 6]>, Error> {
         let sol = solve(
             &model,
             &model.initial_state(),
@@ -335,16 +322,48 @@ pub(crate) fn response(
             Method::Dop853,
             &SolveOptions::with_rtol(options.rtol),
         )?;
-        Ok(Response {
-            x: (skip..t.len())
-                .map(|k| std::array::from_fn(|r| sol.y[k * sol.dim + r]))
-                .collect(),
+        Ok((skip..t.len())
+            .map(|k| std::array::from_fn(|r| sol.y[k * sol.dim + r]))
+            .collect())
+    };
+    if !jacobian {
+        return Ok(Response {
+            x: states()?,
             lambda: None,
-        })
+        });
+    }
+    let sensitivities = |rtol: f64| {
+        first_order(
+            &model,
+            ids,
+            &t,
+            &SensitivityOptions {
+                solve: SolveOptions::with_rtol(rtol),
+                ..SensitivityOptions::default()
+            },
+        )
+    };
+    let lambda = |s: crate::sensitivity::Sensitivities| {
+        Some(s.lambda.into_iter().map(|l| l[skip..].to_vec()).collect())
+    };
+    match sensitivities(options.rtol) {
+        Ok(s) => Ok(Response {
+            x: s.x[skip..].to_vec(),
+            lambda: lambda(s),
+        }),
+        // where a chamber's pressure drop passes through Δ = 0 the signed root's derivative
+        // is infinite, and the sensitivities' error control can drive the step below the
+        // resolution of t (seen at rtol 1e-10 on a few parameter sets of a profile): the
+        // states are then solved alone at the rtol asked, the sensitivities at 100× it
+        Err(crate::error::SolveError::StepSizeUnderflow { .. }) => Ok(Response {
+            x: states()?,
+            lambda: lambda(sensitivities(options.rtol * 100.0)?),
+        }),
+        Err(e) => Err(e.into()),
     }
 }
 
-fn evaluate(
+pub(crate) fn evaluate(
     params: &Params,
     fit: &[ParamId],
     experiments: &[Experiment],
@@ -423,7 +442,7 @@ fn evaluate_central_difference(
 }
 
 /// The parameter set with θ's values, if it is a valid one.
-fn with_theta(base: &Params, fit: &[ParamId], theta: &[f64]) -> Option<Params> {
+pub(crate) fn with_theta(base: &Params, fit: &[ParamId], theta: &[f64]) -> Option<Params> {
     let mut p = base.clone();
     for (id, t) in fit.iter().zip(theta) {
         let value = t.exp();
@@ -441,13 +460,13 @@ fn normal_equations(e: &Evaluation, p: usize) -> (nalgebra::DMatrix<f64>, nalgeb
     (j.transpose() * &j, j.transpose() * r)
 }
 
-fn chi2(r: &[f64]) -> f64 {
+pub(crate) fn chi2(r: &[f64]) -> f64 {
     r.iter().map(|v| v * v).sum()
 }
 
 /// One Levenberg–Marquardt run from `theta` with fixed weights; returns the optimum's θ,
 /// its evaluation and the iterations, or why it did not converge.
-fn levenberg_marquardt(
+pub(crate) fn levenberg_marquardt(
     base: &Params,
     file: &CalibrationFile,
     sigma: &[Vec<f64>],
@@ -470,7 +489,10 @@ fn levenberg_marquardt(
     let (mut a, mut g) = normal_equations(&e, p);
     let g0 = *gradient_start.get_or_insert(g.amax());
     let mut f = chi2(&e.r);
-    let mut mu = 1e-3 * a.diagonal().max();
+    // μ is relative to Marquardt's D = diag(JᵀJ), so its start is τ itself (Madsen et al.'s
+    // τ·max diag is the start for D = I, and with D = diag(JᵀJ) damped the first steps by
+    // the ratio of the largest to the smallest curvature)
+    let mut mu = 1e-3;
     let mut nu = 2.0;
     for iteration in 1..=options.max_iterations {
         if g.amax() <= options.gtol * g0 || g.amax() == 0.0 {

@@ -11,6 +11,9 @@
 //! - [`identifiability`]: what the data can tell apart, over all 23 parameters: the
 //!   singular values and directions of the scaled sensitivity matrix, the exact null
 //!   directions, Brun et al.'s collinearity index of parameter subsets.
+//! - [`profile`]: profile likelihoods, each fitted parameter held on a grid with the
+//!   others re-optimised, and the interval where Δχ² < 3.84, or the side where it does
+//!   not close.
 //! - [`synthetic`]: rig data synthesised from a known parameter set with noise, for the
 //!   tests and the example.
 //! - [`csv`]: the files of `hhra calibrate` (`fit.csv`, `correlation.csv`,
@@ -20,6 +23,7 @@ pub mod csv;
 pub mod file;
 pub mod fit;
 pub mod identifiability;
+pub mod profile;
 pub mod synthetic;
 
 pub use file::{CalibrationFile, Experiment, Observable, Series};

@@ -7,8 +7,9 @@ use clap::{Args, Subcommand};
 use hhra::calibration::identifiability::{COLLINEARITY_LIMIT, NULL_THRESHOLD, carriers};
 use hhra::calibration::{
     CalibrationFile, Fit, FitOptions, Identifiability, Observable,
-    csv::{write_fit, write_identifiability},
+    csv::{write_fit, write_identifiability, write_profiles},
     fit_multistart,
+    profile::{ProfileOptions, profiles},
     synthetic::synthesize,
 };
 use hhra::condition::Condition;
@@ -33,6 +34,10 @@ pub(crate) struct CalibrateArgs {
     /// Seed of the starts' hypercube.
     #[arg(long, default_value_t = 1)]
     pub(crate) seed: u64,
+    /// Also the profile likelihood of each fitted parameter (the others re-optimised on a
+    /// grid) with its 95% interval at Δχ² = 3.84, or the side where it does not close.
+    #[arg(long)]
+    pub(crate) profiles: bool,
     /// Output directory; created (with its parents) if missing.
     #[arg(long, required = true)]
     pub(crate) out: Option<PathBuf>,
@@ -106,7 +111,15 @@ pub(crate) fn calibrate(args: &CalibrateArgs) -> Result<(), String> {
     )
     .map_err(|e| e.to_string())?;
     let f = &m.best;
-    write_fit(out, f).map_err(|e| e.to_string())?;
+    let profiles = if args.profiles {
+        eprintln!("calibrate: profiles of {} parameters", f.params.len());
+        let p = profiles(&file, f, &ProfileOptions::default()).map_err(|e| e.to_string())?;
+        write_profiles(out, f, &p).map_err(|e| e.to_string())?;
+        p
+    } else {
+        Vec::new()
+    };
+    write_fit(out, f, &profiles).map_err(|e| e.to_string())?;
     hhra::io::with_file(&out.join("starts.csv"), |w| {
         use std::io::Write;
         writeln!(w, "start,chi2,reached_best,error")?;
@@ -125,19 +138,67 @@ pub(crate) fn calibrate(args: &CalibrateArgs) -> Result<(), String> {
     .map_err(|e| e.to_string())?;
     let ci = f.wald_interval(0.95);
     let rse = f.rel_std_error();
+    let width = if profiles.is_empty() { 0 } else { 27 };
     println!(
-        "{:<8} {:>12} {:>12} {:>9} {:>25}",
-        "param", "initial", "estimate", "rel s.e.", "95% interval (Wald)"
+        "{:<8} {:>12} {:>12} {:>9} {:>25} {:>width$}",
+        "param",
+        "initial",
+        "estimate",
+        "rel s.e.",
+        "95% interval (Wald)",
+        if profiles.is_empty() {
+            ""
+        } else {
+            "95% interval (profile)"
+        }
     );
     for (j, id) in f.params.iter().enumerate() {
+        let profile = profiles.iter().find(|p| p.param == *id).map(|p| {
+            let end = |e: Option<f64>| e.map_or("open".to_string(), |v| format!("{v:.4e}"));
+            format!("[{}, {}]", end(p.interval.0), end(p.interval.1))
+        });
         println!(
-            "{:<8} {:>12.5e} {:>12.5e} {:>9} {:>25}",
+            "{:<8} {:>12.5e} {:>12.5e} {:>9} {:>25} {:>width$}",
             id.info().key,
             f.initial[j],
             f.estimate[j],
             rse[j].map_or("—".into(), |s| format!("{:.2}%", 100.0 * s)),
-            ci[j].map_or("not claimed".into(), |(a, b)| format!("[{a:.4e}, {b:.4e}]"))
+            ci[j].map_or("not claimed".into(), |(a, b)| format!("[{a:.4e}, {b:.4e}]")),
+            profile.unwrap_or_default()
         );
+    }
+    for p in &profiles {
+        if !p.closes() {
+            println!(
+                "warning: the profile of {} does not close on the {} side: {} is not \
+                 identifiable there, and no end is claimed",
+                p.param.info().key,
+                match p.interval {
+                    (None, None) => "either",
+                    (None, _) => "lower",
+                    _ => "upper",
+                },
+                p.param.info().key
+            );
+        }
+        if p.failed() > 0 {
+            println!(
+                "warning: {} of {} points of the profile of {} did not converge \
+                 (profile_{}.csv says why)",
+                p.failed(),
+                p.points.len(),
+                p.param.info().key,
+                p.param.info().key
+            );
+        }
+        if let Some((v, c)) = p.lower_minimum {
+            println!(
+                "warning: the profile of {} found χ² = {c:.3} at {v:.5e}, below the fit's \
+                 {:.3}: the fit stopped short of the minimum (more starts: --starts N)",
+                p.param.info().key,
+                f.chi2
+            );
+        }
     }
     println!(
         "χ² = {:.1}, dof = {}, χ²/dof = {:.3}{}; {} of {} starts reached it ({} converged)",
