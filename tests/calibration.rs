@@ -425,14 +425,31 @@ fn the_example_calibrates_to_its_truth_through_the_cli() {
         rows += 1;
     }
     assert_eq!(rows, 5);
-    for name in [
-        "identifiability.csv",
-        "collinearity.csv",
-        "importance.csv",
-        "profiles.csv",
+    for (name, header) in [
+        (
+            "identifiability.csv",
+            "rank,singular_value,relative,param,component",
+        ),
+        ("collinearity.csv", "params,gamma"),
+        ("importance.csv", "param,importance"),
+        ("profiles.csv", "param,estimate,profile_lo,profile_hi"),
+        (
+            "validation.csv",
+            "experiment,column,t_s,measured,predicted,band_lo,band_hi",
+        ),
+        ("validation_summary.csv", "experiment,column,n,sigma"),
+        ("autocorrelation.csv", "experiment,column,lag,acf,band"),
+        ("whiteness.csv", "experiment,column,n,lags,outside"),
     ] {
-        assert!(out.join(name).exists(), "{name}");
+        let text = std::fs::read_to_string(out.join(name)).unwrap();
+        assert!(text.starts_with(header), "{name}");
     }
+    // the validation experiment rig-5 is predicted, every column
+    let summary = std::fs::read_to_string(out.join("validation_summary.csv")).unwrap();
+    assert_eq!(
+        summary.lines().filter(|l| l.starts_with("rig-5,")).count(),
+        3
+    );
     let fitted = Params::load(out.join("fitted.toml")).unwrap();
     let est: f64 = fit
         .lines()
@@ -600,6 +617,109 @@ fn the_profile_of_a_non_identifiable_parameter_is_flat_and_does_not_close() {
         let d = q.chi2.as_ref().unwrap() - p.chi2_min;
         assert!(d.abs() < 1e-2, "Δχ² = {d} at K_d = {}", q.value);
     }
+}
+
+/// The calibrated model predicts a response it was not fitted to (condition 5) within the
+/// noise: each column's normalised residual RMS is 1 within 5 of its standard deviations
+/// √(1/2n); and the first-order band σ_pred = √(gᵀCg) is the spread of re-simulations with
+/// the parameters drawn from N(θ̂, C) (400 draws: the spread's sampling error is 3.5%).
+#[test]
+fn the_validation_is_predicted_within_the_noise_and_its_band_is_the_parameters_spread() {
+    use hhra::calibration::validation::validate;
+    use hhra::model::{Model, OrificeLaw};
+    use hhra::solver::{Method, SolveOptions, solve};
+    let file = file_for(&FIVE, &[2, 8], 1);
+    let f = fit(&Params::paper(), &file, &FitOptions::default()).unwrap();
+    let condition = Condition::table2(5).unwrap();
+    let held_out = synthesize("rig-5", &truth(), &condition, &times(), &SIGMA, 5).unwrap();
+    let v = validate(&f, std::slice::from_ref(&held_out), &FitOptions::default()).unwrap();
+    let n = times().len() as f64;
+    for c in &v[0].columns {
+        let z = c.normalized_rms().unwrap();
+        assert!(
+            (z - 1.0).abs() < 5.0 * (0.5 / n).sqrt(),
+            "{:?}: {z}",
+            c.observable
+        );
+    }
+    // the spread of re-simulations over the covariance
+    let cov = f.interval_covariance().unwrap();
+    let p = f.params.len();
+    let l = nalgebra::DMatrix::from_fn(p, p, |i, j| cov[i][j])
+        .cholesky()
+        .unwrap()
+        .l();
+    let mut t = vec![0.0];
+    t.extend(times());
+    let draws = 400;
+    let runs: Vec<Vec<f64>> = (0..draws)
+        .map(|d| {
+            let z = nalgebra::DVector::from_fn(p, |i, _| {
+                hhra::stats::normal_quantile(hhra::sampling::uniform(11, d, i as u64))
+            });
+            let step = &l * z;
+            let mut q = f.fitted.clone();
+            for (j, id) in f.params.iter().enumerate() {
+                q.set(*id, f.estimate[j] * step[j].exp()).unwrap();
+            }
+            let m = Model::new(&q, &condition, OrificeLaw::SignedRoot).unwrap();
+            solve(
+                &m,
+                &m.initial_state(),
+                &t,
+                Method::Dop853,
+                &SolveOptions::with_rtol(1e-10),
+            )
+            .unwrap()
+            .y
+        })
+        .collect();
+    for c in &v[0].columns {
+        let sp = c.sigma_pred.as_ref().unwrap();
+        let state = c.observable.state();
+        let mut ratios = Vec::new();
+        for k in (0..sp.len()).step_by(10) {
+            let values: Vec<f64> = runs.iter().map(|y| y[(k + 1) * 6 + state]).collect();
+            let mean = values.iter().sum::<f64>() / draws as f64;
+            let sd = (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (draws - 1) as f64)
+                .sqrt();
+            if sp[k] > 0.0 {
+                ratios.push(sd / sp[k]);
+            }
+        }
+        ratios.sort_by(f64::total_cmp);
+        let median = ratios[ratios.len() / 2];
+        eprintln!(
+            "{:?}: median {median}, range {} … {}",
+            c.observable,
+            ratios[0],
+            ratios[ratios.len() - 1]
+        );
+        assert!(
+            (median - 1.0).abs() < 0.1,
+            "{:?}: median ratio {median}",
+            c.observable
+        );
+    }
+}
+
+/// A model that does not fit: ζ, μ1 and C_ip held at the paper's values where the rig's
+/// differ (0.9×, 1.2×, 0.6×), β_e and K_d fitted. The validation's normalised residual RMS
+/// of φ2 is far above 1 (54 measured), and the fit's φ2 residuals fail the Ljung–Box test.
+#[test]
+fn a_wrong_model_fails_its_validation() {
+    use hhra::calibration::validation::validate;
+    let file = file_for(&["beta_e", "K_d"], &[2, 8], 1);
+    let f = fit(&Params::paper(), &file, &FitOptions::default()).unwrap();
+    let condition = Condition::table2(5).unwrap();
+    let held_out = synthesize("rig-5", &truth(), &condition, &times(), &SIGMA, 5).unwrap();
+    let v = validate(&f, std::slice::from_ref(&held_out), &FitOptions::default()).unwrap();
+    let z = v[0].columns[0].normalized_rms().unwrap();
+    assert!(z > 3.0, "normalised RMS of φ2: {z}");
+    // and what the fit leaves over is not noise
+    let w = hhra::calibration::diagnostics::fit_whiteness(&f);
+    let phi2 = w.iter().filter(|c| c.observable == Observable::Phi2);
+    assert!(phi2.clone().count() == 2 && phi2.clone().all(|c| !c.white()));
 }
 
 fn tempfile_dir(name: &str) -> PathBuf {

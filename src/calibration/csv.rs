@@ -1,14 +1,19 @@
 //! The files of `hhra calibrate` (contracts: other programs read them; columns may be
 //! added, never renamed): the fit's (`fit.csv`, `correlation.csv`, `residuals.csv`,
 //! `weights.csv`, `fit_summary.csv`, `fitted.toml`) and the identifiability analysis's
-//! (`identifiability.csv`, `collinearity.csv`, `importance.csv`).
+//! (`identifiability.csv`, `collinearity.csv`, `importance.csv`), the profiles'
+//! (`profile_<param>.csv`, `profiles.csv`), the validation's (`validation.csv`,
+//! `validation_summary.csv`) and the residual diagnostics' (`autocorrelation.csv`,
+//! `whiteness.csv`).
 
 use std::io::Write;
 use std::path::Path;
 
+use crate::calibration::diagnostics::Whiteness;
 use crate::calibration::fit::Fit;
 use crate::calibration::identifiability::{Identifiability, NULL_THRESHOLD};
 use crate::calibration::profile::Profile;
+use crate::calibration::validation::Validation;
 use crate::error::Error;
 use crate::io::with_file;
 use crate::params::ParamId;
@@ -42,6 +47,25 @@ pub const COLLINEARITY_HEADER: &str = "params,gamma,size,set";
 
 /// Header of `importance.csv`: Brun et al.'s δ^msqr = ‖S_i‖/√N of each parameter.
 pub const IMPORTANCE_HEADER: &str = "param,importance,rank";
+
+/// Header of `validation.csv`: each validation experiment's measured and predicted values,
+/// the first-order ±2σ prediction band (empty without a covariance), the residual and the
+/// normalised residual r/√(σ² + σ_pred²) (empty without a σ).
+pub const VALIDATION_HEADER: &str =
+    "experiment,column,t_s,measured,predicted,band_lo,band_hi,residual,normalized,sigma_pred";
+
+/// Header of `validation_summary.csv`: per validation experiment and column.
+pub const VALIDATION_SUMMARY_HEADER: &str =
+    "experiment,column,n,sigma,sigma_source,rms,normalized_rms,within_2sigma";
+
+/// Header of `autocorrelation.csv`: the fit's normalised residuals' autocorrelation per
+/// experiment, column and lag, with the 95% band of white noise.
+pub const AUTOCORRELATION_HEADER: &str = "experiment,column,lag,acf,band";
+
+/// Header of `whiteness.csv`: per experiment and column, the lags outside the band and the
+/// Ljung–Box test.
+pub const WHITENESS_HEADER: &str =
+    "experiment,column,n,lags,outside,expected_outside,ljung_box,critical_95,white";
 
 fn opt(v: Option<f64>) -> String {
     v.map(|v| format!("{v:e}")).unwrap_or_default()
@@ -281,6 +305,97 @@ pub fn write_profiles(dir: &Path, fit: &Fit, profiles: &[Profile]) -> Result<(),
                 p.lower_minimum
                     .map(|(_, c)| format!("{c:e}"))
                     .unwrap_or_default()
+            )?;
+        }
+        Ok(())
+    })
+}
+
+/// Writes `validation.csv` and `validation_summary.csv`.
+pub fn write_validation(dir: &Path, validations: &[Validation]) -> Result<(), Error> {
+    with_file(&dir.join("validation.csv"), |w| {
+        writeln!(w, "{VALIDATION_HEADER}")?;
+        for v in validations {
+            for c in &v.columns {
+                let z = c.normalized();
+                for (k, t) in v.t.iter().enumerate() {
+                    let (m, p) = (c.measured[k], c.predicted[k]);
+                    let sp = c.sigma_pred.as_ref().map(|s| s[k]);
+                    writeln!(
+                        w,
+                        "{},{},{t:?},{m:e},{p:e},{},{},{:e},{},{}",
+                        v.name,
+                        c.observable.column(),
+                        opt(sp.map(|s| p - 2.0 * s)),
+                        opt(sp.map(|s| p + 2.0 * s)),
+                        m - p,
+                        opt(z.as_ref().map(|z| z[k])),
+                        opt(sp)
+                    )?;
+                }
+            }
+        }
+        Ok(())
+    })?;
+    with_file(&dir.join("validation_summary.csv"), |w| {
+        writeln!(w, "{VALIDATION_SUMMARY_HEADER}")?;
+        for v in validations {
+            for c in &v.columns {
+                writeln!(
+                    w,
+                    "{},{},{},{},{},{:e},{},{}",
+                    v.name,
+                    c.observable.column(),
+                    c.measured.len(),
+                    opt(c.sigma),
+                    c.sigma_source.name(),
+                    c.rms(),
+                    c.normalized_rms()
+                        .map(|v| format!("{v:.6}"))
+                        .unwrap_or_default(),
+                    c.within_two_sigma()
+                        .map(|v| format!("{v:.6}"))
+                        .unwrap_or_default()
+                )?;
+            }
+        }
+        Ok(())
+    })
+}
+
+/// Writes `autocorrelation.csv` and `whiteness.csv`.
+pub fn write_whiteness(dir: &Path, whiteness: &[Whiteness]) -> Result<(), Error> {
+    with_file(&dir.join("autocorrelation.csv"), |w| {
+        writeln!(w, "{AUTOCORRELATION_HEADER}")?;
+        for c in whiteness {
+            for (k, rho) in c.acf.iter().enumerate() {
+                writeln!(
+                    w,
+                    "{},{},{},{rho:.6},{:.6}",
+                    c.experiment,
+                    c.observable.column(),
+                    k + 1,
+                    c.band
+                )?;
+            }
+        }
+        Ok(())
+    })?;
+    with_file(&dir.join("whiteness.csv"), |w| {
+        writeln!(w, "{WHITENESS_HEADER}")?;
+        for c in whiteness {
+            writeln!(
+                w,
+                "{},{},{},{},{},{:.2},{:.3},{:.3},{}",
+                c.experiment,
+                c.observable.column(),
+                c.n,
+                c.acf.len(),
+                c.outside(),
+                0.05 * c.acf.len() as f64,
+                c.ljung_box,
+                c.critical,
+                c.white()
             )?;
         }
         Ok(())

@@ -14,17 +14,23 @@
 //! - [`profile`]: profile likelihoods, each fitted parameter held on a grid with the
 //!   others re-optimised, and the interval where Δχ² < 3.84, or the side where it does
 //!   not close.
+//! - [`validation`]: the `[[validation]]` experiments predicted with the estimates and a
+//!   first-order ±2σ band from their covariance; the normalised residual RMS.
+//! - [`diagnostics`]: whether the residuals are noise: their autocorrelation against the
+//!   95% band of white noise, and the Ljung–Box test.
 //! - [`synthetic`]: rig data synthesised from a known parameter set with noise, for the
 //!   tests and the example.
 //! - [`csv`]: the files of `hhra calibrate` (`fit.csv`, `correlation.csv`,
 //!   `residuals.csv`).
 
 pub mod csv;
+pub mod diagnostics;
 pub mod file;
 pub mod fit;
 pub mod identifiability;
 pub mod profile;
 pub mod synthetic;
+pub mod validation;
 
 pub use file::{CalibrationFile, Experiment, Observable, Series};
 pub use fit::{Fit, FitOptions, JacobianSource, Multistart, fit, fit_multistart};

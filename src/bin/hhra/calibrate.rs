@@ -7,10 +7,12 @@ use clap::{Args, Subcommand};
 use hhra::calibration::identifiability::{COLLINEARITY_LIMIT, NULL_THRESHOLD, carriers};
 use hhra::calibration::{
     CalibrationFile, Fit, FitOptions, Identifiability, Observable,
-    csv::{write_fit, write_identifiability, write_profiles},
+    csv::{write_fit, write_identifiability, write_profiles, write_validation, write_whiteness},
+    diagnostics::fit_whiteness,
     fit_multistart,
     profile::{ProfileOptions, profiles},
     synthetic::synthesize,
+    validation::validate,
 };
 use hhra::condition::Condition;
 use hhra::params::Params;
@@ -139,7 +141,7 @@ pub(crate) fn calibrate(args: &CalibrateArgs) -> Result<(), String> {
     let ci = f.wald_interval(0.95);
     let rse = f.rel_std_error();
     let width = if profiles.is_empty() { 0 } else { 27 };
-    println!(
+    let header = format!(
         "{:<8} {:>12} {:>12} {:>9} {:>25} {:>width$}",
         "param",
         "initial",
@@ -152,12 +154,13 @@ pub(crate) fn calibrate(args: &CalibrateArgs) -> Result<(), String> {
             "95% interval (profile)"
         }
     );
+    println!("{}", header.trim_end());
     for (j, id) in f.params.iter().enumerate() {
         let profile = profiles.iter().find(|p| p.param == *id).map(|p| {
             let end = |e: Option<f64>| e.map_or("open".to_string(), |v| format!("{v:.4e}"));
             format!("[{}, {}]", end(p.interval.0), end(p.interval.1))
         });
-        println!(
+        let row = format!(
             "{:<8} {:>12.5e} {:>12.5e} {:>9} {:>25} {:>width$}",
             id.info().key,
             f.initial[j],
@@ -166,6 +169,7 @@ pub(crate) fn calibrate(args: &CalibrateArgs) -> Result<(), String> {
             ci[j].map_or("not claimed".into(), |(a, b)| format!("[{a:.4e}, {b:.4e}]")),
             profile.unwrap_or_default()
         );
+        println!("{}", row.trim_end());
     }
     for p in &profiles {
         if !p.closes() {
@@ -221,20 +225,42 @@ pub(crate) fn calibrate(args: &CalibrateArgs) -> Result<(), String> {
         .map_err(|e| e.to_string())?;
     write_identifiability(out, &analysis, &f.params).map_err(|e| e.to_string())?;
     print_identifiability(&analysis, f);
-    if !file.validation.is_empty() {
-        // said, not dropped: the file's validation experiments are read and checked, but
-        // their prediction (and its band) is not computed yet
+    let whiteness = fit_whiteness(f);
+    write_whiteness(out, &whiteness).map_err(|e| e.to_string())?;
+    for c in whiteness.iter().filter(|c| !c.white()) {
         println!(
-            "note: {} validation experiment{} read ({}) but not predicted: hhra does not yet \
-             predict validation experiments",
-            file.validation.len(),
-            if file.validation.len() == 1 { "" } else { "s" },
-            file.validation
-                .iter()
-                .map(|e| e.name.as_str())
-                .collect::<Vec<_>>()
-                .join(", ")
+            "warning: the residuals of {} {} are not white (Ljung–Box Q = {:.1} above the 95% \
+             {:.1}; {} of {} lags outside the band): a structure the model misses, or noise \
+             that is not independent; the standard errors are then too small",
+            c.experiment,
+            c.observable.column(),
+            c.ljung_box,
+            c.critical,
+            c.outside(),
+            c.acf.len()
         );
+    }
+    if !file.validation.is_empty() {
+        let v = validate(f, &file.validation, &FitOptions::default()).map_err(|e| e.to_string())?;
+        write_validation(out, &v).map_err(|e| e.to_string())?;
+        for e in &v {
+            for c in &e.columns {
+                println!(
+                    "validation {} {}: residual RMS {:.4e}{}",
+                    e.name,
+                    c.observable.column(),
+                    c.rms(),
+                    match (c.normalized_rms(), c.within_two_sigma()) {
+                        (Some(z), Some(w)) => format!(
+                            ", normalised {z:.3} (1 expected), {:.1}% within ±2σ (σ from the {})",
+                            100.0 * w,
+                            c.sigma_source.name()
+                        ),
+                        _ => " (no σ: not normalised)".into(),
+                    }
+                );
+            }
+        }
     }
     println!("wrote {}", out.display());
     Ok(())
