@@ -722,6 +722,76 @@ fn a_wrong_model_fails_its_validation() {
     assert!(phi2.clone().count() == 2 && phi2.clone().all(|c| !c.white()));
 }
 
+/// The binomial (n, p) quantile: the least k with P(X ≤ k) ≥ q, summed from the pmf.
+fn binomial_quantile(n: u64, p: f64, q: f64) -> u64 {
+    let mut cdf = 0.0;
+    let mut ln_choose = 0.0_f64; // ln C(n, k)
+    for k in 0..=n {
+        if k > 0 {
+            ln_choose += ((n - k + 1) as f64).ln() - (k as f64).ln();
+        }
+        cdf += (ln_choose + k as f64 * p.ln() + (n - k) as f64 * (1.0 - p).ln()).exp();
+        if cdf >= q {
+            return k;
+        }
+    }
+    n
+}
+
+/// Over 400 noise seeds (the data of conditions 2 and 8 re-drawn, the fit started at the
+/// truth): each parameter's Wald 95% interval holds the truth a number of times inside the
+/// binomial 99% range of 95% of 400 (368 to 390), and the spread of the estimates (the
+/// standard deviation of ln α̂ over the seeds) is the mean standard error √C_jj within 10%
+/// (the spread's own sampling error is 3.5%). Measured: 381-389 covered, spread/se
+/// 0.92-1.01 (seeds 1000-1399); 377-388 and 0.94-1.02 with seeds 7000-7399.
+#[test]
+fn the_wald_intervals_cover_the_truth_and_the_covariance_is_the_spread_over_seeds() {
+    use rayon::prelude::*;
+    let seeds = 400_u64;
+    let fits: Vec<_> = (0..seeds)
+        .into_par_iter()
+        .map(|seed| {
+            let file = file_for(&FIVE, &[2, 8], 1000 + seed);
+            fit(&truth(), &file, &FitOptions::default()).unwrap()
+        })
+        .collect();
+    let (lo, hi) = (
+        binomial_quantile(seeds, 0.95, 0.005),
+        binomial_quantile(seeds, 0.95, 0.995),
+    );
+    let t = truth();
+    // the noise is what σ says: χ²/dof averages 1 within 5 of its standard errors
+    let dof = fits[0].dof as f64;
+    let mean_chi2 = fits.iter().map(|f| f.reduced_chi2()).sum::<f64>() / seeds as f64;
+    assert!((mean_chi2 - 1.0).abs() < 5.0 * (2.0 / dof).sqrt() / (seeds as f64).sqrt());
+    for (j, id) in fits[0].params.iter().enumerate() {
+        let covered = fits
+            .iter()
+            .filter(|f| {
+                let (a, b) = f.wald_interval(0.95)[j].unwrap();
+                a < t.get(*id) && t.get(*id) < b
+            })
+            .count() as u64;
+        let ln: Vec<f64> = fits.iter().map(|f| f.estimate[j].ln()).collect();
+        let mean = ln.iter().sum::<f64>() / seeds as f64;
+        let spread =
+            (ln.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (seeds - 1) as f64).sqrt();
+        let se = fits
+            .iter()
+            .map(|f| f.rel_std_error()[j].unwrap())
+            .sum::<f64>()
+            / seeds as f64;
+        eprintln!(
+            "{}: covered {covered} of {seeds} (99% range {lo}..={hi}); spread {spread:.4e}, \
+             standard error {se:.4e}, ratio {:.3}",
+            id.info().key,
+            spread / se
+        );
+        assert!((lo..=hi).contains(&covered), "{id:?}: {covered}");
+        assert!((spread / se - 1.0).abs() < 0.1, "{id:?}: {}", spread / se);
+    }
+}
+
 fn tempfile_dir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("hhra-calibration-{name}-{}", std::process::id()));
     std::fs::create_dir_all(&d).unwrap();
