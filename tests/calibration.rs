@@ -444,6 +444,21 @@ fn the_example_calibrates_to_its_truth_through_the_cli() {
         let text = std::fs::read_to_string(out.join(name)).unwrap();
         assert!(text.starts_with(header), "{name}");
     }
+    for figure in [
+        "calibration_fit",
+        "calibration_residuals",
+        "calibration_identifiability",
+        "calibration_profiles",
+    ] {
+        for ext in ["png", "svg"] {
+            let path = out.join(format!("{figure}.{ext}"));
+            assert!(
+                std::fs::metadata(&path).unwrap().len() > 10_000,
+                "{}",
+                path.display()
+            );
+        }
+    }
     // the validation experiment rig-5 is predicted, every column
     let summary = std::fs::read_to_string(out.join("validation_summary.csv")).unwrap();
     assert_eq!(

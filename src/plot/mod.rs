@@ -20,10 +20,15 @@
 //! | review: tornado chart of every metric | [`tornado`] |
 //! | global: S1 stacked, S_T and S_T − S1 of φ2 over time per load | [`sobol_over_time`] |
 //! | global: S1, S_T and the first-order share of every metric | [`sobol_metrics`] |
+//! | calibration: measured against fitted and predicted, with the band | [`calibration_fit`] |
+//! | calibration: residuals and their autocorrelation | [`calibration_residuals`] |
+//! | calibration: singular values and the weakest directions | [`calibration_identifiability`] |
+//! | calibration: profile likelihoods against the Wald parabola | [`calibration_profiles`] |
 //!
 //! [`save_svg`] and [`save_png`] write a figure to a file; every text uses the font
 //! shipped in `assets/fonts/` ([`style::FONT`]).
 
+mod calibration;
 mod frequency;
 mod global;
 mod index;
@@ -39,6 +44,9 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use thiserror::Error;
 
+pub use calibration::{
+    calibration_fit, calibration_identifiability, calibration_profiles, calibration_residuals,
+};
 pub use frequency::{BANDWIDTH_BARS, bandwidth_tornado, bode};
 pub use global::{LEADING, METRIC_BARS, leading_inputs, sobol_metrics, sobol_over_time};
 pub use index::{index_bars, index_summary};
@@ -536,6 +544,58 @@ pub fn render_review(
         tornado(a, reviews)
     })?;
     written.push("review_tornado".into());
+    Ok(written)
+}
+
+/// The calibration's figures as SVG and PNG files in `dir` (the profiles where computed);
+/// returns the file stems written.
+pub fn render_calibration(
+    fit: &crate::calibration::Fit,
+    validations: &[crate::calibration::validation::Validation],
+    whiteness: &[crate::calibration::diagnostics::Whiteness],
+    analysis: &crate::calibration::Identifiability,
+    profiles: &[crate::calibration::profile::Profile],
+    dir: &Path,
+) -> Result<Vec<String>, PlotError> {
+    std::fs::create_dir_all(dir)
+        .map_err(|e| PlotError::Backend(format!("{}: {e}", dir.display())))?;
+    let mut written = Vec::new();
+    let rows = (fit.predictions.len() + validations.len()) as u32;
+    let size = (1400, 60 + 300 * rows.max(1));
+    save_svg(&dir.join("calibration_fit.svg"), size, |a| {
+        calibration_fit(a, fit, validations)
+    })?;
+    save_png(&dir.join("calibration_fit.png"), size, |a| {
+        calibration_fit(a, fit, validations)
+    })?;
+    written.push("calibration_fit".to_string());
+    let size = (1400, 60 + 520 * (fit.predictions.len() as u32).max(1));
+    save_svg(&dir.join("calibration_residuals.svg"), size, |a| {
+        calibration_residuals(a, fit, whiteness)
+    })?;
+    save_png(&dir.join("calibration_residuals.png"), size, |a| {
+        calibration_residuals(a, fit, whiteness)
+    })?;
+    written.push("calibration_residuals".to_string());
+    let size = (1800, 620);
+    save_svg(&dir.join("calibration_identifiability.svg"), size, |a| {
+        calibration_identifiability(a, analysis)
+    })?;
+    save_png(&dir.join("calibration_identifiability.png"), size, |a| {
+        calibration_identifiability(a, analysis)
+    })?;
+    written.push("calibration_identifiability".to_string());
+    if !profiles.is_empty() {
+        let rows = profiles.len().div_ceil(3) as u32;
+        let size = (1400, 60 + 380 * rows);
+        save_svg(&dir.join("calibration_profiles.svg"), size, |a| {
+            calibration_profiles(a, fit, profiles)
+        })?;
+        save_png(&dir.join("calibration_profiles.png"), size, |a| {
+            calibration_profiles(a, fit, profiles)
+        })?;
+        written.push("calibration_profiles".to_string());
+    }
     Ok(written)
 }
 

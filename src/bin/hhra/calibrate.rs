@@ -240,10 +240,11 @@ pub(crate) fn calibrate(args: &CalibrateArgs) -> Result<(), String> {
             c.acf.len()
         );
     }
-    if !file.validation.is_empty() {
-        let v = validate(f, &file.validation, &FitOptions::default()).map_err(|e| e.to_string())?;
-        write_validation(out, &v).map_err(|e| e.to_string())?;
-        for e in &v {
+    let validations =
+        validate(f, &file.validation, &FitOptions::default()).map_err(|e| e.to_string())?;
+    if !validations.is_empty() {
+        write_validation(out, &validations).map_err(|e| e.to_string())?;
+        for e in &validations {
             for c in &e.columns {
                 println!(
                     "validation {} {}: residual RMS {:.4e}{}",
@@ -262,6 +263,10 @@ pub(crate) fn calibrate(args: &CalibrateArgs) -> Result<(), String> {
             }
         }
     }
+    let figures =
+        hhra::plot::render_calibration(f, &validations, &whiteness, &analysis, &profiles, out)
+            .map_err(|e| e.to_string())?;
+    println!("figures: {}", figures.join(", "));
     println!("wrote {}", out.display());
     Ok(())
 }
