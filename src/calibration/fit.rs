@@ -332,10 +332,14 @@ pub(crate) fn response(
             lambda: None,
         });
     }
+    // all 23, then the columns asked for: the full set runs in the model's active
+    // coordinates, 2.8× faster a solve than a subset seeded in α (measured at condition 8,
+    // rtol 1e-10: 10 against 29 ms on the same 3300 steps; the example's fit 0.53 s
+    // before, 0.165 s with it, `cargo bench --bench calibration`)
     let sensitivities = |rtol: f64| {
         first_order(
             &model,
-            ids,
+            &ParamId::ALL,
             &t,
             &SensitivityOptions {
                 solve: SolveOptions::with_rtol(rtol),
@@ -344,7 +348,11 @@ pub(crate) fn response(
         )
     };
     let lambda = |s: crate::sensitivity::Sensitivities| {
-        Some(s.lambda.into_iter().map(|l| l[skip..].to_vec()).collect())
+        Some(
+            ids.iter()
+                .map(|id| s.lambda[id.index()][skip..].to_vec())
+                .collect(),
+        )
     };
     match sensitivities(options.rtol) {
         Ok(s) => Ok(Response {
