@@ -432,6 +432,7 @@ fn the_example_calibrates_to_its_truth_through_the_cli() {
         ),
         ("collinearity.csv", "params,gamma"),
         ("importance.csv", "param,importance"),
+        ("covariance.csv", "param_i,param_j,covariance"),
         ("profiles.csv", "param,estimate,profile_lo,profile_hi"),
         (
             "validation.csv",
@@ -458,6 +459,22 @@ fn the_example_calibrates_to_its_truth_through_the_cli() {
                 path.display()
             );
         }
+    }
+    // covariance.csv's diagonal is the square of fit.csv's relative standard error
+    let cov = std::fs::read_to_string(out.join("covariance.csv")).unwrap();
+    for line in fit.lines().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        let rse: f64 = f[4].parse().unwrap();
+        let diag: f64 = cov
+            .lines()
+            .find(|l| l.starts_with(&format!("{0},{0},", f[0])))
+            .unwrap()
+            .rsplit(',')
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap();
+        assert!((diag.sqrt() / rse - 1.0).abs() < 1e-12, "{}", f[0]);
     }
     // the validation experiment rig-5 is predicted, every column
     let summary = std::fs::read_to_string(out.join("validation_summary.csv")).unwrap();

@@ -1,5 +1,6 @@
 //! The files of `hhra calibrate` (contracts: other programs read them; columns may be
-//! added, never renamed): the fit's (`fit.csv`, `correlation.csv`, `residuals.csv`,
+//! added, never renamed): the fit's (`fit.csv`, `correlation.csv`, `covariance.csv`,
+//! `residuals.csv`,
 //! `weights.csv`, `fit_summary.csv`, `fitted.toml`) and the identifiability analysis's
 //! (`identifiability.csv`, `collinearity.csv`, `importance.csv`), the profiles'
 //! (`profile_<param>.csv`, `profiles.csv`), the validation's (`validation.csv`,
@@ -24,6 +25,10 @@ pub const FIT_HEADER: &str = "param,initial,estimate,std_error,rel_std_error,ci9
 
 /// Header of `correlation.csv`.
 pub const CORRELATION_HEADER: &str = "param_i,param_j,correlation";
+
+/// Header of `covariance.csv`: the covariance of the estimates' logarithms, ln α (s²C where
+/// some σ was estimated: the one the intervals use); no rows where none is claimed.
+pub const COVARIANCE_HEADER: &str = "param_i,param_j,covariance";
 
 /// Header of `residuals.csv`.
 pub const RESIDUALS_HEADER: &str = "experiment,column,t_s,measured,fitted,residual,normalized";
@@ -80,7 +85,7 @@ pub const PROFILE_HEADER: &str = "value,chi2,delta_chi2,converged,error";
 pub const PROFILES_HEADER: &str = "param,estimate,profile_lo,profile_hi,closes_lo,closes_hi,threshold,points,failed,lower_minimum";
 
 /// Writes `fit.csv` (with the profile intervals of `profiles`, where computed),
-/// `correlation.csv`, `residuals.csv`, `weights.csv`, `fit_summary.csv` and `fitted.toml`
+/// `correlation.csv`, `covariance.csv`, `residuals.csv`, `weights.csv`, `fit_summary.csv` and `fitted.toml`
 /// (the parameter file with the estimates) into `dir`.
 pub fn write_fit(dir: &Path, fit: &Fit, profiles: &[Profile]) -> Result<(), Error> {
     let se = fit.std_error();
@@ -126,15 +131,22 @@ pub fn write_fit(dir: &Path, fit: &Fit, profiles: &[Profile]) -> Result<(), Erro
         }
         Ok(())
     })?;
+    with_file(&dir.join("covariance.csv"), |w| {
+        writeln!(w, "{COVARIANCE_HEADER}")?;
+        if let Some(c) = fit.interval_covariance() {
+            for (i, a) in fit.params.iter().enumerate() {
+                for (j, b) in fit.params.iter().enumerate() {
+                    writeln!(w, "{},{},{:e}", a.info().key, b.info().key, c[i][j])?;
+                }
+            }
+        }
+        Ok(())
+    })?;
     with_file(&dir.join("residuals.csv"), |w| {
         writeln!(w, "{RESIDUALS_HEADER}")?;
         for (e, p) in fit.predictions.iter().enumerate() {
             for (observable, measured, model) in &p.columns {
-                let sigma = fit
-                    .weights
-                    .iter()
-                    .find(|c| c.experiment == e && c.observable == *observable)
-                    .map_or(f64::NAN, |c| c.sigma);
+                let sigma = fit.sigma_of(e, *observable).expect("a fitted column");
                 for ((t, m), y) in p.t.iter().zip(measured).zip(model) {
                     let r = m - y;
                     writeln!(

@@ -109,11 +109,7 @@ pub fn fit_whiteness(fit: &Fit) -> Vec<Whiteness> {
     let mut out = Vec::new();
     for (e, p) in fit.predictions.iter().enumerate() {
         for (observable, measured, model) in &p.columns {
-            let sigma = fit
-                .weights
-                .iter()
-                .find(|w| w.experiment == e && w.observable == *observable)
-                .map_or(1.0, |w| w.sigma);
+            let sigma = fit.sigma_of(e, *observable).expect("a fitted column");
             let r: Vec<f64> = measured
                 .iter()
                 .zip(model)

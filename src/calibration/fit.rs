@@ -208,6 +208,14 @@ impl Fit {
         w
     }
 
+    /// The σ the fit weighted column `observable` of experiment `experiment` with.
+    pub fn sigma_of(&self, experiment: usize, observable: Observable) -> Option<f64> {
+        self.weights
+            .iter()
+            .find(|w| w.experiment == experiment && w.observable == observable)
+            .map(|w| w.sigma)
+    }
+
     /// The σ of each column of each experiment, in the file's order.
     pub fn sigma_by_experiment(&self) -> Vec<Vec<f64>> {
         let mut out = vec![Vec::new(); self.predictions.len()];
