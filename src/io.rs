@@ -50,6 +50,14 @@ pub fn metrics_row(condition: &str, amplitude_deg: f64, load_nm: f64, m: &StepMe
     )
 }
 
+/// The text of the file at `path`, or an [`Error::Io`] naming it.
+pub fn read_text(path: &Path) -> Result<String, Error> {
+    std::fs::read_to_string(path).map_err(|source| Error::Io {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
 /// Creates a file (and its parent directories) and hands a buffered writer to `f`.
 pub fn with_file(
     path: &Path,

@@ -78,10 +78,7 @@ impl ReviewFile {
     /// Reads a review file for the design `params`.
     pub fn load(path: impl AsRef<Path>, params: &Params) -> Result<Self, Error> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text = crate::io::read_text(path)?;
         Self::from_toml_str(&text, params).map_err(|source| Error::ReviewFile {
             path: path.to_path_buf(),
             source,

@@ -149,10 +149,7 @@ impl CalibrationFile {
     /// fitted parameters starting from `params`.
     pub fn load(path: impl AsRef<Path>, params: &Params) -> Result<Self, Error> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text = crate::io::read_text(path)?;
         let dir = path.parent().unwrap_or(Path::new("."));
         Self::from_toml_str(&text, params, &|data: &str| {
             let file = dir.join(data);

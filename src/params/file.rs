@@ -71,10 +71,7 @@ impl Params {
     /// Reads a parameter file (on top of the paper's set).
     pub fn load(path: impl AsRef<Path>) -> Result<Self, Error> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text = crate::io::read_text(path)?;
         Self::from_toml_str(&text).map_err(|source| Error::ParamFile {
             path: path.to_path_buf(),
             source,

@@ -68,10 +68,7 @@ impl MeasuredResponse {
 
     /// Reads [`MeasuredResponse::from_csv`] from a file.
     pub fn load(condition: usize, path: &std::path::Path) -> Result<Self, Error> {
-        let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text = crate::io::read_text(path)?;
         Self::from_csv(condition, &text).map_err(|message| Error::Io {
             path: path.to_path_buf(),
             source: std::io::Error::new(std::io::ErrorKind::InvalidData, message),
