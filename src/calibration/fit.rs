@@ -10,7 +10,9 @@
 //! **The step** (Madsen, Nielsen & Tingleff 2004, *Methods for non-linear least squares
 //! problems*, Algorithm 3.16, with Marquardt's scaling D = diag(JᵀJ) as MINPACK's `lmder`,
 //! Moré 1978): h solves (JᵀJ + μD) h = −Jᵀr, cut to the bounds (projected, Kanzow,
-//! Yamashita & Fukushima 2004). It is taken when the gain ratio ρ = (χ²(θ) − χ²(θ+h)) /
+//! Yamashita & Fukushima 2004), from μ = τ = 10⁻³ (relative to D, so not Madsen et al.'s
+//! τ·max diag, which is the start for D = I). It is taken when the gain ratio
+//! ρ = (χ²(θ) − χ²(θ+h)) /
 //! (χ²(θ) − ‖r + Jh‖²) is positive, and μ shrinks by max(1/3, 1 − (2ρ − 1)³); otherwise μ
 //! grows by ν, ν doubling. The fit has converged when ‖Jᵀr‖∞ falls below
 //! [`FitOptions::gtol`] times its start, or the step below [`FitOptions::xtol`] in θ; after
@@ -23,8 +25,11 @@
 //! **At the optimum.** The covariance of θ is C = (JᵀJ)⁻¹ (JᵀWJ with W = diag(1/σ²),
 //! Bates & Watts 1988, §2.3), and s²C with s² = χ²/(N − p) where some σ was estimated. The
 //! Wald 95% interval is taken in θ, α·exp(±1.96 √C_jj) (positive, as α), the standard
-//! error in α by the delta method, α √C_jj. A JᵀJ that is not positive definite has no
-//! covariance: no interval is claimed.
+//! error in α by the delta method, α √C_jj. Where the weighted J has a direction with a
+//! relative singular value below the identifiability module's null threshold (the data do
+//! not change along it: K_d with K_axv without spool data, say), or JᵀJ is not positive
+//! definite, there is no covariance and no interval is claimed; the warning names the
+//! combination the data do determine.
 
 use rayon::prelude::*;
 
