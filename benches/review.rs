@@ -43,7 +43,7 @@ fn review(c: &mut Criterion) {
         b.iter(|| {
             let ms =
                 metric_sensitivities(black_box(&model), &cond, &toleranced, &t, &options).unwrap();
-            first_order_bands(&ms, &sigma, &t)
+            first_order_bands(&ms, &sigma, None, &t)
         })
     });
     group.bench_function("second_order_band_phi2", |b| {
@@ -55,7 +55,7 @@ fn review(c: &mut Criterion) {
                 &SecondOrderOptions::default(),
             )
             .unwrap();
-            second_order_band(&so, &file.spread.tolerances)
+            second_order_band(&so, &file.spread.tolerances, None)
         })
     });
     // as review_condition solves the samples: at the review file's sample tolerance
@@ -100,7 +100,7 @@ fn review(c: &mut Criterion) {
         b.iter(|| {
             for (c, m, t) in &nine {
                 let ms = metric_sensitivities(m, c, &toleranced, t, &options).unwrap();
-                black_box(first_order_bands(&ms, &sigma, t));
+                black_box(first_order_bands(&ms, &sigma, None, t));
             }
         })
     });

@@ -187,6 +187,20 @@ pub enum ReviewError {
         /// Line of the tolerance.
         line: Option<usize>,
     },
+    /// A `[calibration] from` directory that cannot be carried into the review.
+    #[error("{}the calibration `{}`{}{}: {reason}", At(*line), dir.display(), file.map(|f| format!("/{f}")).unwrap_or_default(), AtLine(*file_line))]
+    Calibration {
+        /// The directory, as resolved.
+        dir: PathBuf,
+        /// Its file at fault, if one is.
+        file: Option<&'static str>,
+        /// That file's line (the header is line 1).
+        file_line: Option<usize>,
+        /// What is wrong and what to do.
+        reason: String,
+        /// Line of `from` in the review file.
+        line: Option<usize>,
+    },
 }
 
 impl ReviewError {
@@ -198,7 +212,8 @@ impl ReviewError {
             | ReviewError::WrongType { line, .. }
             | ReviewError::Missing { line, .. }
             | ReviewError::OutOfRange { line, .. }
-            | ReviewError::NonPhysicalEdge { line, .. } => *line,
+            | ReviewError::NonPhysicalEdge { line, .. }
+            | ReviewError::Calibration { line, .. } => *line,
         }
     }
 }

@@ -68,6 +68,7 @@
 //! - [`plot`] (feature `plot`): every figure of the paper.
 //! - [`tables`]: plain-text tables for terminals and notebooks.
 //! - [`io`]: one CSV writer per file the CLI and the xtask write.
+pub mod calibrated;
 pub mod calibration;
 pub mod command;
 pub mod condition;

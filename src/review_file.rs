@@ -3,6 +3,7 @@
 //!
 //! | section | read by | into |
 //! |---|---|---|
+//! | `[calibration]` | [`crate::calibrated`] | [`Spread::calibration`] (read first: its estimates are the nominal values) |
 //! | `horizon_s` (top level) | [`crate::sampling`] | [`Spread::horizon_s`] (default 0.3 s, the paper's) |
 //! | `[tolerances]` | [`crate::tolerance`] | [`Spread::tolerances`] |
 //! | `[monte-carlo]` | [`crate::sampling`] | [`Spread::monte_carlo`] |
@@ -65,7 +66,8 @@ pub struct ReviewFile {
     pub frequency: Option<FrequencyRequirements>,
 }
 
-const SECTIONS: [&str; 6] = [
+const SECTIONS: [&str; 7] = [
+    "calibration",
     "tolerances",
     "requirements",
     "monte-carlo",
@@ -79,7 +81,8 @@ impl ReviewFile {
     pub fn load(path: impl AsRef<Path>, params: &Params) -> Result<Self, Error> {
         let path = path.as_ref();
         let text = crate::io::read_text(path)?;
-        Self::from_toml_str(&text, params).map_err(|source| Error::ReviewFile {
+        let base = path.parent().unwrap_or(Path::new(""));
+        Self::parse(&text, params, base).map_err(|source| Error::ReviewFile {
             path: path.to_path_buf(),
             source,
         })
@@ -96,14 +99,35 @@ impl ReviewFile {
     }
 
     /// Parses a review file's text for the design `params` (relative tolerances are of its
-    /// values; every band's edges are checked against the physical ranges).
+    /// values; every band's edges are checked against the physical ranges), a
+    /// `[calibration] from` directory relative to the working directory.
     pub fn from_toml_str(text: &str, params: &Params) -> Result<Self, ReviewError> {
+        Self::parse(text, params, Path::new(""))
+    }
+
+    /// [`ReviewFile::from_toml_str`] with `[calibration] from` relative to `base`.
+    pub fn parse(text: &str, params: &Params, base: &Path) -> Result<Self, ReviewError> {
         let root: toml::Table = toml::from_str(text).map_err(|e| ReviewError::Syntax {
             message: e.message().trim().to_string(),
             line: e.span().map(|s| line_at(text, s.start)),
         })?;
         let lines = Lines(text);
         let mut spread = Spread::default();
+        // read first: its estimates are the nominal values the tolerances are relative to
+        if let Some(value) = root.get("calibration") {
+            spread.calibration = Some(parse_calibration(value, base, &lines)?);
+        }
+        if let Some(c) = &spread.calibration {
+            c.apply(params).map_err(|e| ReviewError::Calibration {
+                dir: c.from.clone(),
+                file: Some("fit.csv"),
+                file_line: None,
+                reason: format!("its estimates are not a physical design here: {e}"),
+                line: lines.key(Some("calibration"), "from"),
+            })?;
+        }
+        let design = spread.nominal(params);
+        let params = &design;
         let mut requirements = Requirements::default();
         let mut frequency = None;
         let mut global = None;
@@ -119,6 +143,7 @@ impl ReviewFile {
                 line: lines.key(None, section),
             })?;
             match section.as_str() {
+                "calibration" => {}
                 "tolerances" => spread.tolerances = Tolerances::parse(table, params, &lines)?,
                 "requirements" => requirements = Requirements::parse(table, &lines)?,
                 "monte-carlo" => spread.monte_carlo = MonteCarlo::parse(table, &lines)?,
@@ -188,4 +213,46 @@ impl ReviewFile {
     pub fn frequency_or_default(&self) -> FrequencyRequirements {
         self.frequency.clone().unwrap_or_default()
     }
+}
+
+/// Reads `[calibration]`: `from = "DIR"`, a `hhra calibrate` output directory.
+fn parse_calibration(
+    value: &toml::Value,
+    base: &Path,
+    lines: &Lines,
+) -> Result<crate::calibrated::Calibrated, ReviewError> {
+    let table = value.as_table().ok_or_else(|| ReviewError::WrongType {
+        key: "calibration".into(),
+        expected: "a table: [calibration] with from = \"DIR\"",
+        found: value.type_str(),
+        line: lines.key(None, "calibration"),
+    })?;
+    if let Some(key) = table.keys().find(|k| k.as_str() != "from") {
+        return Err(ReviewError::UnknownKey {
+            key: key.clone(),
+            section: "[calibration]".into(),
+            line: lines.key(Some("calibration"), key),
+            suggestion: closest_key(key, ["from"].into_iter()),
+        });
+    }
+    let line = lines.key(Some("calibration"), "from");
+    let from = table.get("from").ok_or(ReviewError::Missing {
+        key: "from".into(),
+        what: "the --out directory of a `hhra calibrate` run",
+        line: lines.key(None, "calibration"),
+    })?;
+    let dir = from.as_str().ok_or_else(|| ReviewError::WrongType {
+        key: "from".into(),
+        expected: "a string: the --out directory of a `hhra calibrate` run",
+        found: from.type_str(),
+        line,
+    })?;
+    let dir = base.join(dir);
+    crate::calibrated::Calibrated::load(&dir).map_err(|r| ReviewError::Calibration {
+        dir: dir.clone(),
+        file: r.file,
+        file_line: r.line,
+        reason: r.reason,
+        line,
+    })
 }

@@ -34,6 +34,7 @@
 
 use rayon::prelude::*;
 
+use crate::calibrated::{Block, Calibrated};
 use crate::condition::Condition;
 use crate::error::{Error, ReviewError, SolveError};
 use crate::metrics::{Metric, SAMPLE_DT, metric_grid, metrics_of_lane};
@@ -105,6 +106,9 @@ pub struct Spread {
     pub monte_carlo: MonteCarlo,
     /// The horizon T of the responses (s): the paper's 0.3 unless given.
     pub horizon_s: f64,
+    /// The calibrated block (`[calibration] from`): its estimates are the nominal values
+    /// of its parameters and its covariance their joint uncertainty ([`crate::calibrated`]).
+    pub calibration: Option<Calibrated>,
 }
 
 impl Default for Spread {
@@ -113,6 +117,7 @@ impl Default for Spread {
             tolerances: Tolerances::default(),
             monte_carlo: MonteCarlo::default(),
             horizon_s: Condition::HORIZON,
+            calibration: None,
         }
     }
 }
@@ -126,6 +131,40 @@ impl Spread {
     /// The parameters with a tolerance, in Table 1's order.
     pub fn toleranced(&self) -> Vec<ParamId> {
         self.tolerances.toleranced()
+    }
+
+    /// The parameters that vary: those with a tolerance and the calibrated ones, in Table
+    /// 1's order (the toleranced ones alone without a calibration).
+    pub fn varied(&self) -> Vec<ParamId> {
+        let calibrated = |p: &ParamId| {
+            self.calibration
+                .as_ref()
+                .is_some_and(|c| c.params.contains(p))
+        };
+        ParamId::ALL
+            .into_iter()
+            .filter(|p| self.tolerances.get(*p).is_some() || calibrated(p))
+            .collect()
+    }
+
+    /// The design `params` as this spread reviews it: the calibrated parameters at their
+    /// estimates (checked physical when the review file was read), the others as given.
+    pub fn nominal(&self, params: &Params) -> Params {
+        let mut p = params.clone();
+        if let Some(c) = &self.calibration {
+            for (id, v) in c.params.iter().zip(&c.estimate) {
+                p.set_unchecked(*id, *v);
+            }
+        }
+        p
+    }
+
+    /// The calibrated block read against derivatives over `over` (every varied parameter)
+    /// at the design `params`, `None` without a calibration.
+    pub fn block(&self, over: &[ParamId], params: &Params) -> Option<Block> {
+        self.calibration
+            .as_ref()
+            .map(|c| c.block(over, &self.nominal(params).alpha_si()))
     }
 
     /// Table 2's condition `number` with this horizon.
@@ -392,10 +431,25 @@ pub fn uniform(seed: u64, sample: u64, stream: u64) -> f64 {
     ((h >> 11) as f64 + 0.5) / (1u64 << 53) as f64
 }
 
-/// The parameters of sample `index`: each toleranced parameter drawn from its band.
+/// The parameters of sample `index`: the calibrated block at α̂ exp(L z) (z from the
+/// streams past the tolerances', [`crate::calibrated`]), then each toleranced parameter
+/// offset within its band.
 pub fn draw(params: &Params, spread: &Spread, index: u64) -> Params {
     let seed = spread.monte_carlo.seed;
-    let mut p = params.clone();
+    let mut p = spread.nominal(params);
+    if let Some(c) = &spread.calibration {
+        let z: Vec<f64> = (0..c.dim())
+            .map(|k| {
+                let stream = (2 * (N_PARAMS + k)) as u64;
+                let (u, v) = (
+                    uniform(seed, index, stream),
+                    uniform(seed, index, stream + 1),
+                );
+                (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+            })
+            .collect();
+        c.set_at(&mut p, &z);
+    }
     for id in ParamId::ALL {
         let Some(tol) = spread.tolerances.get(id) else {
             continue;
@@ -407,7 +461,7 @@ pub fn draw(params: &Params, spread: &Spread, index: u64) -> Params {
             let v = uniform(seed, index, stream + 1);
             (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
         });
-        p.set_unchecked(id, params.get(id) + offset);
+        p.set_unchecked(id, p.get(id) + offset);
     }
     p
 }

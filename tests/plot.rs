@@ -386,7 +386,7 @@ fn frequency_figures_draw_the_response_and_its_band() {
     let plant = Plant::new(&params, Settings::default()).unwrap();
     let r = frequency_response(&plant, &parse_freqs("1:50:6").unwrap(), &|| {}).unwrap();
     let sigma = review.spread.sigma_si();
-    let band = first_order_band(&r.points, &sigma);
+    let band = first_order_band(&r.points, &sigma, None);
     let (_, fig) = hhra::plot::render_svg((1000, 800), |a| {
         hhra::plot::bode(a, &r, "test", Some(&band))
     })

@@ -402,7 +402,7 @@ mod propagation {
         let options = SensitivityOptions::default();
         let grid = c.output_times();
         let ms = metric_sensitivities(&m, c, &ParamId::ALL, &grid, &options).unwrap();
-        let bands = first_order_bands(&ms, &r.spread.sigma_si(), &grid);
+        let bands = first_order_bands(&ms, &r.spread.sigma_si(), None, &grid);
         let mc = monte_carlo::run(
             &Params::paper(),
             &r.spread,
@@ -412,7 +412,8 @@ mod propagation {
             &|| {},
         );
         assert!(mc.failed.is_empty(), "{what}: {:?}", mc.failed.first());
-        let (_, sigma2) = metric_second_order(&m, c, &ms, &r.spread.tolerances, &options).unwrap();
+        let (_, sigma2) =
+            metric_second_order(&m, c, &ms, &r.spread.tolerances, None, &options).unwrap();
         for metric in Metric::ALL {
             let i = metric.index();
             if ms.readings[i].flag.is_some() {
@@ -441,7 +442,7 @@ mod propagation {
             &SecondOrderOptions::for_condition(c),
         )
         .unwrap();
-        let band2 = second_order_band(&so, &r.spread.tolerances);
+        let band2 = second_order_band(&so, &r.spread.tolerances, None);
         let mut outside = 0;
         for (k, &t) in grid.iter().enumerate().skip(1) {
             let s = Summary::of(mc.phi2.iter().map(|phi| phi[k]));
@@ -958,7 +959,12 @@ fn critical_condition_tightening_and_review_figures() {
         .as_mut()
         .unwrap()
         .half_width *= 0.5;
-    let bands = first_order_bands(&c.sensitivities, &halved.spread.sigma_si(), &c.bands.t);
+    let bands = first_order_bands(
+        &c.sensitivities,
+        &halved.spread.sigma_si(),
+        None,
+        &c.bands.t,
+    );
     let again = bands.metric_sigma[Metric::RiseTime.index()];
     assert!(
         (t.sigma_halved - again).abs() <= 1e-12 * again,

@@ -1,5 +1,6 @@
 //! The files of `hhra calibrate` (contracts: other programs read them; columns may be
 //! added, never renamed): the fit's (`fit.csv`, `correlation.csv`, `covariance.csv`,
+//! `null_directions.csv`,
 //! `residuals.csv`,
 //! `weights.csv`, `fit_summary.csv`, `fitted.toml`) and the identifiability analysis's
 //! (`identifiability.csv`, `collinearity.csv`, `importance.csv`), the profiles'
@@ -12,7 +13,7 @@ use std::path::Path;
 
 use crate::calibration::diagnostics::Whiteness;
 use crate::calibration::fit::Fit;
-use crate::calibration::identifiability::{Identifiability, NULL_THRESHOLD};
+use crate::calibration::identifiability::{Identifiability, NULL_THRESHOLD, describe_null};
 use crate::calibration::profile::Profile;
 use crate::calibration::validation::Validation;
 use crate::error::Error;
@@ -29,6 +30,11 @@ pub const CORRELATION_HEADER: &str = "param_i,param_j,correlation";
 /// Header of `covariance.csv`: the covariance of the estimates' logarithms, ln α (s²C where
 /// some σ was estimated: the one the intervals use); no rows where none is claimed.
 pub const COVARIANCE_HEADER: &str = "param_i,param_j,covariance";
+
+/// Header of `null_directions.csv`: each direction of the fitted set (in ln α) the data do
+/// not change, one row per parameter, with the words of what is determined instead; no
+/// rows where the fitted set is identifiable. A review refuses a calibration with rows.
+pub const NULL_DIRECTIONS_HEADER: &str = "direction,param,component,determined";
 
 /// Header of `residuals.csv`.
 pub const RESIDUALS_HEADER: &str = "experiment,column,t_s,measured,fitted,residual,normalized";
@@ -85,7 +91,7 @@ pub const PROFILE_HEADER: &str = "value,chi2,delta_chi2,converged,error";
 pub const PROFILES_HEADER: &str = "param,estimate,profile_lo,profile_hi,closes_lo,closes_hi,threshold,points,failed,lower_minimum";
 
 /// Writes `fit.csv` (with the profile intervals of `profiles`, where computed),
-/// `correlation.csv`, `covariance.csv`, `residuals.csv`, `weights.csv`, `fit_summary.csv` and `fitted.toml`
+/// `correlation.csv`, `covariance.csv`, `null_directions.csv`, `residuals.csv`, `weights.csv`, `fit_summary.csv` and `fitted.toml`
 /// (the parameter file with the estimates) into `dir`.
 pub fn write_fit(dir: &Path, fit: &Fit, profiles: &[Profile]) -> Result<(), Error> {
     let se = fit.std_error();
@@ -138,6 +144,16 @@ pub fn write_fit(dir: &Path, fit: &Fit, profiles: &[Profile]) -> Result<(), Erro
                 for (j, b) in fit.params.iter().enumerate() {
                     writeln!(w, "{},{},{:e}", a.info().key, b.info().key, c[i][j])?;
                 }
+            }
+        }
+        Ok(())
+    })?;
+    with_file(&dir.join("null_directions.csv"), |w| {
+        writeln!(w, "{NULL_DIRECTIONS_HEADER}")?;
+        for (d, v) in fit.null_directions.iter().enumerate() {
+            let words = describe_null(v, &fit.params).replace('"', "'");
+            for (id, c) in fit.params.iter().zip(v) {
+                writeln!(w, "{},{},{c:e},\"{words}\"", d + 1, id.info().key)?;
             }
         }
         Ok(())

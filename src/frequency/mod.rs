@@ -764,9 +764,21 @@ fn peak(
 
 /// First-order tolerance band of the measured grid: σ of G_dB and of θ (°) at each point,
 /// σ² = Σ_j (∂g/∂α_j σ_j)², for the σ of each parameter in SI units (`sigma_si`, indexed
-/// by [`ParamId::index`]; 0 for held ones). The points must carry sensitivities.
-pub fn first_order_band(points: &[Measured], sigma_si: &[f64; N_PARAMS]) -> Vec<(f64, f64)> {
-    let rss = |d: &[f64]| sigma_of(&variance_parts(d.iter().copied(), sigma_si.iter().copied()));
+/// by [`ParamId::index`]; 0 for held ones), plus a calibrated block's ‖Lᵀ D g_B‖²
+/// ([`crate::calibrated`]; `block` read against [`ParamId::ALL`]). The points must carry
+/// sensitivities.
+pub fn first_order_band(
+    points: &[Measured],
+    sigma_si: &[f64; N_PARAMS],
+    block: Option<&crate::calibrated::Block>,
+) -> Vec<(f64, f64)> {
+    let rss = |d: &[f64]| {
+        let mut parts = variance_parts(d.iter().copied(), sigma_si.iter().copied());
+        if let Some(b) = block {
+            parts.extend(b.gradient(|j| d[j]).iter().map(|v| v * v));
+        }
+        sigma_of(&parts)
+    };
     points
         .iter()
         .map(|p| (rss(&p.d_gain_db), rss(&p.d_phase_deg)))

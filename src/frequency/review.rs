@@ -3,7 +3,9 @@
 //! tolerances propagated by first order and by Monte Carlo.
 //!
 //! First order: σ_m² = Σ_j (∂m/∂α_j σ_j)², the derivatives of [`super::bandwidth`]
-//! (implicit-function and envelope theorems), each parameter's share (∂m/∂α_j σ_j)²/σ_m².
+//! (implicit-function and envelope theorems), each parameter's share (∂m/∂α_j σ_j)²/σ_m²,
+//! plus a calibrated block's ‖Lᵀ D g_B‖² ([`crate::calibrated`]; its parameters at their
+//! estimates).
 //! Monte Carlo: the samples of [`crate::review::monte_carlo::draw`] (the step review's
 //! draws: same seed, same sample, same parameters), each measured at the nominal grid's
 //! periods ([`super::remeasure`]) and its metrics found as the nominal's
@@ -20,7 +22,7 @@ use super::settings::FrequencyRequirements;
 use super::{FrequencyResponse, Plant, Settings, bandwidth_values, first_order_band, remeasure};
 use crate::error::Error;
 use crate::model::OrificeLaw;
-use crate::params::Params;
+use crate::params::{ParamId, Params};
 use crate::sampling::{self as monte_carlo, Spread};
 use crate::stats::Summary;
 use crate::verdict::{Judged, Limit, Local, SampleCounts, Verdict, judge, margin};
@@ -107,10 +109,14 @@ pub fn review_frequency(
     // the review's horizon is how long the actuator is given to settle from rest: here,
     // the transient before the first measured period
     settings.transient_s = spread.horizon_s;
+    // a calibrated parameter is reviewed at its estimate
+    let design = spread.nominal(params);
+    let params = &design;
     let plant = Plant::new(params, settings.clone())?;
     let response = super::frequency_response(&plant, &f.freqs, &|| {})?;
     let sigma = spread.sigma_si();
-    let band = first_order_band(&response.points, &sigma);
+    let block = spread.block(&ParamId::ALL, params);
+    let band = first_order_band(&response.points, &sigma, block.as_ref());
     // each sample's three metrics, None where its solve failed
     let solved: Vec<Option<[f64; 3]>> = (0..f.samples as u64)
         .into_par_iter()
@@ -147,7 +153,13 @@ pub fn review_frequency(
                 .iter()
                 .find(|m| m.name == name)
                 .expect("bandwidth computes every judged metric");
-            let (sigma_first, effects) = m.first_order(plant.alpha(), &sigma);
+            let (sigma_tol, effects) = m.first_order(plant.alpha(), &sigma);
+            // the calibrated block's part, from ∂m/∂α_j = relative_j / α_j
+            let sigma_first = block.as_ref().map_or(sigma_tol, |b| {
+                let alpha = plant.alpha();
+                let gz = b.gradient(|j| m.relative[j] / alpha[j]);
+                (sigma_tol.powi(2) + gz.iter().map(|v| v * v).sum::<f64>()).sqrt()
+            });
             let limit = f.limits[k];
             let column: Vec<f64> = values.iter().map(|v| v[k]).collect();
             let mc = Summary::of(column.iter().copied());

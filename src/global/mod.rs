@@ -229,6 +229,20 @@ impl Plan<'_> {
     pub fn compute(&self, shard: Shard, on_solve: &(dyn Fn() + Sync)) -> Result<Raw, Error> {
         let condition = self.spread.condition(self.condition)?;
         let inputs = self.inputs();
+        // its inputs are drawn independently: a correlated block is not one of them yet
+        if let Some(c) = &self.spread.calibration {
+            return Err(Error::ReviewFile {
+                path: "the review".into(),
+                source: ReviewError::Calibration {
+                    dir: c.from.clone(),
+                    file: None,
+                    file_line: None,
+                    reason: "the global analysis draws its inputs independently and does not                              sample a calibrated block (its correlated estimates) yet; run                              `hhra review` and `hhra frequency --review` with it, and the                              global analysis on a review file without [calibration]"
+                        .into(),
+                    line: None,
+                },
+            });
+        }
         if inputs.is_empty() {
             return Err(Error::ReviewFile {
                 path: "the review".into(),

@@ -599,20 +599,32 @@ pub fn render_calibration(
     Ok(written)
 }
 
+/// What a review puts on the frequency figures: each tolerance's σ (the tornado's bars)
+/// and the first-order σ of gain and phase at each frequency (the Bode band, with a
+/// calibrated block's part).
+#[derive(Debug, Clone, Copy)]
+pub struct FrequencyUncertainty<'a> {
+    /// σ of each parameter's tolerance in SI units.
+    pub sigma_si: &'a [f64; crate::params::N_PARAMS],
+    /// σ of G_dB and θ (°) at each measured frequency.
+    pub band: &'a [(f64, f64)],
+}
+
 /// The frequency study's figures as SVG and PNG files in `dir`: `bode` (with the
-/// first-order ± 3σ band for the review's σ `sigma_si` when given) and
-/// `bandwidth_tornado` (±σ with the review, ±1% without; left out when the bandwidth lies
-/// beyond the grid); returns the file stems written.
+/// first-order ± 3σ band of a review, [`crate::frequency::review::FrequencyReview::band`], when
+/// given) and `bandwidth_tornado` (±σ of each tolerance `sigma_si` with the review, ±1%
+/// without; left out when the bandwidth lies beyond the grid); returns the file stems
+/// written.
 pub fn render_frequency(
     r: &crate::frequency::FrequencyResponse,
     settings: &crate::frequency::Settings,
     alpha: &[f64],
-    sigma_si: Option<&[f64; crate::params::N_PARAMS]>,
+    review: Option<FrequencyUncertainty<'_>>,
     dir: &Path,
 ) -> Result<Vec<String>, PlotError> {
     std::fs::create_dir_all(dir)
         .map_err(|e| PlotError::Backend(format!("{}: {e}", dir.display())))?;
-    let band = sigma_si.map(|s| crate::frequency::first_order_band(&r.points, s));
+    let (sigma_si, band) = (review.map(|r| r.sigma_si), review.map(|r| r.band.to_vec()));
     let title = format!(
         "Frequency response: a {}° sine about {}° at {} N·m{}",
         settings.amplitude_deg,

@@ -3,7 +3,9 @@
 //!
 //! **Worst case.** For metric m and each direction, the vertex of the tolerance box that the
 //! signs of ∂m/∂α_i choose (every toleranced parameter at the edge of its band that moves m
-//! that way), re-simulated. A normal band's edge is its half-width (`sigmas` σ).
+//! that way), re-simulated. A normal band's edge is its half-width (`sigmas` σ); a
+//! calibrated block's is the point of its 3σ ellipsoid that moves m most
+//! ([`crate::calibrated::Block::extreme`]).
 //!
 //! **Verdict** of each requirement: [`crate::verdict`]'s rule from the evidence below.
 //!
@@ -18,6 +20,7 @@ use super::{
     FirstOrderBands, MetricSensitivities, SecondOrderBand, first_order_bands, metric_second_order,
     metric_sensitivities, second_order_band,
 };
+use crate::calibrated::Block;
 use crate::condition::Condition;
 use crate::error::Error;
 use crate::metrics::{Flag, Metric, SAMPLE_DT, metric_grid, metrics_of};
@@ -28,7 +31,6 @@ use crate::sensitivity::SensitivityOptions;
 use crate::sensitivity::second_order::{SecondOrderOptions, second_order};
 use crate::solver::solve;
 use crate::stats::Summary;
-use crate::tolerance::Tolerances;
 use crate::verdict::{Judged, Limit, Local, SampleCounts, Verdict, judge, margin};
 
 /// Which tolerance propagation agrees with the Monte Carlo reference.
@@ -130,6 +132,8 @@ pub struct ConditionReview {
     pub target_yield: f64,
     /// Why second order is missing, if a perturbed solve of it failed.
     pub second_error: Option<String>,
+    /// The calibrated block the review drew from, if any.
+    pub calibration: Option<crate::calibrated::Calibrated>,
 }
 
 /// The tolerance whose tightening buys most for one metric: the toleranced parameter with
@@ -272,33 +276,44 @@ impl Plan<'_> {
         } = *self;
         let number = condition.number.unwrap_or(0);
         let condition = condition.clone();
+        // a calibrated parameter is reviewed at its estimate
+        let design = spread.nominal(params);
+        let params = &design;
         let model = Model::new(params, &condition, law)?;
         let grid = condition.output_times();
-        let toleranced = spread.toleranced();
-        let ms = metric_sensitivities(&model, &condition, &toleranced, &grid, options)?;
-        let bands = first_order_bands(&ms, &spread.sigma_si(), &grid);
+        let varied = spread.varied();
+        let block = spread.block(&varied, params);
+        let ms = metric_sensitivities(&model, &condition, &varied, &grid, options)?;
+        let bands = first_order_bands(&ms, &spread.sigma_si(), block.as_ref(), &grid);
         // second order is an estimate beside Monte Carlo: where its perturbed solves fail (a
         // band's edge that reaches an end stop, say) it is left out and said so, not fatal
         let none = || ([f64::NAN; Metric::COUNT], [f64::NAN; Metric::COUNT]);
         let mut second_error = None;
-        let (second, (mean_second, sigma_second)) = if toleranced.is_empty() {
+        let (second, (mean_second, sigma_second)) = if varied.is_empty() {
             (None, none())
         } else {
             let so = second_order(
                 &model,
-                &toleranced,
+                &varied,
                 &grid,
                 &SecondOrderOptions::for_condition(&condition),
             )
             .map_err(|e| second_error = Some(format!("φ2's second-order band: {e}")))
             .ok();
-            let metrics = metric_second_order(&model, &condition, &ms, &spread.tolerances, options)
-                .unwrap_or_else(|e| {
-                    second_error.get_or_insert(format!("the metrics' second order: {e}"));
-                    none()
-                });
+            let metrics = metric_second_order(
+                &model,
+                &condition,
+                &ms,
+                &spread.tolerances,
+                block.as_ref(),
+                options,
+            )
+            .unwrap_or_else(|e| {
+                second_error.get_or_insert(format!("the metrics' second order: {e}"));
+                none()
+            });
             (
-                so.map(|so| second_order_band(&so, &spread.tolerances)),
+                so.map(|so| second_order_band(&so, &spread.tolerances, block.as_ref())),
                 metrics,
             )
         };
@@ -332,7 +347,8 @@ impl Plan<'_> {
             } else {
                 let vertex = |s: f64| match worst_case(
                     params,
-                    &spread.tolerances,
+                    spread,
+                    block.as_ref(),
                     &ms,
                     metric,
                     s,
@@ -410,15 +426,19 @@ impl Plan<'_> {
             negative_pressure,
             target_yield: spread.monte_carlo.target_yield,
             second_error,
+            calibration: spread.calibration.clone(),
         })
     }
 }
 
-/// The metric at the vertex of the tolerance box that moves it in direction `s` (±1).
+/// The metric at the vertex of the tolerance box that moves it in direction `s` (±1), with
+/// the calibrated block at the point of its 3σ ellipsoid that moves it most that way
+/// ([`Block::extreme`]).
 #[allow(clippy::too_many_arguments)]
 fn worst_case(
     params: &Params,
-    tolerances: &Tolerances,
+    spread: &Spread,
+    block: Option<&Block>,
     ms: &MetricSensitivities,
     metric: Metric,
     s: f64,
@@ -427,12 +447,16 @@ fn worst_case(
     options: &SensitivityOptions,
 ) -> Result<f64, Error> {
     let mut vertex = params.clone();
+    let gradient = &ms.gradient[metric.index()];
+    if let (Some(c), Some(b)) = (&spread.calibration, block) {
+        c.set_at(&mut vertex, &b.extreme(|j| gradient[j], s));
+    }
     for (j, id) in ms.params.iter().enumerate() {
-        let g = ms.gradient[metric.index()][j];
-        if let Some(t) = tolerances.get(*id)
+        let g = gradient[j];
+        if let Some(t) = spread.tolerances.get(*id)
             && g != 0.0
         {
-            vertex.set_unchecked(*id, params.get(*id) + s * g.signum() * t.half_width);
+            vertex.set_unchecked(*id, vertex.get(*id) + s * g.signum() * t.half_width);
         }
     }
     // the edges were checked physical when the review was read

@@ -21,6 +21,13 @@ pub const TOLERANCE_HEADER: &str = "condition,metric,nominal,sigma_first,mean_se
 pub const BAND_HEADER: &str = "t_s,nominal_rad,sigma_first_rad,mean_second_rad,sigma_second_rad,mc_mean_rad,mc_sigma_rad,mc_p01_rad,mc_p99_rad";
 /// Header of `comparison.csv` (`--baseline`).
 pub const COMPARISON_HEADER: &str = "condition,metric,nominal,baseline_nominal,delta_nominal,sigma_first,baseline_sigma_first,mc_sigma,baseline_mc_sigma,yield_mc,baseline_yield_mc,delta_yield_mc,verdict,baseline_verdict";
+/// Header of `calibration.csv` (a review with `[calibration]` only): the calibrated
+/// block's share of each differentiable metric's first-order variance, in percent, the
+/// rest of `contributions.csv`'s.
+pub const CALIBRATION_SHARE_HEADER: &str = "condition,metric,calibration_share_pct";
+/// Header of `calibrated.csv` (a review with `[calibration]` only): the block's
+/// parameters, their estimates (the nominal values reviewed) and the σ of ln α.
+pub const CALIBRATED_HEADER: &str = "param,estimate,sigma_ln,unit,from";
 /// Header of `contributions.csv`.
 pub const CONTRIBUTIONS_HEADER: &str = "condition,metric,param,share_pct";
 
@@ -189,6 +196,22 @@ pub fn contribution_rows(r: &ConditionReview) -> Vec<String> {
     rows
 }
 
+/// Rows of `calibration.csv` for one condition.
+pub fn calibration_share_rows(r: &ConditionReview) -> Vec<String> {
+    Metric::ALL
+        .into_iter()
+        .filter(|m| r.sensitivities.readings[m.index()].flag.is_none())
+        .map(|m| {
+            format!(
+                "{},{},{}",
+                r.number,
+                m.key(),
+                num(100.0 * r.bands.calibration_share[m.index()])
+            )
+        })
+        .collect()
+}
+
 /// Writes every file of a review into `dir`: the tables of all conditions' `reviews` and
 /// a band file per condition.
 pub fn write_review(dir: &Path, reviews: &[ConditionReview]) -> Result<(), Error> {
@@ -210,6 +233,28 @@ pub fn write_review(dir: &Path, reviews: &[ConditionReview]) -> Result<(), Error
     )?;
     table("tolerance.csv", TOLERANCE_HEADER, tolerance_rows)?;
     table("contributions.csv", CONTRIBUTIONS_HEADER, contribution_rows)?;
+    if let Some(c) = reviews.first().and_then(|r| r.calibration.as_ref()) {
+        table(
+            "calibration.csv",
+            CALIBRATION_SHARE_HEADER,
+            calibration_share_rows,
+        )?;
+        with_file(&dir.join("calibrated.csv"), |w| {
+            writeln!(w, "{CALIBRATED_HEADER}")?;
+            for (b, id) in c.params.iter().enumerate() {
+                writeln!(
+                    w,
+                    "{},{},{},{},{}",
+                    id.info().key,
+                    num(c.estimate[b]),
+                    num(c.covariance[b][b].sqrt()),
+                    id.info().unit,
+                    text(&c.from.display().to_string())
+                )?;
+            }
+            Ok(())
+        })?;
+    }
     for r in reviews {
         with_file(&dir.join(format!("band_{}.csv", r.number)), |w| {
             write_band(w, r)

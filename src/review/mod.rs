@@ -10,7 +10,10 @@
 //! order a metric m has variance
 //! $$σ_m^2 = \sum_i \Bigl(\frac{\partial m}{\partial α_i}\Bigr)^2 σ_i^2,$$
 //! σ_i = w_i/√3 for a uniform band of half-width w_i, w_i/k for a normal one whose
-//! half-width is k σ.
+//! half-width is k σ. A review that draws from a calibration (`[calibration] from`) adds
+//! the calibrated block's ‖Lᵀ D g_B‖² (its whitened coordinates, [`crate::calibrated`]),
+//! and the second-order formulas below run in the tolerances' and the block's coordinates
+//! together.
 
 pub(crate) mod assess;
 pub mod csv;
@@ -27,6 +30,7 @@ pub use crate::verdict::{Limit, SampleCounts, Verdict, YIELD_AT_RISK};
 pub use assess::{ConditionReview, MetricReview, Plan, Tightening, Trust, critical_condition};
 pub use requirements::Requirements;
 
+use crate::calibrated::Block;
 use crate::condition::Condition;
 use crate::error::SolveError;
 use crate::model::Model;
@@ -35,8 +39,9 @@ use crate::sensitivity::SensitivityOptions;
 use crate::stats::{shares_of, sigma_of, variance_parts};
 use crate::tolerance::{Distribution, Tolerances};
 
-/// First-order tolerance bands of one condition (eq. above): σ of φ2 on the grid, σ of each
-/// metric, and each parameter's share of each metric's variance.
+/// First-order tolerance bands of one condition (eq. above, with a calibrated block's
+/// whitened coordinates beside the tolerances: [`crate::calibrated`]): σ of φ2 on the grid,
+/// σ of each metric, and each parameter's share of each metric's variance.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FirstOrderBands {
     /// The grid φ2's σ is on.
@@ -45,40 +50,65 @@ pub struct FirstOrderBands {
     pub phi2_sigma: Vec<f64>,
     /// σ of each metric ([`Metric::ALL`]'s order, its unit); NaN where it is flagged.
     pub metric_sigma: [f64; Metric::COUNT],
-    /// (∂m/∂α_j σ_j)² / σ_m², `share[metric][j]` over [`MetricSensitivities::params`].
+    /// (∂m/∂α_j σ_j)² / σ_m², `share[metric][j]` over [`MetricSensitivities::params`]: the
+    /// tolerances' shares (0 for a parameter that is calibrated only).
     pub share: Vec<Vec<f64>>,
+    /// The calibrated block's share of each metric's variance, ‖Lᵀ D g_B‖²/σ_m² (0
+    /// without a calibration): the rest of 1 − Σ_j share.
+    pub calibration_share: Vec<f64>,
 }
 
 /// First-order bands from the metric and trajectory sensitivities, for the σ of each
-/// parameter in SI units (`sigma_si`, indexed by [`ParamId::index`]; 0 for held ones), on
-/// `grid` (times of `ms.sensitivities`).
+/// parameter's tolerance in SI units (`sigma_si`, indexed by [`ParamId::index`]; 0 for
+/// held ones) and the calibrated block (read against `ms.params`), on `grid` (times of
+/// `ms.sensitivities`).
 pub fn first_order_bands(
     ms: &MetricSensitivities,
     sigma_si: &[f64; crate::params::N_PARAMS],
+    block: Option<&Block>,
     grid: &[f64],
 ) -> FirstOrderBands {
     let s = &ms.sensitivities;
-    let sigma: Vec<f64> = ms.params.iter().map(|p| sigma_si[p.index()]).collect();
+    let p = ms.params.len();
+    let sigma: Vec<f64> = ms.params.iter().map(|q| sigma_si[q.index()]).collect();
+    // the tolerances' parts, then the whitened coordinates' (σ = 1)
+    let parts_of = |g: &dyn Fn(usize) -> f64| {
+        let mut parts = variance_parts((0..p).map(g), sigma.iter().copied());
+        if let Some(b) = block {
+            parts.extend(b.gradient(g).iter().map(|v| v * v));
+        }
+        parts
+    };
     let phi2_sigma = grid
         .iter()
         .map(|&t| {
             let k = ms.index_of(t);
-            let lambda = (0..ms.params.len()).map(|j| s.lambda[j][k][0]);
-            sigma_of(&variance_parts(lambda, sigma.iter().copied()))
+            sigma_of(&parts_of(&|j| s.lambda[j][k][0]))
         })
         .collect();
-    let parts: Vec<Vec<f64>> = ms
-        .gradient
-        .iter()
-        .map(|g| variance_parts(g.iter().copied(), sigma.iter().copied()))
-        .collect();
+    let parts: Vec<Vec<f64>> = ms.gradient.iter().map(|g| parts_of(&|j| g[j])).collect();
     let metric_sigma = std::array::from_fn(|i| sigma_of(&parts[i]));
-    let share = parts.iter().map(|p| shares_of(p)).collect();
+    let shares: Vec<Vec<f64>> = parts.iter().map(|p| shares_of(p)).collect();
+    let calibration_share = shares
+        .iter()
+        .map(|sh| {
+            if block.is_some() {
+                sh[p..].iter().sum()
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    let share = shares.into_iter().map(|mut sh| {
+        sh.truncate(p);
+        sh
+    });
     FirstOrderBands {
         t: grid.to_vec(),
         phi2_sigma,
         metric_sigma,
-        share,
+        share: share.collect(),
+        calibration_share,
     }
 }
 
@@ -99,31 +129,63 @@ pub struct SecondOrderBand {
     pub sigma: Vec<f64>,
 }
 
-/// [`SecondOrderBand`] of φ2 from the Hessian `so` of the toleranced parameters of
-/// `tolerances` (in `so`'s parameter order).
+/// [`SecondOrderBand`] of φ2 from the Hessian `so` of the varied parameters, under
+/// `tolerances` and the calibrated block (read against `so`'s parameter order).
 pub fn second_order_band(
     so: &crate::sensitivity::second_order::SecondOrder,
     tolerances: &Tolerances,
+    block: Option<&Block>,
 ) -> SecondOrderBand {
-    let moments = Moments::new(&so.first.params, tolerances);
+    let moments = Moments::new(&so.first.params, tolerances, block);
     let (mut mean, mut sigma) = (Vec::new(), Vec::new());
     for k in 0..so.first.t.len() {
-        let (shift, var) = moments.of(|i| so.first.lambda[i][k][0], |i, j| so.mu(i, j)[k][0]);
+        let (shift, var) = moments.of_in(
+            block,
+            |i| so.first.lambda[i][k][0],
+            |i, j| so.mu(i, j)[k][0],
+        );
         mean.push(so.first.x[k][0] + shift);
         sigma.push(var.sqrt());
     }
     SecondOrderBand { mean, sigma }
 }
 
-/// The moments of the toleranced parameters that the second-order formulas (above) need:
-/// σ_i² and Var(x_i²) = m4_i − σ_i⁴ (2σ⁴ normal, 4σ⁴/5 uniform), in a parameter order.
+/// The moments of the independent inputs that the second-order formulas (above) need:
+/// σ_i² and Var(x_i²) = m4_i − σ_i⁴ (2σ⁴ normal, 4σ⁴/5 uniform), the tolerances' in a
+/// parameter order, then the calibrated block's whitened coordinates (1 and 2).
 struct Moments {
     s2: Vec<f64>,
     var_sq: Vec<f64>,
 }
 
 impl Moments {
-    fn new(params: &[ParamId], tolerances: &Tolerances) -> Self {
+    fn new(params: &[ParamId], tolerances: &Tolerances, block: Option<&Block>) -> Self {
+        let mut m = Self::of_tolerances(params, tolerances);
+        let n = block.map_or(0, Block::dim);
+        m.s2.extend(std::iter::repeat_n(1.0, n));
+        m.var_sq.extend(std::iter::repeat_n(2.0, n));
+        m
+    }
+
+    /// (E[Q] − Q(0), Var Q) in the tolerances' and the block's coordinates, from the
+    /// gradient and Hessian over the parameters ([`Block::hessian`]); [`Moments::of`]
+    /// itself without a block.
+    fn of_in(
+        &self,
+        block: Option<&Block>,
+        g: impl Fn(usize) -> f64,
+        h: impl Fn(usize, usize) -> f64,
+    ) -> (f64, f64) {
+        let Some(b) = block else {
+            return self.of(g, h);
+        };
+        let p = self.s2.len() - b.dim();
+        let gz = b.gradient(&g);
+        let hess = b.hessian(p, &g, &h);
+        self.of(|i| if i < p { g(i) } else { gz[i - p] }, |i, j| hess[i][j])
+    }
+
+    fn of_tolerances(params: &[ParamId], tolerances: &Tolerances) -> Self {
         let sigma_si = tolerances.sigma_si();
         let s2: Vec<f64> = params.iter().map(|q| sigma_si[q.index()].powi(2)).collect();
         let var_sq = params
@@ -171,6 +233,7 @@ pub fn metric_second_order(
     condition: &Condition,
     ms: &MetricSensitivities,
     tolerances: &Tolerances,
+    block: Option<&Block>,
     options: &SensitivityOptions,
 ) -> Result<([f64; Metric::COUNT], [f64; Metric::COUNT]), SolveError> {
     let p = ms.params.len();
@@ -196,7 +259,7 @@ pub fn metric_second_order(
             .collect();
         columns.push((column, flagged));
     }
-    let moments = Moments::new(&ms.params, tolerances);
+    let moments = Moments::new(&ms.params, tolerances, block);
     let mut mean = [f64::NAN; Metric::COUNT];
     let mut sigma = [f64::NAN; Metric::COUNT];
     for m in 0..Metric::COUNT {
@@ -204,7 +267,7 @@ pub fn metric_second_order(
             continue;
         }
         let hess = |i: usize, j: usize| 0.5 * (columns[j].0[m][i] + columns[i].0[m][j]);
-        let (shift, var) = moments.of(|i| ms.gradient[m][i], hess);
+        let (shift, var) = moments.of_in(block, |i| ms.gradient[m][i], hess);
         mean[m] = ms.readings[m].value + shift;
         sigma[m] = var.sqrt();
     }

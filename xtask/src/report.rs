@@ -514,8 +514,11 @@ fn frequency_section(
     let stems = hhra::plot::render_frequency(
         &r.response,
         &r.settings,
-        &params.alpha_si(),
-        Some(&sigma),
+        &review.spread.nominal(params).alpha_si(),
+        Some(hhra::plot::FrequencyUncertainty {
+            sigma_si: &sigma,
+            band: &r.band,
+        }),
         figures,
     )
     .map_err(err)?;

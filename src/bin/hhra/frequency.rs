@@ -91,12 +91,12 @@ pub(crate) fn frequency(args: &FrequencyArgs) -> Result<(), String> {
             )
             .map_err(|e| e.to_string())?;
             bar.finish_and_clear();
-            let alpha = params.alpha_si();
+            let alpha = review.spread.nominal(&params).alpha_si();
             (
                 rv.response.clone(),
                 rv.settings.clone(),
                 alpha,
-                Some(review.spread.sigma_si()),
+                Some((review.spread.sigma_si(), rv.band.clone())),
                 Some(rv),
             )
         }
@@ -213,7 +213,13 @@ pub(crate) fn frequency(args: &FrequencyArgs) -> Result<(), String> {
             .map(String::from),
         );
     }
-    let figures = hhra::plot::render_frequency(&r, &settings, &alpha, sigma.as_ref(), &args.out)
+    let review = sigma
+        .as_ref()
+        .map(|(s, band)| hhra::plot::FrequencyUncertainty {
+            sigma_si: s,
+            band: band.as_slice(),
+        });
+    let figures = hhra::plot::render_frequency(&r, &settings, &alpha, review, &args.out)
         .map_err(|e| e.to_string())?;
     files.extend(figures.iter().map(|s| format!("{s}.svg/.png")));
     println!("wrote {} ({})", args.out.display(), files.join(", "));

@@ -179,6 +179,46 @@ pub(crate) fn review(args: &ReviewArgs) -> Result<(), String> {
             );
         }
     }
+    if let Some(c) = &file.spread.calibration {
+        let block: Vec<String> = c
+            .params
+            .iter()
+            .enumerate()
+            .map(|(b, id)| {
+                format!(
+                    "{} = {:.5e} (σ of ln α {:.2e})",
+                    id.info().key,
+                    c.estimate[b],
+                    c.covariance[b][b].sqrt()
+                )
+            })
+            .collect();
+        println!(
+            "\ncalibrated from {}: {}, at their estimates with the fit's covariance of ln α \
+             (tolerances on them added on top)",
+            c.from.display(),
+            block.join(", ")
+        );
+        for r in &reviews {
+            let shares: Vec<String> = r
+                .metrics
+                .iter()
+                .filter(|m| m.flag.is_none() && m.sigma_first > 0.0)
+                .map(|m| {
+                    format!(
+                        "{} {:.1}%",
+                        m.metric.key(),
+                        100.0 * r.bands.calibration_share[m.metric.index()]
+                    )
+                })
+                .collect();
+            println!(
+                "     condition {}: the calibration's share of the first-order variance: {}",
+                r.number,
+                shares.join(", ")
+            );
+        }
+    }
     if let Some(base) = &base_reviews {
         println!("\nagainst the baseline (candidate − baseline):");
         for (c, b) in reviews.iter().zip(base) {
@@ -212,8 +252,13 @@ pub(crate) fn review(args: &ReviewArgs) -> Result<(), String> {
         ""
     };
     println!(
-        "\nwrote metric_sensitivities.csv, tolerance.csv, contributions.csv, band_N.csv and \
+        "\nwrote metric_sensitivities.csv, tolerance.csv, contributions.csv, band_N.csv{} and \
          the figures {}{also} to {}",
+        if file.spread.calibration.is_some() {
+            ", calibration.csv, calibrated.csv"
+        } else {
+            ""
+        },
         figures.join(", "),
         args.out.display()
     );
