@@ -4,7 +4,8 @@
 //   typst compile --root / --ignore-system-fonts --font-path assets/fonts ...
 // Inputs (typst --input): tables, figures (directories), params, hash, version, date, paper,
 // review ("true" puts the design review first), review_file, baseline, global ("true" adds
-// the global sensitivity section after the review).
+// the global sensitivity section after the review), calibration ("true" puts the
+// calibration to the rig before the review), calibration_file.
 
 #let inp = sys.inputs
 #let tables = inp.at("tables", default: "/tmp/hhra-tables")
@@ -13,6 +14,7 @@
 #let has-review = inp.at("review", default: "false") == "true"
 #let has-global = inp.at("global", default: "false") == "true"
 #let has-frequency = inp.at("frequency", default: "false") == "true"
+#let has-calibration = inp.at("calibration", default: "false") == "true"
 #let baseline = inp.at("baseline", default: "")
 
 #set document(title: "hhra design review", author: "hhra " + inp.at("version", default: "?"))
@@ -85,6 +87,7 @@
     [content hash (FNV-1a 64):], [#raw(inp.at("hash", default: "?"))],
     [hhra version:], [#inp.at("version", default: "?")],
     [date:], [#inp.at("date", default: "?")],
+    ..if has-calibration { ([calibration file:], [#raw(inp.at("calibration_file", default: "?"))]) },
     ..if has-review { ([review file:], [#raw(inp.at("review_file", default: "?"))]) },
     ..if baseline != "" { ([baseline design:], [#raw(baseline)]) },
   )
@@ -92,6 +95,32 @@
   #text(size: 8pt, fill: luma(90))[Model: eqs. (1)-(19) of Zhang et al., "Modeling and Parameter Sensitivity Analysis of Valve-Controlled Helical Hydraulic Rotary Actuator System", as fixed by hhra's MODEL.md. Every number in this report is computed by hhra from the parameter file above.]
 ]
 #pagebreak()
+
+// ---------------------------------------------------------------- the calibration
+#if has-calibration [
+= Calibration to the rig: what the recorded responses pin down
+
+Recorded step responses pin down the parameters no drawing gives. The calibration file names the parameters to estimate and the experiments (a Table 2 condition and its recorded columns, each with its noise σ). The estimates minimise the weighted sum of squares over every recorded value, in ln α within the bounds (Levenberg–Marquardt, the Jacobian from the model's exact trajectory sensitivities at the sample times). At the optimum: the covariance $(J^T W J)^(-1)$ and its Wald intervals; the profile likelihood of each parameter (the others re-optimised) and its interval where $Delta chi^2 < 3.84$, or the side where it does not close; what the data can tell apart, from the singular values of the scaled sensitivities of all 23 parameters; the validation experiments, predicted and never fitted, with a first-order band from the covariance. A review file draws from a calibration with `[calibration] from`: the estimates become the nominal values and their covariance the joint uncertainty of the calibrated parameters.
+
+#for row in csv(tables + "/calibration_findings.csv").slice(1) [- #row.at(0)
+]
+
+#csv-table("calibration_estimates", size: 7.5pt, left: (0, 1))
+
+#fig("calibration_fit", [Measured (grey) against the fitted model (blue) for each fitted experiment, and each validation experiment (measured, grey) against its prediction (vermillion) with the first-order band of $plus.minus 2 sigma$ from the estimates' covariance.])
+
+#if csv(tables + "/calibration_validation.csv").len() > 1 [
+*The validation.* Each validation column's residual against the prediction; normalised by $sqrt(sigma^2 + sigma_"pred"^2)$ its RMS is 1 and 95% of it lies within $plus.minus 2 sigma$ where the model and the noise are as the fit says.
+
+#csv-table("calibration_validation", size: 7.5pt, left: (0, 1, 5))
+]
+
+#fig("calibration_residuals", [The residuals over time, normalised by σ, and their autocorrelation against the 95% band of white noise.])
+
+#fig("calibration_identifiability", [What the data can tell apart: the singular values of the scaled sensitivity matrix over all 23 parameters against the threshold (below it, exact null directions: products and shared coefficients), and the weakest directions the data still determine.])
+
+#fig("calibration_profiles", [Each fitted parameter's profile likelihood ($Delta chi^2$, the others re-optimised) against the Wald parabola and the 95% level 3.84.])
+]
 
 // ---------------------------------------------------------------- the review
 #if has-review [

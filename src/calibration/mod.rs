@@ -18,6 +18,8 @@
 //!   first-order ±2σ band from their covariance; the normalised residual RMS.
 //! - [`diagnostics`]: whether the residuals are noise: their autocorrelation against the
 //!   95% band of white noise, and the Ljung–Box test.
+//! - [`run`]: the whole calibration as `hhra calibrate` and the report run it (fit,
+//!   profiles, identifiability, whiteness, validation) and every file it writes.
 //! - [`synthetic`]: rig data synthesised from a known parameter set with noise, for the
 //!   tests and the example.
 //! - [`csv`]: the files of `hhra calibrate` (`fit.csv`, `correlation.csv`,
@@ -29,9 +31,11 @@ pub mod file;
 pub mod fit;
 pub mod identifiability;
 pub mod profile;
+pub mod run;
 pub mod synthetic;
 pub mod validation;
 
 pub use file::{CalibrationFile, Experiment, Observable, Series};
 pub use fit::{Fit, FitOptions, JacobianSource, Multistart, fit, fit_multistart};
 pub use identifiability::Identifiability;
+pub use run::{Calibration, RunOptions};

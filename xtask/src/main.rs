@@ -23,6 +23,7 @@ use std::process::{Command, ExitCode};
 use std::time::Instant;
 
 mod budget;
+mod calibration_tables;
 mod frequency_tables;
 mod global_tables;
 mod report;
@@ -86,8 +87,14 @@ fn reproduce(args: &[String]) -> Result<(), String> {
             other => return Err(format!("reproduce: unknown argument `{other}`")),
         }
     }
-    // the example review file's tolerances and requirements, and its global sensitivity
+    // the example calibration, the example review file's tolerances and requirements, and
+    // its global sensitivity
     params.extend([
+        "--calibration".into(),
+        project_root()
+            .join("data/calibration/example.toml")
+            .to_string_lossy()
+            .into_owned(),
         "--review".into(),
         project_root()
             .join("data/reviews/paper.toml")
@@ -179,9 +186,11 @@ tasks:
   figures [--params FILE] [--out DIR] [--measured N=FILE.csv] [--first-order-only]
                               every figure of the paper, SVG and PNG (default
                               report/figures/)
-  report [--params FILE] [--review FILE [--baseline FILE] [--samples N]
-         [--global [--global-samples N]]] [--out PDF]
+  report [--params FILE] [--calibration FILE] [--review FILE [--baseline FILE]
+         [--samples N] [--global [--global-samples N]]] [--out PDF]
                               the design-review PDF (default report/hhra-report.pdf);
+                              --calibration puts the calibration to the rig (fit,
+                              intervals, profiles, identifiability, validation) first;
                               with a review file, the review's verdicts, bands,
                               tornado charts, worst cases and validity come first;
                               --global adds the Sobol indices over the tolerance box

@@ -22,6 +22,7 @@ use hhra::study::Study;
 
 use hhra::ReviewFile;
 
+use crate::calibration_tables::CalibrationFrames;
 use crate::frequency_tables::FrequencyFrames;
 use crate::global_tables::GlobalFrames;
 use crate::review_tables::ReviewFrames;
@@ -177,6 +178,7 @@ pub fn report(args: &[String]) -> R<Inputs> {
     let (mut params, mut out): (Option<PathBuf>, Option<PathBuf>) = (None, None);
     let (mut review, mut baseline, mut samples) = (None, None, None);
     let (mut global, mut global_samples) = (false, None);
+    let mut calibration = None;
     let mut it = args.iter();
     while let Some(a) = it.next() {
         let mut value = || it.next().ok_or(format!("{a} needs a value")).cloned();
@@ -193,6 +195,9 @@ pub fn report(args: &[String]) -> R<Inputs> {
                 samples = Some(n);
             }
             "--global" => global = true,
+            "--calibration" => {
+                calibration = Some(std::path::absolute(value()?).map_err(err)?);
+            }
             "--global-samples" => {
                 let v = value()?;
                 let n = v
@@ -228,6 +233,14 @@ pub fn report(args: &[String]) -> R<Inputs> {
     };
     // a malformed parameter or review file fails here, before anything is computed or written
     let params = load_params(params_path.as_deref())?;
+    let calibration_file = calibration
+        .as_deref()
+        .map(|path| {
+            hhra::calibration::CalibrationFile::load(path, &params)
+                .map(|f| (file_name(path), f))
+                .map_err(|e| e.to_string())
+        })
+        .transpose()?;
     let review_plan = review
         .as_deref()
         .map(|r| ReviewPlan::load(r, &params, baseline.as_deref(), samples))
@@ -255,6 +268,17 @@ pub fn report(args: &[String]) -> R<Inputs> {
     eprintln!("\n==> [report 3/4] tables (polars)");
     let tables = data.join("report");
     let is_paper = build_tables(&study, &tables)?;
+    if let Some((name, file)) = &calibration_file {
+        eprintln!("\n==> [report 3/4] the calibration (library), its figures and tables");
+        calibration_section(
+            &params,
+            name,
+            file,
+            &data.join("calibration"),
+            &figures_dir,
+            &tables,
+        )?;
+    }
     if let Some(plan) = &review_plan {
         eprintln!("\n==> [report 3/4] the design review (library), its figures and tables");
         plan.run(&params, &data.join("review"), &figures_dir, &tables)?;
@@ -299,6 +323,13 @@ pub fn report(args: &[String]) -> R<Inputs> {
         ("review".into(), review_plan.is_some().to_string()),
         ("global".into(), global_review.is_some().to_string()),
         ("frequency".into(), frequency.is_some().to_string()),
+        ("calibration".into(), calibration_file.is_some().to_string()),
+        (
+            "calibration_file".into(),
+            calibration_file
+                .as_ref()
+                .map_or(String::new(), |(n, _)| n.clone()),
+        ),
         (
             "review_file".into(),
             review_plan
@@ -527,6 +558,46 @@ fn frequency_section(
     write_section(tables, frames.long_tables(), frames.tables()?)
 }
 
+/// The calibration of `file` from `params` through the library (with the profiles): its
+/// `hhra calibrate` files into `dir`, its figures into `figures` and its tables (polars)
+/// into `tables`.
+fn calibration_section(
+    params: &Params,
+    name: &str,
+    file: &hhra::calibration::CalibrationFile,
+    dir: &Path,
+    figures: &Path,
+    tables: &Path,
+) -> R<()> {
+    use hhra::calibration::{Calibration, RunOptions, profile::ProfileOptions};
+    let start = Instant::now();
+    let options = RunOptions {
+        profiles: Some(ProfileOptions::default()),
+        ..RunOptions::default()
+    };
+    let c = Calibration::run(params, file, &options).map_err(|e| format!("calibration: {e}"))?;
+    eprintln!(
+        "  calibration: {} parameters, χ²/dof = {:.3}, with profiles in {:.1} s",
+        c.fit().params.len(),
+        c.fit().reduced_chi2(),
+        start.elapsed().as_secs_f64()
+    );
+    std::fs::create_dir_all(dir).map_err(err)?;
+    c.write(dir).map_err(err)?;
+    let stems = hhra::plot::render_calibration(
+        c.fit(),
+        &c.validations,
+        &c.whiteness,
+        &c.identifiability,
+        &c.profiles,
+        figures,
+    )
+    .map_err(err)?;
+    eprintln!("  calibration figures: {}", stems.join(", "));
+    let frames = CalibrationFrames::new(&c, name)?;
+    write_section(tables, frames.long_tables(), frames.tables()?)
+}
+
 /// The `--input key=value` pairs of one rendering.
 type Inputs = Vec<(String, String)>;
 
@@ -606,8 +677,34 @@ pub fn check() -> R<()> {
         "--global".into(),
         "--global-samples".into(),
         CHECK_GLOBAL_SAMPLES.to_string(),
+        "--calibration".into(),
+        root.join("data/calibration/example.toml")
+            .to_string_lossy()
+            .into(),
     ])?;
     let tables = pdf.with_extension("data").join("report");
+    // the calibration's estimates table against a fit of the example done here
+    let example = hhra::calibration::CalibrationFile::load(
+        root.join("data/calibration/example.toml"),
+        &Params::paper(),
+    )
+    .map_err(err)?;
+    let fit = hhra::calibration::fit(
+        &Params::paper(),
+        &example,
+        &hhra::calibration::FitOptions::default(),
+    )
+    .map_err(err)?;
+    let want = format!("beta_e,Pa,{:.4e},{:.5e},", fit.initial[0], fit.estimate[0]);
+    let estimates =
+        std::fs::read_to_string(tables.join("calibration_estimates.csv")).map_err(err)?;
+    if !estimates.lines().any(|l| l.starts_with(&want)) {
+        return Err(format!(
+            "report-check: the example's fit of beta_e starts `{want}`, the estimates table says `{}`",
+            estimates.lines().nth(1).unwrap_or("")
+        ));
+    }
+    eprintln!("report-check: the calibration table holds the library's estimate of beta_e");
     // the review's verdict table against the library's review of condition 7, done here
     let mut rv = ReviewFile::load(&review_file, &Params::paper()).map_err(err)?;
     rv.spread.monte_carlo.samples = CHECK_SAMPLES;

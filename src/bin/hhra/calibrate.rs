@@ -6,13 +6,8 @@ use std::path::PathBuf;
 use clap::{Args, Subcommand};
 use hhra::calibration::identifiability::{COLLINEARITY_LIMIT, NULL_THRESHOLD, carriers};
 use hhra::calibration::{
-    CalibrationFile, Fit, FitOptions, Identifiability, Observable,
-    csv::{write_fit, write_identifiability, write_profiles, write_validation, write_whiteness},
-    diagnostics::fit_whiteness,
-    fit_multistart,
-    profile::{ProfileOptions, profiles},
-    synthetic::synthesize,
-    validation::validate,
+    Calibration, CalibrationFile, Fit, Identifiability, Observable, RunOptions,
+    profile::ProfileOptions, synthetic::synthesize,
 };
 use hhra::condition::Condition;
 use hhra::params::Params;
@@ -104,40 +99,21 @@ pub(crate) fn calibrate(args: &CalibrateArgs) -> Result<(), String> {
         args.starts,
         if args.starts == 1 { "" } else { "s" }
     );
-    let m = fit_multistart(
-        &params,
-        &file,
-        &FitOptions::default(),
-        args.starts,
-        args.seed,
-    )
-    .map_err(|e| e.to_string())?;
-    let f = &m.best;
-    let profiles = if args.profiles {
-        eprintln!("calibrate: profiles of {} parameters", f.params.len());
-        let p = profiles(&file, f, &ProfileOptions::default()).map_err(|e| e.to_string())?;
-        write_profiles(out, f, &p).map_err(|e| e.to_string())?;
-        p
-    } else {
-        Vec::new()
+    if args.profiles {
+        eprintln!(
+            "calibrate: with the profiles of {} parameters",
+            file.fit.len()
+        );
+    }
+    let options = RunOptions {
+        starts: args.starts,
+        seed: args.seed,
+        profiles: args.profiles.then(ProfileOptions::default),
+        ..RunOptions::default()
     };
-    write_fit(out, f, &profiles).map_err(|e| e.to_string())?;
-    hhra::io::with_file(&out.join("starts.csv"), |w| {
-        use std::io::Write;
-        writeln!(w, "start,chi2,reached_best,error")?;
-        for (i, o) in m.outcomes.iter().enumerate() {
-            match o {
-                Ok(c) => writeln!(
-                    w,
-                    "{i},{c:e},{},",
-                    c - f.chi2 < hhra::calibration::fit::SAME_MINIMUM
-                )?,
-                Err(e) => writeln!(w, "{i},,false,\"{}\"", e.replace('"', "'"))?,
-            }
-        }
-        Ok(())
-    })
-    .map_err(|e| e.to_string())?;
+    let run = Calibration::run(&params, &file, &options).map_err(|e| e.to_string())?;
+    run.write(out).map_err(|e| e.to_string())?;
+    let (m, f, profiles) = (&run.multistart, run.fit(), &run.profiles);
     let ci = f.wald_interval(0.95);
     let rse = f.rel_std_error();
     let width = if profiles.is_empty() { 0 } else { 27 };
@@ -171,7 +147,7 @@ pub(crate) fn calibrate(args: &CalibrateArgs) -> Result<(), String> {
         );
         println!("{}", row.trim_end());
     }
-    for p in &profiles {
+    for p in profiles {
         if !p.closes() {
             println!(
                 "warning: the profile of {} does not close on the {} side: {} is not \
@@ -221,12 +197,9 @@ pub(crate) fn calibrate(args: &CalibrateArgs) -> Result<(), String> {
     for w in f.warnings() {
         println!("warning: {w}");
     }
-    let analysis = Identifiability::of_fit(f, &file.experiments, &FitOptions::default())
-        .map_err(|e| e.to_string())?;
-    write_identifiability(out, &analysis, &f.params).map_err(|e| e.to_string())?;
-    print_identifiability(&analysis, f);
-    let whiteness = fit_whiteness(f);
-    write_whiteness(out, &whiteness).map_err(|e| e.to_string())?;
+    let (analysis, whiteness, validations) =
+        (&run.identifiability, &run.whiteness, &run.validations);
+    print_identifiability(analysis, f);
     for c in whiteness.iter().filter(|c| !c.white()) {
         println!(
             "warning: the residuals of {} {} are not white (Ljung–Box Q = {:.1} above the 95% \
@@ -240,11 +213,8 @@ pub(crate) fn calibrate(args: &CalibrateArgs) -> Result<(), String> {
             c.acf.len()
         );
     }
-    let validations =
-        validate(f, &file.validation, &FitOptions::default()).map_err(|e| e.to_string())?;
     if !validations.is_empty() {
-        write_validation(out, &validations).map_err(|e| e.to_string())?;
-        for e in &validations {
+        for e in validations {
             for c in &e.columns {
                 println!(
                     "validation {} {}: residual RMS {:.4e}{}",
@@ -264,7 +234,7 @@ pub(crate) fn calibrate(args: &CalibrateArgs) -> Result<(), String> {
         }
     }
     let figures =
-        hhra::plot::render_calibration(f, &validations, &whiteness, &analysis, &profiles, out)
+        hhra::plot::render_calibration(f, validations, whiteness, analysis, profiles, out)
             .map_err(|e| e.to_string())?;
     println!("figures: {}", figures.join(", "));
     println!("wrote {}", out.display());
