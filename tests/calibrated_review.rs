@@ -550,18 +550,196 @@ fn a_bad_calibration_directory_is_refused_by_name() {
     let _ = std::fs::remove_dir_all(d);
 }
 
-/// The global analysis draws its inputs independently: it refuses a calibrated block
-/// rather than draw correlated inputs as if independent.
+/// The global analysis with a calibration: the block is one factor, drawn through its
+/// whitened coordinates (never its parameters as if independent).
+///
+/// - The design's points: over the A rows, ln α of the block's parameters has the mean
+///   ln α̂ and the covariance C (each entry within 4.5 of its standard errors); the block's
+///   matrix A_B takes the block's parameters from B and the tolerances from A.
+/// - The block's closed index S of rise time and of φ2(50 ms) against the first-order
+///   share g_bᵀ Σ_b g_b / gᵀ Σ g from central differences and Σ written out (the response
+///   is near linear over σ of 2-8%), within its bootstrap interval widened by 0.02; the
+///   same share with the block's correlations dropped is outside that, so the test tells
+///   a block drawn as independent apart. Over the partition (S1, K_axv, the block)
+///   Σ S1 ≤ 1 ≤ Σ S_T within 0.02, and Σ S1 = 1 within 0.02 through the rise (to 120 ms).
+/// - Two shards merged through their files are bitwise the single run.
 #[test]
-fn the_global_analysis_refuses_a_calibrated_block() {
-    let (r, d) = review("global", 100);
+fn the_global_analysis_takes_the_calibrated_block_as_one_factor() {
+    use hhra::global::{Raw, Shard, analyse};
+    let (mut r, d) = review("global", 100);
+    r.global.set_samples(1024).unwrap();
+    r.global.set_dgsm_samples(8).unwrap();
+    let paper = Params::paper();
     let options = SensitivityOptions::default();
-    let e = r
-        .global_plan(&Params::paper(), 2, OrificeLaw::SignedRoot, &options)
-        .compute(hhra::global::Shard::WHOLE, &|| {})
-        .unwrap_err()
-        .to_string();
-    assert!(e.contains("draws its inputs independently"), "{e}");
+    let plan = r.global_plan(&paper, 2, OrificeLaw::SignedRoot, &options);
+    let design = plan.design();
+    let factors: Vec<String> = plan.factors().iter().map(|f| f.name()).collect();
+    assert_eq!(
+        factors,
+        ["S1", "K_axv", "calibrated:beta_e+C_ip+K_d+K_axv"],
+        "{factors:?}"
+    );
+    // S1, K_axv alone, the block's four coordinates as one group: N (2 + 1 + 2) rows
+    assert_eq!((design.inputs, design.individual), (6, 2));
+    assert_eq!(design.rows(), 1024 * 5);
+    let (params, estimate, c) = block();
+    let slots = design.slots();
+    let ln_block = |p: &Params| -> Vec<f64> { params.iter().map(|id| p.get(*id).ln()).collect() };
+    // β_e, C_ip, K_d carry no tolerance: their ln α is the block's alone
+    let rows: Vec<Vec<f64>> = (0..design.base)
+        .map(|j| ln_block(&plan.row_params(&design, j * slots)))
+        .collect();
+    let n = rows.len() as f64;
+    for i in 0..3 {
+        let mean = rows.iter().map(|w| w[i]).sum::<f64>() / n;
+        assert!(
+            (mean - estimate[i].ln()).abs() < 4.5 * (c[i][i] / n).sqrt(),
+            "{:?}: mean ln α {mean} against ln α̂ {}",
+            params[i],
+            estimate[i].ln()
+        );
+    }
+    for i in 0..3 {
+        for j in 0..3 {
+            let (mi, mj) = (estimate[i].ln(), estimate[j].ln());
+            let cov = rows.iter().map(|w| (w[i] - mi) * (w[j] - mj)).sum::<f64>() / n;
+            let se = ((c[i][i] * c[j][j] + c[i][j].powi(2)) / n).sqrt();
+            assert!(
+                (cov - c[i][j]).abs() < 4.5 * se,
+                "({:?}, {:?}): covariance {cov:e} against {:e} (se {se:e})",
+                params[i],
+                params[j],
+                c[i][j]
+            );
+        }
+    }
+    // the block's matrix: S1 and K_axv's offset from A, the block from B
+    let j = 7;
+    let (a, ab, b) = (
+        plan.row_params(&design, j * slots),
+        plan.row_params(&design, j * slots + 3),
+        plan.row_params(&design, j * slots + slots - 1),
+    );
+    assert_eq!(ab.get(ParamId::S1), a.get(ParamId::S1));
+    for id in [ParamId::BetaE, ParamId::Cip, ParamId::Kd] {
+        assert_eq!(ab.get(id), b.get(id), "{id:?}");
+        assert_ne!(ab.get(id), a.get(id), "{id:?}");
+    }
+
+    // the indices against the first-order shares of the joint covariance
+    let result = analyse(&plan.compute(Shard::WHOLE, &|| {}).unwrap()).unwrap();
+    assert_eq!(result.failed, (0, 0));
+    let at = result.calibrated().expect("the block is a factor");
+    assert_eq!(at, 2);
+    let nominal = r.spread.nominal(&paper);
+    let cond = r.spread.condition(2).unwrap();
+    let over = r.spread.varied();
+    let g: Vec<Vec<f64>> = over
+        .iter()
+        .map(|id| {
+            let h = 1e-4 * nominal.get(*id);
+            let at = |s: f64| {
+                let mut p = nominal.clone();
+                p.set(*id, nominal.get(*id) + s * h).unwrap();
+                outputs(&p, &cond)
+            };
+            let (up, down) = (at(1.0), at(-1.0));
+            up.iter()
+                .zip(&down)
+                .map(|(a, b)| (a - b) / (2.0 * h))
+                .collect()
+        })
+        .collect();
+    let sigma = r.spread.sigma_si();
+    // the block's part of gᵀΣg, with its correlations or without them
+    let block_part = |o: usize, correlated: bool| -> f64 {
+        let mut v = 0.0;
+        for (i, a) in params.iter().enumerate() {
+            for (j, b) in params.iter().enumerate() {
+                if i != j && !correlated {
+                    continue;
+                }
+                let (ga, gb) = (
+                    g[over.iter().position(|p| p == a).unwrap()][o],
+                    g[over.iter().position(|p| p == b).unwrap()][o],
+                );
+                v += ga * estimate[i] * c[i][j] * estimate[j] * gb;
+            }
+        }
+        v
+    };
+    let tolerance_part = |o: usize| -> f64 {
+        over.iter()
+            .enumerate()
+            .map(|(i, id)| (g[i][o] * sigma[id.index()]).powi(2))
+            .sum()
+    };
+    let k50 = result
+        .t
+        .iter()
+        .position(|t| (t - 0.05).abs() < 1e-9)
+        .expect("φ2 at 50 ms");
+    let rise = Metric::RiseTime.index();
+    for (o, name, index) in [
+        (0, "rise time", result.metrics[rise][at]),
+        (2, "φ2(50 ms)", result.phi2[k50][at]),
+    ] {
+        let share = |correlated: bool| {
+            let b = block_part(o, correlated);
+            b / (b + tolerance_part(o))
+        };
+        let (with, without) = (share(true), share(false));
+        eprintln!(
+            "{name}: block S1 {:.4} [{:.4}, {:.4}], S_T {:.4}; first-order share {with:.4}, \
+             without the correlations {without:.4}",
+            index.s1, index.s1_lo, index.s1_hi, index.st
+        );
+        let near = |v: f64| (index.s1_lo - 0.02..=index.s1_hi + 0.02).contains(&v);
+        assert!(near(with), "{name}: S1 {index:?} against the share {with}");
+        assert!(
+            !near(without),
+            "{name}: the share without correlations {without} is as near as {with}"
+        );
+    }
+    // over a partition of independent factors Σ S1 ≤ 1 ≤ Σ S_T, with equality where the
+    // response is additive: up to 120 ms it is (the rise); later it is not everywhere
+    // (near 175 and 300 ms Σ S1 falls to 0.7-0.85 and Σ S_T rises to 1.2-1.3)
+    for (k, t) in result.t.iter().enumerate().filter(|(_, t)| **t >= 0.02) {
+        let sum = result.phi2_s1_sum(k);
+        let st: f64 = result
+            .partition()
+            .iter()
+            .map(|&f| result.phi2[k][f].st)
+            .sum();
+        assert!(sum < 1.02 && st > 0.98, "ΣS1 {sum}, ΣS_T {st} at {t} s");
+        if *t <= 0.12 {
+            assert!((sum - 1.0).abs() < 0.02, "ΣS1 at {t} s: {sum}");
+        }
+    }
+
+    // shards through their files, merged
+    let small = {
+        let mut small = r.clone();
+        small.global.set_samples(16).unwrap();
+        small
+    };
+    let plan = small.global_plan(&paper, 2, OrificeLaw::SignedRoot, &options);
+    let whole = plan.compute(Shard::WHOLE, &|| {}).unwrap();
+    let parts: Vec<Raw> = (1..=2)
+        .map(|k| {
+            let path = d.join(Raw::file_name(2, k, 2));
+            plan.compute(Shard { index: k, count: 2 }, &|| {})
+                .unwrap()
+                .write(&path)
+                .unwrap();
+            Raw::read(&path).unwrap()
+        })
+        .collect();
+    let merged = Raw::merge(parts).unwrap();
+    assert!(
+        merged.same_bits(&whole),
+        "the merge is bitwise the single run"
+    );
     let _ = std::fs::remove_dir_all(d);
 }
 

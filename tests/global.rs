@@ -30,11 +30,7 @@ fn ishigami_indices_are_within_their_intervals() {
     let v2 = a * a / 8.0;
     let v13 = b * b * pi4 * pi4 * (1.0 / 18.0 - 1.0 / 50.0);
     let v = v1 + v2 + v13;
-    let design = Design {
-        inputs: 3,
-        groups: vec![vec![0, 2]],
-        base: 4096,
-    };
+    let design = Design::new(3, vec![vec![0, 2]], 4096);
     let seq = ScrambledSobol::new(3);
     let values: Vec<f64> = (0..design.rows())
         .map(|r| {
@@ -75,6 +71,58 @@ fn ishigami_indices_are_within_their_intervals() {
         "group {{x1, x3}}: {g:?}"
     );
     assert!(within(&grouped.indices[0][1], v2 / v, v2 / v));
+}
+
+/// A block of inputs with no matrix of its own (a calibrated block's whitened
+/// coordinates): Ishigami with x1 alone and {x2, x3} only as a group costs N (1 + 1 + 2)
+/// runs, and the group's indices are the analytic ones, S = V2/V and S_T = (V2 + V13)/V,
+/// x1's unchanged: (V1/V, (V1 + V13)/V).
+#[test]
+fn a_block_without_individual_matrices_has_ishigamis_grouped_indices() {
+    let (a, b) = (7.0_f64, 0.1_f64);
+    let pi4 = std::f64::consts::PI.powi(4);
+    let v1 = 0.5 * (1.0 + b * pi4 / 5.0).powi(2);
+    let v2 = a * a / 8.0;
+    let v13 = b * b * pi4 * pi4 * (1.0 / 18.0 - 1.0 / 50.0);
+    let v = v1 + v2 + v13;
+    let design = Design {
+        inputs: 3,
+        individual: 1,
+        groups: vec![vec![1, 2]],
+        base: 4096,
+    };
+    assert_eq!(design.slots(), 4);
+    let seq = ScrambledSobol::new(5);
+    // the group's matrix takes x2 and x3 from B and x1 from A
+    let (a_row, ab_row, b_row) = (
+        design.point(&seq, 0),
+        design.point(&seq, 2),
+        design.point(&seq, 3),
+    );
+    assert_eq!(ab_row, vec![a_row[0], b_row[1], b_row[2]]);
+    assert_ne!(a_row[1], b_row[1]);
+    let values: Vec<f64> = (0..design.rows())
+        .map(|r| {
+            let x: Vec<f64> = design
+                .point(&seq, r)
+                .iter()
+                .map(|u| std::f64::consts::PI * (2.0 * u - 1.0))
+                .collect();
+            x[0].sin() + a * x[1].sin().powi(2) + b * x[2].powi(4) * x[0].sin()
+        })
+        .collect();
+    let boot = resamples(5, design.base, 100);
+    let slots = design.partition_slots();
+    assert_eq!(slots, vec![1, 2]);
+    let est = estimate(&design, &values, 1, &slots, &boot);
+    let (x1, group) = (est.indices[0][0], est.indices[0][1]);
+    eprintln!("x1 {x1:?}\n{{x2, x3}} {group:?}");
+    assert!(within(&x1, v1 / v, (v1 + v13) / v), "x1: {x1:?}");
+    assert!(
+        within(&group, v2 / v, (v2 + v13) / v),
+        "{{x2, x3}}: {group:?}"
+    );
+    assert!(group.st_hi - group.st_lo < 0.1);
 }
 
 /// A response linear in the parameters, with the example review's uniform and normal

@@ -13,6 +13,25 @@
 //! index. The DGSM (module [`dgsm`]) ν_i(t) = E[(∂φ2/∂α_i)²] comes from the exact
 //! first-order sensitivities at quasi-random points, and bounds S_T,i.
 //!
+//! **A calibrated block** (a review with `[calibration]`, [`crate::calibrated`]): its
+//! parameters are correlated, α_b = α̂_b exp((L z)_b) with C = L Lᵀ the fit's covariance
+//! of ln α, so they cannot be inputs drawn independently. Their whitened coordinates z
+//! (B of them, standard normal, z = Φ⁻¹(u)) are: the design takes them as B more
+//! inputs that enter only as one group ([`Design::individual`] counts the toleranced
+//! inputs before them), so the Saltelli matrices A_B^i exist for each toleranced input and
+//! one for the block. A tolerance on a calibrated parameter stays an individual input, its
+//! unit-to-unit offset x_b added on top and independent of z. Because z is independent
+//! of the toleranced inputs, the block's closed index S_cal = V[E[y | z]] / V[y] and its
+//! total index are well defined (Jacques, Lavergne & Devictor 2006, "Sensitivity
+//! analysis in presence of model uncertainty and correlated inputs", RESS 91: indices of
+//! groups of correlated inputs independent of one another; the estimators of [`sobol`]
+//! unchanged with the block as one factor), and {toleranced inputs, block} is a partition of the inputs: Σ S1 ≤ 1 ≤
+//! Σ S_T over it ([`GlobalResult::partition`]). Its local counterpart is the block's
+//! first-order share gᵀ D C D g / gᵀ Σ g (D = diag α̂), |∂y/∂z|² in the whitened
+//! coordinates. The DGSM stays over the toleranced inputs (at points that draw the block
+//! too): the Poincaré bound of S_T,i holds for an input independent of the rest, and the
+//! block has no bound of its own.
+//!
 //! **One run, several machines.** Every row of the Saltelli design and every DGSM point
 //! is defined by (seed, index) alone ([`sequence`]), and the rows are solved [`LANES`] at
 //! a time from fixed boundaries, so a run can be split into shards ([`Shard`]): each
@@ -43,7 +62,6 @@ use crate::sampling::Spread;
 use crate::sampling::{LANES, solve_samples};
 use crate::sensitivity::{SensitivityOptions, first_order};
 use crate::stats::{normal_quantile, variance_parts};
-use crate::tolerance::Tolerances;
 use sequence::ScrambledSobol;
 use sobol::{Design, Estimates, Index};
 
@@ -86,21 +104,34 @@ impl Shard {
     }
 }
 
-/// A factor of the analysis: one toleranced parameter, or a group.
+/// A factor of the analysis: one toleranced parameter, a group, or the calibrated block.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Factor {
     /// The parameters, one for a single factor.
     pub members: Vec<ParamId>,
+    /// Whether this is the calibrated block: its members' joint uncertainty from the fit
+    /// (drawn through its whitened coordinates), not their tolerances.
+    pub calibrated: bool,
 }
 
 impl Factor {
-    /// The parameter's key, or the members' keys joined by `+`.
+    /// The prefix of the calibrated block's name.
+    pub const CALIBRATED: &'static str = "calibrated:";
+
+    /// The parameter's key, or the members' keys joined by `+`; the calibrated block's
+    /// after `calibrated:` (`calibrated:beta_e+C_ip`).
     pub fn name(&self) -> String {
-        self.members
+        let keys = self
+            .members
             .iter()
             .map(|p| p.info().key)
             .collect::<Vec<_>>()
-            .join("+")
+            .join("+");
+        if self.calibrated {
+            format!("{}{keys}", Self::CALIBRATED)
+        } else {
+            keys
+        }
     }
 }
 
@@ -126,15 +157,25 @@ pub struct Plan<'a> {
 const DGSM_SEED: u64 = 0xd65d_0001;
 
 impl Plan<'_> {
-    /// The toleranced parameters (the inputs), in Table 1's order.
+    /// The toleranced parameters (the individual inputs, those of the DGSM), in Table 1's
+    /// order.
     pub fn inputs(&self) -> Vec<ParamId> {
         self.spread.toleranced()
     }
 
-    /// The Saltelli design (inputs, groups, base samples).
+    /// The calibrated block's whitened coordinates, 0 without a calibration.
+    fn block_dim(&self) -> usize {
+        self.spread.calibration.as_ref().map_or(0, |c| c.dim())
+    }
+
+    /// The Saltelli design: the toleranced inputs each a factor, the user's groups, and
+    /// the calibrated block's B whitened coordinates (inputs after the toleranced ones) as
+    /// one more group (module docs).
     pub fn design(&self) -> Design {
         let inputs = self.inputs();
-        let groups = self
+        let k = inputs.len();
+        let b = self.block_dim();
+        let mut groups: Vec<Vec<usize>> = self
             .settings
             .groups
             .iter()
@@ -149,37 +190,54 @@ impl Plan<'_> {
                     .collect()
             })
             .collect();
+        if b > 0 {
+            groups.push((k..k + b).collect());
+        }
         Design {
-            inputs: inputs.len(),
+            inputs: k + b,
+            individual: k,
             groups,
             base: self.settings.samples,
         }
     }
 
-    /// The factors: the inputs, then the groups.
+    /// The factors: the inputs, then the groups, then the calibrated block.
     pub fn factors(&self) -> Vec<Factor> {
+        let factor = |members: Vec<ParamId>| Factor {
+            members,
+            calibrated: false,
+        };
         self.inputs()
             .into_iter()
-            .map(|p| Factor { members: vec![p] })
-            .chain(
-                self.settings
-                    .groups
-                    .iter()
-                    .map(|g| Factor { members: g.clone() }),
-            )
+            .map(|p| factor(vec![p]))
+            .chain(self.settings.groups.iter().cloned().map(factor))
+            .chain(self.spread.calibration.iter().map(|c| Factor {
+                members: c.params.clone(),
+                calibrated: true,
+            }))
             .collect()
     }
 
-    /// The parameters at unit-cube point `u` (one coordinate per input): uniform bands
-    /// map linearly, normal ones through Φ⁻¹.
+    /// The parameters at unit-cube point `u` (the toleranced inputs' coordinates, then
+    /// the block's): the block at α̂ exp(L z) with z = Φ⁻¹(u) (as [`crate::sampling::draw`]
+    /// sets it), then each tolerance's offset on top, uniform bands mapped linearly and
+    /// normal ones through Φ⁻¹.
     pub fn params_at(&self, u: &[f64]) -> Params {
-        let mut p = self.params.clone();
-        for (id, &u) in self.inputs().iter().zip(u) {
+        let mut p = self.spread.nominal(self.params);
+        let inputs = self.inputs();
+        if let Some(c) = &self.spread.calibration {
+            let z: Vec<f64> = u[inputs.len()..]
+                .iter()
+                .map(|&u| normal_quantile(u))
+                .collect();
+            c.set_at(&mut p, &z);
+        }
+        for (id, &u) in inputs.iter().zip(u) {
             let tol = self.spread.tolerances[id.index()]
                 .as_ref()
                 .expect("an input has a tolerance");
             let offset = tol.offset(u, normal_quantile);
-            p.set_unchecked(*id, self.params.get(*id) + offset);
+            p.set_unchecked(*id, p.get(*id) + offset);
         }
         p
     }
@@ -194,7 +252,7 @@ impl Plan<'_> {
     /// The parameters of DGSM point `d`.
     pub fn dgsm_params(&self, d: usize) -> Params {
         let seq = ScrambledSobol::new(self.settings.seed ^ DGSM_SEED);
-        let u: Vec<f64> = (0..self.inputs().len())
+        let u: Vec<f64> = (0..self.inputs().len() + self.block_dim())
             .map(|i| seq.coordinate(d, i))
             .collect();
         self.params_at(&u)
@@ -203,7 +261,7 @@ impl Plan<'_> {
     /// A fingerprint of everything the raw outputs depend on, so that shards of different
     /// runs are never merged.
     pub fn fingerprint(&self) -> u64 {
-        let text = format!(
+        let mut text = format!(
             "{}|{:?}|{:?}|{:?}|{}|{:?}|{:?}|{:?}|{:?}|{}",
             crate::VERSION,
             self.params,
@@ -216,6 +274,10 @@ impl Plan<'_> {
             self.options.solve,
             self.spread.horizon_s,
         );
+        // (a run without a calibration keeps the fingerprint it always had)
+        if let Some(c) = &self.spread.calibration {
+            text += &format!("|{:?}|{:?}|{:?}", c.params, c.estimate, c.covariance);
+        }
         // FNV-1a, 64 bits
         text.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
             (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
@@ -229,20 +291,6 @@ impl Plan<'_> {
     pub fn compute(&self, shard: Shard, on_solve: &(dyn Fn() + Sync)) -> Result<Raw, Error> {
         let condition = self.spread.condition(self.condition)?;
         let inputs = self.inputs();
-        // its inputs are drawn independently: a correlated block is not one of them yet
-        if let Some(c) = &self.spread.calibration {
-            return Err(Error::ReviewFile {
-                path: "the review".into(),
-                source: ReviewError::Calibration {
-                    dir: c.from.clone(),
-                    file: None,
-                    file_line: None,
-                    reason: "the global analysis draws its inputs independently and does not                              sample a calibrated block (its correlated estimates) yet; run                              `hhra review` and `hhra frequency --review` with it, and the                              global analysis on a review file without [calibration]"
-                        .into(),
-                    line: None,
-                },
-            });
-        }
         if inputs.is_empty() {
             return Err(Error::ReviewFile {
                 path: "the review".into(),
@@ -372,22 +420,34 @@ impl Plan<'_> {
     }
 
     /// The first-order shares at the nominal design (module docs), of φ2 at each output
-    /// time and of each metric, per factor (a group's is its members' sum).
+    /// time and of each metric, per factor (a group's is its members' sum; the calibrated
+    /// block's is |∂y/∂z|², gᵀ Σ_cal g in the whitened coordinates).
     fn nominal_shares(&self, condition: &Condition, t: &[f64]) -> Result<Shares, Error> {
-        let model = Model::new(self.params, condition, self.law)?;
+        let design = self.spread.nominal(self.params);
+        let model = Model::new(&design, condition, self.law)?;
         let inputs = self.inputs();
-        let ms = metric_sensitivities(&model, condition, &inputs, t, self.options)?;
+        // derivatives over the toleranced and the calibrated parameters
+        let over = self.spread.varied();
+        let ms = metric_sensitivities(&model, condition, &over, t, self.options)?;
+        let block = self.spread.block(&over, self.params);
         let sigma = self.spread.sigma_si();
         let factors = self.factors();
+        let at = |p: &ParamId| over.iter().position(|q| q == p).expect("varied");
         let shares = |grad: &dyn Fn(usize) -> f64| {
             let parts = variance_parts(
-                (0..inputs.len()).map(grad),
+                inputs.iter().map(|p| grad(at(p))),
                 inputs.iter().map(|p| sigma[p.index()]),
             );
-            let total: f64 = parts.iter().sum();
+            let calibrated: f64 = block
+                .as_ref()
+                .map_or(0.0, |b| b.gradient(grad).iter().map(|g| g * g).sum());
+            let total: f64 = parts.iter().sum::<f64>() + calibrated;
             factors
                 .iter()
                 .map(|f| {
+                    if f.calibrated {
+                        return calibrated / total;
+                    }
                     f.members
                         .iter()
                         .map(|m| parts[inputs.iter().position(|q| q == m).expect("input")])
@@ -455,10 +515,25 @@ pub struct GlobalResult {
 }
 
 impl GlobalResult {
-    /// Σ S1 of φ2 over the individual inputs at output time `k`: 1 where the response is
-    /// additive, below it by the interactions' share.
+    /// The position of the calibrated block among the factors, if the run had one (the
+    /// last factor, named `calibrated:…`).
+    pub fn calibrated(&self) -> Option<usize> {
+        self.factors
+            .iter()
+            .position(|f| f.starts_with(Factor::CALIBRATED))
+    }
+
+    /// The factors that partition the inputs: the individual ones, then the calibrated
+    /// block where there is one (the user's groups overlap them).
+    pub fn partition(&self) -> Vec<usize> {
+        (0..self.inputs).chain(self.calibrated()).collect()
+    }
+
+    /// Σ S1 of φ2 over the individual inputs and the calibrated block (a partition of the
+    /// inputs) at output time `k`: 1 where the response is additive, below it by the
+    /// interactions' share.
     pub fn phi2_s1_sum(&self, k: usize) -> f64 {
-        self.phi2[k][..self.inputs].iter().map(|i| i.s1).sum()
+        self.partition().iter().map(|&f| self.phi2[k][f].s1).sum()
     }
 }
 
@@ -487,7 +562,7 @@ pub fn analyse(raw: &Raw) -> Result<GlobalResult, Error> {
         let mut v = individual.indices[c].clone();
         if let Some(g) = &grouped {
             for gi in 0..design.groups.len() {
-                let slot = design.inputs + 1 + gi;
+                let slot = design.group_slot(gi);
                 let pos = partition_slots
                     .iter()
                     .position(|&s| s == slot)
@@ -500,8 +575,8 @@ pub fn analyse(raw: &Raw) -> Result<GlobalResult, Error> {
     let Estimates { variance, used, .. } = &individual;
     let phi2: Vec<Vec<Index>> = (0..nt).map(factor_indices).collect();
     let metrics = (nt..columns).map(factor_indices).collect();
-    // DGSM over the points that solved
-    let k = design.inputs;
+    // DGSM over the points that solved, of the individual inputs
+    let k = design.individual;
     let gradients: Vec<Vec<Vec<f64>>> = raw
         .gradients
         .chunks_exact(nt * k)
@@ -544,8 +619,10 @@ pub fn global_condition(plan: &Plan, on_solve: &(dyn Fn() + Sync)) -> Result<Glo
     analyse(&plan.compute(Shard::WHOLE, on_solve)?)
 }
 
-/// The solves of one condition's run: the design's rows and the DGSM points.
-pub fn solves(tolerances: &Tolerances, settings: &GlobalSettings) -> usize {
-    let k = tolerances.toleranced().len();
-    settings.samples * (k + settings.groups.len() + 2) + settings.dgsm_samples
+/// The solves of one condition's run: the design's rows and the DGSM points (the
+/// calibrated block, where there is one, is one factor more).
+pub fn solves(spread: &Spread, settings: &GlobalSettings) -> usize {
+    let k = spread.toleranced().len();
+    let block = usize::from(spread.calibration.is_some());
+    settings.samples * (k + settings.groups.len() + block + 2) + settings.dgsm_samples
 }

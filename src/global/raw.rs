@@ -194,8 +194,14 @@ impl Raw {
             .iter()
             .map(|g| g.iter().map(usize::to_string).collect::<Vec<_>>().join(","))
             .collect();
+        // only a design with a calibrated block says how many inputs are factors alone
+        let individual = if d.individual == d.inputs {
+            String::new()
+        } else {
+            format!("individual = {}\n", d.individual)
+        };
         let header = format!(
-            "{MAGIC}\ncondition = {}\nfingerprint = {}\nbase = {}\ninputs = {}\ngroups = {}\nfactors = {}\nrows = {}..{}\nfailed = {}\ndgsm_points = {}\ndgsm_rows = {}..{}\ndgsm_failed = {}\nresamples = {}\nseed = {}\ntimes = {}\nend\n",
+            "{MAGIC}\ncondition = {}\nfingerprint = {}\nbase = {}\ninputs = {}\n{individual}groups = {}\nfactors = {}\nrows = {}..{}\nfailed = {}\ndgsm_points = {}\ndgsm_rows = {}..{}\ndgsm_failed = {}\nresamples = {}\nseed = {}\ntimes = {}\nend\n",
             self.condition,
             self.fingerprint,
             d.base,
@@ -296,15 +302,28 @@ impl Raw {
                     .collect()
             })
             .collect::<Result<_, _>>()?;
+        let inputs = num("inputs")?;
+        let individual = if keys.contains_key("individual") {
+            num("individual")?
+        } else {
+            inputs
+        };
+        if individual > inputs || groups.iter().flatten().any(|&i| i >= inputs) {
+            return Err(bad(format!(
+                "`individual` or `groups` name inputs past the {inputs} there are"
+            )));
+        }
         let design = Design {
-            inputs: num("inputs")?,
+            inputs,
+            individual,
             groups,
             base: num("base")?,
         };
         let factors: Vec<String> = get("factors")?.split(',').map(str::to_string).collect();
         let (rows, dgsm_rows, nt) = (range("rows")?, range("dgsm_rows")?, num("times")?);
         let columns = nt + Metric::COUNT;
-        let k = design.inputs;
+        // the DGSM's inputs are the individual ones
+        let k = design.individual;
         let f = factors.len();
         let sizes = [
             rows.len() * columns,

@@ -34,37 +34,53 @@ use crate::stats::Z95;
 
 /// The Saltelli design of `base` base samples over `inputs` unit-cube inputs with `groups`
 /// (each a set of input positions, at least two) as extra factors.
+///
+/// The first `individual` inputs are factors alone; the others (a calibrated block's
+/// whitened coordinates, [`super::Plan::design`]) enter only through the groups that hold
+/// them, so they cost no matrix A_B of their own: N (k' + g + 2) runs with k' individual.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Design {
-    /// Inputs k.
+    /// Inputs k (unit-cube coordinates of a point).
     pub inputs: usize,
-    /// Groups of inputs, each an extra factor after the k inputs.
+    /// The leading inputs that are factors alone, k' ≤ k (k without a block).
+    pub individual: usize,
+    /// Groups of inputs, each an extra factor after the k' individual ones.
     pub groups: Vec<Vec<usize>>,
     /// Base samples N.
     pub base: usize,
 }
 
 impl Design {
-    /// Rows per base sample: A, the k + g matrices A_B, B.
-    pub fn slots(&self) -> usize {
-        self.inputs + self.groups.len() + 2
+    /// The design of `inputs` inputs, each a factor alone, and `groups`.
+    pub fn new(inputs: usize, groups: Vec<Vec<usize>>, base: usize) -> Self {
+        Design {
+            inputs,
+            individual: inputs,
+            groups,
+            base,
+        }
     }
 
-    /// Rows of the whole design, N (k + g + 2).
+    /// Rows per base sample: A, the k' + g matrices A_B, B.
+    pub fn slots(&self) -> usize {
+        self.individual + self.groups.len() + 2
+    }
+
+    /// Rows of the whole design, N (k' + g + 2).
     pub fn rows(&self) -> usize {
         self.base * self.slots()
     }
 
-    /// Factors: the k inputs, then the groups.
+    /// Factors: the k' individual inputs, then the groups.
     pub fn factors(&self) -> usize {
-        self.inputs + self.groups.len()
+        self.individual + self.groups.len()
     }
 
     /// Whether input `i` of row slot `slot` comes from B.
     fn takes_b(&self, slot: usize, i: usize) -> bool {
-        let k = self.inputs;
+        let k = self.individual;
         slot == self.slots() - 1
-            || slot == 1 + i
+            || (i < k && slot == 1 + i)
             || (slot > k && slot <= k + self.groups.len() && self.groups[slot - k - 1].contains(&i))
     }
 
@@ -83,18 +99,24 @@ impl Design {
             .collect()
     }
 
-    /// The row slots of the inputs' matrices A_B^(i), i = 0..k.
+    /// The row slots of the individual inputs' matrices A_B^(i), i = 0..k'.
     pub fn input_slots(&self) -> Vec<usize> {
-        (1..=self.inputs).collect()
+        (1..=self.individual).collect()
+    }
+
+    /// The row slot of group `g`'s matrix A_B^(G).
+    pub fn group_slot(&self, g: usize) -> usize {
+        self.individual + 1 + g
     }
 
     /// The partition of the inputs into the groups and the ungrouped inputs, in the order
     /// of each part's first input (SALib's order of group names): each part's row slot.
+    /// An input past the individual ones is always in a group.
     pub fn partition_slots(&self) -> Vec<usize> {
         let mut slots = Vec::new();
         for i in 0..self.inputs {
             let slot = match self.groups.iter().position(|g| g.contains(&i)) {
-                Some(g) => self.inputs + 1 + g,
+                Some(g) => self.group_slot(g),
                 None => 1 + i,
             };
             if !slots.contains(&slot) {

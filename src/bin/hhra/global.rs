@@ -102,7 +102,7 @@ pub(crate) fn global(args: &GlobalArgs) -> Result<(), String> {
     };
     let numbers = condition_numbers(condition)?;
     let options = SensitivityOptions::default();
-    let per_condition = solves(&review.spread.tolerances, &review.global) as u64;
+    let per_condition = solves(&review.spread, &review.global) as u64;
     let total = per_condition * numbers.len() as u64 / shard.count as u64;
     let bar = progress_bar(total, "solves");
     std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
@@ -207,14 +207,22 @@ pub(crate) fn global_outputs(
             r.failed.0,
             r.failed.1
         );
+        let w = r
+            .factors
+            .iter()
+            .map(|f| f.chars().count())
+            .fold(16, usize::max);
         println!(
-            "  {:<18} {:<16} {:>7} {:>7} {:>7}",
+            "  {:<18} {:<w$} {:>7} {:>7} {:>7}",
             "output", "factor", "S1", "ST", "share"
         );
+        // the three leading factors, and the calibrated block wherever it ranks
         let show = |name: &str, idx: &[hhra::global::sobol::Index], share: &[f64]| {
-            for f in hhra::global::leading(idx, 3) {
+            let mut rows = hhra::global::leading(idx, 3);
+            rows.extend(r.calibrated().filter(|c| !rows.contains(c)));
+            for f in rows {
                 println!(
-                    "  {:<18} {:<16} {:>7.3} {:>7.3} {:>7.3}",
+                    "  {:<18} {:<w$} {:>7.3} {:>7.3} {:>7.3}",
                     name, r.factors[f], idx[f].s1, idx[f].st, share[f]
                 );
             }
