@@ -8,7 +8,7 @@ use plotters::prelude::*;
 use super::style::{FONT, GREY, LABEL, TICK, TITLE, colour};
 use super::{Curve, Figure, Panel, PlotError, category_labels, line_panel, record};
 use crate::condition::Condition;
-use crate::global::GlobalResult;
+use crate::global::{Factor, GlobalResult};
 use crate::review::Metric;
 
 /// Parameters drawn over time: the largest by time-averaged S_T.
@@ -16,7 +16,18 @@ pub const LEADING: usize = 6;
 /// Factors in a metric's bar panel.
 pub const METRIC_BARS: usize = 8;
 
-/// The `LEADING` inputs of `r` by S_T averaged over the output times where it exists.
+/// How a figure names factor `name`: the calibrated block (whose name lists every fitted
+/// key) as "calibrated block", any other by its keys.
+pub fn factor_label(name: &str) -> &str {
+    if name.starts_with(Factor::CALIBRATED) {
+        "calibrated block"
+    } else {
+        name
+    }
+}
+
+/// The `LEADING` factors of the partition of `r` (the individual inputs and the calibrated
+/// block, where there is one) by S_T averaged over the output times where it exists.
 pub fn leading_inputs(r: &GlobalResult) -> Vec<usize> {
     let mean = |i: usize| {
         let v: Vec<f64> = r
@@ -27,7 +38,7 @@ pub fn leading_inputs(r: &GlobalResult) -> Vec<usize> {
             .collect();
         v.iter().sum::<f64>() / v.len().max(1) as f64
     };
-    let mut order: Vec<usize> = (0..r.inputs).collect();
+    let mut order = r.partition();
     order.sort_by(|&a, &b| mean(b).total_cmp(&mean(a)).then(a.cmp(&b)));
     order.truncate(LEADING);
     order
@@ -90,6 +101,7 @@ pub fn sobol_over_time<DB: DrawingBackend>(
         .chain(std::iter::once(("others", GREY)))
     {
         legend_area.draw(&Rectangle::new([(x, 6), (x + 16, 20)], col.filled()))?;
+        let name = factor_label(name);
         legend_area.draw(&Text::new(
             name.to_string(),
             (x + 22, 5),
@@ -110,7 +122,11 @@ pub fn sobol_over_time<DB: DrawingBackend>(
         // stacked S1: the leading inputs, then the others together
         let mut lower = vec![0.0; ks.len()];
         let mut bands = Vec::new();
-        let others: Vec<usize> = (0..r.inputs).filter(|i| !lead.contains(i)).collect();
+        let others: Vec<usize> = r
+            .partition()
+            .into_iter()
+            .filter(|i| !lead.contains(i))
+            .collect();
         let parts: Vec<(String, Vec<usize>)> = lead
             .iter()
             .map(|&i| (r.factors[i].clone(), vec![i]))
@@ -185,7 +201,7 @@ pub fn sobol_over_time<DB: DrawingBackend>(
             let curves: Vec<Curve> = lead
                 .iter()
                 .map(|&i| Curve {
-                    label: r.factors[i].clone(),
+                    label: factor_label(&r.factors[i]).to_string(),
                     pts: ks
                         .iter()
                         .map(|&k| {
@@ -243,6 +259,13 @@ pub fn sobol_metrics<DB: DrawingBackend>(
         let mut order: Vec<usize> = (0..idx.len()).filter(|&f| idx[f].st.is_finite()).collect();
         order.sort_by(|&a, &b| idx[b].st.total_cmp(&idx[a].st).then(a.cmp(&b)));
         order.truncate(METRIC_BARS);
+        // the calibrated block is drawn wherever it ranks: a small index is the finding
+        if let Some(c) = r.calibrated().filter(|&c| idx[c].st.is_finite())
+            && !order.contains(&c)
+        {
+            order.pop();
+            order.push(c);
+        }
         order.reverse();
         let title = format!(
             "{} (σ {:.3} {})",
@@ -282,7 +305,10 @@ pub fn sobol_metrics<DB: DrawingBackend>(
             .x_label_area_size(30)
             .y_label_area_size(150)
             .build_cartesian_2d(lo..hi, -0.5..(n as f64 - 0.5))?;
-        let labels: Vec<String> = order.iter().map(|&f| r.factors[f].clone()).collect();
+        let labels: Vec<String> = order
+            .iter()
+            .map(|&f| factor_label(&r.factors[f]).to_string())
+            .collect();
         let fmt = category_labels(&labels);
         chart
             .configure_mesh()
@@ -296,7 +322,13 @@ pub fn sobol_metrics<DB: DrawingBackend>(
         for (k, &f) in order.iter().enumerate() {
             let y = k as f64;
             let x = idx[f];
-            let col = colour(if r.factors[f].contains('+') { 3 } else { 0 });
+            let col = colour(if Some(f) == r.calibrated() {
+                2
+            } else if r.factors[f].contains('+') {
+                3
+            } else {
+                0
+            });
             chart.draw_series([
                 Rectangle::new([(0.0, y - 0.36), (x.st, y + 0.36)], col.stroke_width(2)),
                 Rectangle::new(

@@ -679,7 +679,8 @@ pub fn render_global(
         |c| c,
     )
     .len() as u32;
-    let size = (520 * loads.max(1) + 80, 1050);
+    // (one column is drawn wider, so that the title fits)
+    let size = ((520 * loads).max(900) + 80, 1050);
     save_svg(&dir.join("global_sobol.svg"), size, |a| {
         sobol_over_time(a, results)
     })?;
