@@ -133,6 +133,26 @@ fn outputs(p: &Params, c: &Condition) -> Vec<f64> {
     ]
 }
 
+/// ∂(outputs)/∂α for each parameter of `over` at `p`, by central differences of
+/// re-simulated responses (relative step 1e-4): one row per parameter.
+fn central_gradients(p: &Params, over: &[ParamId], c: &Condition) -> Vec<Vec<f64>> {
+    over.iter()
+        .map(|id| {
+            let h = 1e-4 * p.get(*id);
+            let at = |s: f64| {
+                let mut q = p.clone();
+                q.set(*id, p.get(*id) + s * h).unwrap();
+                outputs(&q, c)
+            };
+            let (up, down) = (at(1.0), at(-1.0));
+            up.iter()
+                .zip(&down)
+                .map(|(a, b)| (a - b) / (2.0 * h))
+                .collect()
+        })
+        .collect()
+}
+
 /// First order: σ of each metric and of φ2(t) is √(gᵀΣg), g by central differences of
 /// re-simulated responses (relative step 1e-4) and Σ the joint covariance written out.
 #[test]
@@ -155,22 +175,7 @@ fn first_order_sigma_is_the_quadratic_form_of_the_joint_covariance() {
     assert_eq!(over, cr.sensitivities.params);
     assert_eq!(over.len(), 5, "S1, beta_e, C_ip, K_d, K_axv: {over:?}");
     let sigma_mat = joint_covariance(&r, &over);
-    let g: Vec<Vec<f64>> = over
-        .iter()
-        .map(|id| {
-            let h = 1e-4 * design.get(*id);
-            let at = |s: f64| {
-                let mut p = design.clone();
-                p.set(*id, design.get(*id) + s * h).unwrap();
-                outputs(&p, &c)
-            };
-            let (up, down) = (at(1.0), at(-1.0));
-            up.iter()
-                .zip(&down)
-                .map(|(a, b)| (a - b) / (2.0 * h))
-                .collect()
-        })
-        .collect();
+    let g = central_gradients(&design, &over, &c);
     let k50 = cr
         .bands
         .t
@@ -634,22 +639,7 @@ fn the_global_analysis_takes_the_calibrated_block_as_one_factor() {
     let nominal = r.spread.nominal(&paper);
     let cond = r.spread.condition(2).unwrap();
     let over = r.spread.varied();
-    let g: Vec<Vec<f64>> = over
-        .iter()
-        .map(|id| {
-            let h = 1e-4 * nominal.get(*id);
-            let at = |s: f64| {
-                let mut p = nominal.clone();
-                p.set(*id, nominal.get(*id) + s * h).unwrap();
-                outputs(&p, &cond)
-            };
-            let (up, down) = (at(1.0), at(-1.0));
-            up.iter()
-                .zip(&down)
-                .map(|(a, b)| (a - b) / (2.0 * h))
-                .collect()
-        })
-        .collect();
+    let g = central_gradients(&nominal, &over, &cond);
     let sigma = r.spread.sigma_si();
     // the block's part of gᵀΣg, with its correlations or without them
     let block_part = |o: usize, correlated: bool| -> f64 {

@@ -19,29 +19,57 @@ fn within(i: &Index, s1: f64, st: f64) -> bool {
     (i.s1_lo..=i.s1_hi).contains(&s1) && (i.st_lo..=i.st_hi).contains(&st)
 }
 
+/// Ishigami's function y = sin x1 + a sin² x2 + b x3⁴ sin x1 (a = 7, b = 0.1) on
+/// x ~ U(-π, π)³, and its variance parts, known in closed form.
+struct Ishigami {
+    v1: f64,
+    v2: f64,
+    v13: f64,
+    v: f64,
+}
+
+impl Ishigami {
+    const A: f64 = 7.0;
+    const B: f64 = 0.1;
+    const PI4: f64 =
+        std::f64::consts::PI * std::f64::consts::PI * std::f64::consts::PI * std::f64::consts::PI;
+    const PARTS: Ishigami = {
+        let (a, b, pi4) = (Self::A, Self::B, Self::PI4);
+        let v1 = 0.5 * (1.0 + b * pi4 / 5.0) * (1.0 + b * pi4 / 5.0);
+        let v2 = a * a / 8.0;
+        let v13 = b * b * pi4 * pi4 * (1.0 / 18.0 - 1.0 / 50.0);
+        Ishigami {
+            v1,
+            v2,
+            v13,
+            v: v1 + v2 + v13,
+        }
+    };
+
+    /// The function at every row of `design` (unit-cube points mapped onto (-π, π)).
+    fn values(design: &Design, seq: &ScrambledSobol) -> Vec<f64> {
+        (0..design.rows())
+            .map(|r| {
+                let x: Vec<f64> = design
+                    .point(seq, r)
+                    .iter()
+                    .map(|u| std::f64::consts::PI * (2.0 * u - 1.0))
+                    .collect();
+                x[0].sin() + Self::A * x[1].sin().powi(2) + Self::B * x[2].powi(4) * x[0].sin()
+            })
+            .collect()
+    }
+}
+
 /// The Ishigami function (a = 7, b = 0.1 on [−π, π]³): the analytic S1 and ST (Ishigami &
 /// Homma 1990; Saltelli et al. 2010, §4) lie in the estimator's 95% intervals at N = 4096,
 /// and the closed index of the group {x1, x3} is (V1 + V13)/V.
 #[test]
 fn ishigami_indices_are_within_their_intervals() {
-    let (a, b) = (7.0_f64, 0.1_f64);
-    let pi4 = std::f64::consts::PI.powi(4);
-    let v1 = 0.5 * (1.0 + b * pi4 / 5.0).powi(2);
-    let v2 = a * a / 8.0;
-    let v13 = b * b * pi4 * pi4 * (1.0 / 18.0 - 1.0 / 50.0);
-    let v = v1 + v2 + v13;
+    let Ishigami { v1, v2, v13, v } = Ishigami::PARTS;
     let design = Design::new(3, vec![vec![0, 2]], 4096);
     let seq = ScrambledSobol::new(3);
-    let values: Vec<f64> = (0..design.rows())
-        .map(|r| {
-            let x: Vec<f64> = design
-                .point(&seq, r)
-                .iter()
-                .map(|u| std::f64::consts::PI * (2.0 * u - 1.0))
-                .collect();
-            x[0].sin() + a * x[1].sin().powi(2) + b * x[2].powi(4) * x[0].sin()
-        })
-        .collect();
+    let values = Ishigami::values(&design, &seq);
     let boot = resamples(3, design.base, 100);
     let est = estimate(&design, &values, 1, &design.input_slots(), &boot);
     let exact = [(v1 / v, (v1 + v13) / v), (v2 / v, v2 / v), (0.0, v13 / v)];
@@ -79,12 +107,7 @@ fn ishigami_indices_are_within_their_intervals() {
 /// x1's unchanged: (V1/V, (V1 + V13)/V).
 #[test]
 fn a_block_without_individual_matrices_has_ishigamis_grouped_indices() {
-    let (a, b) = (7.0_f64, 0.1_f64);
-    let pi4 = std::f64::consts::PI.powi(4);
-    let v1 = 0.5 * (1.0 + b * pi4 / 5.0).powi(2);
-    let v2 = a * a / 8.0;
-    let v13 = b * b * pi4 * pi4 * (1.0 / 18.0 - 1.0 / 50.0);
-    let v = v1 + v2 + v13;
+    let Ishigami { v1, v2, v13, v } = Ishigami::PARTS;
     let design = Design {
         inputs: 3,
         individual: 1,
@@ -101,16 +124,7 @@ fn a_block_without_individual_matrices_has_ishigamis_grouped_indices() {
     );
     assert_eq!(ab_row, vec![a_row[0], b_row[1], b_row[2]]);
     assert_ne!(a_row[1], b_row[1]);
-    let values: Vec<f64> = (0..design.rows())
-        .map(|r| {
-            let x: Vec<f64> = design
-                .point(&seq, r)
-                .iter()
-                .map(|u| std::f64::consts::PI * (2.0 * u - 1.0))
-                .collect();
-            x[0].sin() + a * x[1].sin().powi(2) + b * x[2].powi(4) * x[0].sin()
-        })
-        .collect();
+    let values = Ishigami::values(&design, &seq);
     let boot = resamples(5, design.base, 100);
     let slots = design.partition_slots();
     assert_eq!(slots, vec![1, 2]);
