@@ -449,7 +449,7 @@ pub enum Error {
     /// A calibration (its data or its fit) was refused.
     #[error(transparent)]
     Calibration(#[from] CalibrationError),
-    /// A global analysis's raw file that cannot be read.
+    /// A raw file of a shard (`hhra global --shard`, `hhra review --shard`) that cannot be read.
     #[error("{}: {reason}", path.display())]
     RawFile {
         /// The file.
@@ -457,7 +457,8 @@ pub enum Error {
         /// What is wrong with it.
         reason: String,
     },
-    /// Shards of a global analysis that do not make one run.
+    /// Shards of a sampled run (a global analysis, a review's Monte Carlo) that do not make one
+    /// run.
     #[error("cannot merge the shards: {0}")]
     Merge(String),
     /// Reading or writing a file failed.

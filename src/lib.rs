@@ -89,6 +89,7 @@ pub mod sampling;
 pub mod scalar;
 mod section;
 pub mod sensitivity;
+pub mod shard;
 pub mod solver;
 pub mod stats;
 pub mod study;

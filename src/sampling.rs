@@ -31,8 +31,17 @@
 //! the step's error is the largest sample's), so each meets the tolerances as if solved
 //! alone (tests/review.rs: each sample's metrics agree with its own solve to 1e-6). A batch that fails (one sample reaches an end stop, say) is solved again one
 //! sample at a time, so the failure is that sample's alone.
+//!
+//! **Shards.** Because a sample depends on the seed, its index and its batch only, a run
+//! splits into [`Shard`]s of whole batches ([`Shard::batches`]) solved on different
+//! machines, whose samples are bitwise the single run's: the global analysis's raw files
+//! and the step review's ([`run_range`]) are joined into the single run's result.
+
+use std::ops::Range;
 
 use rayon::prelude::*;
+
+pub use crate::shard::Shard;
 
 use crate::calibrated::{Block, Calibrated};
 use crate::condition::Condition;
@@ -494,9 +503,24 @@ pub fn run(
     solver: (Method, &SolveOptions),
     on_sample: &(dyn Fn() + Sync),
 ) -> Samples {
-    let n = spread.monte_carlo.samples;
+    let all = 0..spread.monte_carlo.samples;
+    run_range(params, spread, condition, law, solver, all, on_sample)
+}
+
+/// [`run`] of the samples `range` only (a shard's, [`Shard::batches`]): `failed` holds
+/// their indices in the whole run.
+pub fn run_range(
+    params: &Params,
+    spread: &Spread,
+    condition: &Condition,
+    law: OrificeLaw,
+    solver: (Method, &SolveOptions),
+    range: Range<usize>,
+    on_sample: &(dyn Fn() + Sync),
+) -> Samples {
     let draw_sample = |s: usize| draw(params, spread, s as u64);
-    let results = solve_samples(0..n, &draw_sample, condition, law, solver, on_sample);
+    let first = range.start;
+    let results = solve_samples(range, &draw_sample, condition, law, solver, on_sample);
     let mut samples = Samples {
         t: condition.output_times(),
         phi2: Vec::with_capacity(results.len()),
@@ -509,7 +533,7 @@ pub fn run(
                 samples.phi2.push(phi);
                 samples.metrics.push(m);
             }
-            Err(e) => samples.failed.push((s, e)),
+            Err(e) => samples.failed.push((first + s, e)),
         }
     }
     samples

@@ -66,6 +66,7 @@ fn the_modules_below_do_not_import_the_three_or_the_file() {
     let below = [
         "tolerance.rs",
         "sampling.rs",
+        "shard.rs",
         "stats.rs",
         "verdict.rs",
         "metrics",

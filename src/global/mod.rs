@@ -33,8 +33,9 @@
 //! block has no bound of its own.
 //!
 //! **One run, several machines.** Every row of the Saltelli design and every DGSM point
-//! is defined by (seed, index) alone ([`sequence`]), and the rows are solved [`LANES`] at
-//! a time from fixed boundaries, so a run can be split into shards ([`Shard`]): each
+//! is defined by (seed, index) alone ([`sequence`]), and the rows are solved
+//! [`LANES`](crate::sampling::LANES) at a time from fixed boundaries, so a run can be
+//! split into shards ([`Shard`], module [`crate::shard`]): each
 //! computes a slice of the rows into a [`Raw`] file, and [`Raw::merge`] joins them into
 //! exactly (bitwise) the single run's raw outputs, from which [`analyse`] computes the
 //! indices.
@@ -58,51 +59,13 @@ use crate::error::{Error, ReviewError};
 use crate::metrics::{Metric, metric_sensitivities};
 use crate::model::{Model, OrificeLaw};
 use crate::params::{ParamId, Params};
-use crate::sampling::Spread;
-use crate::sampling::{LANES, solve_samples};
+use crate::sampling::{Spread, solve_samples};
 use crate::sensitivity::{SensitivityOptions, first_order};
+pub use crate::shard::Shard;
+use crate::shard::fingerprint_of;
 use crate::stats::{normal_quantile, variance_parts};
 use sequence::ScrambledSobol;
 use sobol::{Design, Estimates, Index};
-
-/// One slice K of N of a run (K from 1).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Shard {
-    /// Which slice, 1..=count.
-    pub index: usize,
-    /// How many slices.
-    pub count: usize,
-}
-
-impl Shard {
-    /// The whole run.
-    pub const WHOLE: Shard = Shard { index: 1, count: 1 };
-
-    /// Parses `K/N` (1 ≤ K ≤ N ≤ 100000).
-    pub fn parse(spec: &str) -> Result<Self, ReviewError> {
-        let refuse = || ReviewError::OutOfRange {
-            key: "--shard".into(),
-            value: spec.to_string(),
-            allowed: "K/N with 1 <= K <= N <= 100000, e.g. 2/8".into(),
-            line: None,
-        };
-        let (k, n) = spec.split_once('/').ok_or_else(refuse)?;
-        let (k, n): (usize, usize) = (
-            k.trim().parse().map_err(|_| refuse())?,
-            n.trim().parse().map_err(|_| refuse())?,
-        );
-        if !(1..=n).contains(&k) || n > 100_000 {
-            return Err(refuse());
-        }
-        Ok(Shard { index: k, count: n })
-    }
-
-    /// This shard's part of `units` units: [⌊(K−1)u/N⌋, ⌊K u/N⌋).
-    fn part(&self, units: usize) -> Range<usize> {
-        let at = |k: usize| k * units / self.count;
-        at(self.index - 1)..at(self.index)
-    }
-}
 
 /// A factor of the analysis: one toleranced parameter, a group, or the calibrated block.
 #[derive(Debug, Clone, PartialEq)]
@@ -278,10 +241,7 @@ impl Plan<'_> {
         if let Some(c) = &self.spread.calibration {
             text += &format!("|{:?}|{:?}|{:?}", c.params, c.estimate, c.covariance);
         }
-        // FNV-1a, 64 bits
-        text.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
-            (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
-        })
+        fingerprint_of(&text)
     }
 
     /// Computes shard `shard` of this plan's raw outputs: its slice of the Saltelli rows
@@ -380,10 +340,9 @@ impl Plan<'_> {
         })
     }
 
-    /// The rows of shard `shard`: whole batches of [`LANES`].
+    /// The rows of shard `shard`: whole batches of [`LANES`](crate::sampling::LANES).
     fn rows_part(&self, design: &Design, shard: Shard) -> Range<usize> {
-        let batches = shard.part(design.rows().div_ceil(LANES));
-        batches.start * LANES..(batches.end * LANES).min(design.rows())
+        shard.batches(design.rows())
     }
 
     /// ∂φ2/∂α_i (SI units) at the output times for DGSM point `d`, `[time × input]`; NaN

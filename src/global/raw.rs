@@ -6,13 +6,13 @@
 //! times, the inputs' Poincaré constants, and the nominal shares of φ2 and of the metrics.
 //! Numbers round-trip bit for bit, so merged shards are the single run's raw outputs.
 
-use std::io::{BufRead, BufReader, BufWriter, Read, Write};
 use std::ops::Range;
 use std::path::Path;
 
 use super::sobol::Design;
 use crate::error::Error;
 use crate::metrics::Metric;
+use crate::shard::{RawParts, same_bits, write_raw};
 
 /// The raw outputs of a run's slice (all of it for a whole run or merged shards).
 #[derive(Debug, Clone, PartialEq)]
@@ -56,11 +56,6 @@ pub struct Raw {
 }
 
 const MAGIC: &str = "hhra-global-raw 1";
-
-/// Whether two blocks hold the same numbers bit for bit (NaN included).
-pub(crate) fn same_bits(a: &[f64], b: &[f64]) -> bool {
-    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
-}
 
 impl Raw {
     /// Whether `other` holds bitwise the same raw outputs (NaN equal to itself, unlike
@@ -183,11 +178,6 @@ impl Raw {
 
     /// Writes the raw file.
     pub fn write(&self, path: &Path) -> Result<(), Error> {
-        let io = |source| Error::Io {
-            path: path.to_path_buf(),
-            source,
-        };
-        let mut w = BufWriter::new(std::fs::File::create(path).map_err(io)?);
         let d = &self.design;
         let groups: Vec<String> = d
             .groups
@@ -219,80 +209,28 @@ impl Raw {
             self.seed,
             self.t.len(),
         );
-        w.write_all(header.as_bytes()).map_err(io)?;
-        let blocks = [
-            &self.values,
-            &self.gradients,
-            &self.t,
-            &self.poincare,
-            &self.phi2_share.concat(),
-            &self.metric_share.concat(),
-        ];
-        for block in blocks {
-            for v in block.iter() {
-                w.write_all(&v.to_le_bytes()).map_err(io)?;
-            }
-        }
-        w.flush().map_err(io)
+        let (phi2_share, metric_share) = (self.phi2_share.concat(), self.metric_share.concat());
+        write_raw(
+            path,
+            &header,
+            &[
+                &self.values,
+                &self.gradients,
+                &self.t,
+                &self.poincare,
+                &phi2_share,
+                &metric_share,
+            ],
+        )
     }
 
     /// Reads a raw file written by [`Raw::write`].
     pub fn read(path: &Path) -> Result<Raw, Error> {
-        let bad = |reason: String| Error::RawFile {
-            path: path.to_path_buf(),
-            reason,
-        };
-        let file = std::fs::File::open(path).map_err(|source| Error::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        let mut r = BufReader::new(file);
-        let mut line = String::new();
-        let mut next_line = |r: &mut BufReader<std::fs::File>| -> Result<String, Error> {
-            line.clear();
-            r.read_line(&mut line)
-                .map_err(|e| bad(format!("unreadable header: {e}")))?;
-            Ok(line.trim_end().to_string())
-        };
-        if next_line(&mut r)? != MAGIC {
-            return Err(bad(format!(
-                "not a raw file of `hhra global --shard` (no `{MAGIC}` line)"
-            )));
-        }
-        let mut keys = std::collections::HashMap::new();
-        loop {
-            let l = next_line(&mut r)?;
-            if l == "end" {
-                break;
-            }
-            let (k, v) = l
-                .split_once(" = ")
-                .ok_or_else(|| bad(format!("header line `{l}` is not `key = value`")))?;
-            keys.insert(k.to_string(), v.to_string());
-            if keys.len() > 64 {
-                return Err(bad("header without `end`".into()));
-            }
-        }
-        let get = |k: &str| {
-            keys.get(k)
-                .ok_or_else(|| bad(format!("header lacks `{k}`")))
-        };
-        let num = |k: &str| -> Result<usize, Error> {
-            get(k)?
-                .parse()
-                .map_err(|_| bad(format!("`{k}` is not a whole number")))
-        };
-        let range = |k: &str| -> Result<Range<usize>, Error> {
-            let v = get(k)?;
-            let (a, b) = v
-                .split_once("..")
-                .ok_or_else(|| bad(format!("`{k}` is not a range")))?;
-            let p = |s: &str| {
-                s.parse::<usize>()
-                    .map_err(|_| bad(format!("`{k}` is not a range")))
-            };
-            Ok(p(a)?..p(b)?)
-        };
+        let mut raw = RawParts::read(path, MAGIC, "hhra global --shard", None)?;
+        let bad = |reason: String| raw.bad(reason);
+        let num = |k: &str| raw.parse::<usize>(k);
+        let get = |k: &str| raw.get(k);
+        let range = |k: &str| raw.range(k);
         let groups: Vec<Vec<usize>> = get("groups")?
             .split(';')
             .filter(|g| !g.is_empty())
@@ -303,7 +241,7 @@ impl Raw {
             })
             .collect::<Result<_, _>>()?;
         let inputs = num("inputs")?;
-        let individual = if keys.contains_key("individual") {
+        let individual = if raw.has("individual") {
             num("individual")?
         } else {
             inputs
@@ -334,19 +272,11 @@ impl Raw {
             Metric::COUNT * f,
         ];
         let total: usize = sizes.iter().sum();
-        let mut bytes = Vec::new();
-        r.read_to_end(&mut bytes)
-            .map_err(|e| bad(format!("unreadable data: {e}")))?;
-        if bytes.len() != 8 * total {
-            return Err(bad(format!(
-                "{} bytes of data where the header announces {} (a truncated file?)",
-                bytes.len(),
-                8 * total
-            )));
-        }
-        let mut numbers = bytes
-            .chunks_exact(8)
-            .map(|b| f64::from_le_bytes(b.try_into().expect("8 bytes")));
+        let (condition, fingerprint, failed) =
+            (num("condition")?, raw.parse("fingerprint")?, num("failed")?);
+        let (dgsm_points, dgsm_failed) = (num("dgsm_points")?, num("dgsm_failed")?);
+        let (resamples, seed) = (num("resamples")?, raw.parse("seed")?);
+        let mut numbers = raw.take_data(total)?.into_iter();
         let mut block = |n: usize| numbers.by_ref().take(n).collect::<Vec<f64>>();
         let values = block(sizes[0]);
         let gradients = block(sizes[1]);
@@ -361,24 +291,20 @@ impl Raw {
             .map(<[f64]>::to_vec)
             .collect();
         Ok(Raw {
-            condition: num("condition")?,
-            fingerprint: get("fingerprint")?
-                .parse()
-                .map_err(|_| bad("`fingerprint` is malformed".into()))?,
+            condition,
+            fingerprint,
             t,
             design,
             factors,
             rows,
             values,
-            failed: num("failed")?,
-            dgsm_points: num("dgsm_points")?,
+            failed,
+            dgsm_points,
             dgsm_rows,
             gradients,
-            dgsm_failed: num("dgsm_failed")?,
-            resamples: num("resamples")?,
-            seed: get("seed")?
-                .parse()
-                .map_err(|_| bad("`seed` is malformed".into()))?,
+            dgsm_failed,
+            resamples,
+            seed,
             poincare,
             phi2_share,
             metric_share,
