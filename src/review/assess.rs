@@ -16,6 +16,7 @@
 //! only Monte Carlo.
 
 use super::Requirements;
+use super::raw::RawSamples;
 use super::{
     FirstOrderBands, MetricSensitivities, SecondOrderBand, first_order_bands, metric_second_order,
     metric_sensitivities, second_order_band,
@@ -26,10 +27,11 @@ use crate::error::Error;
 use crate::metrics::{Flag, Metric, SAMPLE_DT, metric_grid, metrics_of};
 use crate::model::{Model, OrificeLaw};
 use crate::params::{ParamId, Params};
-use crate::sampling::{self as monte_carlo, Spread};
+use crate::sampling::{self as monte_carlo, Samples, Spread};
 use crate::sensitivity::SensitivityOptions;
 use crate::sensitivity::second_order::{SecondOrderOptions, second_order};
-use crate::solver::solve;
+use crate::shard::{Shard, fingerprint_of};
+use crate::solver::{Method, SolveOptions, solve};
 use crate::stats::Summary;
 use crate::verdict::{Judged, Limit, Local, SampleCounts, Verdict, judge, margin};
 
@@ -210,6 +212,10 @@ pub fn critical_condition(reviews: &[ConditionReview], metric: Metric) -> Option
         .map(|(i, _)| i)
 }
 
+/// Where [`Plan::under`]'s Monte Carlo samples come from: given the nominal design, the
+/// condition and the samples' solver.
+type SamplesOf<'a> = dyn Fn(&Params, &Condition, (Method, &SolveOptions)) -> Samples + 'a;
+
 /// What a step review of one design is run on (as [`crate::global::Plan`] is for the
 /// global analysis).
 #[derive(Debug, Clone, Copy)]
@@ -267,6 +273,97 @@ impl Plan<'_> {
         condition: &Condition,
         on_sample: &(dyn Fn() + Sync),
     ) -> Result<ConditionReview, Error> {
+        self.review(condition, &|params, condition, solver| {
+            monte_carlo::run(params, self.spread, condition, self.law, solver, on_sample)
+        })
+    }
+
+    /// A fingerprint of everything the Monte Carlo samples of `condition` depend on (the
+    /// design, the spread without the calibration's directory name, the condition, the law,
+    /// the solver and hhra's version), so that shards of different runs are never merged.
+    pub fn fingerprint(&self, condition: &Condition) -> u64 {
+        let spread = self.spread;
+        let calibration = spread
+            .calibration
+            .as_ref()
+            .map(|c| format!("{:?}|{:?}|{:?}", c.params, c.estimate, c.covariance));
+        fingerprint_of(&format!(
+            "{}|{:?}|{:?}|{:?}|{:?}|{:?}|{:?}|{:?}|{:?}",
+            crate::VERSION,
+            self.params,
+            spread.tolerances,
+            spread.monte_carlo,
+            spread.horizon_s,
+            calibration,
+            condition,
+            self.law,
+            self.options,
+        ))
+    }
+
+    /// The Monte Carlo samples of `shard` of the run under `condition` (whole batches,
+    /// [`Shard::batches`]), for [`Plan::under_samples`] once every shard is merged
+    /// ([`RawSamples::merge`]).
+    pub fn samples(
+        &self,
+        condition: &Condition,
+        shard: Shard,
+        on_sample: &(dyn Fn() + Sync),
+    ) -> Result<RawSamples, Error> {
+        let design = self.spread.nominal(self.params);
+        // the nominal design must be one the model takes, as in the single run
+        Model::new(&design, condition, self.law)?;
+        let total = self.spread.monte_carlo.samples;
+        let range = shard.batches(total);
+        let solve = self.spread.monte_carlo.sample_solve(&self.options.solve);
+        let samples = monte_carlo::run_range(
+            &design,
+            self.spread,
+            condition,
+            self.law,
+            (self.options.method, &solve),
+            range.clone(),
+            on_sample,
+        );
+        Ok(RawSamples::of(
+            condition.id(),
+            self.fingerprint(condition),
+            total,
+            range,
+            &samples,
+        ))
+    }
+
+    /// [`Plan::under`] with the Monte Carlo samples already solved: every shard's, merged.
+    /// The result is bitwise the single run's; samples drawn by another plan or condition
+    /// (their fingerprint), or not all of them, are refused.
+    pub fn under_samples(
+        &self,
+        condition: &Condition,
+        raw: &RawSamples,
+    ) -> Result<ConditionReview, Error> {
+        let total = self.spread.monte_carlo.samples;
+        if raw.fingerprint != self.fingerprint(condition) || raw.condition != condition.id() {
+            return Err(Error::Merge(format!(
+                "condition {}: the samples were drawn by another run than this review's \
+                 (parameters, review file, settings, condition or hhra version differ; merge \
+                 with the arguments the shards were run with)",
+                condition.id()
+            )));
+        }
+        if raw.samples != (0..total) || raw.total != total {
+            return Err(Error::Merge(format!(
+                "condition {}: samples {:?} of 0..{total} only; merge every shard",
+                condition.id(),
+                raw.samples
+            )));
+        }
+        self.review(condition, &|_, _, _| raw.to_samples())
+    }
+
+    /// The review under `condition` with the Monte Carlo samples from `mc` (given the
+    /// nominal design, the condition and the samples' solver).
+    fn review(&self, condition: &Condition, mc: &SamplesOf) -> Result<ConditionReview, Error> {
         let Plan {
             params,
             spread,
@@ -318,14 +415,7 @@ impl Plan<'_> {
             )
         };
         let sample_solve = spread.monte_carlo.sample_solve(&options.solve);
-        let mc = monte_carlo::run(
-            params,
-            spread,
-            &condition,
-            law,
-            (options.method, &sample_solve),
-            on_sample,
-        );
+        let mc = mc(params, &condition, (options.method, &sample_solve));
         let nominal_phi2: Vec<f64> = grid
             .iter()
             .map(|&t| ms.sensitivities.x[ms.index_of(t)][0])

@@ -17,6 +17,7 @@
 
 pub(crate) mod assess;
 pub mod csv;
+pub mod raw;
 mod requirements;
 /// The Monte Carlo draws and batched sample solves (module [`crate::sampling`]).
 pub use crate::sampling as monte_carlo;
@@ -28,6 +29,7 @@ pub use crate::metrics::{
 pub use crate::stats::{MAX_SAMPLES_TO_DECIDE, Summary, Z95, samples_to_decide, wilson};
 pub use crate::verdict::{Limit, SampleCounts, Verdict, YIELD_AT_RISK};
 pub use assess::{ConditionReview, MetricReview, Plan, Tightening, Trust, critical_condition};
+pub use raw::RawSamples;
 pub use requirements::Requirements;
 
 use crate::calibrated::Block;

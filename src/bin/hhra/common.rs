@@ -239,3 +239,56 @@ pub(crate) fn yield_interval(yield_mc: Option<(f64, f64, f64)>) -> String {
         format!("{:.2}-{:.2}%", 100.0 * lo, 100.0 * hi)
     })
 }
+
+/// The line that says a review's parameters are at a calibration's estimates: each fitted
+/// parameter, its estimate and its σ of ln α.
+pub(crate) fn calibration_line(c: &hhra::calibrated::Calibrated) -> String {
+    let block: Vec<String> = c
+        .params
+        .iter()
+        .enumerate()
+        .map(|(b, id)| {
+            format!(
+                "{} = {:.5e} (σ of ln α {:.2e})",
+                id.info().key,
+                c.estimate[b],
+                c.covariance[b][b].sqrt()
+            )
+        })
+        .collect();
+    format!(
+        "calibrated from {}: {}, at their estimates with the fit's covariance of ln α \
+         (tolerances on them added on top)",
+        c.from.display(),
+        block.join(", ")
+    )
+}
+
+/// The files `<prefix>*.bin` in each of `dirs` (each directory's sorted by name); an error
+/// when there are none.
+pub(crate) fn raw_files(dirs: &[PathBuf], prefix: &str) -> Result<Vec<PathBuf>, String> {
+    let mut all = Vec::new();
+    for dir in dirs {
+        let entries = std::fs::read_dir(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        let mut paths: Vec<PathBuf> = entries
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| {
+                p.file_name()
+                    .and_then(|n| n.to_str())
+                    .is_some_and(|n| n.starts_with(prefix) && n.ends_with(".bin"))
+            })
+            .collect();
+        paths.sort();
+        all.extend(paths);
+    }
+    if all.is_empty() {
+        return Err(format!(
+            "no {prefix}*.bin files in {}",
+            dirs.iter()
+                .map(|d| d.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ));
+    }
+    Ok(all)
+}

@@ -77,6 +77,9 @@ pub(crate) fn frequency(args: &FrequencyArgs) -> Result<(), String> {
                     .set_horizon(h)
                     .map_err(|e| format!("--horizon: {e}"))?;
             }
+            if let Some(c) = &review.spread.calibration {
+                println!("{}", calibration_line(c));
+            }
             let requirements = review.frequency_or_default();
             let samples = requirements.samples;
             let bar = progress_bar(samples as u64, "samples");

@@ -101,6 +101,12 @@ pub(crate) fn global(args: &GlobalArgs) -> Result<(), String> {
         None => Shard::WHOLE,
     };
     let numbers = condition_numbers(condition)?;
+    if let Some(c) = &review.spread.calibration {
+        println!(
+            "{} (one factor: the block's whitened coordinates)",
+            calibration_line(c)
+        );
+    }
     let options = SensitivityOptions::default();
     let per_condition = solves(&review.spread, &review.global) as u64;
     let total = per_condition * numbers.len() as u64 / shard.count as u64;
@@ -153,30 +159,9 @@ pub(crate) fn global(args: &GlobalArgs) -> Result<(), String> {
 pub(crate) fn global_merge(dirs: &[PathBuf], out: &Path) -> Result<(), String> {
     use hhra::global::{Raw, analyse};
     let mut by_condition: std::collections::BTreeMap<usize, Vec<Raw>> = Default::default();
-    for dir in dirs {
-        let entries = std::fs::read_dir(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-        let mut paths: Vec<PathBuf> = entries
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| {
-                p.file_name()
-                    .and_then(|n| n.to_str())
-                    .is_some_and(|n| n.starts_with("global_raw_") && n.ends_with(".bin"))
-            })
-            .collect();
-        paths.sort();
-        for path in paths {
-            let raw = Raw::read(&path).map_err(|e| e.to_string())?;
-            by_condition.entry(raw.condition).or_default().push(raw);
-        }
-    }
-    if by_condition.is_empty() {
-        return Err(format!(
-            "no global_raw_*.bin files in {}",
-            dirs.iter()
-                .map(|d| d.display().to_string())
-                .collect::<Vec<_>>()
-                .join(", ")
-        ));
+    for path in raw_files(dirs, "global_raw_")? {
+        let raw = Raw::read(&path).map_err(|e| e.to_string())?;
+        by_condition.entry(raw.condition).or_default().push(raw);
     }
     let mut results = Vec::new();
     for (n, parts) in by_condition {

@@ -70,7 +70,7 @@ enum Command {
     /// against the step responses (or those to `--command` and `--load-profile`):
     /// metric_sensitivities.csv, tolerance.csv (bands, Monte Carlo, worst cases, verdicts,
     /// yields), band_N.csv and contributions.csv.
-    Review(ReviewArgs),
+    Review(Box<ReviewArgs>),
     /// Global sensitivity over the review file's tolerance box: Sobol indices (first-order
     /// and total, with groups) of φ2 at every output time and of every review metric, and
     /// DGSM with its bound: sobol_N.csv, sobol_metrics.csv, dgsm_N.csv. `--shard K/N`

@@ -3,26 +3,54 @@
 use std::path::PathBuf;
 
 use crate::common::*;
-use clap::Args;
+use clap::{Args, Subcommand};
 use hhra::model::OrificeLaw;
 use hhra::params::Params;
 use hhra::solver::SolveOptions;
 
 #[derive(Args)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
 pub(crate) struct ReviewArgs {
+    #[command(subcommand)]
+    pub(crate) merge: Option<ReviewCommand>,
+    #[command(flatten)]
+    pub(crate) run: ReviewRun,
+    /// Solve slice K of N of each condition's Monte Carlo samples into
+    /// DIR/review_raw_C_KofN.bin, for `hhra review merge` (run with the same arguments).
+    #[arg(long, value_name = "K/N")]
+    pub(crate) shard: Option<String>,
+}
+
+#[derive(Subcommand)]
+pub(crate) enum ReviewCommand {
+    /// Joins the raw files of `hhra review --shard` (every shard of each condition) into
+    /// the single run's review, bitwise, and writes its tables and figures: give it the
+    /// arguments the shards were run with.
+    Merge {
+        /// Directories holding the shards' review_raw_*.bin files.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        #[command(flatten)]
+        run: ReviewRun,
+    },
+}
+
+/// What a review is run on: the design, the review file, the conditions and the settings.
+#[derive(Args)]
+pub(crate) struct ReviewRun {
     /// Parameter file (TOML, Table 1's units) on top of the paper's set.
     #[arg(long)]
     pub(crate) params: Option<PathBuf>,
     /// Review file: tolerances, requirements, Monte Carlo settings.
-    #[arg(long)]
-    pub(crate) review: PathBuf,
+    #[arg(long, required = true)]
+    pub(crate) review: Option<PathBuf>,
     /// Parameter file of a baseline design to compare with: reviewed with the same review
     /// file into DIR/baseline/, and DIR/comparison.csv beside.
     #[arg(long)]
     pub(crate) baseline: Option<PathBuf>,
     /// Table 2 condition 1..9, or `all`.
-    #[arg(long)]
-    pub(crate) condition: String,
+    #[arg(long, required = true)]
+    pub(crate) condition: Option<String>,
     /// Reviewed under this command or load profile instead of the step (the metrics a
     /// command has not are flagged `not_applicable`; a sine's review is `hhra frequency
     /// --review`'s).
@@ -38,19 +66,45 @@ pub(crate) struct ReviewArgs {
     #[arg(long)]
     pub(crate) rtol: Option<f64>,
     /// Output directory; created (with its parents) if missing.
-    #[arg(long)]
-    pub(crate) out: PathBuf,
+    #[arg(long, required = true)]
+    pub(crate) out: Option<PathBuf>,
+}
+
+/// Where a review's Monte Carlo samples come from.
+enum Samples<'a> {
+    /// Solved here, all of them.
+    Solve,
+    /// One shard solved here and written, no review.
+    Shard(hhra::sampling::Shard),
+    /// Every shard's, read from these directories.
+    Merge(&'a [PathBuf]),
 }
 
 pub(crate) fn review(args: &ReviewArgs) -> Result<(), String> {
+    match (&args.merge, &args.shard) {
+        (Some(ReviewCommand::Merge { dirs, run }), _) => review_run(run, Samples::Merge(dirs)),
+        (None, Some(s)) => {
+            let shard = hhra::sampling::Shard::parse(s).map_err(|e| e.to_string())?;
+            review_run(&args.run, Samples::Shard(shard))
+        }
+        (None, None) => review_run(&args.run, Samples::Solve),
+    }
+}
+
+fn review_run(args: &ReviewRun, source: Samples) -> Result<(), String> {
     use hhra::ReviewFile;
     use hhra::sensitivity::SensitivityOptions;
+    let (Some(review_path), Some(condition), Some(out)) =
+        (&args.review, &args.condition, &args.out)
+    else {
+        return Err("review needs --review, --condition and --out".into());
+    };
     let params = args
         .params
         .as_ref()
         .map_or(Ok(Params::paper()), Params::load)
         .map_err(|e| e.to_string())?;
-    let mut file = ReviewFile::load(&args.review, &params).map_err(|e| e.to_string())?;
+    let mut file = ReviewFile::load(review_path, &params).map_err(|e| e.to_string())?;
     if let Some(n) = args.samples {
         file.spread
             .set_samples(n)
@@ -62,7 +116,7 @@ pub(crate) fn review(args: &ReviewArgs) -> Result<(), String> {
             .map_err(|e| format!("--horizon: {e}"))?;
     }
     let inputs = args.inputs.parse(file.spread.horizon_s)?;
-    let conditions = condition_numbers(&args.condition)?
+    let conditions = condition_numbers(condition)?
         .into_iter()
         .map(|n| inputs.apply(file.spread.condition(n).map_err(|e| e.to_string())?))
         .collect::<Result<Vec<_>, _>>()?;
@@ -73,10 +127,24 @@ pub(crate) fn review(args: &ReviewArgs) -> Result<(), String> {
     let baseline = match &args.baseline {
         Some(path) => {
             let p = Params::load(path).map_err(|e| e.to_string())?;
-            let r = file.load_for(&args.review, &p).map_err(|e| e.to_string())?;
+            let r = file.load_for(review_path, &p).map_err(|e| e.to_string())?;
             Some((p, r))
         }
         None => None,
+    };
+    if baseline.is_some() && !matches!(source, Samples::Solve) {
+        return Err(
+            "--baseline with shards: review the baseline as a run of its own \
+                    (`--params` its file), sharded and merged the same way"
+                .into(),
+        );
+    }
+    let merged = match source {
+        Samples::Shard(shard) => {
+            return write_shard(&file, &params, &conditions, shard, &options, out);
+        }
+        Samples::Merge(dirs) => Some(read_shards(dirs)?),
+        Samples::Solve => None,
     };
     let designs = 1 + usize::from(baseline.is_some());
     let total = (designs * conditions.len() * file.spread.monte_carlo.samples) as u64;
@@ -88,8 +156,16 @@ pub(crate) fn review(args: &ReviewArgs) -> Result<(), String> {
             .iter()
             .map(|c| {
                 bar.set_message(format!("{prefix}condition {}", c.id()));
-                plan.under(c, &on_sample)
-                    .map_err(|e| format!("{prefix}{}: {e}", c.label()))
+                match &merged {
+                    Some(raw) => {
+                        let samples = raw
+                            .get(&c.id())
+                            .ok_or_else(|| format!("{}: no shard holds its samples", c.label()))?;
+                        plan.under_samples(c, samples)
+                    }
+                    None => plan.under(c, &on_sample),
+                }
+                .map_err(|e| format!("{prefix}{}: {e}", c.label()))
             })
             .collect::<Result<Vec<_>, _>>()
     };
@@ -101,12 +177,11 @@ pub(crate) fn review(args: &ReviewArgs) -> Result<(), String> {
         None => None,
     };
     bar.finish_and_clear();
-    hhra::review::csv::write_review(&args.out, &reviews).map_err(|e| e.to_string())?;
-    let figures = hhra::plot::render_review(&reviews, &args.out).map_err(|e| e.to_string())?;
+    hhra::review::csv::write_review(out, &reviews).map_err(|e| e.to_string())?;
+    let figures = hhra::plot::render_review(&reviews, out).map_err(|e| e.to_string())?;
     if let Some(base) = &base_reviews {
-        hhra::review::csv::write_review(&args.out.join("baseline"), base)
-            .map_err(|e| e.to_string())?;
-        hhra::review::csv::write_comparison(&args.out.join("comparison.csv"), &reviews, base)
+        hhra::review::csv::write_review(&out.join("baseline"), base).map_err(|e| e.to_string())?;
+        hhra::review::csv::write_comparison(&out.join("comparison.csv"), &reviews, base)
             .map_err(|e| e.to_string())?;
     }
     println!(
@@ -180,25 +255,7 @@ pub(crate) fn review(args: &ReviewArgs) -> Result<(), String> {
         }
     }
     if let Some(c) = &file.spread.calibration {
-        let block: Vec<String> = c
-            .params
-            .iter()
-            .enumerate()
-            .map(|(b, id)| {
-                format!(
-                    "{} = {:.5e} (σ of ln α {:.2e})",
-                    id.info().key,
-                    c.estimate[b],
-                    c.covariance[b][b].sqrt()
-                )
-            })
-            .collect();
-        println!(
-            "\ncalibrated from {}: {}, at their estimates with the fit's covariance of ln α \
-             (tolerances on them added on top)",
-            c.from.display(),
-            block.join(", ")
-        );
+        println!("\n{}", calibration_line(c));
         for r in &reviews {
             let shares: Vec<String> = r
                 .metrics
@@ -260,7 +317,7 @@ pub(crate) fn review(args: &ReviewArgs) -> Result<(), String> {
             ""
         },
         figures.join(", "),
-        args.out.display()
+        out.display()
     );
     Ok(())
 }
@@ -276,4 +333,74 @@ pub(crate) fn decide_note(samples: Option<usize>, verdict: hhra::review::Verdict
         }
         _ => String::new(),
     }
+}
+
+/// Solves `shard` of each condition's Monte Carlo samples and writes them to
+/// `out/review_raw_C_KofN.bin`.
+fn write_shard(
+    file: &hhra::ReviewFile,
+    params: &Params,
+    conditions: &[hhra::condition::Condition],
+    shard: hhra::sampling::Shard,
+    options: &hhra::sensitivity::SensitivityOptions,
+    out: &std::path::Path,
+) -> Result<(), String> {
+    use hhra::review::RawSamples;
+    let plan = file.step_review(params, OrificeLaw::SignedRoot, options);
+    let samples = file.spread.monte_carlo.samples;
+    let part = shard.batches(samples);
+    let bar = progress_bar((conditions.len() * part.len()) as u64, "samples");
+    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    let started = std::time::Instant::now();
+    for c in conditions {
+        bar.set_message(format!("condition {}", c.id()));
+        let raw = plan
+            .samples(c, shard, &|| bar.inc(1))
+            .map_err(|e| format!("{}: {e}", c.label()))?;
+        let path = out.join(RawSamples::file_name(&c.id(), shard.index, shard.count));
+        raw.write(&path).map_err(|e| e.to_string())?;
+        bar.println(format!(
+            "condition {}: samples {}..{} of {samples} ({} failed) written to {}",
+            c.id(),
+            part.start,
+            part.end,
+            raw.failed.len(),
+            path.display()
+        ));
+    }
+    bar.finish_and_clear();
+    println!(
+        "shard {}/{}: {} samples of {} condition(s) in {:.2} s; join the shards with \
+         `hhra review merge DIR... --out DIR` and the same arguments",
+        shard.index,
+        shard.count,
+        part.len(),
+        conditions.len(),
+        started.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+/// The review_raw_*.bin files in `dirs`, merged per condition id.
+fn read_shards(
+    dirs: &[PathBuf],
+) -> Result<std::collections::BTreeMap<String, hhra::review::RawSamples>, String> {
+    use hhra::review::RawSamples;
+    let mut by_condition: std::collections::BTreeMap<String, Vec<RawSamples>> = Default::default();
+    for path in raw_files(dirs, "review_raw_")? {
+        let raw = RawSamples::read(&path).map_err(|e| e.to_string())?;
+        by_condition
+            .entry(raw.condition.clone())
+            .or_default()
+            .push(raw);
+    }
+    by_condition
+        .into_iter()
+        .map(|(c, parts)| {
+            let count = parts.len();
+            let all = RawSamples::merge(parts).map_err(|e| e.to_string())?;
+            println!("condition {c}: {count} shard(s) merged");
+            Ok((c, all))
+        })
+        .collect()
 }
