@@ -171,11 +171,15 @@ fn the_command_line_shards_and_merges_a_review() {
     let base = ["--review", review, "--condition", "all", "--samples", "24"];
     let run = [&["review"][..], &base].concat();
     ok(&hhra(&[&run[..], &["--out"]].concat(), &[&whole]));
-    for k in ["1/3", "2/3", "3/3"] {
-        ok(&hhra(
-            &[&run[..], &["--shard", k, "--out"]].concat(),
-            &[&shards],
-        ));
+    for (k, part) in [("1/3", "0..8"), ("2/3", "8..16"), ("3/3", "16..24")] {
+        let o = hhra(&[&run[..], &["--shard", k, "--out"]].concat(), &[&shards]);
+        ok(&o);
+        // each shard says what it solved, on a terminal or not
+        let said = String::from_utf8_lossy(&o.stdout);
+        assert!(
+            said.contains(&format!("condition 9: samples {part} of 24")),
+            "{said}"
+        );
     }
     assert!(shards.join("review_raw_9_3of3.bin").exists());
     assert!(

@@ -359,14 +359,17 @@ fn write_shard(
             .map_err(|e| format!("{}: {e}", c.label()))?;
         let path = out.join(RawSamples::file_name(&c.id(), shard.index, shard.count));
         raw.write(&path).map_err(|e| e.to_string())?;
-        bar.println(format!(
-            "condition {}: samples {}..{} of {samples} ({} failed) written to {}",
-            c.id(),
-            part.start,
-            part.end,
-            raw.failed.len(),
-            path.display()
-        ));
+        // (a hidden bar's println prints nothing: the line is a result, not progress)
+        bar.suspend(|| {
+            println!(
+                "condition {}: samples {}..{} of {samples} ({} failed) written to {}",
+                c.id(),
+                part.start,
+                part.end,
+                raw.failed.len(),
+                path.display()
+            )
+        });
     }
     bar.finish_and_clear();
     println!(
