@@ -204,6 +204,26 @@ fn the_command_line_shards_and_merges_a_review() {
             "{f}: the merged shards differ from the single run"
         );
     }
+    // a merge of one condition reads only its shards and names the others it left
+    let one = [
+        &["review", "merge"][..],
+        &base[..3],
+        &["9"],
+        &base[4..],
+        &["--out"],
+    ]
+    .concat();
+    let o = hhra(&one, &[&dir.join("nine"), &shards]);
+    ok(&o);
+    let said = String::from_utf8_lossy(&o.stdout);
+    assert!(said.contains("condition 9: 3 shard(s) merged"), "{said}");
+    assert!(!said.contains("condition 1: 3 shard(s)"), "{said}");
+    assert!(
+        said.contains(
+            "not merged: the shards of condition(s) 1, 2, 3, 4, 5, 6, 7, 8 (not in --condition)"
+        ),
+        "{said}"
+    );
     // the shards with other arguments than the merge's
     let other = [&["review", "merge"][..], &base[..5], &["48", "--out"]].concat();
     let o = hhra(&other, &[&dir.join("refused"), &shards]);

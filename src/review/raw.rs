@@ -122,6 +122,19 @@ impl RawSamples {
         format!("review_raw_{condition}_{k}of{n}.bin")
     }
 
+    /// The condition id in a name that [`RawSamples::file_name`] wrote (`None` for any
+    /// other name), so that a merge reads only the conditions it is asked for.
+    pub fn condition_of(path: &std::path::Path) -> Option<String> {
+        let name = path.file_name()?.to_str()?;
+        let (condition, shard) = name
+            .strip_prefix("review_raw_")?
+            .strip_suffix(".bin")?
+            .rsplit_once('_')?;
+        let (k, n) = shard.split_once("of")?;
+        let digits = |s: &str| !s.is_empty() && s.bytes().all(|b| b.is_ascii_digit());
+        (!condition.is_empty() && digits(k) && digits(n)).then(|| condition.to_string())
+    }
+
     /// Joins the shards of one condition's run (any order) into all its samples: refused
     /// unless they have one fingerprint and hold every sample exactly once.
     pub fn merge(mut parts: Vec<RawSamples>) -> Result<RawSamples, Error> {
@@ -264,6 +277,28 @@ mod tests {
         for s in ["plain", "a\nb", "back\\slash\\n", "tail\\", "\r\n"] {
             assert_eq!(unescape(&escape(s)), s);
             assert!(!escape(s).contains('\n'));
+        }
+    }
+
+    #[test]
+    fn the_condition_is_read_back_from_the_file_name() {
+        for (c, k, n) in [("9", 1, 3), ("user", 12, 12), ("a_b", 2, 40)] {
+            let name = RawSamples::file_name(c, k, n);
+            let got = RawSamples::condition_of(std::path::Path::new("dir").join(&name).as_path());
+            assert_eq!(got.as_deref(), Some(c), "{name}");
+        }
+        for name in [
+            "review_raw_9.bin",
+            "review_raw__1of2.bin",
+            "review_raw_9_1of.bin",
+            "global_raw_9_1of2.bin",
+            "review_raw_9_xof2.bin",
+        ] {
+            assert_eq!(
+                RawSamples::condition_of(std::path::Path::new(name)),
+                None,
+                "{name}"
+            );
         }
     }
 }

@@ -143,7 +143,7 @@ fn review_run(args: &ReviewRun, source: Samples) -> Result<(), String> {
         Samples::Shard(shard) => {
             return write_shard(&file, &params, &conditions, shard, &options, out);
         }
-        Samples::Merge(dirs) => Some(read_shards(dirs)?),
+        Samples::Merge(dirs) => Some(read_shards(dirs, &conditions)?),
         Samples::Solve => None,
     };
     let designs = 1 + usize::from(baseline.is_some());
@@ -384,18 +384,38 @@ fn write_shard(
     Ok(())
 }
 
-/// The review_raw_*.bin files in `dirs`, merged per condition id.
+/// The review_raw_*.bin files in `dirs` of the `conditions` asked for, merged per
+/// condition id. The shards of other conditions are not read: a line names them.
 fn read_shards(
     dirs: &[PathBuf],
+    conditions: &[hhra::condition::Condition],
 ) -> Result<std::collections::BTreeMap<String, hhra::review::RawSamples>, String> {
     use hhra::review::RawSamples;
+    let asked: std::collections::BTreeSet<String> = conditions.iter().map(|c| c.id()).collect();
     let mut by_condition: std::collections::BTreeMap<String, Vec<RawSamples>> = Default::default();
+    let mut other = std::collections::BTreeSet::new();
     for path in raw_files(dirs, "review_raw_")? {
+        let id = RawSamples::condition_of(&path)
+            .ok_or_else(|| format!("{}: not a name hhra review --shard writes", path.display()))?;
+        if !asked.contains(&id) {
+            other.insert(id);
+            continue;
+        }
         let raw = RawSamples::read(&path).map_err(|e| e.to_string())?;
-        by_condition
-            .entry(raw.condition.clone())
-            .or_default()
-            .push(raw);
+        if raw.condition != id {
+            return Err(format!(
+                "{}: holds condition {}'s samples, not {id}'s (a renamed file?)",
+                path.display(),
+                raw.condition
+            ));
+        }
+        by_condition.entry(id).or_default().push(raw);
+    }
+    if !other.is_empty() {
+        println!(
+            "not merged: the shards of condition(s) {} (not in --condition)",
+            other.into_iter().collect::<Vec<_>>().join(", ")
+        );
     }
     by_condition
         .into_iter()
