@@ -132,6 +132,20 @@ impl Default for Spread {
 }
 
 impl Spread {
+    /// What a sample's draw depends on, as text for a fingerprint of a sampled run
+    /// ([`crate::shard`]): the tolerances, the Monte Carlo settings, the horizon and the
+    /// calibration's estimates and covariance (not the directory it was read from).
+    pub(crate) fn sample_key(&self) -> String {
+        let calibration = self
+            .calibration
+            .as_ref()
+            .map(|c| format!("{:?}|{:?}|{:?}", c.params, c.estimate, c.covariance));
+        format!(
+            "{:?}|{:?}|{:?}|{:?}",
+            self.tolerances, self.monte_carlo, self.horizon_s, calibration
+        )
+    }
+
     /// The σ of every parameter in SI units (radians for angles), 0 where held.
     pub fn sigma_si(&self) -> [f64; N_PARAMS] {
         self.tolerances.sigma_si()

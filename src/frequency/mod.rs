@@ -31,6 +31,7 @@
 pub mod csv;
 pub mod fourier;
 pub mod linear;
+pub mod raw;
 pub mod review;
 pub mod settings;
 

@@ -18,12 +18,13 @@
 
 use rayon::prelude::*;
 
+use super::raw::FrequencySamples;
 use super::settings::FrequencyRequirements;
 use super::{FrequencyResponse, Plant, Settings, bandwidth_values, first_order_band, remeasure};
 use crate::error::Error;
 use crate::model::OrificeLaw;
 use crate::params::{ParamId, Params};
-use crate::sampling::{self as monte_carlo, Spread};
+use crate::sampling::{self as monte_carlo, Shard, Spread};
 use crate::stats::Summary;
 use crate::verdict::{Judged, Limit, Local, SampleCounts, Verdict, judge, margin};
 
@@ -104,102 +105,210 @@ pub fn review_frequency(
     rtol: f64,
     progress: &(dyn Fn() + Sync),
 ) -> Result<FrequencyReview, Error> {
-    let mut settings = settings_of(f, law);
-    settings.solve.solve = crate::solver::SolveOptions::with_rtol(rtol);
-    // the review's horizon is how long the actuator is given to settle from rest: here,
-    // the transient before the first measured period
-    settings.transient_s = spread.horizon_s;
-    // a calibrated parameter is reviewed at its estimate
-    let design = spread.nominal(params);
-    let params = &design;
-    let plant = Plant::new(params, settings.clone())?;
-    let response = super::frequency_response(&plant, &f.freqs, &|| {})?;
-    let sigma = spread.sigma_si();
-    let block = spread.block(&ParamId::ALL, params);
-    let band = first_order_band(&response.points, &sigma, block.as_ref());
-    // each sample's three metrics, None where its solve failed
-    let solved: Vec<Option<[f64; 3]>> = (0..f.samples as u64)
-        .into_par_iter()
-        .map(|s| {
-            let drawn = monte_carlo::draw(params, spread, s);
-            let q = plant.with_alpha(drawn.alpha_si());
-            let v = remeasure(&q, &response.points)
-                .and_then(|points| bandwidth_values(&q, &points))
-                .map(|m| {
-                    JUDGED.map(|name| {
-                        m.iter()
-                            .find(|x| x.name == name)
-                            .map_or(f64::NAN, |x| x.value)
+    let plan = FrequencyPlan::new(params, spread, f, law, rtol)?;
+    let samples = plan.samples(Shard::WHOLE, progress);
+    plan.review(&samples)
+}
+
+/// The nominal part of a frequency review (the response with its sensitivities, the
+/// first-order band), which every Monte Carlo sample is measured against: a run is
+/// [`FrequencyPlan::samples`] of one or more shards, then [`FrequencyPlan::review`] of them.
+#[derive(Debug, Clone)]
+pub struct FrequencyPlan<'a> {
+    spread: &'a Spread,
+    f: &'a FrequencyRequirements,
+    /// The design, a calibrated parameter at its estimate.
+    design: Params,
+    settings: Settings,
+    plant: Plant,
+    response: FrequencyResponse,
+    sigma: [f64; crate::params::N_PARAMS],
+    block: Option<crate::calibrated::Block>,
+    band: Vec<(f64, f64)>,
+    law: OrificeLaw,
+    rtol: f64,
+}
+
+impl<'a> FrequencyPlan<'a> {
+    /// The nominal response of `params` under `f`'s sine and grid, its sensitivities and
+    /// first-order band.
+    pub fn new(
+        params: &Params,
+        spread: &'a Spread,
+        f: &'a FrequencyRequirements,
+        law: OrificeLaw,
+        rtol: f64,
+    ) -> Result<Self, Error> {
+        let mut settings = settings_of(f, law);
+        settings.solve.solve = crate::solver::SolveOptions::with_rtol(rtol);
+        // the review's horizon is how long the actuator is given to settle from rest: here,
+        // the transient before the first measured period
+        settings.transient_s = spread.horizon_s;
+        // a calibrated parameter is reviewed at its estimate
+        let design = spread.nominal(params);
+        let plant = Plant::new(&design, settings.clone())?;
+        let response = super::frequency_response(&plant, &f.freqs, &|| {})?;
+        let sigma = spread.sigma_si();
+        let block = spread.block(&ParamId::ALL, &design);
+        let band = first_order_band(&response.points, &sigma, block.as_ref());
+        Ok(Self {
+            spread,
+            f,
+            design,
+            settings,
+            plant,
+            response,
+            sigma,
+            block,
+            band,
+            law,
+            rtol,
+        })
+    }
+
+    /// A fingerprint of everything the Monte Carlo samples depend on (the design, the
+    /// spread without the calibration's directory name, the `[frequency]` section, the law,
+    /// the tolerance of the solves and hhra's version), so that shards of different runs
+    /// are never merged.
+    pub fn fingerprint(&self) -> u64 {
+        crate::shard::fingerprint_of(&format!(
+            "{}|{:?}|{}|{:?}|{:?}|{:?}",
+            crate::VERSION,
+            self.design,
+            self.spread.sample_key(),
+            self.f,
+            self.law,
+            self.rtol.to_bits(),
+        ))
+    }
+
+    /// The Monte Carlo samples of `shard` (its part of `[frequency] samples`), each drawn
+    /// by [`crate::sampling::draw`] and measured at the nominal grid's periods; `progress`
+    /// is called once per sample.
+    pub fn samples(&self, shard: Shard, progress: &(dyn Fn() + Sync)) -> FrequencySamples {
+        let range = shard.part(self.f.samples);
+        let solved: Vec<Option<[f64; 3]>> = range
+            .clone()
+            .into_par_iter()
+            .map(|s| {
+                let drawn = monte_carlo::draw(&self.design, self.spread, s as u64);
+                let q = self.plant.with_alpha(drawn.alpha_si());
+                let v = remeasure(&q, &self.response.points)
+                    .and_then(|points| bandwidth_values(&q, &points))
+                    .map(|m| {
+                        JUDGED.map(|name| {
+                            m.iter()
+                                .find(|x| x.name == name)
+                                .map_or(f64::NAN, |x| x.value)
+                        })
                     })
-                })
-                .ok();
-            progress();
-            v
+                    .ok();
+                progress();
+                v
+            })
+            .collect();
+        FrequencySamples {
+            fingerprint: self.fingerprint(),
+            total: self.f.samples,
+            failed: range
+                .clone()
+                .zip(&solved)
+                .filter_map(|(s, v)| v.is_none().then_some(s))
+                .collect(),
+            values: solved.iter().map(|v| v.unwrap_or([f64::NAN; 3])).collect(),
+            samples: range,
+        }
+    }
+
+    /// The review from every sample of the run (one whole run's, or the shards'
+    /// [`FrequencySamples::merge`]d): refused for samples of another run or only some.
+    pub fn review(&self, samples: &FrequencySamples) -> Result<FrequencyReview, Error> {
+        if samples.fingerprint != self.fingerprint() {
+            return Err(Error::Merge(
+                "the frequency samples were drawn by another run (parameters, review file, \
+                 settings or hhra version differ)"
+                    .into(),
+            ));
+        }
+        if samples.samples != (0..self.f.samples) || samples.values.len() != self.f.samples {
+            return Err(Error::Merge(format!(
+                "frequency samples {:?} of 0..{} only; merge every shard",
+                samples.samples, self.f.samples
+            )));
+        }
+        let (f, spread, plant, response, sigma, block) = (
+            self.f,
+            self.spread,
+            &self.plant,
+            &self.response,
+            &self.sigma,
+            &self.block,
+        );
+        let solved = samples.solved();
+        let solve_failed = solved.iter().filter(|v| v.is_none()).count();
+        let values: Vec<[f64; 3]> = solved.iter().map(|v| v.unwrap_or([f64::NAN; 3])).collect();
+        let failed = values
+            .iter()
+            .filter(|v| v.iter().any(|x| x.is_nan()))
+            .count();
+        let target = spread.monte_carlo.target_yield;
+        let metrics = JUDGED
+            .iter()
+            .enumerate()
+            .map(|(k, &name)| {
+                let m = response
+                    .metrics
+                    .iter()
+                    .find(|m| m.name == name)
+                    .expect("bandwidth computes every judged metric");
+                let (sigma_tol, effects) = m.first_order(plant.alpha(), sigma);
+                // the calibrated block's part, from ∂m/∂α_j = relative_j / α_j
+                let sigma_first = block.as_ref().map_or(sigma_tol, |b| {
+                    let alpha = plant.alpha();
+                    let gz = b.gradient(|j| m.relative[j] / alpha[j]);
+                    (sigma_tol.powi(2) + gz.iter().map(|v| v * v).sum::<f64>()).sqrt()
+                });
+                let limit = f.limits[k];
+                let column: Vec<f64> = values.iter().map(|v| v[k]).collect();
+                let mc = Summary::of(column.iter().copied());
+                let counts = SampleCounts::of(solved.iter().flatten().map(|v| v[k]), solve_failed);
+                let Judged {
+                    yield_mc,
+                    verdict,
+                    samples_to_decide,
+                } = judge(
+                    &limit,
+                    m.value,
+                    &Local::first_order(sigma_first),
+                    column.iter().copied(),
+                    column.len(),
+                    target,
+                );
+                FrequencyMetricReview {
+                    name,
+                    nominal: m.value,
+                    sigma_first,
+                    effects,
+                    verdict,
+                    samples_to_decide,
+                    mc,
+                    margin: margin(&limit, m.value),
+                    limit,
+                    yield_mc,
+                    counts,
+                }
+            })
+            .collect();
+        Ok(FrequencyReview {
+            settings: self.settings.clone(),
+            response: response.clone(),
+            band: self.band.clone(),
+            metrics,
+            values,
+            samples: f.samples,
+            failed,
+            solve_failed,
+            target_yield: target,
         })
-        .collect();
-    let solve_failed = solved.iter().filter(|v| v.is_none()).count();
-    let values: Vec<[f64; 3]> = solved.iter().map(|v| v.unwrap_or([f64::NAN; 3])).collect();
-    let failed = values
-        .iter()
-        .filter(|v| v.iter().any(|x| x.is_nan()))
-        .count();
-    let target = spread.monte_carlo.target_yield;
-    let metrics = JUDGED
-        .iter()
-        .enumerate()
-        .map(|(k, &name)| {
-            let m = response
-                .metrics
-                .iter()
-                .find(|m| m.name == name)
-                .expect("bandwidth computes every judged metric");
-            let (sigma_tol, effects) = m.first_order(plant.alpha(), &sigma);
-            // the calibrated block's part, from ∂m/∂α_j = relative_j / α_j
-            let sigma_first = block.as_ref().map_or(sigma_tol, |b| {
-                let alpha = plant.alpha();
-                let gz = b.gradient(|j| m.relative[j] / alpha[j]);
-                (sigma_tol.powi(2) + gz.iter().map(|v| v * v).sum::<f64>()).sqrt()
-            });
-            let limit = f.limits[k];
-            let column: Vec<f64> = values.iter().map(|v| v[k]).collect();
-            let mc = Summary::of(column.iter().copied());
-            let counts = SampleCounts::of(solved.iter().flatten().map(|v| v[k]), solve_failed);
-            let Judged {
-                yield_mc,
-                verdict,
-                samples_to_decide,
-            } = judge(
-                &limit,
-                m.value,
-                &Local::first_order(sigma_first),
-                column.iter().copied(),
-                column.len(),
-                target,
-            );
-            FrequencyMetricReview {
-                name,
-                nominal: m.value,
-                sigma_first,
-                effects,
-                verdict,
-                samples_to_decide,
-                mc,
-                margin: margin(&limit, m.value),
-                limit,
-                yield_mc,
-                counts,
-            }
-        })
-        .collect();
-    Ok(FrequencyReview {
-        settings,
-        response,
-        band,
-        metrics,
-        values,
-        samples: f.samples,
-        failed,
-        solve_failed,
-        target_yield: target,
-    })
+    }
 }

@@ -282,19 +282,11 @@ impl Plan<'_> {
     /// design, the spread without the calibration's directory name, the condition, the law,
     /// the solver and hhra's version), so that shards of different runs are never merged.
     pub fn fingerprint(&self, condition: &Condition) -> u64 {
-        let spread = self.spread;
-        let calibration = spread
-            .calibration
-            .as_ref()
-            .map(|c| format!("{:?}|{:?}|{:?}", c.params, c.estimate, c.covariance));
         fingerprint_of(&format!(
-            "{}|{:?}|{:?}|{:?}|{:?}|{:?}|{:?}|{:?}|{:?}",
+            "{}|{:?}|{}|{:?}|{:?}|{:?}",
             crate::VERSION,
             self.params,
-            spread.tolerances,
-            spread.monte_carlo,
-            spread.horizon_s,
-            calibration,
+            self.spread.sample_key(),
             condition,
             self.law,
             self.options,

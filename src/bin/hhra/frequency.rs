@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use crate::common::*;
 use crate::review::decide_note;
-use clap::Args;
+use clap::{Args, Subcommand};
 use hhra::condition::Condition;
 use hhra::io::with_file;
 use hhra::model::OrificeLaw;
@@ -12,7 +12,37 @@ use hhra::params::Params;
 use hhra::solver::SolveOptions;
 
 #[derive(Args)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
 pub(crate) struct FrequencyArgs {
+    #[command(subcommand)]
+    pub(crate) merge: Option<FrequencyCommand>,
+    #[command(flatten)]
+    pub(crate) run: FrequencyRun,
+    /// With --review: solve slice K of N of the review's Monte Carlo samples into
+    /// DIR/frequency_raw_KofN.bin, for `hhra frequency merge` (run with the same
+    /// arguments).
+    #[arg(long, value_name = "K/N", requires = "review")]
+    pub(crate) shard: Option<String>,
+}
+
+#[derive(Subcommand)]
+pub(crate) enum FrequencyCommand {
+    /// Joins the raw files of `hhra frequency --review … --shard` into the single run's
+    /// review, bitwise, and writes its tables and figures: give it the arguments the shards
+    /// were run with.
+    Merge {
+        /// Directories holding the shards' frequency_raw_*.bin files.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        #[command(flatten)]
+        run: FrequencyRun,
+    },
+}
+
+/// What a frequency response is run on: the design, the sine and grid (or a review file's),
+/// the solves.
+#[derive(Args)]
+pub(crate) struct FrequencyRun {
     /// Parameter file (TOML, Table 1's units) on top of the paper's set.
     #[arg(long)]
     pub(crate) params: Option<PathBuf>,
@@ -48,13 +78,43 @@ pub(crate) struct FrequencyArgs {
     #[arg(long, value_enum, default_value = "signed-root")]
     pub(crate) law: LawArg,
     /// Output directory; created (with its parents) if missing.
-    #[arg(long)]
-    pub(crate) out: PathBuf,
+    #[arg(long, required = true)]
+    pub(crate) out: Option<PathBuf>,
+}
+
+/// Where a frequency review's Monte Carlo samples come from.
+enum Samples<'a> {
+    /// Solved here, all of them.
+    Solve,
+    /// One shard solved here and written, no review.
+    Shard(hhra::sampling::Shard),
+    /// Every shard's, read from these directories.
+    Merge(&'a [PathBuf]),
 }
 
 pub(crate) fn frequency(args: &FrequencyArgs) -> Result<(), String> {
+    match (&args.merge, &args.shard) {
+        (Some(FrequencyCommand::Merge { dirs, run }), _) => {
+            if run.review.is_none() {
+                return Err("frequency merge needs the shards' --review and arguments".into());
+            }
+            frequency_run(run, Samples::Merge(dirs))
+        }
+        (None, Some(s)) => {
+            let shard = hhra::sampling::Shard::parse(s).map_err(|e| e.to_string())?;
+            frequency_run(&args.run, Samples::Shard(shard))
+        }
+        (None, None) => frequency_run(&args.run, Samples::Solve),
+    }
+}
+
+fn frequency_run(args: &FrequencyRun, source: Samples) -> Result<(), String> {
     use hhra::frequency::csv::{write_bandwidth, write_frequency, write_frequency_review};
-    use hhra::frequency::review::review_frequency;
+    use hhra::frequency::raw::FrequencySamples;
+    use hhra::frequency::review::FrequencyPlan;
+    let Some(out) = &args.out else {
+        return Err("frequency needs --out".into());
+    };
     use hhra::frequency::{FrequencyResponse, Plant, Settings, frequency_response, parse_freqs};
     let params = match &args.params {
         Some(path) => Params::load(path),
@@ -81,18 +141,45 @@ pub(crate) fn frequency(args: &FrequencyArgs) -> Result<(), String> {
                 println!("{}", calibration_line(c));
             }
             let requirements = review.frequency_or_default();
+            let plan = FrequencyPlan::new(&params, &review.spread, &requirements, law, args.rtol)
+                .map_err(|e| e.to_string())?;
             let samples = requirements.samples;
             let bar = progress_bar(samples as u64, "samples");
             bar.set_message("Monte Carlo");
-            let rv = review_frequency(
-                &params,
-                &review.spread,
-                &requirements,
-                law,
-                args.rtol,
-                &|| bar.inc(1),
-            )
-            .map_err(|e| e.to_string())?;
+            let all = match source {
+                Samples::Shard(shard) => {
+                    let part = plan.samples(shard, &|| bar.inc(1));
+                    bar.finish_and_clear();
+                    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+                    let path = out.join(FrequencySamples::file_name(shard.index, shard.count));
+                    part.write(&path).map_err(|e| e.to_string())?;
+                    println!(
+                        "shard {}/{}: samples {}..{} of {samples} ({} failed to solve) in {:.2} s, \
+                         written to {}; join the shards with `hhra frequency merge DIR... \
+                         --out DIR` and the same arguments",
+                        shard.index,
+                        shard.count,
+                        part.samples.start,
+                        part.samples.end,
+                        part.failed.len(),
+                        start.elapsed().as_secs_f64(),
+                        path.display()
+                    );
+                    return Ok(());
+                }
+                Samples::Merge(dirs) => {
+                    let parts = raw_files(dirs, "frequency_raw_")?
+                        .iter()
+                        .map(|p| FrequencySamples::read(p).map_err(|e| e.to_string()))
+                        .collect::<Result<Vec<_>, _>>()?;
+                    let count = parts.len();
+                    let all = FrequencySamples::merge(parts).map_err(|e| e.to_string())?;
+                    println!("{count} shard(s) of the frequency Monte Carlo merged");
+                    all
+                }
+                Samples::Solve => plan.samples(hhra::sampling::Shard::WHOLE, &|| bar.inc(1)),
+            };
+            let rv = plan.review(&all).map_err(|e| e.to_string())?;
             bar.finish_and_clear();
             let alpha = review.spread.nominal(&params).alpha_si();
             (
@@ -104,6 +191,9 @@ pub(crate) fn frequency(args: &FrequencyArgs) -> Result<(), String> {
             )
         }
         None => {
+            if !matches!(source, Samples::Solve) {
+                return Err("shards are of a review's Monte Carlo: give --review".into());
+            }
             let freqs = parse_freqs(args.freqs.as_deref().unwrap_or("0.5:200:40"))
                 .map_err(|e| format!("--freqs: {e}"))?;
             let mut settings = Settings {
@@ -169,10 +259,8 @@ pub(crate) fn frequency(args: &FrequencyArgs) -> Result<(), String> {
             _ => println!("{:<13} beyond the grid", m.name),
         }
     }
-    with_file(&args.out.join("frequency.csv"), |w| write_frequency(w, &r))
-        .map_err(|e| e.to_string())?;
-    with_file(&args.out.join("bandwidth.csv"), |w| write_bandwidth(w, &r))
-        .map_err(|e| e.to_string())?;
+    with_file(&out.join("frequency.csv"), |w| write_frequency(w, &r)).map_err(|e| e.to_string())?;
+    with_file(&out.join("bandwidth.csv"), |w| write_bandwidth(w, &r)).map_err(|e| e.to_string())?;
     let mut files = vec!["frequency.csv".to_string(), "bandwidth.csv".to_string()];
     if let Some(rv) = &reviewed {
         println!(
@@ -206,7 +294,7 @@ pub(crate) fn frequency(args: &FrequencyArgs) -> Result<(), String> {
             rv.failed - rv.solve_failed,
             100.0 * rv.target_yield
         );
-        write_frequency_review(&args.out, rv).map_err(|e| e.to_string())?;
+        write_frequency_review(out, rv).map_err(|e| e.to_string())?;
         files.extend(
             [
                 "frequency_review.csv",
@@ -222,9 +310,9 @@ pub(crate) fn frequency(args: &FrequencyArgs) -> Result<(), String> {
             sigma_si: s,
             band: band.as_slice(),
         });
-    let figures = hhra::plot::render_frequency(&r, &settings, &alpha, review, &args.out)
+    let figures = hhra::plot::render_frequency(&r, &settings, &alpha, review, out)
         .map_err(|e| e.to_string())?;
     files.extend(figures.iter().map(|s| format!("{s}.svg/.png")));
-    println!("wrote {} ({})", args.out.display(), files.join(", "));
+    println!("wrote {} ({})", out.display(), files.join(", "));
     Ok(())
 }

@@ -79,7 +79,9 @@ enum Command {
     /// Frequency response of the nonlinear model under sines, with the linearized model
     /// beside: frequency.csv (gain, phase, distortion) and bandwidth.csv (bandwidth, −3 dB
     /// and −90° frequencies, peak, and their relative sensitivities to all 23 parameters).
-    Frequency(FrequencyArgs),
+    /// With `--review`, `--shard K/N` solves one slice of its Monte Carlo into a raw file;
+    /// `hhra frequency merge DIR...` joins them.
+    Frequency(Box<FrequencyArgs>),
     /// Calibration to measured responses: the file's parameters fitted by weighted least
     /// squares (Levenberg–Marquardt, exact sensitivities) to its experiments, with their
     /// covariance and Wald intervals: fit.csv, correlation.csv, residuals.csv, weights.csv,
