@@ -9,13 +9,16 @@
 //!   PDF path.
 //! - `figures`: every figure of the paper (SVG and PNG) into `report/figures/`.
 //! - `ci`: every check, as CI runs it: `cargo fmt --check`, `cargo clippy -D warnings`,
-//!   `cargo test -p hhra`, the report's checks ([`report::check`]) and the notebooks
+//!   `cargo test -p hhra`, the Slurm check ([`slurm_check`]), the report's checks ([`report::check`]) and the notebooks
 //!   (executed headless; stale stored outputs fail).
 //! - `notebooks [--write]`: execute the evcxr notebooks, installing what is missing.
 //! - `lab`: open the notebooks in JupyterLab with the Rust kernel, installing what is missing.
+//! - `slurm-check`: the sharded runs as job arrays on a real (one-node) Slurm cluster,
+//!   merged and compared bitwise with single runs ([`slurm_check`]).
 //!
 //! The xtask reaches the library as a crate (`hhra` is a dependency): it computes the study
-//! once and presents it; it never runs the `hhra` binary. polars lives here (for the
+//! once and presents it; it never runs the `hhra` binary but in `slurm-check`, whose
+//! subject is the command line under a scheduler. polars lives here (for the
 //! report's tables), never in the library.
 
 use std::path::{Path, PathBuf};
@@ -29,6 +32,7 @@ mod global_tables;
 mod report;
 mod review_tables;
 mod salib_check;
+mod slurm_check;
 mod tables;
 
 pub(crate) fn project_root() -> PathBuf {
@@ -136,12 +140,12 @@ fn figures(args: &[String]) -> Result<(), String> {
 
 fn ci() -> Result<(), String> {
     let mut clock = budget::Clock::start();
-    clock.step("1/6 format", |step| {
+    clock.step("1/7 format", |step| {
         let mut fmt = cargo();
         fmt.args(["fmt", "--all", "--check"]);
         run(step, fmt)
     })?;
-    clock.step("2/6 clippy", |step| {
+    clock.step("2/7 clippy", |step| {
         let mut clippy = cargo();
         clippy.args([
             "clippy",
@@ -154,20 +158,31 @@ fn ci() -> Result<(), String> {
         run(step, clippy)
     })?;
     // the library's tests (xtask's own checks are the report's, below)
-    clock.step("3/6 tests", |step| {
+    clock.step("3/7 tests", |step| {
         let mut test = cargo();
         test.args(["test", "-p", "hhra"]);
         run(step, test)
     })?;
-    clock.step("4/6 report", |step| {
+    // the command line under a real scheduler, with the binary the tests just built
+    clock.step("4/7 slurm", |step| {
+        eprintln!("\n==> [{step}] hhra's shards as Slurm job arrays, merged bitwise");
+        // (a no-op after the tests; `cargo build --profile test` would rebuild faer and
+        // hhra, 2 min, for the features the dev-dependencies do not unify)
+        let mut build = cargo();
+        build.args(["test", "-p", "hhra", "--no-run"]);
+        run(step, build)?;
+        let hhra = target_dir().join("debug/hhra");
+        slurm_check::check(&["--hhra".into(), hhra.to_string_lossy().into_owned()])
+    })?;
+    clock.step("5/7 report", |step| {
         eprintln!("\n==> [{step}] the report's checks, through the library");
         report::check()
     })?;
-    clock.step("5/6 salib", |step| {
+    clock.step("6/7 salib", |step| {
         eprintln!("\n==> [{step}] the global indices against SALib");
         salib_check::check()
     })?;
-    clock.step("6/6 notebooks", |step| {
+    clock.step("7/7 notebooks", |step| {
         eprintln!("\n==> [{step}] executed headless, outputs compared with the stored ones");
         notebooks(&[])
     })?;
@@ -208,6 +223,10 @@ tasks:
                               SALib's sobol.analyze on the same outputs (installs the
                               pinned SALib into .venv-notebooks/), and an independent
                               scramble against the first run's intervals
+  slurm-check [--hhra PATH]   hhra review and hhra global as job arrays on a one-node
+                              Slurm cluster of its own (installs Debian's slurm and
+                              munge if missing), merged and compared bitwise with single
+                              runs; the cluster is stopped after
   ci                          fmt check, clippy -D warnings, all tests";
 
 fn main() -> ExitCode {
@@ -221,6 +240,7 @@ fn main() -> ExitCode {
         Some("salib-check") => salib_check::check(),
         Some("notebooks") => notebooks(&args[1..]),
         Some("lab") => lab(&args[1..]),
+        Some("slurm-check") => slurm_check::check(&args[1..]),
         Some("baseline") => {
             println!("{:.3}", budget::baseline_s());
             Ok(())
