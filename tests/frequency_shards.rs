@@ -2,7 +2,10 @@
 //! and `hhra frequency merge` give bitwise the single run, and refuse what is not one run's
 //! every sample.
 
-use std::path::{Path, PathBuf};
+#[path = "common/cli.rs"]
+mod cli;
+
+use cli::{hhra, ok, scratch};
 
 use hhra::ReviewFile;
 use hhra::frequency::raw::FrequencySamples;
@@ -27,13 +30,6 @@ fn review_text(samples: usize, seed: Option<u64>) -> String {
         ),
         None => text,
     }
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("hhra-{name}-{}", std::process::id()));
-    std::fs::remove_dir_all(&dir).ok();
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
 }
 
 /// Three shards of 23 samples, through their files, merge into the single run's samples
@@ -128,18 +124,6 @@ fn failed_samples_survive_the_file() {
         )
     );
     std::fs::remove_dir_all(&dir).ok();
-}
-
-fn hhra(args: &[&str], extra: &[&Path]) -> std::process::Output {
-    std::process::Command::new(env!("CARGO_BIN_EXE_hhra"))
-        .args(args)
-        .args(extra)
-        .output()
-        .unwrap()
-}
-
-fn ok(o: &std::process::Output) {
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 }
 
 /// `hhra frequency --review … --shard K/N` three times and `hhra frequency merge` write

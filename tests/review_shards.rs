@@ -2,7 +2,10 @@
 //! the single run's review, through the library and through `hhra review --shard` and
 //! `hhra review merge`; shards that do not make one run are refused.
 
-use std::path::{Path, PathBuf};
+#[path = "common/cli.rs"]
+mod cli;
+
+use cli::{hhra, ok, scratch};
 
 use hhra::ReviewFile;
 use hhra::model::OrificeLaw;
@@ -16,13 +19,6 @@ fn paper_review(samples: usize) -> ReviewFile {
     let mut r = ReviewFile::load(path, &Params::paper()).unwrap();
     r.spread.set_samples(samples).unwrap();
     r
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("hhra-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
 }
 
 /// 44 samples (five full batches and a partial one) in three shards through their files,
@@ -146,18 +142,6 @@ fn a_raw_file_keeps_failed_samples_and_refuses_damage() {
     let e = damaged(&miscounted);
     assert!(e.contains("`fail` lines"), "{e}");
     std::fs::remove_dir_all(&dir).ok();
-}
-
-fn hhra(args: &[&str], extra: &[&Path]) -> std::process::Output {
-    std::process::Command::new(env!("CARGO_BIN_EXE_hhra"))
-        .args(args)
-        .args(extra)
-        .output()
-        .unwrap()
-}
-
-fn ok(o: &std::process::Output) {
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 }
 
 /// `hhra review --shard K/N` three times and `hhra review merge` write byte-identical

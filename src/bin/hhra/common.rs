@@ -264,6 +264,17 @@ pub(crate) fn calibration_line(c: &hhra::calibrated::Calibrated) -> String {
     )
 }
 
+/// Where a sampled run's Monte Carlo samples come from (`hhra review`, `hhra frequency
+/// --review`).
+pub(crate) enum Samples<'a> {
+    /// Solved here, all of them.
+    Solve,
+    /// One shard solved here and written, no review.
+    Shard(hhra::sampling::Shard),
+    /// Every shard's, read from these directories.
+    Merge(&'a [PathBuf]),
+}
+
 /// The files `<prefix>*.bin` in each of `dirs` (each directory's sorted by name); an error
 /// when there are none.
 pub(crate) fn raw_files(dirs: &[PathBuf], prefix: &str) -> Result<Vec<PathBuf>, String> {

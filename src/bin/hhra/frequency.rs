@@ -82,16 +82,6 @@ pub(crate) struct FrequencyRun {
     pub(crate) out: Option<PathBuf>,
 }
 
-/// Where a frequency review's Monte Carlo samples come from.
-enum Samples<'a> {
-    /// Solved here, all of them.
-    Solve,
-    /// One shard solved here and written, no review.
-    Shard(hhra::sampling::Shard),
-    /// Every shard's, read from these directories.
-    Merge(&'a [PathBuf]),
-}
-
 pub(crate) fn frequency(args: &FrequencyArgs) -> Result<(), String> {
     match (&args.merge, &args.shard) {
         (Some(FrequencyCommand::Merge { dirs, run }), _) => {

@@ -70,16 +70,6 @@ pub(crate) struct ReviewRun {
     pub(crate) out: Option<PathBuf>,
 }
 
-/// Where a review's Monte Carlo samples come from.
-enum Samples<'a> {
-    /// Solved here, all of them.
-    Solve,
-    /// One shard solved here and written, no review.
-    Shard(hhra::sampling::Shard),
-    /// Every shard's, read from these directories.
-    Merge(&'a [PathBuf]),
-}
-
 pub(crate) fn review(args: &ReviewArgs) -> Result<(), String> {
     match (&args.merge, &args.shard) {
         (Some(ReviewCommand::Merge { dirs, run }), _) => review_run(run, Samples::Merge(dirs)),
