@@ -116,6 +116,7 @@ pub fn check(args: &[String]) -> Result<(), String> {
     for (name, shards, wait, run_args) in runs(&short) {
         lines.push(check_run(&cluster, &hhra, name, shards, wait, &run_args)?);
     }
+    lines.push(check_refusal(&cluster, &hhra)?);
     drop(cluster);
     eprintln!(
         "\nslurm-check: passed in {:.1} s",
@@ -248,6 +249,42 @@ fn check_run(
             .join(" ")
             .replace(&project_root().to_string_lossy().into_owned(), "."),
     ))
+}
+
+/// A job array numbered 0-2 (K/N needs 1-N) is refused by every task of `shard.sbatch`
+/// before hhra runs, each saying why.
+fn check_refusal(cluster: &Cluster, hhra: &Path) -> Result<String, String> {
+    let logs = cluster.dir.join("refused");
+    std::fs::create_dir_all(&logs).map_err(|e| format!("{}: {e}", logs.display()))?;
+    let mut c = cluster.command("sbatch");
+    c.args(["--parsable", "--array=0-2"])
+        .arg(project_root().join("slurm/shard.sbatch"))
+        .arg(logs.join("shards"))
+        .args(["review", "--condition", "9"])
+        .current_dir(&logs)
+        .env("HHRA", hhra);
+    let id = output("slurm-check: an array numbered 0-2", c)?;
+    let id = id.trim().split(';').next().unwrap_or_default().to_string();
+    let states = cluster.wait(&id, Duration::from_secs(120))?;
+    if states.len() != 3 || states.iter().any(|s| s != "FAILED") {
+        return Err(format!(
+            "slurm-check: the array 0-2 ended {states:?}, not refused"
+        ));
+    }
+    for k in 0..3 {
+        let log = logs.join(format!("hhra-shard-{id}_{k}.out"));
+        let text = std::fs::read_to_string(&log).map_err(|e| format!("{}: {e}", log.display()))?;
+        if !text.contains("the array must be 1-N with no gaps (it is 0-2, 3 tasks)") {
+            return Err(format!(
+                "{}: the refusal does not say why:\n{text}",
+                log.display()
+            ));
+        }
+    }
+    if logs.join("shards").exists() {
+        return Err("slurm-check: a refused array wrote shards".into());
+    }
+    Ok("an array numbered 0-2: its 3 tasks FAILED, each saying the array must be 1-N".into())
 }
 
 /// Runs `cmd`, returning its stdout; on failure its stdout and stderr in the error.
