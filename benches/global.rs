@@ -67,5 +67,41 @@ fn global(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, global);
+/// The calibrated review (`data/reviews/calibrated.toml`: the fit's five parameters as one
+/// grouped factor beside the tolerances) against the paper's review, the same 1/20 shard at
+/// N = 1024 of condition 2: what the block costs a design row. A whole run is about 20 ×
+/// the shard plus the analysis (`hhra global --review data/reviews/calibrated.toml
+/// --condition 2 --base-samples 1024 --dgsm-samples 128`).
+fn calibrated(c: &mut Criterion) {
+    let params = Params::paper();
+    let options = SensitivityOptions::default();
+    let mut group = c.benchmark_group("global_condition2_n1024");
+    group.sample_size(10);
+    for name in ["paper", "calibrated"] {
+        let path = format!("{}/data/reviews/{name}.toml", env!("CARGO_MANIFEST_DIR"));
+        let mut review = ReviewFile::load(&path, &params).unwrap();
+        review.global.set_samples(1024).unwrap();
+        review.global.set_dgsm_samples(128).unwrap();
+        let plan = review.global_plan(&params, 2, OrificeLaw::SignedRoot, &options);
+        let rows = plan.design().rows();
+        group.bench_function(
+            format!("shard_1_of_20_{name}_{rows}_rows_all_threads"),
+            |b| {
+                b.iter(|| {
+                    plan.compute(
+                        black_box(Shard {
+                            index: 1,
+                            count: 20,
+                        }),
+                        &|| {},
+                    )
+                    .unwrap()
+                })
+            },
+        );
+    }
+    group.finish();
+}
+
+criterion_group!(benches, global, calibrated);
 criterion_main!(benches);

@@ -15,7 +15,9 @@
 //! 4. runs the same two runs as single runs on one thread (the shards run on
 //!    `--cpus-per-task` threads), and compares every file of the merged results with the
 //!    single run's, byte for byte, and checks that every shard ran as its own task;
-//! 5. stops what it started (the jobs, the daemons), also when a step fails.
+//! 5. submits `slurm/shard.sbatch` as an array numbered 0-2, which each task must refuse
+//!    (K/N needs 1-N) with the reason in its log, writing nothing;
+//! 6. stops what it started (the jobs, the daemons), also when a step fails.
 //!
 //! It is the one task that runs the `hhra` binary, because what it checks is the command
 //! line under a scheduler: `--hhra PATH` names one, else it is built in release.
