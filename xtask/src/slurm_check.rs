@@ -486,6 +486,14 @@ impl Cluster {
             .unwrap_or_default()
             .to_string();
         let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
+        // from here on, whatever has started is stopped if a later step fails
+        let cluster = Cluster {
+            dir: dir.to_path_buf(),
+            conf: sub("slurm.conf"),
+            host,
+            cpus,
+        };
+        let (host, conf) = (&cluster.host, &cluster.conf);
         let key = sub("munge/munge.key");
         let mut c = daemon("mungekey");
         c.args(["--create", "--keyfile"]).arg(&key);
@@ -499,7 +507,6 @@ impl Cluster {
             .arg(format!("--pid-file={}", sub("munged.pid").display()))
             .arg(format!("--seed-file={}", sub("munge/seed").display()));
         run("slurm-check: munged", c)?;
-        let conf = sub("slurm.conf");
         let text = format!(
             "# written by cargo xtask slurm-check: a one-node cluster on localhost\n\
              ClusterName=hhra-check\n\
@@ -537,13 +544,7 @@ impl Cluster {
             spool = sub("spool").display(),
             dir = dir.display(),
         );
-        std::fs::write(&conf, text).map_err(|e| format!("{}: {e}", conf.display()))?;
-        let cluster = Cluster {
-            dir: dir.to_path_buf(),
-            conf,
-            host,
-            cpus,
-        };
+        std::fs::write(conf, text).map_err(|e| format!("{}: {e}", conf.display()))?;
         for name in ["slurmctld", "slurmd"] {
             let mut c = self::daemon(name);
             c.arg("-f").arg(&cluster.conf);
@@ -625,34 +626,41 @@ impl Cluster {
 
 impl Drop for Cluster {
     fn drop(&mut self) {
-        let mut c = self.command("scancel");
-        c.args(["--full", "--user", &cluster_user()]);
-        let _ = c.output();
+        // the jobs first, if the controller is up to cancel them
+        if alive(&self.dir, "slurmctld").is_some() {
+            let mut c = self.command("scancel");
+            c.args(["--full", "--user", &cluster_user()]);
+            let _ = c.output();
+        }
         stop_daemons(&self.dir);
         eprintln!("slurm-check: the cluster in {} stopped", self.dir.display());
     }
 }
 
+/// The pid of daemon `name` from its pid file in `dir`, if that process is running.
+fn alive(dir: &Path, name: &str) -> Option<u32> {
+    let pid = std::fs::read_to_string(dir.join(format!("{name}.pid")))
+        .ok()?
+        .trim()
+        .parse::<u32>()
+        .ok()?;
+    std::fs::read_to_string(format!("/proc/{pid}/comm"))
+        .is_ok_and(|comm| comm.trim() == name)
+        .then_some(pid)
+}
+
 /// Stops the daemons whose pid files are in `dir` (SIGTERM, then SIGKILL after 10 s).
 fn stop_daemons(dir: &Path) {
     for name in ["slurmd", "slurmctld", "munged"] {
-        let pid = std::fs::read_to_string(dir.join(format!("{name}.pid")))
-            .ok()
-            .and_then(|s| s.trim().parse::<u32>().ok());
-        let Some(pid) = pid else { continue };
-        let alive = || {
-            std::fs::read_to_string(format!("/proc/{pid}/comm"))
-                .is_ok_and(|comm| comm.trim() == name)
-        };
-        if !alive() {
+        let Some(pid) = alive(dir, name) else {
             continue;
-        }
+        };
         let _ = Command::new("kill").arg(pid.to_string()).status();
         let deadline = Instant::now() + Duration::from_secs(10);
-        while alive() && Instant::now() < deadline {
+        while alive(dir, name).is_some() && Instant::now() < deadline {
             std::thread::sleep(Duration::from_millis(100));
         }
-        if alive() {
+        if alive(dir, name).is_some() {
             let _ = Command::new("kill")
                 .args(["-KILL", &pid.to_string()])
                 .status();

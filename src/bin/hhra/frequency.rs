@@ -102,10 +102,10 @@ fn frequency_run(args: &FrequencyRun, source: Samples) -> Result<(), String> {
     use hhra::frequency::csv::{write_bandwidth, write_frequency, write_frequency_review};
     use hhra::frequency::raw::FrequencySamples;
     use hhra::frequency::review::FrequencyPlan;
+    use hhra::frequency::{FrequencyResponse, Plant, Settings, frequency_response, parse_freqs};
     let Some(out) = &args.out else {
         return Err("frequency needs --out".into());
     };
-    use hhra::frequency::{FrequencyResponse, Plant, Settings, frequency_response, parse_freqs};
     let params = match &args.params {
         Some(path) => Params::load(path),
         None => Ok(Params::paper()),
