@@ -72,6 +72,31 @@ pub(crate) fn fingerprint_of(text: &str) -> u64 {
     })
 }
 
+/// A shard's slice `next` starts where the slices joined so far, `held`, end: refused
+/// otherwise (a shard missing or given twice), naming `what` (e.g. `condition 9: samples`).
+pub(crate) fn check_follows(
+    what: &str,
+    held: &Range<usize>,
+    next: &Range<usize>,
+) -> Result<(), Error> {
+    if next.start == held.end {
+        return Ok(());
+    }
+    Err(Error::Merge(format!(
+        "{what} {next:?} do not follow {held:?} (a shard is missing or given twice)"
+    )))
+}
+
+/// The joined slices `held` are the whole run, `0..total`: refused otherwise.
+pub(crate) fn check_whole(what: &str, held: &Range<usize>, total: usize) -> Result<(), Error> {
+    if *held == (0..total) {
+        return Ok(());
+    }
+    Err(Error::Merge(format!(
+        "{what} {held:?} of 0..{total} only; merge every shard"
+    )))
+}
+
 /// A raw file read: its header's `key = value` pairs, its list lines (those starting with
 /// the format's list prefix, in order) and its data.
 pub(crate) struct RawParts {

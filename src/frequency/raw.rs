@@ -15,7 +15,7 @@ use std::path::Path;
 
 use super::review::JUDGED;
 use crate::error::Error;
-use crate::shard::{RawParts, same_bits, write_raw};
+use crate::shard::{RawParts, check_follows, check_whole, same_bits, write_raw};
 
 /// The frequency review's Monte Carlo samples of a run's slice (all of it for a whole run
 /// or merged shards).
@@ -79,23 +79,12 @@ impl FrequencySamples {
                         .into(),
                 ));
             }
-            if p.samples.start != all.samples.end {
-                return Err(Error::Merge(format!(
-                    "frequency samples {:?} do not follow {:?} (a shard is missing or given \
-                     twice)",
-                    p.samples, all.samples
-                )));
-            }
+            check_follows("frequency samples", &all.samples, &p.samples)?;
             all.samples.end = p.samples.end;
             all.values.extend(p.values);
             all.failed.extend(p.failed);
         }
-        if all.samples != (0..all.total) {
-            return Err(Error::Merge(format!(
-                "frequency samples {:?} of 0..{} only; merge every shard",
-                all.samples, all.total
-            )));
-        }
+        check_whole("frequency samples", &all.samples, all.total)?;
         Ok(all)
     }
 

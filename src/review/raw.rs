@@ -16,7 +16,7 @@ use std::path::Path;
 use crate::error::Error;
 use crate::metrics::Metric;
 use crate::sampling::Samples;
-use crate::shard::{RawParts, same_bits, write_raw};
+use crate::shard::{RawParts, check_follows, check_whole, same_bits, write_raw};
 
 /// The Monte Carlo samples of a run's slice (all of it for a whole run or merged shards).
 #[derive(Debug, Clone, PartialEq)]
@@ -156,23 +156,20 @@ impl RawSamples {
                     all.condition
                 )));
             }
-            if p.samples.start != all.samples.end {
-                return Err(Error::Merge(format!(
-                    "condition {}: samples {:?} do not follow {:?} (a shard is missing or \
-                     given twice)",
-                    all.condition, p.samples, all.samples
-                )));
-            }
+            check_follows(
+                &format!("condition {}: samples", all.condition),
+                &all.samples,
+                &p.samples,
+            )?;
             all.samples.end = p.samples.end;
             all.values.extend(p.values);
             all.failed.extend(p.failed);
         }
-        if all.samples != (0..all.total) {
-            return Err(Error::Merge(format!(
-                "condition {}: samples {:?} of 0..{} only; merge every shard",
-                all.condition, all.samples, all.total
-            )));
-        }
+        check_whole(
+            &format!("condition {}: samples", all.condition),
+            &all.samples,
+            all.total,
+        )?;
         Ok(all)
     }
 
