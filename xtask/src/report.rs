@@ -27,10 +27,13 @@ use crate::frequency_tables::FrequencyFrames;
 use crate::global_tables::GlobalFrames;
 use crate::review_tables::ReviewFrames;
 use crate::tables::{Frames, parquet, sci, write_frames, write_table};
-use crate::{cargo, project_root, run};
+use crate::{project_root, run};
 
-/// typst version installed when none is on PATH.
+/// The typst compiler the report is rendered with.
 const TYPST_VERSION: &str = "0.15.1";
+/// typst's Python binding that carries [`TYPST_VERSION`], used when no typst CLI of that
+/// version is on PATH.
+const TYPST_BINDING: &str = "typst==0.15.2";
 
 type R<T> = Result<T, String>;
 
@@ -93,44 +96,71 @@ pub fn build_tables(study: &Study, tables: &Path) -> R<bool> {
     frames.is_paper()
 }
 
-/// The typst CLI on PATH, else installs the pinned version with cargo.
-fn typst() -> R<PathBuf> {
-    let works = |p: &Path| {
-        std::process::Command::new(p)
-            .arg("--version")
-            .output()
-            .is_ok_and(|o| o.status.success())
-    };
-    if works(Path::new("typst")) {
-        return Ok(PathBuf::from("typst"));
+/// The typst compiler the report renders with, of the pinned version [`TYPST_VERSION`]:
+/// the CLI when `typst --version` on PATH (or in cargo's bin) says so; otherwise the same
+/// compiler from PyPI ([`TYPST_BINDING`], a prebuilt wheel: seconds to install where the
+/// CLI's `cargo install` takes eight minutes), run by `xtask/typst_compile.py`, which takes
+/// the CLI's arguments. The same inputs give the same bytes either way.
+enum Typst {
+    Cli(PathBuf),
+    Binding(PathBuf),
+}
+
+impl Typst {
+    /// `typst` as a command, ready for the CLI's arguments (`compile …`).
+    fn command(&self) -> std::process::Command {
+        match self {
+            Typst::Cli(typst) => std::process::Command::new(typst),
+            Typst::Binding(python) => {
+                let mut c = std::process::Command::new(python);
+                c.arg(project_root().join("xtask/typst_compile.py"));
+                c
+            }
+        }
     }
-    let cargo_home = std::env::var_os("CARGO_HOME")
-        .map(PathBuf::from)
-        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cargo")))
-        .ok_or("neither CARGO_HOME nor HOME is set")?;
-    let installed = cargo_home.join("bin/typst");
-    if works(&installed) {
-        return Ok(installed);
+
+    /// What `--version` prints, when it runs.
+    fn version(&self) -> Option<String> {
+        let o = self.command().arg("--version").output().ok()?;
+        o.status
+            .success()
+            .then(|| String::from_utf8_lossy(&o.stdout).trim().to_string())
     }
-    eprintln!(
-        "typst not found on PATH: installing typst-cli {TYPST_VERSION} with `cargo install --locked` (about 8 minutes, once)"
-    );
-    let mut c = cargo();
-    c.args([
-        "install",
-        "--locked",
-        "typst-cli",
-        "--version",
-        TYPST_VERSION,
-    ]);
-    run("install typst", c)?;
-    if works(&installed) {
-        Ok(installed)
-    } else {
-        Err(format!(
-            "typst was installed but {} does not run",
-            installed.display()
-        ))
+
+    /// Whether `--version` names the pinned compiler (`typst 0.15.1 …`).
+    fn is_pinned(version: &str) -> bool {
+        version
+            .strip_prefix("typst ")
+            .and_then(|v| v.split_whitespace().next())
+            == Some(TYPST_VERSION)
+    }
+}
+
+/// The pinned typst ([`Typst`]): a CLI of that version if there is one, else the binding,
+/// installed into the project's Python environment where missing.
+fn typst() -> R<Typst> {
+    let in_cargo_bin = crate::cargo_bin().ok().map(|b| b.join("typst"));
+    let clis = std::iter::once(PathBuf::from("typst")).chain(in_cargo_bin);
+    let mut others = Vec::new();
+    for cli in clis.map(Typst::Cli) {
+        match cli.version() {
+            Some(v) if Typst::is_pinned(&v) => return Ok(cli),
+            Some(v) => others.push(v),
+            None => {}
+        }
+    }
+    if let Some(v) = others.first() {
+        eprintln!(
+            "typst: {v} is not the pinned {TYPST_VERSION}; rendering with {TYPST_BINDING} from PyPI"
+        );
+    }
+    let python = crate::python_env("typst", &[TYPST_BINDING])?;
+    let binding = Typst::Binding(python);
+    match binding.version() {
+        Some(v) if Typst::is_pinned(&v) => Ok(binding),
+        v => Err(format!(
+            "{TYPST_BINDING} should carry typst {TYPST_VERSION}, but `xtask/typst_compile.py --version` gave {v:?}"
+        )),
     }
 }
 
@@ -602,9 +632,9 @@ fn calibration_section(
 type Inputs = Vec<(String, String)>;
 
 /// Renders `report/hhra-report.typ` to `pdf` with the repository's fonts only.
-fn render(typst: &Path, inputs: &Inputs, pdf: &Path, step: &str) -> R<()> {
+fn render(typst: &Typst, inputs: &Inputs, pdf: &Path, step: &str) -> R<()> {
     let root = project_root();
-    let mut c = std::process::Command::new(typst);
+    let mut c = typst.command();
     c.current_dir(&root)
         .args([
             "compile",
