@@ -12,10 +12,11 @@ use std::time::Instant;
 /// The steps of `cargo xtask ci`, in order, with their budgets (s) on the reference
 /// machine, fresh: the measured times (README, "What a fresh machine costs": a2865a9,
 /// baseline 0.79 s, so ×0.93) with some room. The report's includes installing typst's
-/// Python binding (seconds; the CLI's `cargo install` took 13.1 min there), the notebooks'
-/// installing evcxr_jupyter (8.1 min) and building hhra's dependencies in evcxr (the first notebook,
-/// 5.3 min). The Slurm check's includes
-/// installing Slurm and munge from Debian (10 s) and linking the tests' hhra binary.
+/// Python binding (seconds; the CLI's `cargo install` took 13.1 min there); the notebooks'
+/// includes waiting for evcxr_jupyter's install (8.1 min in the foreground there, now begun
+/// in the background as CI starts) and building hhra's dependencies in evcxr (the first
+/// notebook, 5.3 min). The Slurm check's includes installing Slurm and munge from Debian
+/// (10 s) and linking the tests' hhra binary.
 pub const BUDGETS: [(&str, f64); 7] = [
     ("1/7 format", 30.0),
     ("2/7 clippy", 240.0),

@@ -27,6 +27,7 @@ use std::time::Instant;
 
 mod budget;
 mod calibration_tables;
+mod evcxr_install;
 mod frequency_tables;
 mod global_tables;
 mod report;
@@ -155,6 +156,8 @@ fn ci() -> Result<(), String> {
         fmt.args(["fmt", "--all", "--check"]);
         run(step, fmt)
     })?;
+    // the notebooks' kernel builds while the steps before them leave a core idle
+    let evcxr = evcxr_install::Background::start();
     clock.step("2/7 clippy", |step| {
         let mut clippy = cargo();
         clippy.args([
@@ -194,7 +197,7 @@ fn ci() -> Result<(), String> {
     })?;
     clock.step("7/7 notebooks", |step| {
         eprintln!("\n==> [{step}] executed headless, outputs compared with the stored ones");
-        notebooks(&[])
+        run_notebooks(false, evcxr)
     })?;
     clock.finish()?;
     eprintln!("\nci: all checks passed");
@@ -304,8 +307,10 @@ pub(crate) fn python_env(modules: &str, packages: &[&str]) -> Result<PathBuf, St
     Ok(python)
 }
 
-fn notebook_env(with_lab: bool) -> Result<NotebookEnv, String> {
-    const EVCXR_VERSION: &str = "0.22.0";
+fn notebook_env(
+    with_lab: bool,
+    background: Option<evcxr_install::Background>,
+) -> Result<NotebookEnv, String> {
     const JUPYTERLAB_VERSION: &str = "4.6.6";
     let root = project_root();
     let venv = root.join(".venv-notebooks");
@@ -319,32 +324,11 @@ fn notebook_env(with_lab: bool) -> Result<NotebookEnv, String> {
             &[&format!("jupyterlab=={JUPYTERLAB_VERSION}")],
         )?;
     }
-    let cargo_bin = std::env::var_os("CARGO_HOME")
-        .map(PathBuf::from)
-        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cargo")))
-        .ok_or("neither CARGO_HOME nor HOME is set")?
-        .join("bin");
-    let evcxr = cargo_bin.join("evcxr_jupyter");
-    let runs = |p: &Path| {
-        Command::new(p)
-            .arg("--help")
-            .output()
-            .is_ok_and(|o| o.status.success())
-    };
-    if !runs(&evcxr) {
-        eprintln!(
-            "notebooks: installing evcxr_jupyter {EVCXR_VERSION} with cargo (about 10 minutes, once)"
-        );
-        let mut c = cargo();
-        c.args([
-            "install",
-            "--locked",
-            "evcxr_jupyter",
-            "--version",
-            EVCXR_VERSION,
-        ]);
-        run("install evcxr_jupyter", c)?;
+    if let Some(install) = background {
+        install.finish()?;
     }
+    let evcxr = evcxr_install::ensure()?;
+    let cargo_bin = cargo_bin()?;
     let mut reg = Command::new(&evcxr);
     reg.arg("--install");
     run("register the Rust kernel", reg)?;
@@ -400,7 +384,7 @@ fn write_kernelspec(python: &Path, evcxr: &Path) -> Result<PathBuf, String> {
 /// into the project's environment (`.venv-notebooks/`, evcxr_jupyter) if missing. Extra
 /// arguments go to `jupyter lab` (e.g. `--no-browser --port 8890`).
 fn lab(args: &[String]) -> Result<(), String> {
-    let env = notebook_env(true)?;
+    let env = notebook_env(true, None)?;
     let mut c = Command::new(&env.python);
     c.args(["-m", "jupyter", "lab", "--notebook-dir"])
         .arg(project_root().join("notebooks"))
@@ -419,8 +403,14 @@ fn notebooks(args: &[String]) -> Result<(), String> {
         [w] if w == "--write" => true,
         _ => return Err("notebooks takes only --write".into()),
     };
+    run_notebooks(write, None)
+}
+
+/// The notebooks executed (stored outputs written or checked, then the stale-build check),
+/// after `background`'s install of evcxr_jupyter if one runs.
+fn run_notebooks(write: bool, background: Option<evcxr_install::Background>) -> Result<(), String> {
     let root = project_root();
-    let env = notebook_env(false)?;
+    let env = notebook_env(false, background)?;
     let mut books: Vec<PathBuf> = std::fs::read_dir(root.join("notebooks"))
         .map_err(|e| e.to_string())?
         .filter_map(|e| e.ok().map(|e| e.path()))
