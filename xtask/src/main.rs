@@ -11,7 +11,8 @@
 //! - `ci`: every check, as CI runs it: `cargo fmt --check`, `cargo clippy -D warnings`,
 //!   `cargo test -p hhra`, the Slurm check ([`slurm_check`]), the report's checks ([`report::check`]) and the notebooks
 //!   (executed headless; stale stored outputs fail).
-//! - `notebooks [--write]`: execute the evcxr notebooks, installing what is missing.
+//! - `notebooks [--write] [--kernel-each]`: execute the evcxr notebooks, installing what is
+//!   missing.
 //! - `lab`: open the notebooks in JupyterLab with the Rust kernel, installing what is missing.
 //! - `slurm-check`: the sharded runs as job arrays on a real (one-node) Slurm cluster,
 //!   merged and compared bitwise with single runs ([`slurm_check`]).
@@ -197,7 +198,7 @@ fn ci() -> Result<(), String> {
     })?;
     clock.step("7/7 notebooks", |step| {
         eprintln!("\n==> [{step}] executed headless, outputs compared with the stored ones");
-        run_notebooks(false, evcxr)
+        run_notebooks(false, false, evcxr)
     })?;
     clock.finish()?;
     eprintln!("\nci: all checks passed");
@@ -223,10 +224,13 @@ tasks:
                               tornado charts, worst cases and validity come first;
                               --global adds the Sobol indices over the tolerance box
                               (conditions 3, 6, 9)
-  notebooks [--write]         execute the notebooks headless (installs nbclient and
+  notebooks [--write] [--kernel-each]
+                              execute the notebooks headless (installs nbclient and
                               evcxr_jupyter if missing), one after another on one kept
-                              build of hhra (target/evcxr/); fails on errors or stale
-                              outputs, or if an edited hhra is not rebuilt
+                              build of hhra (target/evcxr/), in one kernel emptied
+                              (`:clear`) between them, or each in its own; fails on
+                              errors or stale outputs, or if an edited hhra is not
+                              rebuilt
   lab [ARGS...]               open the notebooks in JupyterLab with the Rust kernel
                               (installs JupyterLab and evcxr_jupyter if missing); each
                               open notebook keeps a build of its own in target/evcxr/
@@ -394,21 +398,33 @@ fn lab(args: &[String]) -> Result<(), String> {
     run("jupyter lab", c)
 }
 
-/// `cargo xtask notebooks [--write]`: installs what is missing ([`notebook_env`]), executes
+/// `cargo xtask notebooks [--write] [--kernel-each]`: installs what is missing ([`notebook_env`]), executes
 /// every notebook headless, and fails with the notebook, cell and error if one fails, or
 /// (without `--write`) if a notebook's stored outputs are stale.
 fn notebooks(args: &[String]) -> Result<(), String> {
-    let write = match args {
-        [] => false,
-        [w] if w == "--write" => true,
-        _ => return Err("notebooks takes only --write".into()),
-    };
-    run_notebooks(write, None)
+    let (mut write, mut kernel_each) = (false, false);
+    for a in args {
+        match a.as_str() {
+            "--write" => write = true,
+            "--kernel-each" => kernel_each = true,
+            other => {
+                return Err(format!(
+                    "notebooks: unknown argument `{other}` (it takes --write and --kernel-each)"
+                ));
+            }
+        }
+    }
+    run_notebooks(write, kernel_each, None)
 }
 
 /// The notebooks executed (stored outputs written or checked, then the stale-build check),
-/// after `background`'s install of evcxr_jupyter if one runs.
-fn run_notebooks(write: bool, background: Option<evcxr_install::Background>) -> Result<(), String> {
+/// one after another in one kernel emptied between them (`xtask/run_notebooks.py`), or each
+/// in its own if `kernel_each`, after `background`'s install of evcxr_jupyter if one runs.
+fn run_notebooks(
+    write: bool,
+    kernel_each: bool,
+    background: Option<evcxr_install::Background>,
+) -> Result<(), String> {
     let root = project_root();
     let env = notebook_env(false, background)?;
     let mut books: Vec<PathBuf> = std::fs::read_dir(root.join("notebooks"))
@@ -420,6 +436,7 @@ fn run_notebooks(write: bool, background: Option<evcxr_install::Background>) -> 
     let mut c = Command::new(&env.python);
     c.arg(root.join("xtask/run_notebooks.py"))
         .arg(if write { "write" } else { "check" })
+        .args(kernel_each.then_some("--kernel-each"))
         .args(&books)
         .env("PATH", &env.path)
         .env("JUPYTER_PATH", &env.jupyter_path);

@@ -154,7 +154,12 @@ fn typst() -> R<Typst> {
             "typst: {v} is not the pinned {TYPST_VERSION}; rendering with {TYPST_BINDING} from PyPI"
         );
     }
-    let python = crate::python_env("typst", &[TYPST_BINDING])?;
+    let python = crate::python_env("typst", &[TYPST_BINDING]).map_err(|e| {
+        format!(
+            "no typst {TYPST_VERSION} CLI was found and its Python binding could not be installed ({e}): \
+             install Python 3 with pip and venv, or the CLI (`cargo install --locked typst-cli --version {TYPST_VERSION}`)"
+        )
+    })?;
     let binding = Typst::Binding(python);
     match binding.version() {
         Some(v) if Typst::is_pinned(&v) => Ok(binding),
