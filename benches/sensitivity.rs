@@ -6,6 +6,9 @@
 //! evaluations) and the accuracy reached: the largest relative I_E error over the
 //! parameters whose I_E is at least 1e-6 of the top one, against a tight run (DOPRI5 at
 //! rtol 1e-11, which agrees with central differences to 1e-5).
+//!
+//! `study_first_order_nine_conditions` times the library's whole first-order study
+//! ([`hhra::study::Study::run`]) with its conditions in parallel against one after another.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use hhra::prelude::*;
@@ -198,5 +201,30 @@ fn long_horizon(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, sensitivity, long_horizon);
+/// The library's first-order study of the nine conditions (responses, metrics, all 23
+/// sensitivities, rise-time changes and the verification re-simulations, default options),
+/// its conditions in parallel on rayon's threads against the same conditions one after
+/// another (each studied alone), in one run.
+fn study(c: &mut Criterion) {
+    use hhra::study::Study;
+    let params = Params::paper();
+    let conditions = Condition::all();
+    let options = SensitivityOptions::default();
+    let mut group = c.benchmark_group("study_first_order_nine_conditions");
+    group.sample_size(20);
+    group.bench_function("one_after_another", |b| {
+        b.iter(|| {
+            conditions
+                .iter()
+                .map(|c| Study::run(&params, std::slice::from_ref(c), &options, |_, _| {}).unwrap())
+                .collect::<Vec<_>>()
+        })
+    });
+    group.bench_function("in_parallel", |b| {
+        b.iter(|| Study::run(black_box(&params), &conditions, &options, |_, _| {}).unwrap())
+    });
+    group.finish();
+}
+
+criterion_group!(benches, sensitivity, long_horizon, study);
 criterion_main!(benches);

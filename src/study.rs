@@ -2,6 +2,8 @@
 //! their metrics, the first-order sensitivities of all 23 parameters, and the verification
 //! re-simulations of section 4.2. Figures, notebooks and the report all start here.
 
+use rayon::prelude::*;
+
 use crate::condition::Condition;
 use crate::error::Error;
 use crate::metrics::StepMetrics;
@@ -72,6 +74,72 @@ pub struct ConditionRun {
     pub second: Option<SecondOrderRun>,
 }
 
+impl ConditionRun {
+    /// Everything of one condition: the response, its metrics, the first-order
+    /// sensitivities and their verification, and second order when `second` is given.
+    fn new(
+        params: &Params,
+        c: &Condition,
+        options: &SensitivityOptions,
+        second: Option<&SecondOrderOptions>,
+    ) -> Result<Self, Error> {
+        let model = Model::new(params, c, OrificeLaw::SignedRoot)?;
+        let t = c.output_times();
+        let solution = solve(
+            &model,
+            &model.initial_state(),
+            &t,
+            options.method,
+            &options.solve,
+        )?;
+        let metrics = StepMetrics::of(&model, c, options.method, &options.solve)?;
+        let sensitivities = first_order(&model, &ParamId::ALL, &t, options)?;
+        let rise_time_changes =
+            crate::metrics::rise_time_changes_of(&model, c, &ParamId::ALL, options)?;
+        let verification = VERIFIED
+            .iter()
+            .map(|&p| {
+                let j = sensitivities.position(p).expect("all 23 are computed");
+                Ok(Verification {
+                    param: p,
+                    fraction: options.perturbation,
+                    direct: resimulate_delta_phi2(
+                        &model,
+                        &solution,
+                        p,
+                        options.perturbation,
+                        options,
+                    )?,
+                    first_order: sensitivities.delta_phi2(j),
+                })
+            })
+            .collect::<Result<_, Error>>()?;
+        let second = match second {
+            Some(o) => {
+                let hessian = second_order(&model, &ParamId::ALL, &t, o)?;
+                let checks = verify(
+                    &model,
+                    &hessian,
+                    &VERIFIED_SECOND_ORDER,
+                    &FRACTIONS,
+                    &o.first,
+                )?;
+                Some(SecondOrderRun { hessian, checks })
+            }
+            None => None,
+        };
+        Ok(Self {
+            condition: c.clone(),
+            solution,
+            metrics,
+            rise_time_changes,
+            sensitivities,
+            verification,
+            second,
+        })
+    }
+}
+
 /// The study of a parameter set over a list of conditions.
 #[derive(Debug, Clone)]
 pub struct Study {
@@ -87,81 +155,35 @@ impl Study {
         params: &Params,
         conditions: &[Condition],
         options: &SensitivityOptions,
-        progress: impl FnMut(usize, &Condition),
+        progress: impl Fn(usize, &Condition) + Sync,
     ) -> Result<Self, Error> {
         Self::run_with(params, conditions, options, None, progress)
     }
 
     /// [`Study::run`], with second-order sensitivities and their verification when
-    /// `second` is given.
+    /// `second` is given. The conditions are independent and run in parallel on rayon's
+    /// threads (each one's solves on one thread, so the results are the same to the bit
+    /// whatever the number of threads); `progress` is told each as it starts, in the order
+    /// they start; the runs are in the order of `conditions`, and an error is the first
+    /// condition's in that order.
     pub fn run_with(
         params: &Params,
         conditions: &[Condition],
         options: &SensitivityOptions,
         second: Option<&SecondOrderOptions>,
-        mut progress: impl FnMut(usize, &Condition),
+        progress: impl Fn(usize, &Condition) + Sync,
     ) -> Result<Self, Error> {
-        let mut runs = Vec::with_capacity(conditions.len());
-        for (i, c) in conditions.iter().enumerate() {
-            progress(i, c);
-            let model = Model::new(params, c, OrificeLaw::SignedRoot)?;
-            let t = c.output_times();
-            let solution = solve(
-                &model,
-                &model.initial_state(),
-                &t,
-                options.method,
-                &options.solve,
-            )?;
-            let metrics = StepMetrics::of(&model, c, options.method, &options.solve)?;
-            let sensitivities = first_order(&model, &ParamId::ALL, &t, options)?;
-            let rise_time_changes =
-                crate::metrics::rise_time_changes_of(&model, c, &ParamId::ALL, options)?;
-            let verification = VERIFIED
-                .iter()
-                .map(|&p| {
-                    let j = sensitivities.position(p).expect("all 23 are computed");
-                    Ok(Verification {
-                        param: p,
-                        fraction: options.perturbation,
-                        direct: resimulate_delta_phi2(
-                            &model,
-                            &solution,
-                            p,
-                            options.perturbation,
-                            options,
-                        )?,
-                        first_order: sensitivities.delta_phi2(j),
-                    })
-                })
-                .collect::<Result<_, Error>>()?;
-            let second = match second {
-                Some(o) => {
-                    let hessian = second_order(&model, &ParamId::ALL, &t, o)?;
-                    let checks = verify(
-                        &model,
-                        &hessian,
-                        &VERIFIED_SECOND_ORDER,
-                        &FRACTIONS,
-                        &o.first,
-                    )?;
-                    Some(SecondOrderRun { hessian, checks })
-                }
-                None => None,
-            };
-            runs.push(ConditionRun {
-                condition: c.clone(),
-                solution,
-                metrics,
-                rise_time_changes,
-                sensitivities,
-                verification,
-                second,
-            });
-        }
+        let runs: Vec<Result<ConditionRun, Error>> = conditions
+            .par_iter()
+            .enumerate()
+            .map(|(i, c)| {
+                progress(i, c);
+                ConditionRun::new(params, c, options, second)
+            })
+            .collect();
         Ok(Self {
             params: params.clone(),
-            runs,
+            runs: runs.into_iter().collect::<Result<_, _>>()?,
         })
     }
 

@@ -691,3 +691,49 @@ fn readme_ratio_table_is_the_papers_and_hhras() {
     }
     assert_eq!(checked, 25);
 }
+
+/// The study runs its conditions in parallel: each condition's run is the same to the bit
+/// as that condition studied alone on one thread, and the runs keep the conditions' order.
+#[test]
+fn the_study_in_parallel_is_each_condition_alone() {
+    use hhra::study::Study;
+    let options = SensitivityOptions::default();
+    let conditions = Condition::all();
+    let pool = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+    };
+    let started = std::sync::Mutex::new(Vec::new());
+    let all = pool(3)
+        .install(|| {
+            Study::run(&Params::paper(), &conditions, &options, |i, _| {
+                started.lock().unwrap().push(i)
+            })
+        })
+        .unwrap();
+    let mut started = started.into_inner().unwrap();
+    started.sort();
+    assert_eq!(started, (0..conditions.len()).collect::<Vec<_>>());
+    assert_eq!(all.runs.len(), conditions.len());
+    for (c, run) in conditions.iter().zip(&all.runs) {
+        let alone = pool(1)
+            .install(|| {
+                Study::run(
+                    &Params::paper(),
+                    std::slice::from_ref(c),
+                    &options,
+                    |_, _| {},
+                )
+            })
+            .unwrap();
+        assert_eq!(run.condition, *c);
+        assert_eq!(
+            format!("{:?}", alone.runs[0]),
+            format!("{run:?}"),
+            "condition {}",
+            c.label()
+        );
+    }
+}
