@@ -2,7 +2,8 @@
 //! same run: the metric sensitivities with the first-order bands (a 10 µs state solve to
 //! locate the metrics, and one sensitivity solve with their times among the outputs), the
 //! second-order band of φ2 (the Hessian of the toleranced parameters), and Monte Carlo
-//! samples (reported per sample); and the metric sensitivities and bands of all nine
+//! samples (reported per sample), and those samples on one thread in lanes against sample
+//! after sample (the first batched code); and the metric sensitivities and bands of all nine
 //! conditions against their first-order solves. Run with `cargo bench --bench review`.
 
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -75,6 +76,41 @@ fn review(c: &mut Criterion) {
             )
         })
     });
+    group.finish();
+
+    // one thread: a sample's CPU time, in lanes against sample after sample (the first
+    // batched code, the baseline: the same bits, tests/review.rs `batching`)
+    let one_thread = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let mut group = c.benchmark_group("monte_carlo_256_samples_one_thread");
+    group.sample_size(10);
+    for batching in [
+        monte_carlo::Batching::SampleMajor,
+        monte_carlo::Batching::Lanes,
+    ] {
+        let mut spread = file.spread.clone();
+        spread.monte_carlo.batching = batching;
+        let name = match batching {
+            monte_carlo::Batching::SampleMajor => "baseline_sample_after_sample",
+            monte_carlo::Batching::Lanes => "in_lanes",
+        };
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                one_thread.install(|| {
+                    monte_carlo::run(
+                        black_box(&params),
+                        &spread,
+                        &cond,
+                        OrificeLaw::SignedRoot,
+                        (options.method, &sample_solve),
+                        &|| {},
+                    )
+                })
+            })
+        });
+    }
     group.finish();
 
     // the budget is for all nine conditions: their first-order solves, and the

@@ -46,11 +46,12 @@ pub use crate::shard::Shard;
 use crate::calibrated::{Block, Calibrated};
 use crate::condition::Condition;
 use crate::error::{Error, ReviewError, SolveError};
-use crate::metrics::{Metric, SAMPLE_DT, metric_grid, metrics_of_lane};
-use crate::model::{Model, N_STATES, OrificeLaw};
+use crate::metrics::{Metric, Place, SAMPLE_DT, metric_grid, metrics_of_sample};
+use crate::model::{Coefficients, Model, N_STATES, OrificeLaw, state_scale};
 use crate::params::{N_PARAMS, ParamId, Params, closest_key};
+use crate::scalar::Lanes;
 use crate::section::{Lines, expect_number};
-use crate::solver::{Method, OdeSystem, Solution, SolveOptions, solve};
+use crate::solver::{Method, OdeSystem, Solution, SolveOptions, check_stroke, first_step, solve};
 use crate::tolerance::Tolerances;
 use crate::verdict::YIELD_AT_RISK;
 
@@ -66,6 +67,9 @@ pub struct MonteCarlo {
     /// The yield a requirement must be shown to reach to pass (its 95% Wilson lower
     /// bound), in (0, 1); [`YIELD_AT_RISK`] (99.73%) unless given.
     pub target_yield: f64,
+    /// How the batches of samples are solved ([`Batching::Lanes`]; not a key of the
+    /// file: both ways give the same bits, and the other is the benchmarks' baseline).
+    pub batching: Batching,
 }
 
 impl MonteCarlo {
@@ -97,6 +101,7 @@ impl Default for MonteCarlo {
             seed: 1,
             rtol: SAMPLE_RTOL,
             target_yield: YIELD_AT_RISK,
+            batching: Batching::default(),
         }
     }
 }
@@ -374,12 +379,29 @@ fn horizon(h: f64, line: Option<usize>) -> Result<f64, ReviewError> {
 /// Samples solved together on one step sequence.
 pub const LANES: usize = 8;
 
-/// Several samples' models as one system: sample k's state is components 6k..6k+6.
-struct Batch<'a> {
+/// How a batch of samples is laid out and its right-hand side computed. Both give every
+/// sample bitwise the same result: the same step sequence, and in each sample the same
+/// operations.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Batching {
+    /// In lanes: state i of sample k is component i·[`LANES`] + k, and eq. (19) runs on
+    /// [`Lanes`], each operation over the batch as vectors.
+    #[default]
+    Lanes,
+    /// Sample after sample: sample k's state is components 6k..6k+6, and each sample's
+    /// right-hand side runs in turn (the first batched code: the benchmarks' baseline,
+    /// and what a batch falls back to where its samples differ in a constant the lanes
+    /// share).
+    SampleMajor,
+}
+
+/// Several samples' models as one system, sample after sample: sample k's state is
+/// components 6k..6k+6.
+struct SampleMajor<'a> {
     models: Vec<&'a Model>,
 }
 
-impl OdeSystem for Batch<'_> {
+impl OdeSystem for SampleMajor<'_> {
     fn dim(&self) -> usize {
         N_STATES * self.models.len()
     }
@@ -414,30 +436,153 @@ impl OdeSystem for Batch<'_> {
     }
 }
 
-/// The solutions of `models` on `grid`: one solve on one step sequence (sample k is lane
-/// k), or each sample's own (lane 0) where that fails.
+/// [`LANES`] samples' models as one system in lanes: state i of sample k is component
+/// i·LANES + k, and the right-hand side is eq. (19) on [`Lanes`]. A batch of fewer
+/// samples repeats its first in the lanes left over: a copy's errors equal its original's,
+/// so the largest (the step's) is the same and the others' results are unchanged.
+struct InLanes<'a> {
+    models: [&'a Model; LANES],
+    coefficients: Coefficients<Lanes<LANES>>,
+}
+
+impl<'a> InLanes<'a> {
+    /// The batch of `models`, or `None` if there are none or more than [`LANES`], or they
+    /// differ in what the lanes share: the condition (the inputs), the orifice law and the
+    /// constants outside the active coordinates.
+    fn new(models: &[&'a Model]) -> Option<Self> {
+        let first = *models.first()?;
+        let c = first.coefficients();
+        let shared = |m: &&Model| {
+            let d = m.coefficients();
+            m.condition() == first.condition()
+                && (d.law, d.c_ep, d.v_g1, d.v_g2, d.delta_tr)
+                    == (c.law, c.c_ep, c.v_g1, c.v_g2, c.delta_tr)
+        };
+        if models.len() > LANES || !models.iter().all(shared) {
+            return None;
+        }
+        let models: [&Model; LANES] = std::array::from_fn(|k| *models.get(k).unwrap_or(&first));
+        let active = models.map(|m| m.coefficients().active());
+        let lanes = std::array::from_fn(|j| Lanes(std::array::from_fn(|k| active[k][j])));
+        Some(Self {
+            models,
+            coefficients: c.with_active(&lanes),
+        })
+    }
+}
+
+impl OdeSystem for InLanes<'_> {
+    fn dim(&self) -> usize {
+        N_STATES * LANES
+    }
+
+    fn rhs(&self, t: f64, y: &[f64], dy: &mut [f64]) {
+        let lanes = |i: usize| {
+            <[f64; LANES]>::try_from(&y[i * LANES..(i + 1) * LANES])
+                .map(Lanes)
+                .unwrap_or(Lanes::splat(f64::NAN))
+        };
+        let x: [Lanes<LANES>; N_STATES] = std::array::from_fn(lanes);
+        let f = self.coefficients.rhs(self.models[0].inputs(t), &x);
+        for (dy, f) in dy.chunks_exact_mut(LANES).zip(f) {
+            dy.copy_from_slice(&f.0);
+        }
+    }
+
+    fn scale(&self) -> Vec<f64> {
+        let scales = self.models.map(|m| state_scale(m.coefficients().p_s));
+        (0..N_STATES)
+            .flat_map(|i| scales.iter().map(move |s| s[i]))
+            .collect()
+    }
+
+    fn error_groups(&self) -> usize {
+        LANES
+    }
+
+    fn interleaved_error_groups(&self) -> bool {
+        true
+    }
+
+    fn check_state(&self, t: f64, y: &[f64]) -> Result<(), SolveError> {
+        for (m, phi2) in self.models.iter().zip(y) {
+            check_stroke(m.coefficients(), t, *phi2)?;
+        }
+        Ok(())
+    }
+}
+
+/// A sample's solution, shared with its batch, and where its state is in it.
+type Solved = Result<(std::sync::Arc<Solution>, Place), SolveError>;
+
+/// The solutions of `models` on `grid`: one solve on one step sequence, laid out as
+/// `batching` says, or each sample's own where that fails. The first step is the one the
+/// samples get sample after sample (the estimate's RMS runs over all components, so its
+/// bits depend on their order), so both layouts take the same steps.
 fn solve_batch(
     models: &[&Model],
     grid: &[f64],
     (method, options): (Method, &SolveOptions),
-) -> Vec<Result<(std::sync::Arc<Solution>, usize), SolveError>> {
-    let y0: Vec<f64> = models.iter().flat_map(|m| m.initial_state()).collect();
-    let batch = Batch {
+    batching: Batching,
+) -> Vec<Solved> {
+    let sample_major = SampleMajor {
         models: models.to_vec(),
     };
-    match solve(&batch, &y0, grid, method, options) {
-        Ok(sol) => {
-            let sol = std::sync::Arc::new(sol);
-            (0..models.len()).map(|k| Ok((sol.clone(), k))).collect()
+    let in_lanes = match batching {
+        Batching::Lanes => InLanes::new(models),
+        Batching::SampleMajor => None,
+    };
+    let solved = match &in_lanes {
+        Some(batch) => {
+            let x0 = batch.models.map(|m| m.initial_state());
+            let y0: Vec<f64> = (0..N_STATES)
+                .flat_map(|i| x0.iter().map(move |x| x[i]))
+                .collect();
+            let first_step = options.initial_step.or_else(|| {
+                let y0: Vec<f64> = models.iter().flat_map(|m| m.initial_state()).collect();
+                first_step(&sample_major, method, options, grid[0], &y0)
+            });
+            let options = SolveOptions {
+                initial_step: first_step,
+                ..options.clone()
+            };
+            solve(batch, &y0, grid, method, &options).map(|sol| {
+                let sol = std::sync::Arc::new(sol);
+                (0..models.len())
+                    .map(|k| {
+                        Ok((
+                            sol.clone(),
+                            Place {
+                                first: k,
+                                stride: LANES,
+                            },
+                        ))
+                    })
+                    .collect()
+            })
         }
-        Err(_) => models
+        None => {
+            let y0: Vec<f64> = models.iter().flat_map(|m| m.initial_state()).collect();
+            solve(&sample_major, &y0, grid, method, options).map(|sol| {
+                let sol = std::sync::Arc::new(sol);
+                (0..models.len())
+                    .map(|k| {
+                        let first = N_STATES * k;
+                        Ok((sol.clone(), Place { first, stride: 1 }))
+                    })
+                    .collect()
+            })
+        }
+    };
+    solved.unwrap_or_else(|_| {
+        models
             .iter()
             .map(|m| {
                 solve(*m, &m.initial_state(), grid, method, options)
-                    .map(|s| (std::sync::Arc::new(s), 0))
+                    .map(|s| (std::sync::Arc::new(s), Place::ALONE))
             })
-            .collect(),
-    }
+            .collect()
+    })
 }
 
 /// SplitMix64's output function (Steele, Lea & Flood 2014).
@@ -534,7 +679,16 @@ pub fn run_range(
 ) -> Samples {
     let draw_sample = |s: usize| draw(params, spread, s as u64);
     let first = range.start;
-    let results = solve_samples(range, &draw_sample, condition, law, solver, on_sample);
+    let batching = spread.monte_carlo.batching;
+    let results = solve_samples(
+        range,
+        &draw_sample,
+        condition,
+        law,
+        solver,
+        batching,
+        on_sample,
+    );
     let mut samples = Samples {
         t: condition.output_times(),
         phi2: Vec::with_capacity(results.len()),
@@ -558,13 +712,14 @@ pub fn run_range(
 /// `draw(s)` for s past the end, solved and dropped), and returns φ2 on the condition's
 /// output times and the metrics of each, in order. A sample's result depends on its batch,
 /// so the same batches give bitwise the same results: slices of a run that start at
-/// multiples of [`LANES`] reproduce it.
+/// multiples of [`LANES`] reproduce it, and so does either [`Batching`].
 pub(crate) fn solve_samples(
     samples: std::ops::Range<usize>,
     draw: &(dyn Fn(usize) -> Params + Sync),
     condition: &Condition,
     law: OrificeLaw,
     (method, options): (Method, &SolveOptions),
+    batching: Batching,
     on_sample: &(dyn Fn() + Sync),
 ) -> Vec<SampleResult> {
     let grid = metric_grid(condition, SAMPLE_DT);
@@ -578,17 +733,17 @@ pub(crate) fn solve_samples(
                 .map(|s| Model::new(&draw(s), condition, law).map_err(|e| e.to_string()))
                 .collect();
             let valid: Vec<&Model> = models.iter().filter_map(|m| m.as_ref().ok()).collect();
-            let mut solved = solve_batch(&valid, &grid, (method, options)).into_iter();
+            let mut solved = solve_batch(&valid, &grid, (method, options), batching).into_iter();
             let results: Vec<SampleResult> = models
                 .iter()
                 .map(|m| {
                     let model = m.as_ref().map_err(Clone::clone)?;
-                    let (sol, lane) = solved
+                    let (sol, place) = solved
                         .next()
                         .ok_or("a sample without a solve")?
                         .map_err(|e| e.to_string())?;
-                    let readings = metrics_of_lane(model, condition, &sol, lane);
-                    let phi = sol.component(N_STATES * lane);
+                    let readings = metrics_of_sample(model, condition, &sol, place);
+                    let phi = sol.component(place.first);
                     Ok((
                         resample(&grid, &phi, &t),
                         std::array::from_fn(|i| readings[i].value),

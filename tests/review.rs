@@ -1418,3 +1418,101 @@ fn rise_time_changes_match_central_differences_of_the_rise_time() {
         );
     }
 }
+
+/// The two ways of solving a batch of samples ([`Batching`]) give every sample the same
+/// bits: its φ2 on the grid, its metrics, and which samples fail and why. A lane read
+/// from another sample's state, a state scale or end-stop check from the wrong lane, an
+/// error norm grouped across lanes, a first step or a padding lane that moved the steps
+/// would each change bits.
+mod batching {
+    use hhra::ReviewFile;
+    use hhra::command::{Command, Profile};
+    use hhra::condition::Condition;
+    use hhra::model::OrificeLaw;
+    use hhra::params::{ParamId, Params};
+    use hhra::review::monte_carlo::{self, Batching, Samples};
+    use hhra::sensitivity::SensitivityOptions;
+    use std::sync::Arc;
+
+    fn both(p: &Params, review: &ReviewFile, c: &Condition, law: OrificeLaw) -> [Samples; 2] {
+        let options = SensitivityOptions::default();
+        let solve = review.spread.monte_carlo.sample_solve(&options.solve);
+        [Batching::Lanes, Batching::SampleMajor].map(|batching| {
+            let mut spread = review.spread.clone();
+            spread.monte_carlo.batching = batching;
+            monte_carlo::run(p, &spread, c, law, (options.method, &solve), &|| {})
+        })
+    }
+
+    /// Debug prints every f64 so that it reads back to the same bits (NaN as NaN).
+    fn assert_same_bits([lanes, sample_major]: &[Samples; 2], what: &str) {
+        assert_eq!(
+            format!("{lanes:?}"),
+            format!("{sample_major:?}"),
+            "{what}: the batchings differ"
+        );
+    }
+
+    #[test]
+    fn lanes_give_the_bits_of_sample_after_sample() {
+        let p = Params::paper();
+        let text = std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/data/reviews/paper.toml"
+        ))
+        .unwrap();
+        let mut review = ReviewFile::from_toml_str(&text, &p).unwrap();
+        review.spread.monte_carlo.samples = 100;
+        for n in [1, 5, 9] {
+            let c = Condition::table2(n).unwrap();
+            let runs = both(&p, &review, &c, OrificeLaw::SignedRoot);
+            assert_eq!(
+                runs[0].phi2.len(),
+                100,
+                "condition {n}: {:?}",
+                runs[0].failed
+            );
+            assert_same_bits(&runs, &format!("condition {n}"));
+        }
+        let c = Condition::table2(9).unwrap();
+        let runs = both(&p, &review, &c, OrificeLaw::Regularized);
+        assert_same_bits(&runs, "condition 9, regularized law");
+        // a load that falls from 200 to 50 N·m, under a ramp: the inputs' load change
+        let profile = Profile::parse_with(
+            "t_s,t_l_nm\n0,200\n0.1,200\n0.15,50\n0.3,50\n",
+            Profile::LOAD_HEADER,
+        )
+        .unwrap();
+        let c = c
+            .with_command(Command::Ramp { rate_deg_s: 1000.0 })
+            .unwrap()
+            .with_load_profile(Arc::new(profile))
+            .unwrap();
+        let runs = both(&p, &review, &c, OrificeLaw::SignedRoot);
+        assert_same_bits(&runs, "condition 9, ramp and falling load");
+    }
+
+    /// With φ2max toleranced about the stroke's end (as in
+    /// `failed_samples_are_counted_against_the_yield`), some draws are refused (their
+    /// batch has fewer samples: lanes repeat its first) and some reach the end stop (their
+    /// batch fails and its samples are solved alone): the same samples fail, for the same
+    /// reasons, and the rest keep their bits.
+    #[test]
+    fn lanes_fail_the_samples_sample_after_sample_fails() {
+        let mut p = Params::paper();
+        p.set(ParamId::Phi2Max, 149.5).unwrap();
+        let text = "[tolerances]\nphi2_max = 0.6\nK_axv = \"5%\"\n\
+                    [monte-carlo]\nsamples = 200\nseed = 3\n";
+        let review = ReviewFile::from_toml_str(text, &p).unwrap();
+        let c = Condition::table2(3).unwrap();
+        let runs = both(&p, &review, &c, OrificeLaw::SignedRoot);
+        let refused = runs[0]
+            .failed
+            .iter()
+            .filter(|(_, why)| !why.contains("end stop"))
+            .count();
+        let stopped = runs[0].failed.len() - refused;
+        assert!(refused >= 5 && stopped >= 1, "{:?}", runs[0].failed);
+        assert_same_bits(&runs, "condition 3, φ2max at the stroke's end");
+    }
+}

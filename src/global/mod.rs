@@ -291,6 +291,7 @@ impl Plan<'_> {
             &condition,
             self.law,
             (self.options.method, &solve),
+            self.spread.monte_carlo.batching,
             on_solve,
         );
         let mut values = Vec::with_capacity(batches.len() * columns);

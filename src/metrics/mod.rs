@@ -21,7 +21,7 @@ pub use reading::{
     Flag, METRIC_DT, Metric, MetricReading, Reading, SAMPLE_DT, metric_grid, metrics_of,
     read_metrics,
 };
-pub(crate) use reading::{chamber_peaks, metrics_of_lane};
+pub(crate) use reading::{Place, chamber_peaks, metrics_of_sample};
 
 use crate::params::ParamId;
 use crate::sensitivity::{Sensitivities, SensitivityOptions, first_order};

@@ -306,29 +306,46 @@ impl MetricReading {
 struct Trajectory<'a> {
     model: &'a Model,
     t: &'a [f64],
-    /// The solution's states, `dim` a time; this model's start at `first`.
+    /// The solution's states, `dim` a time; this model's where `place` says.
     y: &'a [f64],
     dim: usize,
-    first: usize,
+    place: Place,
+}
+
+/// Where one model's state is in a solution of several solved together: component i at
+/// `first + i·stride` of each time's states.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct Place {
+    /// Where its first component (φ2) is.
+    pub(crate) first: usize,
+    /// How far apart its components are.
+    pub(crate) stride: usize,
+}
+
+impl Place {
+    /// A solution of the model alone.
+    pub(crate) const ALONE: Place = Place {
+        first: 0,
+        stride: 1,
+    };
 }
 
 impl<'a> Trajectory<'a> {
-    /// The trajectory of the model whose state is components `6 lane .. 6 lane + 6` of
-    /// `solution` (lane 0 of the model's own solution).
-    fn new(model: &'a Model, solution: &'a Solution, lane: usize) -> Self {
+    /// The trajectory of the model whose state is at `place` in `solution`.
+    fn new(model: &'a Model, solution: &'a Solution, place: Place) -> Self {
         Self {
             model,
             t: &solution.t,
             y: &solution.y,
             dim: solution.dim,
-            first: N_STATES * lane,
+            place,
         }
     }
 
     /// Component i of the state at time k.
     #[inline]
     fn xi(&self, k: usize, i: usize) -> f64 {
-        self.y[k * self.dim + self.first + i]
+        self.y[k * self.dim + self.place.first + i * self.place.stride]
     }
 
     /// The state at time k.
@@ -440,7 +457,7 @@ fn bisect(f: impl Fn(f64) -> f64) -> f64 {
 /// The largest p1 and p2 over a solution of `model` (Pa), each refined as the review's
 /// peak pressure is (module docs).
 pub(crate) fn chamber_peaks(model: &Model, solution: &Solution) -> [f64; 2] {
-    let tr = Trajectory::new(model, solution, 0);
+    let tr = Trajectory::new(model, solution, Place::ALONE);
     [4, 5].map(|j| tr.extremum(j, 1.0).0)
 }
 
@@ -468,18 +485,18 @@ pub fn read_metrics(
 /// The metrics of a solution on a fine grid (e.g. [`metric_grid`]), in [`Metric::ALL`]'s
 /// order.
 pub fn metrics_of(model: &Model, condition: &Condition, solution: &Solution) -> Vec<MetricReading> {
-    metrics_of_lane(model, condition, solution, 0)
+    metrics_of_sample(model, condition, solution, Place::ALONE)
 }
 
-/// [`metrics_of`] for the model whose state is components `6 lane .. 6 lane + 6` of a
-/// solution of several samples on one step sequence (module `monte_carlo`).
-pub(crate) fn metrics_of_lane(
+/// [`metrics_of`] for the model whose state is at `place` in a solution of several
+/// samples on one step sequence ([`crate::sampling`]).
+pub(crate) fn metrics_of_sample(
     model: &Model,
     condition: &Condition,
     solution: &Solution,
-    lane: usize,
+    place: Place,
 ) -> Vec<MetricReading> {
-    let tr = Trajectory::new(model, solution, lane);
+    let tr = Trajectory::new(model, solution, place);
     let n = tr.t.len();
     let t_end = tr.t[n - 1];
     let f = tr.xi(n - 1, 0);

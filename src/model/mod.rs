@@ -37,7 +37,7 @@ use num_dual::{Derivative, DualSVec64};
 use crate::condition::Condition;
 use crate::error::Error;
 use crate::params::{AuxId, N_AUX, N_PARAMS, ParamId, Params};
-pub use crate::scalar::Scalar;
+pub use crate::scalar::{Real, Scalar};
 
 pub use orifice::OrificeLaw;
 
@@ -134,7 +134,7 @@ pub fn coefficient_d<D: Scalar>(
 /// Chamber volumes (V1, V2) of eqs. (15)-(16) in terms of the shaft angle (MODEL.md):
 /// V1 = V_g1 + Γ(φ20 + x1), V2 = V_g2 + Γ(φ2max − φ20 − x1), m³.
 #[inline]
-pub fn chamber_volumes<D: Scalar>(
+pub fn chamber_volumes<D: Real>(
     v_g1: f64,
     v_g2: f64,
     gamma: D,
@@ -150,18 +150,17 @@ pub fn chamber_volumes<D: Scalar>(
 /// Port pressure drops (Δ1, Δ2) of eqs. (13)-(14) and (19): for x_v ≥ 0,
 /// Δ1 = p_s − p1 and Δ2 = p2 − p0; for x_v < 0, Δ1 = p1 − p0 and Δ2 = p_s − p2.
 #[inline]
-pub fn pressure_drops<D: Scalar>(xv: D, p1: D, p2: D, p_s: D, p_0: D) -> (D, D) {
-    if xv.re() >= 0.0 {
-        (p_s - p1, p2 - p_0)
-    } else {
-        (p1 - p_0, p_s - p2)
-    }
+pub fn pressure_drops<D: Real>(xv: D, p1: D, p2: D, p_s: D, p_0: D) -> (D, D) {
+    (
+        xv.where_nonnegative(p_s - p1, p1 - p_0),
+        xv.where_nonnegative(p2 - p_0, p_s - p2),
+    )
 }
 
 /// Valve flows (q1, q2) = (K_d x_v √Δ1, K_d x_v √Δ2) of eqs. (13)-(14), m³/s, with √ the
 /// chosen [`OrificeLaw`].
 #[inline]
-pub fn valve_flows<D: Scalar>(
+pub fn valve_flows<D: Real>(
     law: OrificeLaw,
     delta_tr: f64,
     k_d: D,
@@ -327,8 +326,9 @@ impl<D: Scalar> Coefficients<D> {
         ]
     }
 
-    /// The same constants with other active coordinates, of any number type.
-    pub fn with_active<S: Scalar>(&self, c: &[S; N_ACTIVE]) -> Coefficients<S> {
+    /// The same constants with other active coordinates, of any number type ([`Real`]
+    /// ones included).
+    pub fn with_active<S: Copy>(&self, c: &[S; N_ACTIVE]) -> Coefficients<S> {
         Coefficients {
             gamma: c[0],
             ap_over_a: c[1],
@@ -353,7 +353,9 @@ impl<D: Scalar> Coefficients<D> {
             law: self.law,
         }
     }
+}
 
+impl<D: Real> Coefficients<D> {
     /// The right-hand side f(x) of eq. (19) under the inputs (the command u, the load's
     /// change). Coefficients and state share the number type; [`Coefficients::lift`] turns
     /// `f64` coefficients into constants of a dual type.

@@ -17,7 +17,7 @@
 //! exact zero with zero derivatives (the derivative does not exist; zero is the symmetric
 //! choice, and the set of such points has measure zero along a trajectory).
 
-use super::Scalar;
+use super::{Real, Scalar};
 
 /// Which flow law the valve uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -32,10 +32,10 @@ pub enum OrificeLaw {
 impl OrificeLaw {
     /// g(Δ) for this law; `delta_tr` is only read by [`OrificeLaw::Regularized`].
     #[inline]
-    pub fn apply<D: Scalar>(self, delta: D, delta_tr: f64) -> D {
+    pub fn apply<D: Real>(self, delta: D, delta_tr: f64) -> D {
         match self {
-            OrificeLaw::SignedRoot => signed_root(delta),
-            OrificeLaw::Regularized => regularized_root(delta, delta_tr),
+            OrificeLaw::SignedRoot => delta.signed_root(),
+            OrificeLaw::Regularized => delta.regularized_root(delta_tr),
         }
     }
 

@@ -270,7 +270,7 @@ pub(super) fn integrate<T: Scalar>(
 }
 
 /// DOP853's scratch: a stage value, the error estimate and the dense output's rows.
-struct Dop853<T> {
+pub(super) struct Dop853<T> {
     tmp: Vec<T>,
     e5: Vec<T>,
     zeros: Vec<T>,
@@ -363,6 +363,15 @@ impl<T: Scalar> EmbeddedPair<T> for Dop853<T> {
         let [r5, r6, r7, r8] = &self.dense;
         let th1 = 1.0 - th;
         r5[i] + (r6[i] + (r7[i] + r8[i] * th) * th1) * th
+    }
+
+    fn dense_tails(&self, th: f64, _h: f64, _k: &[Vec<T>], tails: &mut [T]) {
+        let [r5, r6, r7, r8] = &self.dense;
+        let th1 = 1.0 - th;
+        let rows = r5.iter().zip(r6).zip(r7).zip(r8);
+        for (tail, (((r5, r6), r7), r8)) in tails.iter_mut().zip(rows) {
+            *tail = *r5 + (*r6 + (*r7 + *r8 * th) * th1) * th;
+        }
     }
 }
 

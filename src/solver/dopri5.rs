@@ -119,7 +119,7 @@ pub(crate) fn integrate_until_stiff<T: Scalar>(
 }
 
 /// DOPRI5's scratch and the state of its step-size and stiffness control.
-struct Dopri5<T> {
+pub(super) struct Dopri5<T> {
     tmp: Vec<T>,
     err: Vec<T>,
     zeros: Vec<T>,

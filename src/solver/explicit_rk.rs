@@ -104,6 +104,14 @@ pub(super) trait EmbeddedPair<T: Scalar> {
 
     /// The higher part r_5(θ) of component `i`'s dense output (module docs).
     fn dense_tail(&self, i: usize, th: f64, h: f64, k: &[Vec<T>]) -> T;
+
+    /// r_5(θ) of every component into `tails`: each one's [`EmbeddedPair::dense_tail`],
+    /// unless the pair has a way that runs as vectors.
+    fn dense_tails(&self, th: f64, h: f64, k: &[Vec<T>], tails: &mut [T]) {
+        for (i, tail) in tails.iter_mut().enumerate() {
+            *tail = self.dense_tail(i, th, h, k);
+        }
+    }
 }
 
 /// Integrates from `t_out[0]` (its output already written) with `pair`, writing every later
@@ -130,7 +138,8 @@ pub(super) fn integrate<T: Scalar, P: EmbeddedPair<T>>(
         .initial_step
         .unwrap_or_else(|| initial_step(system, t, &y, &k[0], P::ORDER, &tol, &mut stats))
         .min(h_max);
-    let (mut y1, mut dense) = (vec![T::zero(); n], vec![T::zero(); n]);
+    let (mut y1, mut dense, mut tails) =
+        (vec![T::zero(); n], vec![T::zero(); n], vec![T::zero(); n]);
     // Hairer's dense-output coefficients r2, r3, r4 of the current step
     let (mut r2, mut r3, mut r4) = (vec![T::zero(); n], vec![T::zero(); n], vec![T::zero(); n]);
     let mut abs_quadratures = AbsQuadratures::new(system, &y, (P::NODES, P::WEIGHTS));
@@ -189,9 +198,10 @@ pub(super) fn integrate<T: Scalar, P: EmbeddedPair<T>>(
             } else {
                 let th = (to - t) / h;
                 let th1 = 1.0 - th;
-                for i in 0..n {
-                    let r5 = pair.dense_tail(i, th, h, &k);
-                    dense[i] = y[i] + (r2[i] + (r3[i] + (r4[i] + r5 * th1) * th) * th1) * th;
+                pair.dense_tails(th, h, &k, &mut tails);
+                let terms = y.iter().zip(&r2).zip(&r3).zip(&r4).zip(&tails);
+                for (u, ((((y, r2), r3), r4), r5)) in dense.iter_mut().zip(terms) {
+                    *u = *y + (*r2 + (*r3 + (*r4 + *r5 * th1) * th) * th1) * th;
                 }
                 out.push(&dense);
             }

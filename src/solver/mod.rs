@@ -110,6 +110,15 @@ pub trait OdeSystem<T: Scalar = f64> {
         1
     }
 
+    /// Whether the [`OdeSystem::error_groups`] are interleaved rather than consecutive
+    /// (default `false`): component i of group g is then i·groups + g, as in a batch
+    /// solved in lanes ([`crate::scalar::Lanes`]). Each group's sum runs over its
+    /// components in the same order either way, so the norm is bitwise the consecutive
+    /// layout's.
+    fn interleaved_error_groups(&self) -> bool {
+        false
+    }
+
     /// Rejects a state outside the physical domain. Called after every accepted step.
     fn check_state(&self, _t: f64, _y: &[T]) -> Result<(), SolveError> {
         Ok(())
@@ -671,6 +680,8 @@ pub(crate) struct Tolerances {
     pub(crate) atol: Vec<f64>,
     /// [`OdeSystem::error_groups`].
     groups: usize,
+    /// [`OdeSystem::interleaved_error_groups`].
+    interleaved: bool,
 }
 
 impl Tolerances {
@@ -693,6 +704,7 @@ impl Tolerances {
             } else {
                 1
             },
+            interleaved: system.interleaved_error_groups(),
             atol,
         }
     }
@@ -703,6 +715,7 @@ impl Tolerances {
             rtol,
             atol,
             groups: 1,
+            interleaved: false,
         }
     }
 
@@ -710,7 +723,11 @@ impl Tolerances {
     /// `y1`, over the first `atol.len()` components (the controlled ones).
     pub(crate) fn norm<T: Scalar>(&self, e: &[T], y0: &[T], y1: &[T]) -> f64 {
         if self.groups > 1 {
-            return self.largest_group_norm(e, y0, y1);
+            return if self.interleaved {
+                self.largest_interleaved_group_norm(e, y0, y1)
+            } else {
+                self.largest_group_norm(e, y0, y1)
+            };
         }
         let sum: f64 = e
             .iter()
@@ -735,14 +752,47 @@ impl Tolerances {
                     .sum();
                 (sum / len as f64).sqrt()
             })
-            // a NaN group makes the norm NaN, as the RMS over all would (f64::max drops it)
-            .fold(0.0, |a: f64, b| {
-                if a.is_nan() || b.is_nan() {
-                    f64::NAN
-                } else {
-                    a.max(b)
-                }
-            })
+            .fold(0.0, largest)
+    }
+
+    /// [`Tolerances::largest_group_norm`] of interleaved groups: the groups' sums side by
+    /// side (vectors, for a batch in lanes), each over its components in the consecutive
+    /// layout's order.
+    fn largest_interleaved_group_norm<T: Scalar>(&self, e: &[T], y0: &[T], y1: &[T]) -> f64 {
+        const MOST: usize = 16;
+        let groups = self.groups;
+        if groups > MOST {
+            let mut sums = vec![0.0; groups];
+            self.interleaved_sums(e, y0, y1, &mut sums);
+            return self.largest_of_sums(&sums);
+        }
+        let mut sums = [0.0; MOST];
+        if groups == 8 {
+            // the Monte Carlo's batches (crate::sampling::LANES): a width known here
+            // vectorizes
+            self.interleaved_sums(e, y0, y1, &mut sums[..8]);
+        } else {
+            self.interleaved_sums(e, y0, y1, &mut sums[..groups]);
+        }
+        self.largest_of_sums(&sums[..groups])
+    }
+
+    /// Adds each interleaved group's Σ (e_i/w_i)² to its entry of `sums` (one per group).
+    #[inline(always)]
+    fn interleaved_sums<T: Scalar>(&self, e: &[T], y0: &[T], y1: &[T], sums: &mut [f64]) {
+        let groups = sums.len();
+        for start in (0..self.atol.len()).step_by(groups) {
+            for (g, sum) in sums.iter_mut().enumerate() {
+                let i = start + g;
+                *sum += (e[i].re() / self.weight(self.atol[i], &y0[i], &y1[i])).powi(2);
+            }
+        }
+    }
+
+    /// The largest of the groups' RMS norms √(sum/len).
+    fn largest_of_sums(&self, sums: &[f64]) -> f64 {
+        let len = (self.atol.len() / sums.len()) as f64;
+        sums.iter().map(|sum| (sum / len).sqrt()).fold(0.0, largest)
     }
 
     /// ‖a − b‖/‖c − d‖ in the tolerance-weighted norm at the states `y0`, `c` (real parts of
@@ -761,6 +811,41 @@ impl Tolerances {
     #[inline]
     fn weight<T: Scalar>(&self, atol: f64, y0: &T, y1: &T) -> f64 {
         atol + self.rtol * y0.re().abs().max(y1.re().abs())
+    }
+}
+
+/// The first step `method` takes on `system` from `y0` at `t0` when
+/// [`SolveOptions::initial_step`] does not give one (its estimate from the tolerances and
+/// two right-hand sides), or `None` for RK4, whose steps are fixed. A batch laid out
+/// otherwise than another (in lanes) starts with the other's step to take its steps.
+pub(crate) fn first_step<T: Scalar>(
+    system: &impl OdeSystem<T>,
+    method: Method,
+    options: &SolveOptions,
+    t0: f64,
+    y0: &[T],
+) -> Option<f64> {
+    use explicit_rk::EmbeddedPair;
+    let order = match method {
+        Method::Rk4 { .. } => return None,
+        Method::Dopri5 | Method::Auto => <dopri5::Dopri5<T> as EmbeddedPair<T>>::ORDER,
+        Method::Dop853 => <dop853::Dop853<T> as EmbeddedPair<T>>::ORDER,
+        Method::Sdirk4 => sdirk4::ORDER,
+    };
+    let tol = Tolerances::new(system, options);
+    let mut f0 = vec![T::zero(); system.dim()];
+    system.rhs(t0, y0, &mut f0);
+    let mut stats = Stats::default();
+    Some(initial_step(system, t0, y0, &f0, order, &tol, &mut stats))
+}
+
+/// The larger of two group norms; a NaN group makes the norm NaN, as the RMS over all
+/// would (f64::max drops it).
+fn largest(a: f64, b: f64) -> f64 {
+    if a.is_nan() || b.is_nan() {
+        f64::NAN
+    } else {
+        a.max(b)
     }
 }
 

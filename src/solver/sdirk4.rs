@@ -31,6 +31,8 @@ pub(crate) const B: [f64; 5] = [25.0 / 24.0, -49.0 / 48.0, 125.0 / 16.0, -85.0 /
 /// b̂: the embedded order-3 weights.
 pub(crate) const B_HAT: [f64; 5] = [59.0 / 48.0, -17.0 / 96.0, 225.0 / 32.0, -85.0 / 12.0, 0.0];
 
+/// Order of the propagated solution, for the initial step estimate.
+pub(super) const ORDER: i32 = 4;
 const MAX_NEWTON: usize = 8;
 const SAFETY: f64 = 0.9;
 /// Consecutive steps below `stop_below` before [`integrate_with`] hands back.
@@ -200,7 +202,7 @@ pub(crate) fn integrate_with<N: NewtonSolve>(
     let h_max = options.max_step.unwrap_or(t_end - t);
     let mut h_proposed = options
         .initial_step
-        .unwrap_or_else(|| initial_step(system, t, &y, &f0, 4, &tol, &mut stats))
+        .unwrap_or_else(|| initial_step(system, t, &y, &f0, ORDER, &tol, &mut stats))
         .min(h_max);
 
     let mut k: Vec<Vec<f64>> = vec![vec![0.0; n]; 5];
