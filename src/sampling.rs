@@ -29,8 +29,19 @@
 //! and dropped, so a sample's result depends on the seed and its index only). The error
 //! of each sample is controlled on its own ([`crate::solver::OdeSystem::error_groups`]:
 //! the step's error is the largest sample's), so each meets the tolerances as if solved
-//! alone (tests/review.rs: each sample's metrics agree with its own solve to 1e-6). A batch that fails (one sample reaches an end stop, say) is solved again one
-//! sample at a time, so the failure is that sample's alone.
+//! alone (tests/review.rs: each sample's metrics agree with its own solve to 1e-6). A
+//! batch that fails (one sample reaches an end stop, say) is solved again one sample at a
+//! time, so the failure is that sample's alone.
+//!
+//! **In lanes.** A batch is laid out in lanes ([`Batching::Lanes`]): state i of sample k
+//! is component 8i + k, and eq. (19) runs once per stage on [`Lanes`]`<8>`, the same one
+//! copy of the physics as for `f64` and the dual numbers, which the compiler computes as
+//! vectors; the stage sums, the error norm (its groups interleaved) and the dense output
+//! are loops over the batch's 48 components, vectors too. Each lane gets the operations,
+//! and so the bits, of the sample-after-sample layout ([`Batching::SampleMajor`], the
+//! first batched code, kept as the benchmark's baseline): tests/review.rs `batching`
+//! compares them bit for bit. Each sample's solution is then split out of the batch's in
+//! one pass, so its metrics read its own states side by side.
 //!
 //! **Shards.** Because a sample depends on the seed, its index and its batch only, a run
 //! splits into [`Shard`]s of whole batches ([`Shard::batches`]) solved on different
@@ -46,7 +57,7 @@ pub use crate::shard::Shard;
 use crate::calibrated::{Block, Calibrated};
 use crate::condition::Condition;
 use crate::error::{Error, ReviewError, SolveError};
-use crate::metrics::{Metric, Place, SAMPLE_DT, metric_grid, metrics_of_sample};
+use crate::metrics::{Metric, SAMPLE_DT, metric_grid, metrics_of};
 use crate::model::{Coefficients, Model, N_STATES, OrificeLaw, state_scale};
 use crate::params::{N_PARAMS, ParamId, Params, closest_key};
 use crate::scalar::Lanes;
@@ -512,11 +523,40 @@ impl OdeSystem for InLanes<'_> {
     }
 }
 
-/// A sample's solution, shared with its batch, and where its state is in it.
-type Solved = Result<(std::sync::Arc<Solution>, Place), SolveError>;
+/// Where a sample's state is in its batch's solution: component i at `first + i·stride`.
+#[derive(Debug, Clone, Copy)]
+struct Place {
+    first: usize,
+    stride: usize,
+}
 
-/// The solutions of `models` on `grid`: one solve on one step sequence, laid out as
-/// `batching` says, or each sample's own where that fails. The first step is the one the
+/// Each sample's own solution (its six states, time after time) out of its batch's, in
+/// one pass over the batch's: the metrics then read the sample's states side by side
+/// rather than a few values of every few hundred bytes.
+fn own_solutions(batch: &Solution, places: impl Iterator<Item = Place>) -> Vec<Solution> {
+    let places: Vec<Place> = places.collect();
+    let n = batch.t.len();
+    let mut own: Vec<Vec<f64>> = places
+        .iter()
+        .map(|_| Vec::with_capacity(n * N_STATES))
+        .collect();
+    for row in batch.y.chunks_exact(batch.dim) {
+        for (y, p) in own.iter_mut().zip(&places) {
+            y.extend((0..N_STATES).map(|i| row[p.first + i * p.stride]));
+        }
+    }
+    own.into_iter()
+        .map(|y| Solution {
+            t: batch.t.clone(),
+            y,
+            dim: N_STATES,
+            stats: batch.stats.clone(),
+        })
+        .collect()
+}
+
+/// Each of `models`' own solution on `grid`: out of one solve on one step sequence, laid
+/// out as `batching` says, or solved alone where that fails. The first step is the one the
 /// samples get sample after sample (the estimate's RMS runs over all components, so its
 /// bits depend on their order), so both layouts take the same steps.
 fn solve_batch(
@@ -524,7 +564,7 @@ fn solve_batch(
     grid: &[f64],
     (method, options): (Method, &SolveOptions),
     batching: Batching,
-) -> Vec<Solved> {
+) -> Vec<Result<Solution, SolveError>> {
     let sample_major = SampleMajor {
         models: models.to_vec(),
     };
@@ -547,42 +587,31 @@ fn solve_batch(
                 ..options.clone()
             };
             solve(batch, &y0, grid, method, &options).map(|sol| {
-                let sol = std::sync::Arc::new(sol);
-                (0..models.len())
-                    .map(|k| {
-                        Ok((
-                            sol.clone(),
-                            Place {
-                                first: k,
-                                stride: LANES,
-                            },
-                        ))
-                    })
-                    .collect()
+                let places = (0..models.len()).map(|k| Place {
+                    first: k,
+                    stride: LANES,
+                });
+                own_solutions(&sol, places)
             })
         }
         None => {
             let y0: Vec<f64> = models.iter().flat_map(|m| m.initial_state()).collect();
             solve(&sample_major, &y0, grid, method, options).map(|sol| {
-                let sol = std::sync::Arc::new(sol);
-                (0..models.len())
-                    .map(|k| {
-                        let first = N_STATES * k;
-                        Ok((sol.clone(), Place { first, stride: 1 }))
-                    })
-                    .collect()
+                let places = (0..models.len()).map(|k| Place {
+                    first: N_STATES * k,
+                    stride: 1,
+                });
+                own_solutions(&sol, places)
             })
         }
     };
-    solved.unwrap_or_else(|_| {
-        models
+    match solved {
+        Ok(own) => own.into_iter().map(Ok).collect(),
+        Err(_) => models
             .iter()
-            .map(|m| {
-                solve(*m, &m.initial_state(), grid, method, options)
-                    .map(|s| (std::sync::Arc::new(s), Place::ALONE))
-            })
-            .collect()
-    })
+            .map(|m| solve(*m, &m.initial_state(), grid, method, options))
+            .collect(),
+    }
 }
 
 /// SplitMix64's output function (Steele, Lea & Flood 2014).
@@ -738,12 +767,12 @@ pub(crate) fn solve_samples(
                 .iter()
                 .map(|m| {
                     let model = m.as_ref().map_err(Clone::clone)?;
-                    let (sol, place) = solved
+                    let sol = solved
                         .next()
                         .ok_or("a sample without a solve")?
                         .map_err(|e| e.to_string())?;
-                    let readings = metrics_of_sample(model, condition, &sol, place);
-                    let phi = sol.component(place.first);
+                    let readings = metrics_of(model, condition, &sol);
+                    let phi = sol.component(0);
                     Ok((
                         resample(&grid, &phi, &t),
                         std::array::from_fn(|i| readings[i].value),

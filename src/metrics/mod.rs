@@ -17,11 +17,11 @@ use crate::error::SolveError;
 use crate::model::Model;
 mod reading;
 
+pub(crate) use reading::chamber_peaks;
 pub use reading::{
     Flag, METRIC_DT, Metric, MetricReading, Reading, SAMPLE_DT, metric_grid, metrics_of,
     read_metrics,
 };
-pub(crate) use reading::{Place, chamber_peaks, metrics_of_sample};
 
 use crate::params::ParamId;
 use crate::sensitivity::{Sensitivities, SensitivityOptions, first_order};

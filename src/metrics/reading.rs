@@ -306,46 +306,26 @@ impl MetricReading {
 struct Trajectory<'a> {
     model: &'a Model,
     t: &'a [f64],
-    /// The solution's states, `dim` a time; this model's where `place` says.
+    /// The solution's states, `dim` a time.
     y: &'a [f64],
     dim: usize,
-    place: Place,
-}
-
-/// Where one model's state is in a solution of several solved together: component i at
-/// `first + i·stride` of each time's states.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) struct Place {
-    /// Where its first component (φ2) is.
-    pub(crate) first: usize,
-    /// How far apart its components are.
-    pub(crate) stride: usize,
-}
-
-impl Place {
-    /// A solution of the model alone.
-    pub(crate) const ALONE: Place = Place {
-        first: 0,
-        stride: 1,
-    };
 }
 
 impl<'a> Trajectory<'a> {
-    /// The trajectory of the model whose state is at `place` in `solution`.
-    fn new(model: &'a Model, solution: &'a Solution, place: Place) -> Self {
+    /// The trajectory of `model` in its `solution`.
+    fn new(model: &'a Model, solution: &'a Solution) -> Self {
         Self {
             model,
             t: &solution.t,
             y: &solution.y,
             dim: solution.dim,
-            place,
         }
     }
 
     /// Component i of the state at time k.
     #[inline]
     fn xi(&self, k: usize, i: usize) -> f64 {
-        self.y[k * self.dim + self.place.first + i * self.place.stride]
+        self.y[k * self.dim + i]
     }
 
     /// The state at time k.
@@ -457,7 +437,7 @@ fn bisect(f: impl Fn(f64) -> f64) -> f64 {
 /// The largest p1 and p2 over a solution of `model` (Pa), each refined as the review's
 /// peak pressure is (module docs).
 pub(crate) fn chamber_peaks(model: &Model, solution: &Solution) -> [f64; 2] {
-    let tr = Trajectory::new(model, solution, Place::ALONE);
+    let tr = Trajectory::new(model, solution);
     [4, 5].map(|j| tr.extremum(j, 1.0).0)
 }
 
@@ -485,18 +465,7 @@ pub fn read_metrics(
 /// The metrics of a solution on a fine grid (e.g. [`metric_grid`]), in [`Metric::ALL`]'s
 /// order.
 pub fn metrics_of(model: &Model, condition: &Condition, solution: &Solution) -> Vec<MetricReading> {
-    metrics_of_sample(model, condition, solution, Place::ALONE)
-}
-
-/// [`metrics_of`] for the model whose state is at `place` in a solution of several
-/// samples on one step sequence ([`crate::sampling`]).
-pub(crate) fn metrics_of_sample(
-    model: &Model,
-    condition: &Condition,
-    solution: &Solution,
-    place: Place,
-) -> Vec<MetricReading> {
-    let tr = Trajectory::new(model, solution, place);
+    let tr = Trajectory::new(model, solution);
     let n = tr.t.len();
     let t_end = tr.t[n - 1];
     let f = tr.xi(n - 1, 0);
