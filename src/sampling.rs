@@ -550,7 +550,7 @@ fn own_solutions(batch: &Solution, places: impl Iterator<Item = Place>) -> Vec<S
             t: batch.t.clone(),
             y,
             dim: N_STATES,
-            stats: batch.stats.clone(),
+            stats: batch.stats,
         })
         .collect()
 }
