@@ -542,7 +542,8 @@ fn own_solutions(batch: &Solution, places: impl Iterator<Item = Place>) -> Vec<S
         .collect();
     for row in batch.y.chunks_exact(batch.dim) {
         for (y, p) in own.iter_mut().zip(&places) {
-            y.extend((0..N_STATES).map(|i| row[p.first + i * p.stride]));
+            let x: [f64; N_STATES] = std::array::from_fn(|i| row[p.first + i * p.stride]);
+            y.extend_from_slice(&x);
         }
     }
     own.into_iter()

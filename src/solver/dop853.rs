@@ -27,7 +27,7 @@
 #![allow(clippy::excessive_precision)]
 
 use super::explicit_rk::{self, EmbeddedPair};
-use super::stage_sum::combine;
+use super::stage_sum::{combine_at, nonzero};
 use super::{OdeSystem, Output, SolveOptions, Stats, Tolerances};
 use crate::error::SolveError;
 use crate::scalar::Scalar;
@@ -265,6 +265,7 @@ pub(super) fn integrate<T: Scalar>(
         zeros: vec![T::zero(); n],
         dense: std::array::from_fn(|_| vec![T::zero(); n]),
         unread: n - system.quadratures(),
+        terms: Terms::new(),
     };
     explicit_rk::integrate(system, &mut pair, y0, t_out, options, out).map(|(stats, _)| stats)
 }
@@ -278,6 +279,29 @@ pub(super) struct Dop853<T> {
     dense: [Vec<T>; 4],
     /// The components before the quadratures: the stage values need only these.
     unread: usize,
+    terms: Terms,
+}
+
+/// The stages with non-zero weight in each sum of the tableau, found once per solve.
+struct Terms {
+    /// In stage s (rows of A).
+    stage: [Vec<usize>; STAGES],
+    /// In y_{n+1} (B) and the error estimate (E5).
+    solution: Vec<usize>,
+    error: Vec<usize>,
+    /// In the dense output's rows (D).
+    dense: [Vec<usize>; 4],
+}
+
+impl Terms {
+    fn new() -> Self {
+        Self {
+            stage: std::array::from_fn(|s| nonzero(&A[s][..s])),
+            solution: nonzero(&B),
+            error: nonzero(&E5),
+            dense: std::array::from_fn(|r| nonzero(&D[r])),
+        }
+    }
 }
 
 impl<T: Scalar> EmbeddedPair<T> for Dop853<T> {
@@ -303,7 +327,8 @@ impl<T: Scalar> EmbeddedPair<T> for Dop853<T> {
     ) -> f64 {
         for s in 1..12 {
             let (done, rest) = k.split_at_mut(s);
-            combine(&mut self.tmp[..self.unread], y, done, &A[s][..s], h);
+            let at = &self.terms.stage[s];
+            combine_at(&mut self.tmp[..self.unread], y, done, &A[s][..s], at, h);
             if B[s] == 0.0 {
                 // stages 2-5: no weight in y_{n+1} or the dense output
                 system.rhs_without_quadratures(t + C[s] * h, &self.tmp, &mut rest[0]);
@@ -312,8 +337,15 @@ impl<T: Scalar> EmbeddedPair<T> for Dop853<T> {
             }
         }
         stats.rhs_evals += 11;
-        combine(&mut self.e5, &self.zeros, &k[..12], &E5, 1.0);
-        combine(y1, y, &k[..12], &B, h);
+        combine_at(
+            &mut self.e5,
+            &self.zeros,
+            &k[..12],
+            &E5,
+            &self.terms.error,
+            1.0,
+        );
+        combine_at(y1, y, &k[..12], &B, &self.terms.solution, h);
         h * tol.norm(&self.e5, y, y1)
     }
 
@@ -349,12 +381,13 @@ impl<T: Scalar> EmbeddedPair<T> for Dop853<T> {
     ) {
         for s in 13..STAGES {
             let (done, rest) = k.split_at_mut(s);
-            combine(&mut self.tmp[..self.unread], y, done, &A[s][..s], h);
+            let at = &self.terms.stage[s];
+            combine_at(&mut self.tmp[..self.unread], y, done, &A[s][..s], at, h);
             system.rhs(t + C[s] * h, &self.tmp, &mut rest[0]);
         }
         stats.rhs_evals += 3;
-        for (row, d) in self.dense.iter_mut().zip(&D) {
-            combine(row, &self.zeros, k, d, h);
+        for ((row, d), at) in self.dense.iter_mut().zip(&D).zip(&self.terms.dense) {
+            combine_at(row, &self.zeros, k, d, at, h);
         }
     }
 
