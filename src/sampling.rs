@@ -791,13 +791,55 @@ pub(crate) fn solve_samples(
 }
 
 /// `values` on `grid` at the times `at` (all inside it), linearly between points (exact
-/// where they coincide).
+/// where they coincide). The interval of each time is found by walking on from the last
+/// one's (the times ascend; a time before the last is searched for afresh), the interval
+/// a search would find.
 fn resample(grid: &[f64], values: &[f64], at: &[f64]) -> Vec<f64> {
+    // p: the first grid point at or after t (the partition point of g < t)
+    let (mut p, mut last) = (0, f64::NEG_INFINITY);
     at.iter()
         .map(|&t| {
-            let k = grid.partition_point(|&g| g < t).clamp(1, grid.len() - 1);
+            if t < last {
+                p = grid.partition_point(|&g| g < t);
+            } else {
+                while p < grid.len() && grid[p] < t {
+                    p += 1;
+                }
+            }
+            last = t;
+            let k = p.clamp(1, grid.len() - 1);
             let w = (t - grid[k - 1]) / (grid[k] - grid[k - 1]);
             values[k - 1] + w * (values[k] - values[k - 1])
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::resample;
+
+    /// The walk finds the interval a binary search finds, for ascending times on and
+    /// between grid points and at its ends, and for times out of order.
+    #[test]
+    fn resampling_walks_to_the_intervals_a_search_finds() {
+        let grid: Vec<f64> = (0..=100).map(|k| 0.3 * k as f64 / 100.0).collect();
+        let values: Vec<f64> = grid.iter().map(|t| (40.0 * t).sin()).collect();
+        let searched = |at: &[f64]| -> Vec<f64> {
+            at.iter()
+                .map(|&t| {
+                    let k = grid.partition_point(|&g| g < t).clamp(1, grid.len() - 1);
+                    let w = (t - grid[k - 1]) / (grid[k] - grid[k - 1]);
+                    values[k - 1] + w * (values[k] - values[k - 1])
+                })
+                .collect()
+        };
+        let ascending: Vec<f64> = (0..=301).map(|k| 0.3 * k as f64 / 301.0).collect();
+        let on_grid = grid.clone();
+        let shuffled = [0.2, 0.01, 0.3, 0.0, 0.15, 0.15, 0.299];
+        for at in [&ascending[..], &on_grid[..], &shuffled[..]] {
+            let (walked, want) = (resample(&grid, &values, at), searched(at));
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&walked), bits(&want));
+        }
+    }
 }

@@ -766,25 +766,47 @@ impl Tolerances {
             self.interleaved_sums(e, y0, y1, &mut sums);
             return self.largest_of_sums(&sums);
         }
-        let mut sums = [0.0; MOST];
         if groups == 8 {
-            // the Monte Carlo's batches (crate::sampling::LANES): a width known here
-            // vectorizes
-            self.interleaved_sums(e, y0, y1, &mut sums[..8]);
-        } else {
-            self.interleaved_sums(e, y0, y1, &mut sums[..groups]);
+            // the Monte Carlo's batches (crate::sampling::LANES): a width known at compile
+            // time runs as vectors
+            let mut sums = [0.0; 8];
+            self.interleaved_sums_of::<T, 8>(e, y0, y1, &mut sums);
+            return self.largest_of_sums(&sums);
         }
+        let mut sums = [0.0; MOST];
+        self.interleaved_sums(e, y0, y1, &mut sums[..groups]);
         self.largest_of_sums(&sums[..groups])
     }
 
     /// Adds each interleaved group's Σ (e_i/w_i)² to its entry of `sums` (one per group).
-    #[inline(always)]
     fn interleaved_sums<T: Scalar>(&self, e: &[T], y0: &[T], y1: &[T], sums: &mut [f64]) {
         let groups = sums.len();
         for start in (0..self.atol.len()).step_by(groups) {
             for (g, sum) in sums.iter_mut().enumerate() {
                 let i = start + g;
                 *sum += (e[i].re() / self.weight(self.atol[i], &y0[i], &y1[i])).powi(2);
+            }
+        }
+    }
+
+    /// [`Tolerances::interleaved_sums`] of `G` groups: the same sums in the same order.
+    #[inline(always)]
+    fn interleaved_sums_of<T: Scalar, const G: usize>(
+        &self,
+        e: &[T],
+        y0: &[T],
+        y1: &[T],
+        sums: &mut [f64; G],
+    ) {
+        let m = self.atol.len();
+        let rows = e[..m]
+            .chunks_exact(G)
+            .zip(y0[..m].chunks_exact(G))
+            .zip(y1[..m].chunks_exact(G))
+            .zip(self.atol.chunks_exact(G));
+        for (((e, y0), y1), atol) in rows {
+            for g in 0..G {
+                sums[g] += (e[g].re() / self.weight(atol[g], &y0[g], &y1[g])).powi(2);
             }
         }
     }
@@ -1010,6 +1032,67 @@ mod tests {
         }
         fn error_groups(&self) -> usize {
             self.0
+        }
+    }
+
+    /// `groups` systems of `len` components, laid out consecutively or interleaved.
+    struct Groups {
+        groups: usize,
+        len: usize,
+        interleaved: bool,
+    }
+    impl OdeSystem for Groups {
+        fn dim(&self) -> usize {
+            self.groups * self.len
+        }
+        fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) {
+            dy.copy_from_slice(y);
+        }
+        fn error_groups(&self) -> usize {
+            self.groups
+        }
+        fn interleaved_error_groups(&self) -> bool {
+            self.interleaved
+        }
+    }
+
+    /// The norm of interleaved groups is bitwise that of the same groups laid out one after
+    /// another, for the batches' eight groups (the vector path) and others, and a NaN in
+    /// any group makes it NaN.
+    #[test]
+    fn interleaved_groups_have_the_consecutive_norm() {
+        let options = SolveOptions::with_rtol(1e-7);
+        for (groups, len) in [(8, 6), (3, 5), (20, 2)] {
+            let n = groups * len;
+            let value = |i: usize, salt: f64| {
+                ((i as f64 + 1.0) * salt).sin() * 10f64.powi(i as i32 % 7 - 3)
+            };
+            let (e, y0, y1): (Vec<f64>, Vec<f64>, Vec<f64>) = (
+                (0..n).map(|i| 1e-7 * value(i, 0.7)).collect(),
+                (0..n).map(|i| value(i, 1.3)).collect(),
+                (0..n).map(|i| value(i, 2.1)).collect(),
+            );
+            // component c of group g: g·len + c one after another, c·groups + g interleaved
+            let interleave = |v: &[f64]| -> Vec<f64> {
+                (0..n).map(|k| v[(k % groups) * len + k / groups]).collect()
+            };
+            let system = |interleaved| Groups {
+                groups,
+                len,
+                interleaved,
+            };
+            let consecutive = Tolerances::new(&system(false), &options).norm(&e, &y0, &y1);
+            let tol = Tolerances::new(&system(true), &options);
+            let interleaved = tol.norm(&interleave(&e), &interleave(&y0), &interleave(&y1));
+            assert_eq!(
+                interleaved.to_bits(),
+                consecutive.to_bits(),
+                "{groups} groups"
+            );
+            assert!(consecutive > 0.0);
+            let mut nan = interleave(&e);
+            nan[n - 1] = f64::NAN;
+            assert!(tol.norm(&nan, &interleave(&y0), &interleave(&y1)).is_nan());
         }
     }
 
