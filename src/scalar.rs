@@ -45,8 +45,14 @@ pub trait Real:
     /// The regularized law's root ([`regularized_root`]).
     fn regularized_root(self, delta_tr: f64) -> Self;
 
-    /// `a` where `self` (its real part) is ≥ 0, `b` elsewhere (NaN included).
-    fn where_nonnegative(self, a: Self, b: Self) -> Self;
+    /// `a()` where `self` (its real part) is ≥ 0, `b()` elsewhere (NaN included): a pair
+    /// of values, of which a single number computes only the one it takes (a dual
+    /// number's are wide), and lanes both, to choose lane by lane.
+    fn where_nonnegative(
+        self,
+        a: impl FnOnce() -> (Self, Self),
+        b: impl FnOnce() -> (Self, Self),
+    ) -> (Self, Self);
 }
 
 impl<D: Scalar> Real for D {
@@ -61,8 +67,12 @@ impl<D: Scalar> Real for D {
     }
 
     #[inline]
-    fn where_nonnegative(self, a: Self, b: Self) -> Self {
-        if self.re() >= 0.0 { a } else { b }
+    fn where_nonnegative(
+        self,
+        a: impl FnOnce() -> (Self, Self),
+        b: impl FnOnce() -> (Self, Self),
+    ) -> (Self, Self) {
+        if self.re() >= 0.0 { a() } else { b() }
     }
 }
 
@@ -166,14 +176,22 @@ impl<const L: usize> Real for Lanes<L> {
     }
 
     #[inline]
-    fn where_nonnegative(self, a: Self, b: Self) -> Self {
-        let mut out = b.0;
-        for ((v, c), a) in out.iter_mut().zip(self.0).zip(a.0) {
-            if c >= 0.0 {
-                *v = a;
+    fn where_nonnegative(
+        self,
+        a: impl FnOnce() -> (Self, Self),
+        b: impl FnOnce() -> (Self, Self),
+    ) -> (Self, Self) {
+        let ((a0, a1), (b0, b1)) = (a(), b());
+        let choose = |a: Self, b: Self| {
+            let mut out = b.0;
+            for ((v, c), a) in out.iter_mut().zip(self.0).zip(a.0) {
+                if c >= 0.0 {
+                    *v = a;
+                }
             }
-        }
-        Self(out)
+            Self(out)
+        };
+        (choose(a0, b0), choose(a1, b1))
     }
 }
 
@@ -212,7 +230,9 @@ mod tests {
         same(Real::regularized_root(x, 2.5e4), &|a, _| {
             regularized_root(a, 2.5e4)
         });
-        same(x.where_nonnegative(x, y), &|a, b| a.where_nonnegative(a, b));
+        let (chosen, other) = x.where_nonnegative(|| (x, y), || (y, x));
+        same(chosen, &|a, b| a.where_nonnegative(|| (a, b), || (b, a)).0);
+        same(other, &|a, b| a.where_nonnegative(|| (a, b), || (b, a)).1);
         let mut z = x;
         z -= y;
         same(z, &|a, b| a - b);

@@ -151,10 +151,7 @@ pub fn chamber_volumes<D: Real>(
 /// Δ1 = p_s − p1 and Δ2 = p2 − p0; for x_v < 0, Δ1 = p1 − p0 and Δ2 = p_s − p2.
 #[inline]
 pub fn pressure_drops<D: Real>(xv: D, p1: D, p2: D, p_s: D, p_0: D) -> (D, D) {
-    (
-        xv.where_nonnegative(p_s - p1, p1 - p_0),
-        xv.where_nonnegative(p2 - p_0, p_s - p2),
-    )
+    xv.where_nonnegative(|| (p_s - p1, p2 - p_0), || (p1 - p_0, p_s - p2))
 }
 
 /// Valve flows (q1, q2) = (K_d x_v √Δ1, K_d x_v √Δ2) of eqs. (13)-(14), m³/s, with √ the
