@@ -569,6 +569,7 @@ fn solve_batch(
     let sample_major = SampleMajor {
         models: models.to_vec(),
     };
+    let y0: Vec<f64> = models.iter().flat_map(|m| m.initial_state()).collect();
     let in_lanes = match batching {
         Batching::Lanes => InLanes::new(models),
         Batching::SampleMajor => None,
@@ -576,18 +577,17 @@ fn solve_batch(
     let solved = match &in_lanes {
         Some(batch) => {
             let x0 = batch.models.map(|m| m.initial_state());
-            let y0: Vec<f64> = (0..N_STATES)
+            let in_lanes: Vec<f64> = (0..N_STATES)
                 .flat_map(|i| x0.iter().map(move |x| x[i]))
                 .collect();
-            let first_step = options.initial_step.or_else(|| {
-                let y0: Vec<f64> = models.iter().flat_map(|m| m.initial_state()).collect();
-                first_step(&sample_major, method, options, grid[0], &y0)
-            });
+            let first_step = options
+                .initial_step
+                .or_else(|| first_step(&sample_major, method, options, grid[0], &y0));
             let options = SolveOptions {
                 initial_step: first_step,
                 ..options.clone()
             };
-            solve(batch, &y0, grid, method, &options).map(|sol| {
+            solve(batch, &in_lanes, grid, method, &options).map(|sol| {
                 let places = (0..models.len()).map(|k| Place {
                     first: k,
                     stride: LANES,
@@ -595,16 +595,13 @@ fn solve_batch(
                 own_solutions(&sol, places)
             })
         }
-        None => {
-            let y0: Vec<f64> = models.iter().flat_map(|m| m.initial_state()).collect();
-            solve(&sample_major, &y0, grid, method, options).map(|sol| {
-                let places = (0..models.len()).map(|k| Place {
-                    first: N_STATES * k,
-                    stride: 1,
-                });
-                own_solutions(&sol, places)
-            })
-        }
+        None => solve(&sample_major, &y0, grid, method, options).map(|sol| {
+            let places = (0..models.len()).map(|k| Place {
+                first: N_STATES * k,
+                stride: 1,
+            });
+            own_solutions(&sol, places)
+        }),
     };
     match solved {
         Ok(own) => own.into_iter().map(Ok).collect(),

@@ -1019,13 +1019,13 @@ mod under_commands {
     use std::sync::Arc;
 
     /// Condition 9 (135°, 200 N·m) under `command`.
-    fn at9(command: Command) -> Condition {
+    pub(super) fn at9(command: Command) -> Condition {
         Condition::table2(9).unwrap().with_command(command).unwrap()
     }
 
     /// A load that falls from 200 to 50 N·m over 50 ms from t = 0.1 s, as φ2 nears 90% of
     /// its final value.
-    fn falling_load(c: Condition) -> Condition {
+    pub(super) fn falling_load(c: Condition) -> Condition {
         let p = Profile::parse_with(
             "t_s,t_l_nm\n0,200\n0.1,200\n0.15,50\n0.3,50\n",
             Profile::LOAD_HEADER,
@@ -1425,14 +1425,14 @@ fn rise_time_changes_match_central_differences_of_the_rise_time() {
 /// error norm grouped across lanes, a first step or a padding lane that moved the steps
 /// would each change bits.
 mod batching {
+    use super::under_commands::{at9, falling_load};
     use hhra::ReviewFile;
-    use hhra::command::{Command, Profile};
+    use hhra::command::Command;
     use hhra::condition::Condition;
     use hhra::model::OrificeLaw;
     use hhra::params::{ParamId, Params};
     use hhra::review::monte_carlo::{self, Batching, Samples};
     use hhra::sensitivity::SensitivityOptions;
-    use std::sync::Arc;
 
     fn both(p: &Params, review: &ReviewFile, c: &Condition, law: OrificeLaw) -> [Samples; 2] {
         let options = SensitivityOptions::default();
@@ -1456,12 +1456,8 @@ mod batching {
     #[test]
     fn lanes_give_the_bits_of_sample_after_sample() {
         let p = Params::paper();
-        let text = std::fs::read_to_string(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/data/reviews/paper.toml"
-        ))
-        .unwrap();
-        let mut review = ReviewFile::from_toml_str(&text, &p).unwrap();
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/data/reviews/paper.toml");
+        let mut review = ReviewFile::load(path, &p).unwrap();
         review.spread.monte_carlo.samples = 100;
         for n in [1, 5, 9] {
             let c = Condition::table2(n).unwrap();
@@ -1478,16 +1474,7 @@ mod batching {
         let runs = both(&p, &review, &c, OrificeLaw::Regularized);
         assert_same_bits(&runs, "condition 9, regularized law");
         // a load that falls from 200 to 50 N·m, under a ramp: the inputs' load change
-        let profile = Profile::parse_with(
-            "t_s,t_l_nm\n0,200\n0.1,200\n0.15,50\n0.3,50\n",
-            Profile::LOAD_HEADER,
-        )
-        .unwrap();
-        let c = c
-            .with_command(Command::Ramp { rate_deg_s: 1000.0 })
-            .unwrap()
-            .with_load_profile(Arc::new(profile))
-            .unwrap();
+        let c = falling_load(at9(Command::Ramp { rate_deg_s: 1000.0 }));
         let runs = both(&p, &review, &c, OrificeLaw::SignedRoot);
         assert_same_bits(&runs, "condition 9, ramp and falling load");
     }

@@ -391,13 +391,6 @@ impl<T: Scalar> EmbeddedPair<T> for Dop853<T> {
         }
     }
 
-    #[inline]
-    fn dense_tail(&self, i: usize, th: f64, _h: f64, _k: &[Vec<T>]) -> T {
-        let [r5, r6, r7, r8] = &self.dense;
-        let th1 = 1.0 - th;
-        r5[i] + (r6[i] + (r7[i] + r8[i] * th) * th1) * th
-    }
-
     fn dense_tails(&self, th: f64, _h: f64, _k: &[Vec<T>], tails: &mut [T]) {
         let [r5, r6, r7, r8] = &self.dense;
         let th1 = 1.0 - th;

@@ -224,8 +224,9 @@ impl<T: Scalar> EmbeddedPair<T> for Dopri5<T> {
         test.stiff
     }
 
-    #[inline]
-    fn dense_tail(&self, i: usize, _th: f64, h: f64, k: &[Vec<T>]) -> T {
-        (1..7).fold(k[0][i] * (h * D[0]), |acc, s| acc + k[s][i] * (h * D[s]))
+    fn dense_tails(&self, _th: f64, h: f64, k: &[Vec<T>], tails: &mut [T]) {
+        for (i, tail) in tails.iter_mut().enumerate() {
+            *tail = (1..7).fold(k[0][i] * (h * D[0]), |acc, s| acc + k[s][i] * (h * D[s]));
+        }
     }
 }

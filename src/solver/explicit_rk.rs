@@ -102,16 +102,9 @@ pub(super) trait EmbeddedPair<T: Scalar> {
     ) {
     }
 
-    /// The higher part r_5(θ) of component `i`'s dense output (module docs).
-    fn dense_tail(&self, i: usize, th: f64, h: f64, k: &[Vec<T>]) -> T;
-
-    /// r_5(θ) of every component into `tails`: each one's [`EmbeddedPair::dense_tail`],
-    /// unless the pair has a way that runs as vectors.
-    fn dense_tails(&self, th: f64, h: f64, k: &[Vec<T>], tails: &mut [T]) {
-        for (i, tail) in tails.iter_mut().enumerate() {
-            *tail = self.dense_tail(i, th, h, k);
-        }
-    }
+    /// The higher part r_5(θ) of the dense output (module docs), of every component into
+    /// `tails`.
+    fn dense_tails(&self, th: f64, h: f64, k: &[Vec<T>], tails: &mut [T]);
 }
 
 /// Integrates from `t_out[0]` (its output already written) with `pair`, writing every later

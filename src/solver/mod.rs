@@ -748,7 +748,7 @@ impl Tolerances {
             .map(|g| {
                 let r = g * len..(g + 1) * len;
                 let sum: f64 = r
-                    .map(|i| (e[i].re() / self.weight(self.atol[i], &y0[i], &y1[i])).powi(2))
+                    .map(|i| self.weighted_square(&e[i], self.atol[i], &y0[i], &y1[i]))
                     .sum();
                 (sum / len as f64).sqrt()
             })
@@ -759,56 +759,39 @@ impl Tolerances {
     /// side (vectors, for a batch in lanes), each over its components in the consecutive
     /// layout's order.
     fn largest_interleaved_group_norm<T: Scalar>(&self, e: &[T], y0: &[T], y1: &[T]) -> f64 {
-        const MOST: usize = 16;
-        let groups = self.groups;
-        if groups > MOST {
-            let mut sums = vec![0.0; groups];
-            self.interleaved_sums(e, y0, y1, &mut sums);
-            return self.largest_of_sums(&sums);
-        }
-        if groups == 8 {
-            // the Monte Carlo's batches (crate::sampling::LANES): a width known at compile
-            // time runs as vectors
+        if self.groups == 8 {
+            // the Monte Carlo's batches (crate::sampling::LANES): inlined with a width known
+            // at compile time, the sums run as vectors
             let mut sums = [0.0; 8];
-            self.interleaved_sums_of::<T, 8>(e, y0, y1, &mut sums);
+            self.add_interleaved_sums(e, y0, y1, &mut sums);
             return self.largest_of_sums(&sums);
         }
-        let mut sums = [0.0; MOST];
-        self.interleaved_sums(e, y0, y1, &mut sums[..groups]);
-        self.largest_of_sums(&sums[..groups])
+        let mut sums = vec![0.0; self.groups];
+        self.add_interleaved_sums(e, y0, y1, &mut sums);
+        self.largest_of_sums(&sums)
     }
 
-    /// Adds each interleaved group's Σ (e_i/w_i)² to its entry of `sums` (one per group).
-    fn interleaved_sums<T: Scalar>(&self, e: &[T], y0: &[T], y1: &[T], sums: &mut [f64]) {
-        let groups = sums.len();
-        for start in (0..self.atol.len()).step_by(groups) {
-            for (g, sum) in sums.iter_mut().enumerate() {
-                let i = start + g;
-                *sum += (e[i].re() / self.weight(self.atol[i], &y0[i], &y1[i])).powi(2);
-            }
-        }
-    }
-
-    /// [`Tolerances::interleaved_sums`] of `G` groups: the same sums in the same order.
+    /// Adds each interleaved group's Σ (e_i/w_i)² to its entry of `sums` (one per group),
+    /// row by row of the groups' components.
     #[inline(always)]
-    fn interleaved_sums_of<T: Scalar, const G: usize>(
-        &self,
-        e: &[T],
-        y0: &[T],
-        y1: &[T],
-        sums: &mut [f64; G],
-    ) {
-        let m = self.atol.len();
+    fn add_interleaved_sums<T: Scalar>(&self, e: &[T], y0: &[T], y1: &[T], sums: &mut [f64]) {
+        let (m, g) = (self.atol.len(), sums.len());
         let rows = e[..m]
-            .chunks_exact(G)
-            .zip(y0[..m].chunks_exact(G))
-            .zip(y1[..m].chunks_exact(G))
-            .zip(self.atol.chunks_exact(G));
+            .chunks_exact(g)
+            .zip(y0[..m].chunks_exact(g))
+            .zip(y1[..m].chunks_exact(g))
+            .zip(self.atol.chunks_exact(g));
         for (((e, y0), y1), atol) in rows {
-            for g in 0..G {
-                sums[g] += (e[g].re() / self.weight(atol[g], &y0[g], &y1[g])).powi(2);
+            for (k, sum) in sums.iter_mut().enumerate() {
+                *sum += self.weighted_square(&e[k], atol[k], &y0[k], &y1[k]);
             }
         }
+    }
+
+    /// (e_i/w_i)², a component's term of a group's sum.
+    #[inline]
+    fn weighted_square<T: Scalar>(&self, e: &T, atol: f64, y0: &T, y1: &T) -> f64 {
+        (e.re() / self.weight(atol, y0, y1)).powi(2)
     }
 
     /// The largest of the groups' RMS norms √(sum/len).
