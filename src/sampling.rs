@@ -560,7 +560,7 @@ fn own_solutions(batch: &Solution, places: impl Iterator<Item = Place>) -> Vec<S
 /// out as `batching` says, or solved alone where that fails. The first step is the one the
 /// samples get sample after sample (the estimate's RMS runs over all components, so its
 /// bits depend on their order), so both layouts take the same steps.
-fn solve_batch(
+pub(crate) fn solve_batch(
     models: &[&Model],
     grid: &[f64],
     (method, options): (Method, &SolveOptions),

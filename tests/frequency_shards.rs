@@ -32,8 +32,9 @@ fn review_text(samples: usize, seed: Option<u64>) -> String {
     }
 }
 
-/// Three shards of 23 samples, through their files, merge into the single run's samples
-/// bit for bit and give its review; a missing, repeated or foreign shard, and a damaged
+/// Three shards of 23 samples (whole batches of eight: the samples are solved eight at a
+/// time, so a shard of part of a batch would not be the single run's), through their
+/// files, merge into the single run's samples bit for bit and give its review; a missing, repeated or foreign shard, and a damaged
 /// file, are refused.
 #[test]
 fn shards_merge_into_the_single_runs_frequency_review_bitwise() {
@@ -55,7 +56,7 @@ fn shards_merge_into_the_single_runs_frequency_review_bitwise() {
     }
     assert_eq!(
         parts.iter().map(|p| p.samples.clone()).collect::<Vec<_>>(),
-        [15..23, 0..7, 7..15]
+        [16..23, 0..8, 8..16]
     );
     let merged = FrequencySamples::merge(parts.clone()).unwrap();
     assert!(merged.same_bits(&plan.samples(Shard::WHOLE, &|| {})));
@@ -140,7 +141,7 @@ fn the_command_line_shards_and_merges_a_frequency_review() {
     let review = file.to_str().unwrap();
     let run = ["frequency", "--review", review];
     ok(&hhra(&[&run[..], &["--out"]].concat(), &[&whole]));
-    for (k, part) in [("1/3", "0..6"), ("2/3", "6..13"), ("3/3", "13..20")] {
+    for (k, part) in [("1/3", "0..8"), ("2/3", "8..16"), ("3/3", "16..20")] {
         let o = hhra(&[&run[..], &["--shard", k, "--out"]].concat(), &[&shards]);
         ok(&o);
         let said = String::from_utf8_lossy(&o.stdout);

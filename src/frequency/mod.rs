@@ -42,6 +42,7 @@ use crate::condition::Condition;
 use crate::error::{CommandError, Error};
 use crate::model::{Model, OrificeLaw};
 use crate::params::{N_AUX, N_PARAMS, ParamId, Params};
+use crate::sampling::Batching;
 use crate::sensitivity::{SensitivityOptions, first_order};
 use crate::solver::{Method, SolveOptions, solve};
 use crate::stats::{sigma_of, variance_parts};
@@ -246,31 +247,12 @@ impl Plant {
         sensitivities: bool,
     ) -> Result<Measured, Error> {
         let s = &self.settings;
-        check_freq("freq_hz", freq_hz)?;
         let n = s.samples_per_period;
-        // the horizon is bounded in periods and in time, so the search ends at every f
-        let most = MAX_PERIODS.min((MAX_HORIZON_S * freq_hz).floor() as usize);
-        let mut periods = match discard {
-            Some(d) => d + 2,
-            None => (s.transient_s * freq_hz).ceil() as usize + 3,
-        };
-        if periods > most.max(4) {
-            return Err(CommandError::OutOfRange {
-                field: "freq_hz",
-                value: freq_hz,
-                allowed: format!(
-                    "a frequency whose first horizon ({periods} periods) fits in \
-                     {MAX_HORIZON_S} s and {MAX_PERIODS} periods"
-                ),
-            }
-            .into());
-        }
+        let (mut periods, most) = self.first_horizon(freq_hz, discard)?;
         loop {
             let condition = self.condition(freq_hz, periods)?;
             let model = Model::from_alpha(self.alpha, self.aux, &condition, s.law);
-            let t: Vec<f64> = (0..=periods * n)
-                .map(|k| k as f64 / (n as f64 * freq_hz))
-                .collect();
+            let t = self.sample_times(freq_hz, periods);
             let (phi, lambda) = if sensitivities {
                 let r = first_order(&model, &ParamId::ALL, &t, &s.solve)?;
                 let phi: Vec<f64> = r.x.iter().map(|x| x[0]).collect();
@@ -317,6 +299,89 @@ impl Plant {
             };
             return Ok(measured);
         }
+    }
+}
+
+impl Plant {
+    /// The first horizon of a measurement at `freq_hz` (periods: `discard + 2` with the
+    /// period given, else the transient and three) and the most it may grow to (the
+    /// horizon is bounded in periods and in time, so the search ends at every f); refused
+    /// where even the first does not fit.
+    fn first_horizon(&self, freq_hz: f64, discard: Option<usize>) -> Result<(usize, usize), Error> {
+        check_freq("freq_hz", freq_hz)?;
+        let most = MAX_PERIODS.min((MAX_HORIZON_S * freq_hz).floor() as usize);
+        let periods = match discard {
+            Some(d) => d + 2,
+            None => (self.settings.transient_s * freq_hz).ceil() as usize + 3,
+        };
+        if periods > most.max(4) {
+            return Err(CommandError::OutOfRange {
+                field: "freq_hz",
+                value: freq_hz,
+                allowed: format!(
+                    "a frequency whose first horizon ({periods} periods) fits in \
+                     {MAX_HORIZON_S} s and {MAX_PERIODS} periods"
+                ),
+            }
+            .into());
+        }
+        Ok((periods, most))
+    }
+
+    /// The sampling times of `periods` periods at `freq_hz`, N a period from t = 0.
+    fn sample_times(&self, freq_hz: f64, periods: usize) -> Vec<f64> {
+        let n = self.settings.samples_per_period;
+        (0..=periods * n)
+            .map(|k| k as f64 / (n as f64 * freq_hz))
+            .collect()
+    }
+
+    /// [`Plant::measure`] at period `discard`, without sensitivities, of this plant with
+    /// each of `alphas` in turn: one solve of them all on one step sequence
+    /// ([`crate::sampling`]'s batches, in lanes; each solved alone where the batch fails),
+    /// so a result depends on its batch, and the same batches give bitwise the same
+    /// results. Refused as a whole where the frequency or the period is (as
+    /// [`Plant::measure`] refuses them); each's own failure to solve is its own.
+    pub fn measure_batch(
+        &self,
+        alphas: &[[f64; N_PARAMS]],
+        freq_hz: f64,
+        discard: usize,
+    ) -> Result<Vec<Result<Measured, Error>>, Error> {
+        let s = &self.settings;
+        let n = s.samples_per_period;
+        let (periods, _) = self.first_horizon(freq_hz, Some(discard))?;
+        let condition = self.condition(freq_hz, periods)?;
+        let models: Vec<Model> = alphas
+            .iter()
+            .map(|&alpha| Model::from_alpha(alpha, self.aux, &condition, s.law))
+            .collect();
+        let t = self.sample_times(freq_hz, periods);
+        let refs: Vec<&Model> = models.iter().collect();
+        let solver = (s.solve.method, &s.solve.solve);
+        let solved = crate::sampling::solve_batch(&refs, &t, solver, Batching::Lanes);
+        let measured = solved.into_iter().map(|sol| {
+            let phi = sol?.component(0);
+            // period `discard` of the `discard + 2` solved: always inside
+            let window = &phi[..periods * n];
+            measure_samples(
+                freq_hz,
+                s.amplitude_deg,
+                window,
+                &[],
+                n,
+                Some(discard),
+                s.tolerance,
+            )
+            .ok_or_else(|| {
+                Error::from(CommandError::OutOfRange {
+                    field: "discard",
+                    value: discard as f64,
+                    allowed: format!("a period inside the {periods} solved"),
+                })
+            })
+        });
+        Ok(measured.collect())
     }
 }
 
@@ -471,6 +536,31 @@ pub fn remeasure(meter: &impl Meter, points: &[Measured]) -> Result<Vec<Measured
         .map(|p| meter.measure(p.freq_hz, Some(p.discarded), false))
         .collect::<Result<_, _>>()?;
     Ok(unwrapped(again))
+}
+
+/// [`remeasure`] of this plant with each of `alphas` ([`Plant::measure_batch`], one
+/// batch a grid point): each's grid, or the first failure of its measurements.
+pub fn remeasure_batch(
+    plant: &Plant,
+    alphas: &[[f64; N_PARAMS]],
+    points: &[Measured],
+) -> Result<Vec<Result<Vec<Measured>, Error>>, Error> {
+    let mut each: Vec<Result<Vec<Measured>, Error>> = alphas
+        .iter()
+        .map(|_| Ok(Vec::with_capacity(points.len())))
+        .collect();
+    for p in points {
+        let measured = plant.measure_batch(alphas, p.freq_hz, p.discarded)?;
+        for (grid, m) in each.iter_mut().zip(measured) {
+            if let Ok(g) = grid {
+                match m {
+                    Ok(m) => g.push(m),
+                    Err(e) => *grid = Err(e),
+                }
+            }
+        }
+    }
+    Ok(each.into_iter().map(|g| g.map(unwrapped)).collect())
 }
 
 /// Phases unwrapped along the grid from the lowest frequency (near 0°).

@@ -8,7 +8,8 @@
 //! estimates).
 //! Monte Carlo: the samples of [`crate::review::monte_carlo::draw`] (the step review's
 //! draws: same seed, same sample, same parameters), each measured at the nominal grid's
-//! periods ([`super::remeasure`]) and its metrics found as the nominal's
+//! periods, [`crate::sampling::LANES`] samples a solve ([`super::remeasure_batch`]: the
+//! step review's batches), and its metrics found as the nominal's
 //! ([`super::bandwidth_values`]); a sample that fails to solve, or whose crossing leaves
 //! the grid, counts as missing the limit, and is counted ([`SampleCounts`]). The verdict is
 //! the step review's rule ([`crate::review`]'s module `assess`) without worst cases: fail
@@ -20,11 +21,13 @@ use rayon::prelude::*;
 
 use super::raw::FrequencySamples;
 use super::settings::FrequencyRequirements;
-use super::{FrequencyResponse, Plant, Settings, bandwidth_values, first_order_band, remeasure};
+use super::{
+    FrequencyResponse, Plant, Settings, bandwidth_values, first_order_band, remeasure_batch,
+};
 use crate::error::Error;
 use crate::model::OrificeLaw;
-use crate::params::{ParamId, Params};
-use crate::sampling::{self as monte_carlo, Shard, Spread};
+use crate::params::{N_PARAMS, ParamId, Params};
+use crate::sampling::{self as monte_carlo, LANES, Shard, Spread};
 use crate::stats::Summary;
 use crate::verdict::{Judged, Limit, Local, SampleCounts, Verdict, judge, margin};
 
@@ -182,34 +185,51 @@ impl<'a> FrequencyPlan<'a> {
         ))
     }
 
-    /// The Monte Carlo samples of `shard` (its part of `[frequency] samples`), each drawn
-    /// by [`crate::sampling::draw`] and measured at the nominal grid's periods; `progress`
-    /// is called once per sample.
+    /// The Monte Carlo samples of `shard` (its part of `[frequency] samples`, whole
+    /// batches), each drawn by [`crate::sampling::draw`] and measured at the nominal grid's
+    /// periods, [`LANES`] at a time ([`remeasure_batch`]: sample s in batch ⌊s/LANES⌋, the
+    /// last filled with draws past the end, solved and dropped, so a shard's samples are
+    /// bitwise the single run's); `progress` is called once per sample.
     pub fn samples(&self, shard: Shard, progress: &(dyn Fn() + Sync)) -> FrequencySamples {
-        let range = shard.part(self.f.samples);
-        let solved: Vec<Option<[f64; 3]>> = range
-            .clone()
+        let total = self.f.samples;
+        let range = shard.batches(total);
+        let judged = |q: &Plant, points: Vec<super::Measured>| {
+            bandwidth_values(q, &points).ok().map(|m| {
+                JUDGED.map(|name| {
+                    m.iter()
+                        .find(|x| x.name == name)
+                        .map_or(f64::NAN, |x| x.value)
+                })
+            })
+        };
+        let first = range.start;
+        let solved: Vec<Option<[f64; 3]>> = (0..range.len().div_ceil(LANES))
             .into_par_iter()
-            .map(|s| {
-                let drawn = monte_carlo::draw(&self.design, self.spread, s as u64);
-                let q = self.plant.with_alpha(drawn.alpha_si());
-                let v = remeasure(&q, &self.response.points)
-                    .and_then(|points| bandwidth_values(&q, &points))
-                    .map(|m| {
-                        JUDGED.map(|name| {
-                            m.iter()
-                                .find(|x| x.name == name)
-                                .map_or(f64::NAN, |x| x.value)
-                        })
+            .flat_map_iter(|b| {
+                let start = first + b * LANES;
+                let alphas: Vec<[f64; N_PARAMS]> = (start..start + LANES)
+                    .map(|s| monte_carlo::draw(&self.design, self.spread, s as u64).alpha_si())
+                    .collect();
+                // a grid refused as a whole (the nominal was measured on it) fails them all
+                let mut grids = remeasure_batch(&self.plant, &alphas, &self.response.points)
+                    .unwrap_or_default()
+                    .into_iter();
+                let keep = range.end.saturating_sub(start).min(LANES);
+                let values: Vec<Option<[f64; 3]>> = alphas[..keep]
+                    .iter()
+                    .map(|&alpha| {
+                        let grid = grids.next().and_then(Result::ok);
+                        let v = grid.and_then(|g| judged(&self.plant.with_alpha(alpha), g));
+                        progress();
+                        v
                     })
-                    .ok();
-                progress();
-                v
+                    .collect();
+                values
             })
             .collect();
         FrequencySamples {
             fingerprint: self.fingerprint(),
-            total: self.f.samples,
+            total,
             failed: range
                 .clone()
                 .zip(&solved)
