@@ -156,14 +156,16 @@ pub(crate) fn closest_key<'a>(name: &str, keys: impl Iterator<Item = &'a str>) -
     keys.map(|k| {
         let key = k.to_lowercase();
         let prefix = lower.chars().count() >= 3 && key.starts_with(&lower);
-        (
-            if prefix {
-                0
-            } else {
-                edit_distance(&lower, &key)
-            },
-            k,
-        )
+        // two lengths more than two apart are more than two edits apart
+        let far = lower.chars().count().abs_diff(key.chars().count()) > 2;
+        let distance = if prefix {
+            0
+        } else if far {
+            usize::MAX
+        } else {
+            edit_distance(&lower, &key)
+        };
+        (distance, k)
     })
     .filter(|(d, _)| *d <= 2)
     .min()
@@ -173,13 +175,14 @@ pub(crate) fn closest_key<'a>(name: &str, keys: impl Iterator<Item = &'a str>) -
 fn edit_distance(a: &str, b: &str) -> usize {
     let b: Vec<char> = b.chars().collect();
     let mut prev: Vec<usize> = (0..=b.len()).collect();
+    let mut cur = vec![0; b.len() + 1];
     for (i, ca) in a.chars().enumerate() {
-        let mut cur = vec![i + 1];
+        cur[0] = i + 1;
         for (j, &cb) in b.iter().enumerate() {
             let sub = prev[j] + usize::from(ca != cb);
-            cur.push(sub.min(prev[j + 1] + 1).min(cur[j] + 1));
+            cur[j + 1] = sub.min(prev[j + 1] + 1).min(cur[j] + 1);
         }
-        prev = cur;
+        std::mem::swap(&mut prev, &mut cur);
     }
     prev[b.len()]
 }
@@ -209,5 +212,38 @@ mod tests {
     fn suggestions() {
         assert_eq!(suggest("Ap").as_deref(), Some("A_p"));
         assert_eq!(suggest("zzzzzz"), None);
+    }
+
+    #[test]
+    fn edit_distances_of_known_pairs() {
+        // Levenshtein's textbook pairs, with insertions, deletions and substitutions
+        for (a, b, d) in [
+            ("kitten", "sitting", 3),
+            ("flaw", "lawn", 2),
+            ("", "abc", 3),
+            ("abc", "", 3),
+            ("abc", "abc", 0),
+            ("a_p", "ap", 1),
+            ("saturday", "sunday", 3),
+        ] {
+            assert_eq!(edit_distance(a, b), d, "{a} -> {b}");
+            assert_eq!(edit_distance(b, a), d, "{b} -> {a}");
+        }
+    }
+
+    #[test]
+    fn keys_two_letters_apart_are_still_suggested() {
+        // the length test that skips the distance must not drop a key two edits away
+        let keys = ["abcde", "abcdefgh"];
+        assert_eq!(
+            closest_key("abcdefg", keys.into_iter()).as_deref(),
+            Some("abcdefgh")
+        );
+        assert_eq!(closest_key("ab", ["abcde"].into_iter()), None);
+        assert_eq!(
+            closest_key("abcdefgh", ["abcdef"].into_iter()).as_deref(),
+            Some("abcdef")
+        );
+        assert_eq!(closest_key("abcdefghi", ["abcdef"].into_iter()), None);
     }
 }
