@@ -368,30 +368,48 @@ impl<'a> Trajectory<'a> {
         eval(&p, bisect(|th| eval(&dp, th) * s0))
     }
 
-    /// The largest s·x_i over [t_0, t_end] (s = ±1: maximum or minimum): value (as s·x_i)
-    /// and time, refined on the two intervals about the largest grid value.
-    fn extremum(&self, i: usize, s: f64) -> (f64, f64) {
-        let n = self.t.len();
-        let k = (0..n)
-            .max_by(|&a, &b| (s * self.xi(a, i)).total_cmp(&(s * self.xi(b, i))))
-            .expect("non-empty grid");
-        let mut best = (s * self.xi(k, i), self.t[k]);
-        for interval in [k.checked_sub(1), (k + 1 < n).then_some(k)]
-            .into_iter()
-            .flatten()
-        {
-            let p = self.quintic(interval, i).map(|c| s * c);
-            let dp = derivative(&p);
-            if eval(&dp, 0.0).signum() * eval(&dp, 1.0).signum() < 0.0 {
-                let th = bisect(|th| eval(&dp, th) * eval(&dp, 0.0).signum());
-                let v = eval(&p, th);
-                if v > best.0 {
-                    let h = self.t[interval + 1] - self.t[interval];
-                    best = (v, self.t[interval] + th * h);
+    /// The grid point of the largest s·x_i for each (i, s) of `which`, in one scan of the
+    /// grid; of equal values the last (as `Iterator::max_by` takes it).
+    fn largest_on_grid<const M: usize>(&self, which: [(usize, f64); M]) -> [usize; M] {
+        let mut at = [0; M];
+        let mut largest = which.map(|(i, s)| s * self.xi(0, i));
+        for k in 1..self.t.len() {
+            for (m, &(i, s)) in which.iter().enumerate() {
+                let v = s * self.xi(k, i);
+                if v.total_cmp(&largest[m]).is_ge() {
+                    (largest[m], at[m]) = (v, k);
                 }
             }
         }
-        best
+        at
+    }
+
+    /// The largest s·x_i over [t_0, t_end] (s = ±1: maximum or minimum) for each (i, s) of
+    /// `which`: value (as s·x_i) and time, refined on the two intervals about the largest
+    /// grid value.
+    fn extrema<const M: usize>(&self, which: [(usize, f64); M]) -> [(f64, f64); M] {
+        let n = self.t.len();
+        let at = self.largest_on_grid(which);
+        std::array::from_fn(|m| {
+            let ((i, s), k) = (which[m], at[m]);
+            let mut best = (s * self.xi(k, i), self.t[k]);
+            for interval in [k.checked_sub(1), (k + 1 < n).then_some(k)]
+                .into_iter()
+                .flatten()
+            {
+                let p = self.quintic(interval, i).map(|c| s * c);
+                let dp = derivative(&p);
+                if eval(&dp, 0.0).signum() * eval(&dp, 1.0).signum() < 0.0 {
+                    let th = bisect(|th| eval(&dp, th) * eval(&dp, 0.0).signum());
+                    let v = eval(&p, th);
+                    if v > best.0 {
+                        let h = self.t[interval + 1] - self.t[interval];
+                        best = (v, self.t[interval] + th * h);
+                    }
+                }
+            }
+            best
+        })
     }
 }
 
@@ -438,7 +456,7 @@ fn bisect(f: impl Fn(f64) -> f64) -> f64 {
 /// peak pressure is (module docs).
 pub(crate) fn chamber_peaks(model: &Model, solution: &Solution) -> [f64; 2] {
     let tr = Trajectory::new(model, solution);
-    [4, 5].map(|j| tr.extremum(j, 1.0).0)
+    tr.extrema([(4, 1.0), (5, 1.0)]).map(|(v, _)| v)
 }
 
 /// A fine grid for reading metrics under `condition`: [0, T] at about `dt` (the horizon
@@ -500,8 +518,11 @@ pub fn metrics_of(model: &Model, condition: &Condition, solution: &Solution) -> 
         ),
     };
 
+    // the extrema of s·φ2 and of p1 and p2 either way, in one scan of the grid
+    let [(peak, t_peak), p1_max, p2_max, p1_min, p2_min] =
+        tr.extrema([(0, s), (4, 1.0), (5, 1.0), (4, -1.0), (5, -1.0)]);
+
     // overshoot: the largest s·φ2 against |F|
-    let (peak, t_peak) = tr.extremum(0, s);
     let overshoot = if peak > f.abs() && t_peak < t_end {
         reading(
             Metric::Overshoot,
@@ -574,8 +595,7 @@ pub fn metrics_of(model: &Model, condition: &Condition, solution: &Solution) -> 
         (error == 0.0).then_some(Flag::ZeroError),
     );
 
-    let pressure = |metric, s: f64| {
-        let [(a, ta), (b, tb)] = [4, 5].map(|j| tr.extremum(j, s));
+    let pressure = |metric, s: f64, [(a, ta), (b, tb)]: [(f64, f64); 2]| {
         let (v, t, component, other) = if a >= b { (a, ta, 4, b) } else { (b, tb, 5, a) };
         // both at t = 0 is the initial state, the same for every α: no kink
         let tie = (v - other).abs() <= 1e-3 * v.abs().max(1.0) && ta.max(tb) > 0.0;
@@ -592,8 +612,8 @@ pub fn metrics_of(model: &Model, condition: &Condition, solution: &Solution) -> 
         overshoot,
         settling,
         final_error,
-        pressure(Metric::PeakPressure, 1.0),
-        pressure(Metric::MinPressure, -1.0),
+        pressure(Metric::PeakPressure, 1.0, [p1_max, p2_max]),
+        pressure(Metric::MinPressure, -1.0, [p1_min, p2_min]),
     ];
     for r in &mut readings {
         if let Some(flag) = r.metric.not_applicable(condition) {
@@ -606,6 +626,48 @@ pub fn metrics_of(model: &Model, condition: &Condition, solution: &Solution) -> 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// One scan finds, for every (component, sign), the grid point `max_by` finds alone:
+    /// the last of equal values, -0 below +0, on plateaus and at the ends.
+    #[test]
+    fn one_scan_finds_each_extremum_max_by_finds() {
+        use crate::prelude::{Condition, OrificeLaw, Params};
+        let condition = Condition::table2(9).unwrap();
+        let model = Model::new(&Params::paper(), &condition, OrificeLaw::SignedRoot).unwrap();
+        let n = 40;
+        let t: Vec<f64> = (0..n).map(|k| k as f64 * 1e-3).collect();
+        let y: Vec<f64> = (0..n)
+            .flat_map(|k| {
+                let k = k as f64;
+                [
+                    (0.3 * k).sin(),                   // turns inside
+                    (k / 10.0).floor(),                // plateaus: ties at the top
+                    if k == 7.0 { -0.0 } else { 0.0 }, // -0 once among +0
+                    k,                                 // largest at the end
+                    -k,                                // largest at the start
+                    (k - 19.5).abs(),                  // equal at both ends
+                ]
+            })
+            .collect();
+        let solution = Solution {
+            t,
+            y,
+            dim: N_STATES,
+            stats: Default::default(),
+        };
+        let tr = Trajectory::new(&model, &solution);
+        let which: [(usize, f64); 12] =
+            std::array::from_fn(|m| (m % N_STATES, if m < N_STATES { 1.0 } else { -1.0 }));
+        let alone = which.map(|(i, s)| {
+            (0..n)
+                .max_by(|&a, &b| (s * tr.xi(a, i)).total_cmp(&(s * tr.xi(b, i))))
+                .unwrap()
+        });
+        assert_eq!(tr.largest_on_grid(which), alone);
+        // and the ties are where they should be: the last of a plateau, +0 above -0
+        assert_eq!([alone[1], alone[2], alone[5]], [39, 39, 39]);
+        assert_eq!([alone[7], alone[8]], [9, 7]);
+    }
 
     /// The quintic reproduces a quintic polynomial exactly from its values and first two
     /// derivatives at the ends.
