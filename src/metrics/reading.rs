@@ -371,15 +371,38 @@ impl<'a> Trajectory<'a> {
     /// The grid point of the largest s·x_i for each (i, s) of `which`, in one scan of the
     /// grid; of equal values the last (as `Iterator::max_by` takes it).
     fn largest_on_grid<const M: usize>(&self, which: [(usize, f64); M]) -> [usize; M] {
-        let mut at = [0; M];
-        let mut largest = which.map(|(i, s)| s * self.xi(0, i));
-        for k in 1..self.t.len() {
-            for (m, &(i, s)) in which.iter().enumerate() {
-                let v = s * self.xi(k, i);
-                if v.total_cmp(&largest[m]).is_ge() {
-                    (largest[m], at[m]) = (v, k);
+        // total_cmp's order as integers (its own definition): blocks of the grid reduce to
+        // their largest keys without a branch, and only a block that reaches the largest so
+        // far is searched, from its end, for the point
+        let key = |x: f64| {
+            let bits = x.to_bits() as i64;
+            bits ^ ((((bits >> 63) as u64) >> 1) as i64)
+        };
+        let keys = |k: usize| which.map(|(i, s)| key(s * self.xi(k, i)));
+        const BLOCK: usize = 16;
+        let n = self.t.len();
+        let (mut largest, mut at) = (keys(0), [0; M]);
+        let mut start = 1;
+        while start < n {
+            let end = (start + BLOCK).min(n);
+            let mut block = [i64::MIN; M];
+            for k in start..end {
+                let kk = keys(k);
+                for m in 0..M {
+                    block[m] = block[m].max(kk[m]);
                 }
             }
+            for m in 0..M {
+                if block[m] >= largest[m] {
+                    largest[m] = block[m];
+                    let (i, s) = which[m];
+                    at[m] = (start..end)
+                        .rev()
+                        .find(|&k| key(s * self.xi(k, i)) == block[m])
+                        .unwrap_or(at[m]);
+                }
+            }
+            start = end;
         }
         at
     }
@@ -628,24 +651,25 @@ mod tests {
     use super::*;
 
     /// One scan finds, for every (component, sign), the grid point `max_by` finds alone:
-    /// the last of equal values, -0 below +0, on plateaus and at the ends.
+    /// the last of equal values, -0 below +0, on plateaus over several blocks, at the ends,
+    /// on a grid that is not a whole number of blocks.
     #[test]
     fn one_scan_finds_each_extremum_max_by_finds() {
         use crate::prelude::{Condition, OrificeLaw, Params};
         let condition = Condition::table2(9).unwrap();
         let model = Model::new(&Params::paper(), &condition, OrificeLaw::SignedRoot).unwrap();
-        let n = 40;
+        let n = 103;
         let t: Vec<f64> = (0..n).map(|k| k as f64 * 1e-3).collect();
         let y: Vec<f64> = (0..n)
             .flat_map(|k| {
                 let k = k as f64;
                 [
                     (0.3 * k).sin(),                   // turns inside
-                    (k / 10.0).floor(),                // plateaus: ties at the top
+                    (k / 10.0).floor().min(3.0),       // plateaus: ties over blocks
                     if k == 7.0 { -0.0 } else { 0.0 }, // -0 once among +0
                     k,                                 // largest at the end
                     -k,                                // largest at the start
-                    (k - 19.5).abs(),                  // equal at both ends
+                    (k - 51.0).abs(),                  // equal at both ends
                 ]
             })
             .collect();
@@ -665,7 +689,7 @@ mod tests {
         });
         assert_eq!(tr.largest_on_grid(which), alone);
         // and the ties are where they should be: the last of a plateau, +0 above -0
-        assert_eq!([alone[1], alone[2], alone[5]], [39, 39, 39]);
+        assert_eq!([alone[1], alone[2], alone[5]], [102, 102, 102]);
         assert_eq!([alone[7], alone[8]], [9, 7]);
     }
 
