@@ -34,8 +34,8 @@ fn review_text(samples: usize, seed: Option<u64>) -> String {
 
 /// Three shards of 23 samples (whole batches of eight: the samples are solved eight at a
 /// time, so a shard of part of a batch would not be the single run's), through their
-/// files, merge into the single run's samples bit for bit and give its review; a missing, repeated or foreign shard, and a damaged
-/// file, are refused.
+/// files, merge into the single run's samples bit for bit and give its review; a missing,
+/// repeated or foreign shard, and a damaged file, are refused.
 #[test]
 fn shards_merge_into_the_single_runs_frequency_review_bitwise() {
     let params = Params::paper();

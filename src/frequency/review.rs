@@ -215,16 +215,12 @@ impl<'a> FrequencyPlan<'a> {
                     .unwrap_or_default()
                     .into_iter();
                 let keep = range.end.saturating_sub(start).min(LANES);
-                let values: Vec<Option<[f64; 3]>> = alphas[..keep]
-                    .iter()
-                    .map(|&alpha| {
-                        let grid = grids.next().and_then(Result::ok);
-                        let v = grid.and_then(|g| judged(&self.plant.with_alpha(alpha), g));
-                        progress();
-                        v
-                    })
-                    .collect();
-                values
+                alphas.into_iter().take(keep).map(move |alpha| {
+                    let grid = grids.next().and_then(Result::ok);
+                    let v = grid.and_then(|g| judged(&self.plant.with_alpha(alpha), g));
+                    progress();
+                    v
+                })
             })
             .collect();
         FrequencySamples {

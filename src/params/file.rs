@@ -153,11 +153,12 @@ fn suggest(name: &str) -> Option<String> {
 /// that `name` (three letters or more) begins (`rise_time` for `rise_time_ms`).
 pub(crate) fn closest_key<'a>(name: &str, keys: impl Iterator<Item = &'a str>) -> Option<String> {
     let lower = name.to_lowercase();
+    let letters = lower.chars().count();
     keys.map(|k| {
         let key = k.to_lowercase();
-        let prefix = lower.chars().count() >= 3 && key.starts_with(&lower);
+        let prefix = letters >= 3 && key.starts_with(&lower);
         // two lengths more than two apart are more than two edits apart
-        let far = lower.chars().count().abs_diff(key.chars().count()) > 2;
+        let far = letters.abs_diff(key.chars().count()) > 2;
         let distance = if prefix {
             0
         } else if far {
