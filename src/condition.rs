@@ -160,6 +160,12 @@ impl Condition {
         }
     }
 
+    /// The inputs, if they are the same at every time: a step (applied at t = 0) at a
+    /// constant load. A solve of many right-hand sides can then read them once.
+    pub fn constant_inputs(&self) -> Option<crate::command::Inputs> {
+        self.is_step_at_constant_load().then(|| self.inputs(0.0))
+    }
+
     /// The step command u in radians (for another command, the angle it settles about).
     pub fn amplitude_rad(&self) -> f64 {
         self.amplitude_deg.to_radians()
@@ -324,6 +330,27 @@ impl Condition {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A solve may read the inputs once only where they never change: a step at a
+    /// constant load, at every time, and not a ramp or a load profile.
+    #[test]
+    fn inputs_are_constant_only_for_a_step_at_a_constant_load() {
+        let step = Condition::table2(9).unwrap();
+        let once = step.constant_inputs().expect("a step at a constant load");
+        for t in [0.0, 1e-9, 0.05, 0.3, 7.0] {
+            assert_eq!(once, step.inputs(t), "t = {t}");
+        }
+        let ramp = step
+            .clone()
+            .with_command(crate::command::Command::Ramp { rate_deg_s: 100.0 })
+            .unwrap();
+        assert_eq!(ramp.constant_inputs(), None);
+        let profile = crate::command::Profile::new(vec![0.0, 0.1], vec![200.0, 100.0]).unwrap();
+        let loaded = step
+            .with_load_profile(std::sync::Arc::new(profile))
+            .unwrap();
+        assert_eq!(loaded.constant_inputs(), None);
+    }
 
     #[test]
     fn grid_includes_horizon() {

@@ -454,6 +454,8 @@ impl OdeSystem for SampleMajor<'_> {
 struct InLanes<'a> {
     models: [&'a Model; LANES],
     coefficients: Coefficients<Lanes<LANES>>,
+    /// The inputs, where they are constant ([`Condition::constant_inputs`]).
+    inputs: Option<crate::command::Inputs>,
 }
 
 impl<'a> InLanes<'a> {
@@ -478,6 +480,7 @@ impl<'a> InLanes<'a> {
         Some(Self {
             models,
             coefficients: c.with_active(&lanes),
+            inputs: first.condition().constant_inputs(),
         })
     }
 }
@@ -494,7 +497,8 @@ impl OdeSystem for InLanes<'_> {
                 .unwrap_or(Lanes::splat(f64::NAN))
         };
         let x: [Lanes<LANES>; N_STATES] = std::array::from_fn(lanes);
-        let f = self.coefficients.rhs(self.models[0].inputs(t), &x);
+        let inputs = self.inputs.unwrap_or_else(|| self.models[0].inputs(t));
+        let f = self.coefficients.rhs(inputs, &x);
         for (dy, f) in dy.chunks_exact_mut(LANES).zip(f) {
             dy.copy_from_slice(&f.0);
         }
