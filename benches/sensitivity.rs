@@ -226,5 +226,31 @@ fn study(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, sensitivity, long_horizon, study);
+/// The first-order sensitivities of all 23 parameters in the nine conditions (default
+/// options, DOP853), one condition after another on one thread against the nine in
+/// parallel on rayon's threads, as [`hhra::study::Study::run`] runs its conditions (each
+/// condition's solve on one thread: the same bits either way).
+fn first_order_nine(c: &mut Criterion) {
+    use rayon::prelude::*;
+    let problems: Vec<(Model, Vec<f64>)> = Condition::all()
+        .iter()
+        .map(|cond| {
+            let m = Model::new(&Params::paper(), cond, OrificeLaw::SignedRoot).unwrap();
+            (m, cond.output_times())
+        })
+        .collect();
+    let options = SensitivityOptions::default();
+    let solve = |(m, t): &(Model, Vec<f64>)| first_order(m, &ParamId::ALL, t, &options).unwrap();
+    let mut group = c.benchmark_group("first_order_nine_conditions");
+    group.sample_size(20);
+    group.bench_function("one_after_another", |b| {
+        b.iter(|| black_box(&problems).iter().map(solve).collect::<Vec<_>>())
+    });
+    group.bench_function("in_parallel", |b| {
+        b.iter(|| black_box(&problems).par_iter().map(solve).collect::<Vec<_>>())
+    });
+    group.finish();
+}
+
+criterion_group!(benches, sensitivity, long_horizon, study, first_order_nine);
 criterion_main!(benches);
