@@ -131,14 +131,19 @@ fn worst_error(runs: &[Sensitivities], reference: &[Sensitivities]) -> f64 {
         .fold(0.0, f64::max)
 }
 
-fn sensitivity(c: &mut Criterion) {
-    let problems: Vec<(Model, Vec<f64>)> = Condition::all()
+/// The paper's model in each of Table 2's nine conditions, with its output times.
+fn nine_conditions() -> Vec<(Model, Vec<f64>)> {
+    Condition::all()
         .iter()
         .map(|cond| {
             let m = Model::new(&Params::paper(), cond, OrificeLaw::SignedRoot).unwrap();
             (m, cond.output_times())
         })
-        .collect();
+        .collect()
+}
+
+fn sensitivity(c: &mut Criterion) {
+    let problems = nine_conditions();
     let tight = SensitivityOptions {
         method: Method::Dopri5,
         solve: SolveOptions::with_rtol(1e-11),
@@ -232,13 +237,7 @@ fn study(c: &mut Criterion) {
 /// condition's solve on one thread: the same bits either way).
 fn first_order_nine(c: &mut Criterion) {
     use rayon::prelude::*;
-    let problems: Vec<(Model, Vec<f64>)> = Condition::all()
-        .iter()
-        .map(|cond| {
-            let m = Model::new(&Params::paper(), cond, OrificeLaw::SignedRoot).unwrap();
-            (m, cond.output_times())
-        })
-        .collect();
+    let problems = nine_conditions();
     let options = SensitivityOptions::default();
     let solve = |(m, t): &(Model, Vec<f64>)| first_order(m, &ParamId::ALL, t, &options).unwrap();
     let mut group = c.benchmark_group("first_order_nine_conditions");
@@ -247,7 +246,12 @@ fn first_order_nine(c: &mut Criterion) {
         b.iter(|| black_box(&problems).iter().map(solve).collect::<Vec<_>>())
     });
     group.bench_function("in_parallel", |b| {
-        b.iter(|| black_box(&problems).par_iter().map(solve).collect::<Vec<_>>())
+        b.iter(|| {
+            black_box(&problems)
+                .par_iter()
+                .map(solve)
+                .collect::<Vec<_>>()
+        })
     });
     group.finish();
 }
