@@ -241,6 +241,15 @@ impl Spread {
         (KEPT_BYTES / per_sample).min(MAX_SAMPLES)
     }
 
+    /// How many conditions' Monte Carlo runs fit side by side in [`KEPT_BYTES`] (at least
+    /// one): the step review runs that many conditions at a time
+    /// ([`crate::review::Plan::under_each`]), so that a review of many conditions keeps no
+    /// more than a single condition may.
+    pub fn conditions_at_once(&self) -> usize {
+        let per_sample = 8 * (kept_points(self.horizon_s) + Metric::COUNT);
+        (KEPT_BYTES / (per_sample * self.monte_carlo.samples)).max(1)
+    }
+
     /// Reads the top-level `horizon_s` of a file.
     pub(crate) fn parse_horizon(
         value: &toml::Value,

@@ -926,6 +926,38 @@ fn the_review_command_writes_both_designs_and_their_comparison() {
     assert!(String::from_utf8_lossy(&bad.stderr).contains("no-such-review.toml"));
 }
 
+/// Conditions reviewed side by side ([`hhra::review::Plan::conditions`], in parallel) are
+/// each the condition reviewed alone, to the bit, in the order asked, and the starts are
+/// told once each by number; one at a time where their samples would not fit together.
+#[test]
+fn conditions_side_by_side_are_each_reviewed_alone() {
+    use hhra::ReviewFile;
+    use std::sync::Mutex;
+    let p = Params::paper();
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/data/reviews/paper.toml");
+    let mut r = ReviewFile::load(path, &p).unwrap();
+    r.spread.monte_carlo.samples = 24;
+    assert!(r.spread.conditions_at_once() >= 3);
+    let options = SensitivityOptions::default();
+    let plan = r.step_review(&p, OrificeLaw::SignedRoot, &options);
+    let numbers = [7, 1, 9];
+    let started = Mutex::new(Vec::new());
+    let together = plan
+        .conditions(&numbers, &|n| started.lock().unwrap().push(n), &|| {})
+        .unwrap();
+    let mut started = started.into_inner().unwrap();
+    started.sort();
+    assert_eq!(started, [1, 7, 9]);
+    for (review, n) in together.iter().zip(numbers) {
+        let alone = plan.condition(n, &|| {}).unwrap();
+        assert_eq!(review.number, n);
+        assert_eq!(format!("{review:?}"), format!("{alone:?}"), "condition {n}");
+    }
+    // the largest run a condition may have fits one condition at a time
+    r.spread.monte_carlo.samples = hhra::sampling::Spread::max_samples(r.spread.horizon_s);
+    assert_eq!(r.spread.conditions_at_once(), 1);
+}
+
 /// The review's presentation helpers on the example file at conditions 1 and 7: the
 /// critical condition of each metric (worst verdict first; a metric flagged at one
 /// condition is judged at the other), the tolerance to tighten (σ with it halved against

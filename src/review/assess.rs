@@ -234,20 +234,52 @@ pub struct Plan<'a> {
 }
 
 impl Plan<'_> {
-    /// Reviews the design under each of Table 2's conditions `numbers` (in that order),
-    /// calling `on_condition` as each starts and `on_sample` as each Monte Carlo sample
-    /// finishes.
+    /// Reviews the design under each of Table 2's conditions `numbers` ([`Plan::under_each`]),
+    /// calling `on_condition` with a condition's number as it starts.
     pub fn conditions(
         &self,
         numbers: &[usize],
-        on_condition: &dyn Fn(usize),
+        on_condition: &(dyn Fn(usize) + Sync),
         on_sample: &(dyn Fn() + Sync),
     ) -> Result<Vec<ConditionReview>, Error> {
-        numbers
+        let conditions = numbers
             .iter()
-            .map(|&n| {
-                on_condition(n);
-                self.condition(n, on_sample)
+            .map(|&n| self.spread.condition(n))
+            .collect::<Result<Vec<_>, _>>()?;
+        self.under_each(&conditions, &|i| on_condition(numbers[i]), on_sample)
+            .into_iter()
+            .collect()
+    }
+
+    /// Reviews the design under each of `conditions`, several side by side on rayon's
+    /// threads, so that one condition's solves outside the Monte Carlo (the nominal, the
+    /// sensitivities, the second order and the worst cases, one thread each) overlap
+    /// another's samples: as many at a time as their samples fit in
+    /// [`crate::sampling::KEPT_BYTES`] together ([`Spread::conditions_at_once`]; all nine
+    /// at 10⁴ samples, one at a time near the largest runs). Each review, or error, is the
+    /// condition's alone, to the bit, in the order of `conditions`. `on_condition` is told
+    /// a condition's index in `conditions` as it starts, `on_sample` each Monte Carlo
+    /// sample as it finishes.
+    pub fn under_each(
+        &self,
+        conditions: &[Condition],
+        on_condition: &(dyn Fn(usize) + Sync),
+        on_sample: &(dyn Fn() + Sync),
+    ) -> Vec<Result<ConditionReview, Error>> {
+        use rayon::prelude::*;
+        let at_once = self.spread.conditions_at_once();
+        conditions
+            .chunks(at_once)
+            .enumerate()
+            .flat_map(|(k, group)| {
+                group
+                    .par_iter()
+                    .enumerate()
+                    .map(|(i, c)| {
+                        on_condition(k * at_once + i);
+                        self.under(c, on_sample)
+                    })
+                    .collect::<Vec<_>>()
             })
             .collect()
     }

@@ -142,20 +142,27 @@ fn review_run(args: &ReviewRun, source: Samples) -> Result<(), String> {
     let run = |params: &Params, review: &ReviewFile, prefix: &str| {
         let on_sample = || bar.inc(1);
         let plan = review.step_review(params, OrificeLaw::SignedRoot, &options);
+        let label =
+            |c: &hhra::condition::Condition, e: hhra::Error| format!("{prefix}{}: {e}", c.label());
+        let Some(raw) = &merged else {
+            let on_condition = |i: usize| {
+                bar.set_message(format!("{prefix}condition {}", conditions[i].id()));
+            };
+            return plan
+                .under_each(&conditions, &on_condition, &on_sample)
+                .into_iter()
+                .zip(&conditions)
+                .map(|(r, c)| r.map_err(|e| label(c, e)))
+                .collect::<Result<Vec<_>, _>>();
+        };
         conditions
             .iter()
             .map(|c| {
                 bar.set_message(format!("{prefix}condition {}", c.id()));
-                match &merged {
-                    Some(raw) => {
-                        let samples = raw
-                            .get(&c.id())
-                            .ok_or_else(|| format!("{}: no shard holds its samples", c.label()))?;
-                        plan.under_samples(c, samples)
-                    }
-                    None => plan.under(c, &on_sample),
-                }
-                .map_err(|e| format!("{prefix}{}: {e}", c.label()))
+                let samples = raw
+                    .get(&c.id())
+                    .ok_or_else(|| format!("{}: no shard holds its samples", c.label()))?;
+                plan.under_samples(c, samples).map_err(|e| label(c, e))
             })
             .collect::<Result<Vec<_>, _>>()
     };
