@@ -237,8 +237,7 @@ impl Spread {
     /// keeps every sample's φ2 on the 1 ms output grid (and its metrics), at most
     /// [`KEPT_BYTES`] of them.
     pub fn max_samples(horizon_s: f64) -> usize {
-        let per_sample = 8 * (kept_points(horizon_s) + Metric::COUNT);
-        (KEPT_BYTES / per_sample).min(MAX_SAMPLES)
+        (KEPT_BYTES / kept_bytes_per_sample(horizon_s)).min(MAX_SAMPLES)
     }
 
     /// How many conditions' Monte Carlo runs fit side by side in [`KEPT_BYTES`] (at least
@@ -246,8 +245,8 @@ impl Spread {
     /// ([`crate::review::Plan::under_each`]), so that a review of many conditions keeps no
     /// more than a single condition may.
     pub fn conditions_at_once(&self) -> usize {
-        let per_sample = 8 * (kept_points(self.horizon_s) + Metric::COUNT);
-        (KEPT_BYTES / (per_sample * self.monte_carlo.samples)).max(1)
+        let per_condition = kept_bytes_per_sample(self.horizon_s) * self.monte_carlo.samples;
+        (KEPT_BYTES / per_condition).max(1)
     }
 
     /// Reads the top-level `horizon_s` of a file.
@@ -341,6 +340,12 @@ pub const KEPT_BYTES: usize = 4 << 30;
 /// Output times of a response over `horizon_s` at 1 ms.
 fn kept_points(horizon_s: f64) -> usize {
     (horizon_s / Condition::OUTPUT_DT).ceil() as usize + 1
+}
+
+/// The bytes [`run`] keeps of one sample at horizon `horizon_s`: its φ2 on the output
+/// grid and its metrics.
+fn kept_bytes_per_sample(horizon_s: f64) -> usize {
+    8 * (kept_points(horizon_s) + Metric::COUNT)
 }
 
 fn check_kept(samples: usize, horizon_s: f64, line: Option<usize>) -> Result<(), ReviewError> {
