@@ -406,6 +406,46 @@ mod tests {
     use super::*;
     use crate::solver::{Method, solve_explicit};
 
+    /// |R(iy)| of the step's stability function R(z) = 1 + z bᵀ(I − zA)⁻¹1, from the
+    /// stages of y' = λy with hλ = iy.
+    fn stability_on_imaginary_axis(y: f64) -> f64 {
+        let mut k = [(0.0f64, 0.0f64); 12];
+        for s in 0..12 {
+            let (mut re, mut im) = (1.0, 0.0);
+            for j in 0..s {
+                re += A[s][j] * k[j].0;
+                im += A[s][j] * k[j].1;
+            }
+            // k_s = iy · (re + i im)
+            k[s] = (-y * im, y * re);
+        }
+        let (mut re, mut im) = (1.0, 0.0);
+        for j in 0..12 {
+            re += B[j] * k[j].0;
+            im += B[j] * k[j].1;
+        }
+        re.hypot(im)
+    }
+
+    /// The README's account of the settled steps: DOP853 is stable on the imaginary axis
+    /// up to h·ω = 5.96 (|R| ≤ 1, to rounding, on a 1e-3 grid to there, and > 1 just past it), and damps a
+    /// barely damped mode by about 0.5% a step at h·ω = 3.4. A mistyped A or B moves both.
+    #[test]
+    fn stable_on_the_imaginary_axis_up_to_5_96() {
+        let mut y = 1e-3;
+        while y <= 5.96 {
+            // |R| = 1 + O(y⁹) near 0 (order 8): allow the sums' rounding
+            assert!(
+                stability_on_imaginary_axis(y) <= 1.0 + 1e-12,
+                "|R(i{y})| > 1"
+            );
+            y += 1e-3;
+        }
+        assert!(stability_on_imaginary_axis(5.97) > 1.0 + 1e-6);
+        let r = stability_on_imaginary_axis(3.4);
+        assert!((r - 0.9949).abs() < 1e-4, "|R(3.4i)| = {r}");
+    }
+
     /// Row sums are the nodes, and the weights integrate t^q exactly up to q = 7; the error
     /// estimate is the difference of two solutions, so its weights integrate t^q to 0 up to
     /// the lower one's order. A mistyped coefficient fails one of these.
