@@ -21,7 +21,10 @@
 //! **Intervals.** R bootstrap resamples of the base samples (with replacement, from a
 //! counter-based generator, so they are the same whatever the thread count); the 95%
 //! interval is S ± z σ_boot with σ_boot the resamples' standard deviation (ddof 1) and
-//! z = Φ⁻¹(0.975), SALib's `S1_conf`.
+//! z = Φ⁻¹(0.975), SALib's `S1_conf`. A resample's sums are those above with base sample
+//! j counted c_rj times (c_rj: how often it was drawn), so all R resamples' sums are one
+//! product of the counts (R × N) and the base samples' terms, computed in cache-sized
+//! tiles.
 //!
 //! A base sample whose outputs are not all finite at an output column (a failed solve, a
 //! metric that does not exist) is left out of that column's estimates.
@@ -265,7 +268,148 @@ impl Outputs<'_> {
         }
         s
     }
+
+    /// [`Outputs::sums`] of every resample of `resamples` at once, by counts: base sample
+    /// j drawn c_rj times into resample r adds c_rj times its terms (its f(A) − m, f(B) − m,
+    /// their squares and its factors' products), so the sums of all resamples are the
+    /// product of the counts (resamples × N) and the base samples' terms (N × terms).
+    ///
+    /// The product runs in tiles: the terms of a few columns at a time (a block, built
+    /// once), [`TILE`] of them by [`ROWS`] base samples at a time, while every resample adds
+    /// its counts' share of the tile. A tile is read from the cache by all the resamples,
+    /// where a resample's own pass read every row of the design in a random order (measured:
+    /// `hhra global --condition 9 --base-samples 4096`, 100 resamples). Each block of
+    /// columns is one task: the sums are the same whatever the number of threads. They
+    /// differ from a resample's own pass in the order of the additions only (rounding).
+    fn resampled_sums(
+        &self,
+        slots: &[usize],
+        centre: &[f64],
+        valid: &Validity,
+        resamples: &[Vec<u32>],
+    ) -> Vec<Sums> {
+        let (n, c, r) = (self.design.base, self.columns, resamples.len());
+        let terms = 5 + 2 * slots.len();
+        let mut counts = vec![0.0; r * n];
+        for (counts, drawn) in counts.chunks_exact_mut(n.max(1)).zip(resamples) {
+            for &j in drawn {
+                counts[j as usize] += 1.0;
+            }
+        }
+        let per_block = (BLOCK_BYTES / (8 * n * terms).max(1)).clamp(1, c.max(1));
+        let blocks: Vec<(usize, Vec<f64>)> = (0..c.div_ceil(per_block))
+            .into_par_iter()
+            .map(|b| {
+                let columns = b * per_block..((b + 1) * per_block).min(c);
+                (
+                    columns.len(),
+                    self.block_sums(slots, centre, valid, &counts, columns),
+                )
+            })
+            .collect();
+        let f = slots.len();
+        (0..r)
+            .map(|ri| {
+                let mut s = Sums {
+                    n: Vec::with_capacity(c),
+                    a: Vec::with_capacity(c),
+                    b: Vec::with_capacity(c),
+                    aa: Vec::with_capacity(c),
+                    bb: Vec::with_capacity(c),
+                    first: vec![Vec::with_capacity(c); f],
+                    total: vec![Vec::with_capacity(c); f],
+                };
+                for (width, sums) in &blocks {
+                    let tiles = (width * terms).div_ceil(TILE);
+                    let row = &sums[ri * tiles * TILE..(ri + 1) * tiles * TILE];
+                    let term = |k: usize| &row[k * width..(k + 1) * width];
+                    s.n.extend_from_slice(term(0));
+                    s.a.extend_from_slice(term(1));
+                    s.b.extend_from_slice(term(2));
+                    s.aa.extend_from_slice(term(3));
+                    s.bb.extend_from_slice(term(4));
+                    for fi in 0..f {
+                        s.first[fi].extend_from_slice(term(5 + fi));
+                        s.total[fi].extend_from_slice(term(5 + f + fi));
+                    }
+                }
+                s
+            })
+            .collect()
+    }
+
+    /// The sums of the columns `columns` for every resample (`counts`, resamples × N):
+    /// resample r's term k of column c at `[r · tiles · TILE + k · width + c]`.
+    fn block_sums(
+        &self,
+        slots: &[usize],
+        centre: &[f64],
+        valid: &Validity,
+        counts: &[f64],
+        columns: std::ops::Range<usize>,
+    ) -> Vec<f64> {
+        let (n, f, last) = (self.design.base, slots.len(), self.design.slots() - 1);
+        let width = columns.len();
+        let tiles = (width * (5 + 2 * f)).div_ceil(TILE);
+        // the terms, tile after tile, each N rows of TILE (the last padded with zeros)
+        let mut t = vec![0.0; tiles * n * TILE];
+        for j in 0..n {
+            let (ya, yb) = (self.row(j, 0), self.row(j, last));
+            let mut put = |k: usize, ci: usize, v: f64| {
+                let w = k * width + ci;
+                t[((w / TILE) * n + j) * TILE + w % TILE] = v;
+            };
+            for (ci, col) in columns.clone().enumerate() {
+                if !(valid.full[j] || valid.mask[j * self.columns + col]) {
+                    continue;
+                }
+                let (a, b) = (ya[col] - centre[col], yb[col] - centre[col]);
+                for (k, v) in [1.0, a, b, a * a, b * b].into_iter().enumerate() {
+                    put(k, ci, v);
+                }
+                for (fi, &slot) in slots.iter().enumerate() {
+                    let d = self.row(j, slot)[col] - ya[col];
+                    put(5 + fi, ci, b * d);
+                    put(5 + f + fi, ci, d * d);
+                }
+            }
+        }
+        let resamples = counts.len() / n.max(1);
+        let mut sums = vec![0.0; resamples * tiles * TILE];
+        for tile in 0..tiles {
+            let t = &t[tile * n * TILE..(tile + 1) * n * TILE];
+            for j0 in (0..n).step_by(ROWS) {
+                let rows = &t[j0 * TILE..(j0 + ROWS).min(n) * TILE];
+                for (ri, counts) in counts.chunks_exact(n).enumerate() {
+                    let counts = &counts[j0..(j0 + ROWS).min(n)];
+                    let at = (ri * tiles + tile) * TILE;
+                    let mut acc: [f64; TILE] = sums[at..at + TILE].try_into().expect("a tile");
+                    for (&cj, row) in counts.iter().zip(rows.chunks_exact(TILE)) {
+                        for (acc, v) in acc.iter_mut().zip(row) {
+                            *acc = cj.mul_add(*v, *acc);
+                        }
+                    }
+                    sums[at..at + TILE].copy_from_slice(&acc);
+                }
+            }
+        }
+        sums
+    }
 }
+
+/// The terms a tile of the resamples' sums holds side by side ([`Outputs::resampled_sums`]).
+const TILE: usize = 32;
+
+/// The base samples a tile holds: 32 KiB of terms, read from the L1/L2 cache by every
+/// resample in turn.
+const ROWS: usize = 128;
+
+/// The bytes of terms a block of columns keeps (each block one task).
+#[cfg(not(test))]
+const BLOCK_BYTES: usize = 8 << 20;
+// small enough that the tests' designs span several blocks
+#[cfg(test)]
+const BLOCK_BYTES: usize = 128 << 10;
 
 /// Which base samples count at which column.
 struct Validity {
@@ -378,12 +522,10 @@ pub fn estimate_within(
         .collect();
     let valid = Validity { mask: valid, full };
     let (variance, point) = out.sums(slots, &centre, &valid, 0..design.base).indices();
-    let boot: Vec<Vec<Vec<(f64, f64)>>> = resamples
-        .par_iter()
-        .map(|r| {
-            let samples = r.iter().map(|&j| j as usize);
-            out.sums(slots, &centre, &valid, samples).indices().1
-        })
+    let boot: Vec<Vec<Vec<(f64, f64)>>> = out
+        .resampled_sums(slots, &centre, &valid, resamples)
+        .iter()
+        .map(|s| s.indices().1)
         .collect();
     let spread = |f: usize, c: usize, pick: fn(&(f64, f64)) -> f64| {
         let v: Vec<f64> = boot.iter().map(|b| pick(&b[f][c])).collect();
@@ -414,5 +556,90 @@ pub fn estimate_within(
         variance,
         indices,
         used: count,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The resamples' sums by counts against each resample's own pass over its draws
+    /// (with repeats), on a design whose outputs have failed rows and NaN metrics at some
+    /// columns, more base samples than a tile's rows and more columns than a block holds:
+    /// a term in the wrong tile, column or resample, a padding read as a term, a count
+    /// lost, or an invalid sample counted would each show.
+    #[test]
+    fn resampled_sums_by_counts_are_each_resamples_own() {
+        let design = Design::new(5, vec![vec![1, 3]], 300);
+        let columns = 7;
+        let mut values: Vec<f64> = (0..design.rows() * columns)
+            .map(|i| uniform(9, i as u64, 1) * 3.0 - 1.0)
+            .collect();
+        // a failed row (every column), and NaN at a few (row, column)s
+        let slots = design.slots();
+        for c in 0..columns {
+            values[(17 * slots + 2) * columns + c] = f64::NAN;
+        }
+        for (row, c) in [
+            (40 * slots, 3),
+            (41 * slots + slots - 1, 0),
+            (250 * slots + 4, 6),
+        ] {
+            values[row * columns + c] = f64::NAN;
+        }
+        let out = Outputs {
+            design: &design,
+            values: &values,
+            columns,
+        };
+        let slots_asked = [1, 2, 4, design.group_slot(0)];
+        let centre: Vec<f64> = (0..columns).map(|c| 0.1 * c as f64).collect();
+        let mut mask = vec![true; design.base * columns];
+        for j in 0..design.base {
+            for c in 0..columns {
+                mask[j * columns + c] = (0..slots).all(|s| out.row(j, s)[c].is_finite());
+            }
+        }
+        let full = (0..design.base)
+            .map(|j| mask[j * columns..(j + 1) * columns].iter().all(|&v| v))
+            .collect();
+        let valid = Validity { mask, full };
+        let boot = resamples(4, design.base, 13);
+        let by_counts = out.resampled_sums(&slots_asked, &centre, &valid, &boot);
+        assert_eq!(by_counts.len(), boot.len());
+        let close = |a: &[f64], b: &[f64], what: &str| {
+            assert_eq!(a.len(), columns, "{what}");
+            for (x, y) in a.iter().zip(b) {
+                assert!(
+                    (x - y).abs() <= 1e-12 * (1.0 + y.abs()),
+                    "{what}: {x} against {y}"
+                );
+            }
+        };
+        for (r, (s, drawn)) in by_counts.iter().zip(&boot).enumerate() {
+            let own = out.sums(
+                &slots_asked,
+                &centre,
+                &valid,
+                drawn.iter().map(|&j| j as usize),
+            );
+            close(&s.n, &own.n, &format!("resample {r}: n"));
+            close(&s.a, &own.a, &format!("resample {r}: a"));
+            close(&s.b, &own.b, &format!("resample {r}: b"));
+            close(&s.aa, &own.aa, &format!("resample {r}: aa"));
+            close(&s.bb, &own.bb, &format!("resample {r}: bb"));
+            for f in 0..slots_asked.len() {
+                close(
+                    &s.first[f],
+                    &own.first[f],
+                    &format!("resample {r}: first {f}"),
+                );
+                close(
+                    &s.total[f],
+                    &own.total[f],
+                    &format!("resample {r}: total {f}"),
+                );
+            }
+        }
     }
 }
