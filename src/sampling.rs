@@ -40,8 +40,9 @@
 //! are loops over the batch's 48 components, vectors too. Each lane gets the operations,
 //! and so the bits, of the sample-after-sample layout ([`Batching::SampleMajor`], the
 //! first batched code, kept as the benchmark's baseline): tests/review.rs `batching`
-//! compares them bit for bit. Each sample's solution is then split out of the batch's in
-//! one pass, so its metrics read its own states side by side.
+//! compares them bit for bit. Each output time's states go straight into each sample's
+//! own solution (`solver::solve_explicit_split`), so its metrics read its own
+//! states side by side and the batch's whole solution is never kept.
 //!
 //! **Shards.** Because a sample depends on the seed, its index and its batch only, a run
 //! splits into [`Shard`]s of whole batches ([`Shard::batches`]) solved on different
@@ -62,7 +63,10 @@ use crate::model::{Coefficients, Model, N_STATES, OrificeLaw, state_scale};
 use crate::params::{N_PARAMS, ParamId, Params, closest_key};
 use crate::scalar::Lanes;
 use crate::section::{Lines, expect_number};
-use crate::solver::{Method, OdeSystem, Solution, SolveOptions, check_stroke, first_step, solve};
+use crate::solver::{
+    Method, OdeSystem, Place, Solution, SolveOptions, check_stroke, first_step, solve,
+    solve_explicit_split,
+};
 use crate::tolerance::Tolerances;
 use crate::verdict::YIELD_AT_RISK;
 
@@ -541,39 +545,6 @@ impl OdeSystem for InLanes<'_> {
     }
 }
 
-/// Where a sample's state is in its batch's solution: component i at `first + i·stride`.
-#[derive(Debug, Clone, Copy)]
-struct Place {
-    first: usize,
-    stride: usize,
-}
-
-/// Each sample's own solution (its six states, time after time) out of its batch's, in
-/// one pass over the batch's: the metrics then read the sample's states side by side
-/// rather than a few values of every few hundred bytes.
-fn own_solutions(batch: &Solution, places: impl Iterator<Item = Place>) -> Vec<Solution> {
-    let places: Vec<Place> = places.collect();
-    let n = batch.t.len();
-    let mut own: Vec<Vec<f64>> = places
-        .iter()
-        .map(|_| Vec::with_capacity(n * N_STATES))
-        .collect();
-    for row in batch.y.chunks_exact(batch.dim) {
-        for (y, p) in own.iter_mut().zip(&places) {
-            let x: [f64; N_STATES] = std::array::from_fn(|i| row[p.first + i * p.stride]);
-            y.extend_from_slice(&x);
-        }
-    }
-    own.into_iter()
-        .map(|y| Solution {
-            t: batch.t.clone(),
-            y,
-            dim: N_STATES,
-            stats: batch.stats,
-        })
-        .collect()
-}
-
 /// Each of `models`' own solution on `grid`: out of one solve on one step sequence, laid
 /// out as `batching` says, or solved alone where that fails. The first step is the one the
 /// samples get sample after sample (the estimate's RMS runs over all components, so its
@@ -605,21 +576,35 @@ pub(crate) fn solve_batch(
                 initial_step: first_step,
                 ..options.clone()
             };
-            solve(batch, &in_lanes, grid, method, &options).map(|sol| {
-                let places = (0..models.len()).map(|k| Place {
+            let places: Vec<Place> = (0..models.len())
+                .map(|k| Place {
                     first: k,
                     stride: LANES,
-                });
-                own_solutions(&sol, places)
-            })
+                })
+                .collect();
+            solve_explicit_split(
+                batch,
+                &in_lanes,
+                grid,
+                (method, &options),
+                (&places, N_STATES),
+            )
         }
-        None => solve(&sample_major, &y0, grid, method, options).map(|sol| {
-            let places = (0..models.len()).map(|k| Place {
-                first: N_STATES * k,
-                stride: 1,
-            });
-            own_solutions(&sol, places)
-        }),
+        None => {
+            let places: Vec<Place> = (0..models.len())
+                .map(|k| Place {
+                    first: N_STATES * k,
+                    stride: 1,
+                })
+                .collect();
+            solve_explicit_split(
+                &sample_major,
+                &y0,
+                grid,
+                (method, options),
+                (&places, N_STATES),
+            )
+        }
     };
     match solved {
         Ok(own) => own.into_iter().map(Ok).collect(),

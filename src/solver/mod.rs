@@ -575,25 +575,60 @@ pub fn solve_explicit<T: Scalar>(
 ) -> Result<Solution<T>, SolveError> {
     check_inputs(system, y0, t_out, method, options)?;
     let mut out = Output::new(system.dim(), t_out.len());
-    out.push(y0);
-    let stats = match method {
-        Method::Rk4 { step } => rk4::integrate(system, y0, t_out, step, options, &mut out)?,
-        Method::Dopri5 => dopri5::integrate(system, y0, t_out, options, &mut out)?,
-        Method::Dop853 => dop853::integrate(system, y0, t_out, options, &mut out)?,
-        Method::Sdirk4 | Method::Auto => {
-            return Err(SolveError::InvalidOption {
-                field: "method",
-                value: f64::NAN,
-                allowed: "rk4, dopri5 or dop853 (sdirk4 and auto need Newton matrices)",
-            });
-        }
-    };
+    let stats = integrate_explicit(system, y0, t_out, method, options, &mut out)?;
     Ok(Solution {
         t: t_out.to_vec(),
         y: out.y,
         dim: system.dim(),
         stats,
     })
+}
+
+/// [`solve_explicit`] of a system that holds several systems of `dim` states, one at each
+/// of `places`: each one's own solution, written as the outputs are (without the whole
+/// system's), in the order of `places`.
+pub(crate) fn solve_explicit_split<T: Scalar>(
+    system: &impl OdeSystem<T>,
+    y0: &[T],
+    t_out: &[f64],
+    (method, options): (Method, &SolveOptions),
+    (places, dim): (&[Place], usize),
+) -> Result<Vec<Solution<T>>, SolveError> {
+    check_inputs(system, y0, t_out, method, options)?;
+    let mut out = Output::split(places, dim, t_out.len());
+    let stats = integrate_explicit(system, y0, t_out, method, options, &mut out)?;
+    Ok(out
+        .parts
+        .into_iter()
+        .map(|(_, y)| Solution {
+            t: t_out.to_vec(),
+            y,
+            dim,
+            stats,
+        })
+        .collect())
+}
+
+/// y0 and every later output of an explicit method into `out`.
+fn integrate_explicit<T: Scalar>(
+    system: &impl OdeSystem<T>,
+    y0: &[T],
+    t_out: &[f64],
+    method: Method,
+    options: &SolveOptions,
+    out: &mut Output<T>,
+) -> Result<Stats, SolveError> {
+    out.push(y0);
+    match method {
+        Method::Rk4 { step } => rk4::integrate(system, y0, t_out, step, options, out),
+        Method::Dopri5 => dopri5::integrate(system, y0, t_out, options, out),
+        Method::Dop853 => dop853::integrate(system, y0, t_out, options, out),
+        Method::Sdirk4 | Method::Auto => Err(SolveError::InvalidOption {
+            field: "method",
+            value: f64::NAN,
+            allowed: "rk4, dopri5 or dop853 (sdirk4 and auto need Newton matrices)",
+        }),
+    }
 }
 
 pub(crate) fn check_inputs<T: Scalar>(
@@ -657,20 +692,53 @@ pub(crate) fn check_inputs<T: Scalar>(
     Ok(())
 }
 
-/// Output buffer shared by the methods.
+/// Output buffer shared by the methods: the states one after another, or, for a system
+/// that holds several ([`solve_explicit_split`]), each one's states in its own buffer.
 pub(crate) struct Output<T> {
     pub(crate) y: Vec<T>,
+    /// Each part's place in the whole state and its outputs (none: the whole state is kept).
+    parts: Vec<(Place, Vec<T>)>,
+    /// States of a part.
+    part_dim: usize,
+}
+
+/// Where a part of a system's state is: its component i at `first + i·stride`.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Place {
+    pub(crate) first: usize,
+    pub(crate) stride: usize,
 }
 
 impl<T: Copy> Output<T> {
     pub(crate) fn new(dim: usize, n: usize) -> Self {
         Self {
             y: Vec::with_capacity(dim * n),
+            parts: Vec::new(),
+            part_dim: 0,
+        }
+    }
+
+    /// An output of `n` times that keeps the parts at `places`, `dim` states each.
+    fn split(places: &[Place], dim: usize, n: usize) -> Self {
+        Self {
+            y: Vec::new(),
+            parts: places
+                .iter()
+                .map(|p| (*p, Vec::with_capacity(dim * n)))
+                .collect(),
+            part_dim: dim,
         }
     }
 
     pub(crate) fn push(&mut self, y: &[T]) {
-        self.y.extend_from_slice(y);
+        if self.parts.is_empty() {
+            self.y.extend_from_slice(y);
+            return;
+        }
+        let dim = self.part_dim;
+        for (p, own) in &mut self.parts {
+            own.extend((0..dim).map(|i| y[p.first + i * p.stride]));
+        }
     }
 }
 
