@@ -397,6 +397,10 @@ impl Outputs<'_> {
     }
 }
 
+/// The largest share of a second moment that rounding may leave of a zero variance: the
+/// sums' relative error is about N·ε (7e-12 at the largest N, 65,536).
+const ROUNDING: f64 = 1e-10;
+
 /// The terms a tile of the resamples' sums holds side by side ([`Outputs::resampled_sums`]).
 const TILE: usize = 32;
 
@@ -421,18 +425,27 @@ struct Validity {
 
 impl Sums {
     /// V and the indices (s1, st) per factor and column.
+    ///
+    /// A variance within the rounding of the second moment it is taken from (a resample
+    /// that drew one base sample again and again, a column where one base sample counts)
+    /// is no variance: the indices there are NaN, not a ratio of rounding errors.
     fn indices(&self) -> (Vec<f64>, Vec<Vec<(f64, f64)>>) {
-        let var: Vec<f64> = (0..self.n.len())
+        let (var, defined): (Vec<f64>, Vec<bool>) = (0..self.n.len())
             .map(|c| {
                 let m = 2.0 * self.n[c];
                 let mean = (self.a[c] + self.b[c]) / m;
-                (self.aa[c] + self.bb[c]) / m - mean * mean
+                let second = (self.aa[c] + self.bb[c]) / m;
+                let var = second - mean * mean;
+                (var, var > ROUNDING * second)
             })
-            .collect();
+            .unzip();
         let idx = (0..self.first.len())
             .map(|f| {
                 (0..self.n.len())
                     .map(|c| {
+                        if !defined[c] {
+                            return (f64::NAN, f64::NAN);
+                        }
                         let n = self.n[c];
                         (
                             self.first[f][c] / n / var[c],
@@ -562,6 +575,47 @@ pub fn estimate_within(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// An output whose f(A) and f(B) do not vary (here the same at every base sample, its
+    /// f(A_B) another value: V = 0, so no share of it exists) has no indices: NaN, where
+    /// the rounding of its sums gave ±1e15 (and at a metric of a small run ±inf and 1e17,
+    /// which the figures could not draw), while a varying output beside it keeps finite
+    /// ones.
+    #[test]
+    fn an_output_that_does_not_vary_has_no_indices() {
+        let design = Design::new(3, vec![], 64);
+        let columns = 2;
+        let slots = design.slots();
+        let c = 0.1;
+        let values: Vec<f64> = (0..design.rows() * columns)
+            .map(|i| {
+                let (row, col) = (i / columns, i % columns);
+                let slot = row % slots;
+                if col == 0 {
+                    uniform(5, i as u64, 2)
+                } else if slot == 0 || slot == slots - 1 {
+                    c
+                } else {
+                    c + 0.5
+                }
+            })
+            .collect();
+        let e = estimate(
+            &design,
+            &values,
+            columns,
+            &design.input_slots(),
+            &resamples(1, 64, 20),
+        );
+        for i in &e.indices[1] {
+            let all = [i.s1, i.s1_lo, i.s1_hi, i.st, i.st_lo, i.st_hi];
+            assert!(all.iter().all(|v| v.is_nan()), "{i:?}");
+        }
+        for i in &e.indices[0] {
+            let all = [i.s1, i.s1_lo, i.s1_hi, i.st, i.st_lo, i.st_hi];
+            assert!(all.iter().all(|v| v.is_finite()), "{i:?}");
+        }
+    }
 
     /// The resamples' sums by counts against each resample's own pass over its draws
     /// (with repeats), on a design whose outputs have failed rows and NaN metrics at some
