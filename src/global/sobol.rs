@@ -28,6 +28,8 @@
 //!
 //! A base sample whose outputs are not all finite at an output column (a failed solve, a
 //! metric that does not exist) is left out of that column's estimates.
+//! An output column whose f(A) ∪ f(B) does not vary (V zero within the rounding of its
+//! second moment) has no indices: NaN, not a ratio of rounding errors.
 
 use rayon::prelude::*;
 
