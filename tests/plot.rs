@@ -376,6 +376,42 @@ fn global_figures_draw_the_indices() {
     assert!(drawn >= 4, "only {drawn} metric panels have bars");
 }
 
+/// An index whose interval could not be estimated (NaN) is still drawn inside its panel's
+/// axis: the axis spans the estimates as well as the intervals. Without that, an estimate
+/// far outside the intervals' range overflowed plotters' coordinates (a panic where
+/// overflow is checked, a wrapped drawing where not).
+#[test]
+fn an_index_without_an_interval_is_drawn_inside_its_axis() {
+    use hhra::ReviewFile;
+    use hhra::global::global_condition;
+    use hhra::review::Metric;
+    let params = hhra::params::Params::paper();
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/data/reviews/paper.toml");
+    let mut review = ReviewFile::load(path, &params).unwrap();
+    review.global.set_samples(16).unwrap();
+    review.global.set_dgsm_samples(4).unwrap();
+    let options = hhra::sensitivity::SensitivityOptions::default();
+    let plan = review.global_plan(&params, 9, hhra::model::OrificeLaw::SignedRoot, &options);
+    let mut r = global_condition(&plan, &|| {}).unwrap();
+    let m = Metric::RiseTime.index();
+    for (f, index) in r.metrics[m].iter_mut().enumerate() {
+        if f == 0 {
+            // the largest S_T: drawn first
+            (index.s1, index.st) = (3e12, 4e12);
+        }
+        (index.s1_lo, index.s1_hi, index.st_lo, index.st_hi) =
+            (f64::NAN, f64::NAN, f64::NAN, f64::NAN);
+    }
+    let (_, fig) =
+        hhra::plot::render_svg((1500, 1300), |a| hhra::plot::sobol_metrics(a, &r)).unwrap();
+    let (lo, hi) = fig.panels[m].x_range;
+    assert!(
+        lo <= 0.0 && hi >= 4e12,
+        "{}: x from {lo} to {hi}",
+        fig.panels[m].title
+    );
+}
+
 #[test]
 fn frequency_figures_draw_the_response_and_its_band() {
     use hhra::ReviewFile;

@@ -287,15 +287,37 @@ pub fn sobol_metrics<DB: DrawingBackend>(
             continue;
         }
         let n = order.len();
+        // an estimate whose interval is NaN stands in for it: the axis holds it too
+        let alone = |x: f64, a: f64, b: f64| {
+            if a.is_finite() && b.is_finite() {
+                f64::NAN
+            } else {
+                x
+            }
+        };
         let hi = order
             .iter()
-            .map(|&f| idx[f].st_hi.max(idx[f].s1_hi).max(share[f].min(2.0)))
+            .flat_map(|&f| {
+                let i = idx[f];
+                [
+                    i.st_hi.max(i.s1_hi).max(share[f].min(2.0)),
+                    alone(i.s1, i.s1_lo, i.s1_hi),
+                    alone(i.st, i.st_lo, i.st_hi),
+                ]
+            })
             .filter(|v| v.is_finite())
             .fold(1.0_f64, f64::max)
             * 1.05;
         let lo = order
             .iter()
-            .map(|&f| idx[f].s1_lo.min(0.0))
+            .flat_map(|&f| {
+                let i = idx[f];
+                [
+                    i.s1_lo.min(0.0),
+                    alone(i.s1, i.s1_lo, i.s1_hi),
+                    alone(i.st, i.st_lo, i.st_hi),
+                ]
+            })
             .filter(|v| v.is_finite())
             .fold(0.0_f64, f64::min);
         let mut chart = ChartBuilder::on(cell)
