@@ -305,28 +305,26 @@ fn second_order_figures() {
     ));
 }
 
+/// The global analysis of the example review at condition `n` with 16 base samples and 4
+/// DGSM points.
+fn small_global_run(n: usize) -> hhra::global::GlobalResult {
+    let params = hhra::params::Params::paper();
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/data/reviews/paper.toml");
+    let mut review = hhra::ReviewFile::load(path, &params).unwrap();
+    review.global.set_samples(16).unwrap();
+    review.global.set_dgsm_samples(4).unwrap();
+    let options = hhra::sensitivity::SensitivityOptions::default();
+    let plan = review.global_plan(&params, n, hhra::model::OrificeLaw::SignedRoot, &options);
+    hhra::global::global_condition(&plan, &|| {}).unwrap()
+}
+
 /// The global figures draw what the result holds: each column's stack reaches Σ max(S1, 0)
 /// over every input (the leading ones and the others), and each metric panel's longest
 /// outline is that metric's largest S_T.
 #[test]
 fn global_figures_draw_the_indices() {
-    use hhra::ReviewFile;
-    use hhra::global::global_condition;
     use hhra::review::Metric;
-    let params = hhra::params::Params::paper();
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/data/reviews/paper.toml");
-    let mut review = ReviewFile::load(path, &params).unwrap();
-    review.global.set_samples(16).unwrap();
-    review.global.set_dgsm_samples(4).unwrap();
-    let options = hhra::sensitivity::SensitivityOptions::default();
-    let results: Vec<_> = [3, 9]
-        .into_iter()
-        .map(|n| {
-            let plan =
-                review.global_plan(&params, n, hhra::model::OrificeLaw::SignedRoot, &options);
-            global_condition(&plan, &|| {}).unwrap()
-        })
-        .collect();
+    let results: Vec<_> = [3, 9].into_iter().map(small_global_run).collect();
     let (_, fig) =
         hhra::plot::render_svg((1200, 1000), |a| hhra::plot::sobol_over_time(a, &results)).unwrap();
     // columns: condition 3 (0 N·m) then 9 (200 N·m); row 0 panels are the stacks
@@ -382,17 +380,8 @@ fn global_figures_draw_the_indices() {
 /// overflow is checked, a wrapped drawing where not).
 #[test]
 fn an_index_without_an_interval_is_drawn_inside_its_axis() {
-    use hhra::ReviewFile;
-    use hhra::global::global_condition;
     use hhra::review::Metric;
-    let params = hhra::params::Params::paper();
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/data/reviews/paper.toml");
-    let mut review = ReviewFile::load(path, &params).unwrap();
-    review.global.set_samples(16).unwrap();
-    review.global.set_dgsm_samples(4).unwrap();
-    let options = hhra::sensitivity::SensitivityOptions::default();
-    let plan = review.global_plan(&params, 9, hhra::model::OrificeLaw::SignedRoot, &options);
-    let mut r = global_condition(&plan, &|| {}).unwrap();
+    let mut r = small_global_run(9);
     let m = Metric::RiseTime.index();
     for (f, index) in r.metrics[m].iter_mut().enumerate() {
         if f == 0 {
