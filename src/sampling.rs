@@ -545,6 +545,17 @@ impl OdeSystem for InLanes<'_> {
     }
 }
 
+/// Where each of `n` samples' six states are in a batch's: sample k's component i at
+/// `k·apart + i·stride`.
+fn places(n: usize, (apart, stride): (usize, usize)) -> Vec<Place> {
+    (0..n)
+        .map(|k| Place {
+            first: k * apart,
+            stride,
+        })
+        .collect()
+}
+
 /// Each of `models`' own solution on `grid`: out of one solve on one step sequence, laid
 /// out as `batching` says, or solved alone where that fails. The first step is the one the
 /// samples get sample after sample (the estimate's RMS runs over all components, so its
@@ -576,34 +587,16 @@ pub(crate) fn solve_batch(
                 initial_step: first_step,
                 ..options.clone()
             };
-            let places: Vec<Place> = (0..models.len())
-                .map(|k| Place {
-                    first: k,
-                    stride: LANES,
-                })
-                .collect();
-            solve_explicit_split(
-                batch,
-                &in_lanes,
-                grid,
-                (method, &options),
-                (&places, N_STATES),
-            )
+            // sample k's state i at i·LANES + k
+            let places = places(models.len(), (1, LANES));
+            let parts = (&places[..], N_STATES);
+            solve_explicit_split(batch, &in_lanes, grid, (method, &options), parts)
         }
+        // sample k's state i at 6k + i
         None => {
-            let places: Vec<Place> = (0..models.len())
-                .map(|k| Place {
-                    first: N_STATES * k,
-                    stride: 1,
-                })
-                .collect();
-            solve_explicit_split(
-                &sample_major,
-                &y0,
-                grid,
-                (method, options),
-                (&places, N_STATES),
-            )
+            let places = places(models.len(), (N_STATES, 1));
+            let parts = (&places[..], N_STATES);
+            solve_explicit_split(&sample_major, &y0, grid, (method, options), parts)
         }
     };
     match solved {
