@@ -16,6 +16,14 @@ fn model(n: usize) -> (Model, Condition) {
     )
 }
 
+/// The example review file with `samples` Monte Carlo samples per condition.
+fn example_review(samples: usize) -> hhra::ReviewFile {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/data/reviews/paper.toml");
+    let mut r = hhra::ReviewFile::load(path, &Params::paper()).unwrap();
+    r.spread.monte_carlo.samples = samples;
+    r
+}
+
 /// ∂m/∂α from the trajectory sensitivities against central differences of re-simulated
 /// metrics (rtol 1e-10, α(1 ± 1e-3) and α(1 ± 5e-4), Richardson-extrapolated), within
 /// 1e-3 relative for every (metric, parameter) whose α ∂m/∂α is at least 1e-3 of the
@@ -931,12 +939,9 @@ fn the_review_command_writes_both_designs_and_their_comparison() {
 /// told once each by number; one at a time where their samples would not fit together.
 #[test]
 fn conditions_side_by_side_are_each_reviewed_alone() {
-    use hhra::ReviewFile;
     use std::sync::Mutex;
     let p = Params::paper();
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/data/reviews/paper.toml");
-    let mut r = ReviewFile::load(path, &p).unwrap();
-    r.spread.monte_carlo.samples = 24;
+    let mut r = example_review(24);
     assert!(r.spread.conditions_at_once() >= 3);
     let options = SensitivityOptions::default();
     let plan = r.step_review(&p, OrificeLaw::SignedRoot, &options);
@@ -966,12 +971,9 @@ fn conditions_side_by_side_are_each_reviewed_alone() {
 /// nominal + 3σ).
 #[test]
 fn critical_condition_tightening_and_review_figures() {
-    use hhra::ReviewFile;
     use hhra::review::{critical_condition, first_order_bands};
     let p = Params::paper();
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/data/reviews/paper.toml");
-    let mut r = ReviewFile::load(path, &p).unwrap();
-    r.spread.monte_carlo.samples = 40;
+    let r = example_review(40);
     let law = OrificeLaw::SignedRoot;
     let options = SensitivityOptions::default();
     let reviews = r
@@ -1488,9 +1490,7 @@ mod batching {
     #[test]
     fn lanes_give_the_bits_of_sample_after_sample() {
         let p = Params::paper();
-        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/data/reviews/paper.toml");
-        let mut review = ReviewFile::load(path, &p).unwrap();
-        review.spread.monte_carlo.samples = 100;
+        let review = super::example_review(100);
         for n in [1, 5, 9] {
             let c = Condition::table2(n).unwrap();
             let runs = both(&p, &review, &c, OrificeLaw::SignedRoot);
