@@ -455,11 +455,10 @@ impl Frames {
         })
     }
 
-    /// The most sensitive parameters of each load at 90° (top 6 per load, by I_E), with
-    /// the first-order change of the rise time.
-    fn summary_sensitive(&self) -> R<Table> {
-        let data = self
-            .indices
+    /// The indices of the 90° steps, load by load, each load's from the largest I_E down
+    /// (ties in their order): what the summary's table and its sentences rank.
+    fn ninety_by_load(&self) -> LazyFrame {
+        self.indices
             .clone()
             .lazy()
             .filter(col("amplitude_deg").eq(lit(90.0)))
@@ -469,6 +468,13 @@ impl Frames {
                     .with_order_descending_multi([false, true])
                     .with_maintain_order(true),
             )
+    }
+
+    /// The most sensitive parameters of each load at 90° (top 6 per load, by I_E), with
+    /// the first-order change of the rise time.
+    fn summary_sensitive(&self) -> R<Table> {
+        let data = self
+            .ninety_by_load()
             .group_by_stable([col("load_nm")])
             .head(Some(6))
             .collect()
@@ -636,19 +642,7 @@ impl Frames {
     /// a conclusion of its own): per load at 90°, the leading parameters (ties within
     /// 0.1% are named together), and where the helical pairs' Ψ_i, d_i rank.
     fn findings(&self) -> R<Table> {
-        let ninety = self
-            .indices
-            .clone()
-            .lazy()
-            .filter(col("amplitude_deg").eq(lit(90.0)))
-            .sort_by_exprs(
-                [col("load_nm"), col("ie_rad_s")],
-                SortMultipleOptions::default()
-                    .with_order_descending_multi([false, true])
-                    .with_maintain_order(true),
-            )
-            .collect()
-            .map_err(err)?;
+        let ninety = self.ninety_by_load().collect().map_err(err)?;
         let (load, ie, name) = (
             f64s(&ninety, "load_nm")?,
             f64s(&ninety, "ie_rad_s")?,
