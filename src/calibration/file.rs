@@ -21,7 +21,7 @@
 //! A data file has the header `t_s` and any of `phi2_rad`, `p1_pa`, `p2_pa`, `xv_m`: the
 //! shaft angle, the chamber pressures and the spool position at the sample times (strictly
 //! increasing, from 0 to the horizon). A column without a σ is weighted by its own residual
-//! scale, estimated with the fit ([`super::fit`]).
+//! scale, estimated with the fit ([`super::fit()`]).
 
 use std::path::{Path, PathBuf};
 

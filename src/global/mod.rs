@@ -5,7 +5,7 @@
 //! The local picture of the paper and of [`crate::review`] is a derivative at the nominal
 //! design: to first order a parameter's share of the variance of an output y is
 //! (∂y/∂α_i σ_i)² / Σ_j (∂y/∂α_j σ_j)². Over a wide box that need not hold. The Sobol
-//! indices (module [`sobol`]: S_i the share of V[y] that α_i explains alone, S_T,i the
+//! indices (module [`sobol`]: S_i the share of V\[y\] that α_i explains alone, S_T,i the
 //! share it takes part in, interactions included) say whether it does: where the response
 //! is linear in the parameters S_i = S_T,i = share_i and Σ S_i = 1; S_T,i − S_i is the
 //! part of α_i's effect that depends on the others. A group of parameters that enter the
@@ -21,7 +21,7 @@
 //! inputs before them), so the Saltelli matrices A_B^i exist for each toleranced input and
 //! one for the block. A tolerance on a calibrated parameter stays an individual input, its
 //! unit-to-unit offset x_b added on top and independent of z. Because z is independent
-//! of the toleranced inputs, the block's closed index S_cal = V[E[y | z]] / V[y] and its
+//! of the toleranced inputs, the block's closed index S_cal = V\[E\[y | z\]\] / V\[y\] and its
 //! total index are well defined (Jacques, Lavergne & Devictor 2006, "Sensitivity
 //! analysis in presence of model uncertainty and correlated inputs", RESS 91: indices of
 //! groups of correlated inputs independent of one another; the estimators of [`sobol`]

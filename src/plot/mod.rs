@@ -45,7 +45,8 @@ use plotters::prelude::*;
 use thiserror::Error;
 
 pub use calibration::{
-    calibration_fit, calibration_identifiability, calibration_profiles, calibration_residuals,
+    DIRECTIONS_SHOWN, calibration_fit, calibration_identifiability, calibration_profiles,
+    calibration_residuals,
 };
 pub use frequency::{BANDWIDTH_BARS, bandwidth_tornado, bode};
 pub use global::{LEADING, METRIC_BARS, leading_inputs, sobol_metrics, sobol_over_time};

@@ -119,13 +119,13 @@ pub fn first_order_bands(
 ///
 /// For independent, symmetric deviations x_i with variance σ_i² and fourth moment m4_i
 /// (3σ⁴ normal, 9σ⁴/5 uniform), Q = Σ λ_i x_i + ½ Σ_ij μ_ij x_i x_j has
-/// $$E[Q] = \tfrac12 \sum_i μ_{ii} σ_i^2,\qquad
+/// $$E\[Q\] = \tfrac12 \sum_i μ_{ii} σ_i^2,\qquad
 /// \operatorname{Var} Q = \sum_i λ_i^2 σ_i^2 + \tfrac14 \sum_i μ_{ii}^2 (m_{4,i} − σ_i^4) +
 ///   \sum_{i<j} μ_{ij}^2 σ_i^2 σ_j^2$$
 /// (the odd moments vanish, so first and second order do not correlate).
 #[derive(Debug, Clone, PartialEq)]
 pub struct SecondOrderBand {
-    /// E[φ2] to second order (rad).
+    /// E\[φ2\] to second order (rad).
     pub mean: Vec<f64>,
     /// σ of φ2 to second order (rad).
     pub sigma: Vec<f64>,

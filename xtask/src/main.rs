@@ -152,14 +152,14 @@ fn figures(args: &[String]) -> Result<(), String> {
 
 fn ci() -> Result<(), String> {
     let mut clock = budget::Clock::start();
-    clock.step("1/7 format", |step| {
+    clock.step("1/8 format", |step| {
         let mut fmt = cargo();
         fmt.args(["fmt", "--all", "--check"]);
         run(step, fmt)
     })?;
     // the notebooks' kernel builds while the steps before them leave a core idle
     let evcxr = evcxr_install::Background::start();
-    clock.step("2/7 clippy", |step| {
+    clock.step("2/8 clippy", |step| {
         let mut clippy = cargo();
         clippy.args([
             "clippy",
@@ -171,14 +171,21 @@ fn ci() -> Result<(), String> {
         ]);
         run(step, clippy)
     })?;
+    // the library's documentation as a reader finds it: every intra-doc link resolves
+    clock.step("3/8 docs", |step| {
+        let mut doc = cargo();
+        doc.args(["doc", "--no-deps", "-p", "hhra"])
+            .env("RUSTDOCFLAGS", "-D warnings");
+        run(step, doc)
+    })?;
     // the library's tests (xtask's own checks are the report's, below)
-    clock.step("3/7 tests", |step| {
+    clock.step("4/8 tests", |step| {
         let mut test = cargo();
         test.args(["test", "-p", "hhra"]);
         run(step, test)
     })?;
     // the command line under a real scheduler, with the binary the tests just built
-    clock.step("4/7 slurm", |step| {
+    clock.step("5/8 slurm", |step| {
         eprintln!("\n==> [{step}] hhra's shards as Slurm job arrays, merged bitwise");
         // (a no-op after the tests; `cargo build --profile test` would rebuild faer and
         // hhra, 2 min, for the features the dev-dependencies do not unify)
@@ -188,15 +195,15 @@ fn ci() -> Result<(), String> {
         let hhra = target_dir().join("debug/hhra");
         slurm_check::check(&["--hhra".into(), hhra.to_string_lossy().into_owned()])
     })?;
-    clock.step("5/7 report", |step| {
+    clock.step("6/8 report", |step| {
         eprintln!("\n==> [{step}] the report's checks, through the library");
         report::check()
     })?;
-    clock.step("6/7 salib", |step| {
+    clock.step("7/8 salib", |step| {
         eprintln!("\n==> [{step}] the global indices against SALib");
         salib_check::check()
     })?;
-    clock.step("7/7 notebooks", |step| {
+    clock.step("8/8 notebooks", |step| {
         eprintln!("\n==> [{step}] executed headless, outputs compared with the stored ones");
         run_notebooks(false, false, evcxr)
     })?;
