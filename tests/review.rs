@@ -1007,8 +1007,19 @@ fn critical_condition_tightening_and_review_figures() {
     );
     assert!(t.sigma_halved < 0.7 * t.sigma);
 
+    #[cfg(feature = "plot")]
+    drawn_as_computed(&reviews);
+}
+
+/// The review figures of conditions 1 and 7 draw what their numbers say: the tornado's
+/// longest bar at condition 7 is σ √share of the largest share, the bands' top panel
+/// reaches nominal + 3σ.
+#[cfg(feature = "plot")]
+fn drawn_as_computed(reviews: &[hhra::review::ConditionReview]) {
+    let c = &reviews[1];
+    let t = c.tightening(Metric::RiseTime).unwrap();
     let (_, fig) =
-        hhra::plot::render_rgb((1500, 1400), |a| hhra::plot::tornado(a, &reviews)).unwrap();
+        hhra::plot::render_rgb((1500, 1400), |a| hhra::plot::tornado(a, reviews)).unwrap();
     assert_eq!(fig.panels.len(), Metric::COUNT);
     let rise = &fig.panels[Metric::RiseTime.index()];
     assert!(rise.title.contains("condition 7"), "{}", rise.title);

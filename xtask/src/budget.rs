@@ -16,13 +16,14 @@ use std::time::Instant;
 /// includes waiting for evcxr_jupyter's install (8.1 min in the foreground there, now begun
 /// in the background as CI starts) and building hhra's dependencies in evcxr (the first
 /// notebook, 5.3 min). The Slurm check's includes installing Slurm and munge from Debian
-/// (10 s) and linking the tests' hhra binary. The docs' is a check build of the library's
-/// dependencies with the library's features (not the tests', so clippy's do not serve) and
-/// rustdoc on hhra: 34 s on a machine that had run CI before (2026-12-24).
+/// (10 s) and linking the tests' hhra binary. The library's is a check build of its
+/// dependencies with its own features (not the tests', so clippy's do not serve), rustdoc
+/// on hhra (34 s on a machine that had run CI before, 2026-12-24) and a check of hhra
+/// without the `plot` feature.
 pub const BUDGETS: [(&str, f64); 8] = [
     ("1/8 format", 30.0),
     ("2/8 clippy", 240.0),
-    ("3/8 docs", 120.0),
+    ("3/8 library", 150.0),
     ("4/8 tests", 840.0),
     ("5/8 slurm", 120.0),
     ("6/8 report", 180.0),

@@ -171,12 +171,26 @@ fn ci() -> Result<(), String> {
         ]);
         run(step, clippy)
     })?;
-    // the library's documentation as a reader finds it: every intra-doc link resolves
-    clock.step("3/8 docs", |step| {
+    // the library as its users build it: its documentation, every intra-doc link resolved,
+    // and without the figures (`default-features = false`)
+    clock.step("3/8 library", |step| {
         let mut doc = cargo();
         doc.args(["doc", "--no-deps", "-p", "hhra"])
             .env("RUSTDOCFLAGS", "-D warnings");
-        run(step, doc)
+        run(step, doc)?;
+        // (clippy, so that warnings fail without a RUSTFLAGS that would rebuild everything)
+        let mut bare = cargo();
+        bare.args([
+            "clippy",
+            "-p",
+            "hhra",
+            "--lib",
+            "--no-default-features",
+            "--",
+            "-D",
+            "warnings",
+        ]);
+        run(step, bare)
     })?;
     // the library's tests (xtask's own checks are the report's, below)
     clock.step("4/8 tests", |step| {
