@@ -642,6 +642,53 @@ mod propagation {
         assert!(shift > 0.1, "{shift}");
     }
 
+    /// Once the response has settled, the samples' steps are set by the hydraulic mode's
+    /// stability, not by the tolerance (README, the throughput section): the first eight
+    /// samples of the example file at condition 9, each solved alone on the samples' grid
+    /// from 20 ms on (from its state there), take within 5% as many DOP853 attempts at
+    /// rtol 1e-5 as at 1e-7 (measured 5,535 against 5,685, 2.6% fewer), where up to 20 ms,
+    /// set by accuracy, they take at least a third fewer (measured 1,712 against 3,572).
+    /// So no looser tolerance pays where most of a sample's steps are.
+    #[test]
+    fn settled_steps_are_set_by_stability_not_the_tolerance() {
+        use hhra::review::{SAMPLE_DT, metric_grid};
+        use hhra::solver::{Method, SolveOptions, solve};
+        let (m, c) = model(9);
+        let text = std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/data/reviews/paper.toml"
+        ))
+        .unwrap();
+        let r = ReviewFile::from_toml_str(&text, &Params::paper()).unwrap();
+        let grid = metric_grid(&c, SAMPLE_DT);
+        let split = grid.iter().position(|&t| t >= 0.02).unwrap();
+        let attempts = |rtol: f64| {
+            let options = SolveOptions::with_rtol(rtol);
+            let (mut early, mut late) = (0, 0);
+            for s in 0..8 {
+                let p = monte_carlo::draw(&Params::paper(), &r.spread, s);
+                let alone = Model::new(&p, &c, m.law()).unwrap();
+                let first = solve(
+                    &alone,
+                    &alone.initial_state(),
+                    &grid[..=split],
+                    Method::Dop853,
+                    &options,
+                )
+                .unwrap();
+                let at: [f64; 6] = std::array::from_fn(|i| first.y[split * first.dim + i]);
+                let rest = solve(&alone, &at, &grid[split..], Method::Dop853, &options).unwrap();
+                early += first.stats.steps + first.stats.rejected_steps;
+                late += rest.stats.steps + rest.stats.rejected_steps;
+            }
+            (early as f64, late as f64)
+        };
+        let ((early7, late7), (early5, late5)) = (attempts(1e-7), attempts(1e-5));
+        eprintln!("attempts to 20 ms {early7} -> {early5}, from 20 ms {late7} -> {late5}");
+        assert!((late5 - late7).abs() <= 0.05 * late7, "{late7} -> {late5}");
+        assert!(early5 <= (1.0 - 1.0 / 3.0) * early7, "{early7} -> {early5}");
+    }
+
     /// A requirement set far above, just above and below the nominal rise time: pass with
     /// a full yield, at risk with a yield near Φ(0.5) = 69%, fail with a yield near 0; the
     /// files carry the contract's columns.
