@@ -18,12 +18,12 @@ use std::time::Instant;
 /// notebook, 5.3 min). The Slurm check's includes installing Slurm and munge from Debian
 /// (10 s) and linking the tests' hhra binary. The library's is a check build of its
 /// dependencies with its own features (not the tests', so clippy's do not serve), rustdoc
-/// on hhra (34 s on a machine that had run CI before, 2026-12-24) and a check of hhra
-/// without the `plot` feature.
+/// on hhra and clippy on hhra without the `plot` feature: 85 s fresh at baseline 0.54 s
+/// (2026-12-24), so some 135 s at the reference's speed.
 pub const BUDGETS: [(&str, f64); 8] = [
     ("1/8 format", 30.0),
     ("2/8 clippy", 240.0),
-    ("3/8 library", 150.0),
+    ("3/8 library", 180.0),
     ("4/8 tests", 840.0),
     ("5/8 slurm", 120.0),
     ("6/8 report", 180.0),
