@@ -41,6 +41,8 @@
 //! The library computes every result; the `hhra` CLI and `cargo xtask` only present them.
 //! - [`params`]: α1..α23 of Table 1 and the auxiliary values, files, validation.
 //! - [`condition`]: Table 2's nine conditions and users' own.
+//! - [`command`]: the command u(t) of a condition (the paper's step, ramps, sines, chirps,
+//!   sampled profiles) and the inputs it gives eq. (19).
 //! - [`scalar`]: the number types everything runs on (`f64` and num-dual numbers).
 //! - [`model`]: eq. (19), written once, generic over num-dual numbers; the orifice laws.
 //!   It knows nothing of the solvers.
@@ -53,21 +55,30 @@
 //!   figures, the tables, the notebooks and the report.
 //! - [`metrics`]: rise time, overshoot, settling, final error, peak pressures, and the rise
 //!   time's first-order sensitivity.
+//! - [`stats`]: the statistics every analysis shares (summaries, percentiles, Wilson's
+//!   interval, first-order variance propagation).
+//! - [`verdict`]: the one rule that judges a requirement from its evidence.
 //! - [`tolerance`]: the tolerance box (each parameter's band and distribution, `[tolerances]`).
 //! - [`sampling`]: the Monte Carlo settings (`[monte-carlo]`), the draws, the batched sample
 //!   solves; [`sampling::Spread`] is what every sampled analysis takes.
+//! - [`shard`]: the slices a sampled run splits into and their raw files, which merge into
+//!   bitwise the single run.
 //! - [`review`]: the step review against `[requirements]`: bands, worst cases, verdicts.
 //! - [`global`]: Sobol indices and DGSM of φ2 over time and of the review's metrics,
 //!   over the tolerance box (`[global]`); shardable.
 //! - [`frequency`]: sine responses, bandwidth and peak, and their review (`[frequency]`).
 //! - [`calibration`]: the parameters no drawing gives, fitted to recorded responses
 //!   (Levenberg–Marquardt on the exact sensitivities), with their covariance and intervals.
+//! - [`calibrated`]: a review's calibrated block (`[calibration] from`): the estimates and
+//!   their covariance, carried into every propagation.
 //! - [`review_file`]: the review file, which composes the sections above; review, global
 //!   and frequency never import one another.
 //! - [`paper`]: the paper's printed numbers that hhra is checked against.
 //! - [`plot`] (feature `plot`): every figure of the paper.
 //! - [`tables`]: plain-text tables for terminals and notebooks.
-//! - [`io`]: one CSV writer per file the CLI and the xtask write.
+//! - [`io`]: one CSV writer per file the CLI and the xtask write;
+//!   [`format`](mod@format): how they write numbers and text.
+//! - [`error`]: the typed errors, each naming the field, the value and what was allowed.
 pub mod calibrated;
 pub mod calibration;
 pub mod command;
