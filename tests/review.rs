@@ -654,12 +654,7 @@ mod propagation {
         use hhra::review::{SAMPLE_DT, metric_grid};
         use hhra::solver::{Method, SolveOptions, solve};
         let (m, c) = model(9);
-        let text = std::fs::read_to_string(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/data/reviews/paper.toml"
-        ))
-        .unwrap();
-        let r = ReviewFile::from_toml_str(&text, &Params::paper()).unwrap();
+        let r = super::example_review(8);
         let grid = metric_grid(&c, SAMPLE_DT);
         let split = grid.iter().position(|&t| t >= 0.02).unwrap();
         let attempts = |rtol: f64| {
