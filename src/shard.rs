@@ -6,8 +6,8 @@
 //! each solved on its own machine and written to a raw file, which merge into bitwise the
 //! single run. A raw file is a text header (its format's magic line, `key = value` lines,
 //! and list lines of the format's own, up to `end`) followed by little-endian f64 blocks:
-//! numbers round-trip bit for bit. A fingerprint (`fingerprint_of`) of everything the samples depend on
-//! keeps shards of different runs apart.
+//! numbers round-trip bit for bit. A fingerprint (`fingerprint_of`) of everything the
+//! samples depend on keeps shards of different runs apart.
 
 use std::collections::HashMap;
 use std::io::{BufRead, BufReader, BufWriter, Read, Write};

@@ -1,11 +1,11 @@
 //! Calibration: the parameters no drawing gives (valve gain, bulk modulus, friction,
 //! leakage), estimated from responses recorded on the rig.
 //!
-//! - [`file`](mod@file): the calibration file (TOML: what to fit, the bounds, the experiments and
-//!   the validation experiments) and its data files (CSV: `t_s` and any of `phi2_rad`,
-//!   `p1_pa`, `p2_pa`, `xv_m`), every refusal with its file, line and what to do.
-//! - [`fit`](mod@fit): weighted least squares in log-parameters by Levenberg–Marquardt with the
-//!   Jacobian from the exact trajectory sensitivities (eq. 20b) at the sample times; at
+//! - [`file`](mod@file): the calibration file (TOML: what to fit, the bounds, the
+//!   experiments and the validation experiments) and its data files (CSV: `t_s` and any of
+//!   `phi2_rad`, `p1_pa`, `p2_pa`, `xv_m`), every refusal with its file, line and what to do.
+//! - [`fit`](mod@fit): weighted least squares in log-parameters by Levenberg–Marquardt with
+//!   the Jacobian from the exact trajectory sensitivities (eq. 20b) at the sample times; at
 //!   the optimum χ², its degrees of freedom, the covariance (JᵀWJ)⁻¹, the correlations and
 //!   the Wald intervals.
 //! - [`identifiability`]: what the data can tell apart, over all 23 parameters: the

@@ -21,8 +21,8 @@
 //! inputs before them), so the Saltelli matrices A_B^i exist for each toleranced input and
 //! one for the block. A tolerance on a calibrated parameter stays an individual input, its
 //! unit-to-unit offset x_b added on top and independent of z. Because z is independent
-//! of the toleranced inputs, the block's closed index S_cal = V\[E\[y | z\]\] / V\[y\] and its
-//! total index are well defined (Jacques, Lavergne & Devictor 2006, "Sensitivity
+//! of the toleranced inputs, the block's closed index S_cal = V\[E\[y | z\]\] / V\[y\] and
+//! its total index are well defined (Jacques, Lavergne & Devictor 2006, "Sensitivity
 //! analysis in presence of model uncertainty and correlated inputs", RESS 91: indices of
 //! groups of correlated inputs independent of one another; the estimators of [`sobol`]
 //! unchanged with the block as one factor), and {toleranced inputs, block} is a partition of the inputs: Σ S1 ≤ 1 ≤

@@ -96,7 +96,8 @@ pub struct MetricReview {
     /// The verdict.
     pub verdict: Verdict,
     /// For an undecided verdict, how many samples would decide it at the observed rate
-    /// ([`crate::stats::samples_to_decide`]; `None` otherwise, or where no feasible number would).
+    /// ([`crate::stats::samples_to_decide`]; `None` otherwise, or where no feasible number
+    /// would).
     pub samples_to_decide: Option<usize>,
     /// Which propagation to trust.
     pub trust: Trust,
