@@ -41,8 +41,10 @@
 //! and so the bits, of the sample-after-sample layout ([`Batching::SampleMajor`], the
 //! first batched code, kept as the benchmark's baseline): tests/review.rs `batching`
 //! compares them bit for bit. Each output time's states go straight into each sample's
-//! own solution (`solver::solve_explicit_split`), so its metrics read its own
-//! states side by side and the batch's whole solution is never kept.
+//! own solution (`solver::solve_explicit_split`), and the batch's step points are kept
+//! as one log (`solver::step_log`, a row of the 48 states and their rates a step), which
+//! each sample's metrics read in place ([`crate::metrics::metrics_on_steps`]): the samples
+//! are solved at the output times only, and read between them at their own steps.
 //!
 //! **Shards.** Because a sample depends on the seed, its index and its batch only, a run
 //! splits into [`Shard`]s of whole batches ([`Shard::batches`]) solved on different
@@ -50,6 +52,7 @@
 //! and the step review's ([`run_range`]) are joined into the single run's result.
 
 use std::ops::Range;
+use std::rc::Rc;
 
 use rayon::prelude::*;
 
@@ -58,14 +61,14 @@ pub use crate::shard::Shard;
 use crate::calibrated::{Block, Calibrated};
 use crate::condition::Condition;
 use crate::error::{Error, ReviewError, SolveError};
-use crate::metrics::{Metric, SAMPLE_DT, metric_grid, metrics_of};
-use crate::model::{Coefficients, Model, N_STATES, OrificeLaw, state_scale};
+use crate::metrics::{Metric, metrics_in_place};
+use crate::model::{Coefficients, JACOBIAN_PATTERN, Model, N_STATES, OrificeLaw, state_scale};
 use crate::params::{N_PARAMS, ParamId, Params, closest_key};
 use crate::scalar::Lanes;
 use crate::section::{Lines, expect_number};
 use crate::solver::{
-    Method, OdeSystem, Place, Solution, SolveOptions, check_stroke, first_step, solve,
-    solve_explicit_split,
+    ImplicitSystem, Method, OdeSystem, Place, Solution, SolveOptions, StepEnds, StepLog,
+    StepPoints, check_stroke, first_step, solve, solve_explicit_split,
 };
 use crate::tolerance::Tolerances;
 use crate::verdict::YIELD_AT_RISK;
@@ -408,6 +411,10 @@ fn horizon(h: f64, line: Option<usize>) -> Result<f64, ReviewError> {
 /// Samples solved together on one step sequence.
 pub const LANES: usize = 8;
 
+/// Room for a sample's step points before they grow: a sample of the example review takes
+/// about 1,200 DOP853 steps over 0.3 s at rtol 1e-7.
+const STEPS_EXPECTED: usize = 2048;
+
 /// How a batch of samples is laid out and its right-hand side computed. Both give every
 /// sample bitwise the same result: the same step sequence, and in each sample the same
 /// operations.
@@ -428,6 +435,18 @@ pub enum Batching {
 /// components 6k..6k+6.
 struct SampleMajor<'a> {
     models: Vec<&'a Model>,
+    /// Where each sample's accepted steps are kept, if they are.
+    steps: Option<StepLog>,
+}
+
+impl<'a> SampleMajor<'a> {
+    fn new(models: &[&'a Model], keep_steps: bool) -> Self {
+        let steps = keep_steps.then(|| StepLog::new(N_STATES * models.len(), STEPS_EXPECTED));
+        Self {
+            models: models.to_vec(),
+            steps,
+        }
+    }
 }
 
 impl OdeSystem for SampleMajor<'_> {
@@ -463,6 +482,40 @@ impl OdeSystem for SampleMajor<'_> {
         }
         Ok(())
     }
+
+    fn step_accepted(&self, ends: StepEnds<'_>) {
+        if let Some(log) = &self.steps {
+            log.record(ends);
+        }
+    }
+
+    fn implicit(&self) -> Option<&dyn ImplicitSystem> {
+        Some(self)
+    }
+}
+
+/// Block diagonal: each sample's own ∂f/∂y (so one sample alone is solved as its model is).
+impl ImplicitSystem for SampleMajor<'_> {
+    fn jacobian_pattern(&self) -> Vec<(usize, usize)> {
+        (0..self.models.len())
+            .flat_map(|k| {
+                let at = k * N_STATES;
+                JACOBIAN_PATTERN.iter().map(move |&(r, c)| (at + r, at + c))
+            })
+            .collect()
+    }
+
+    fn jacobian(&self, t: f64, y: &[f64], values: &mut [f64]) {
+        let per = JACOBIAN_PATTERN.len();
+        for ((m, y), v) in self
+            .models
+            .iter()
+            .zip(y.chunks_exact(N_STATES))
+            .zip(values.chunks_exact_mut(per))
+        {
+            ImplicitSystem::jacobian(*m, t, y, v);
+        }
+    }
 }
 
 /// [`LANES`] samples' models as one system in lanes: state i of sample k is component
@@ -474,13 +527,15 @@ struct InLanes<'a> {
     coefficients: Coefficients<Lanes<LANES>>,
     /// The inputs, where they are constant ([`Condition::constant_inputs`]).
     inputs: Option<crate::command::Inputs>,
+    /// Where each sample's accepted steps are kept, if they are.
+    steps: Option<StepLog>,
 }
 
 impl<'a> InLanes<'a> {
     /// The batch of `models`, or `None` if there are none or more than [`LANES`], or they
     /// differ in what the lanes share: the condition (the inputs), the orifice law and the
     /// constants outside the active coordinates.
-    fn new(models: &[&'a Model]) -> Option<Self> {
+    fn new(models: &[&'a Model], keep_steps: bool) -> Option<Self> {
         let first = *models.first()?;
         let c = first.coefficients();
         let shared = |m: &&Model| {
@@ -499,6 +554,7 @@ impl<'a> InLanes<'a> {
             models,
             coefficients: c.with_active(&lanes),
             inputs: first.condition().constant_inputs(),
+            steps: keep_steps.then(|| StepLog::new(N_STATES * LANES, STEPS_EXPECTED)),
         })
     }
 }
@@ -543,6 +599,12 @@ impl OdeSystem for InLanes<'_> {
         }
         Ok(())
     }
+
+    fn step_accepted(&self, ends: StepEnds<'_>) {
+        if let Some(log) = &self.steps {
+            log.record(ends);
+        }
+    }
 }
 
 /// Where each of `n` samples' six states are in a batch's: sample k's component i at
@@ -556,22 +618,30 @@ fn places(n: usize, (apart, stride): (usize, usize)) -> Vec<Place> {
         .collect()
 }
 
-/// Each of `models`' own solution on `grid`: out of one solve on one step sequence, laid
-/// out as `batching` says, or solved alone where that fails. The first step is the one the
-/// samples get sample after sample (the estimate's RMS runs over all components, so its
-/// bits depend on their order), so both layouts take the same steps.
+/// One sample's solve: its states at the output times and, if they were kept, its batch's
+/// step points (module `solver::step_log`) and its place in them.
+#[derive(Debug, Clone)]
+pub(crate) struct Solved {
+    pub(crate) outputs: Solution,
+    pub(crate) steps: Option<(Rc<StepPoints>, Place)>,
+}
+
+/// Each of `models`' own solution on `grid` (and the step points if `keep_steps`): out of
+/// one solve on one step sequence, laid out as `batching` says, or solved alone where that
+/// fails. The first step is the one the samples get sample after sample (the estimate's
+/// RMS runs over all components, so its bits depend on their order), so both layouts take
+/// the same steps.
 pub(crate) fn solve_batch(
     models: &[&Model],
     grid: &[f64],
     (method, options): (Method, &SolveOptions),
     batching: Batching,
-) -> Vec<Result<Solution, SolveError>> {
-    let sample_major = SampleMajor {
-        models: models.to_vec(),
-    };
+    keep_steps: bool,
+) -> Vec<Result<Solved, SolveError>> {
+    let sample_major = SampleMajor::new(models, keep_steps);
     let y0: Vec<f64> = models.iter().flat_map(|m| m.initial_state()).collect();
     let in_lanes = match batching {
-        Batching::Lanes => InLanes::new(models),
+        Batching::Lanes => InLanes::new(models, keep_steps),
         Batching::SampleMajor => None,
     };
     let solved = match &in_lanes {
@@ -591,21 +661,67 @@ pub(crate) fn solve_batch(
             let places = places(models.len(), (1, LANES));
             let parts = (&places[..], N_STATES);
             solve_explicit_split(batch, &in_lanes, grid, (method, &options), parts)
+                .map(|own| with_steps(own, batch.steps.as_ref(), &places))
         }
         // sample k's state i at 6k + i
         None => {
             let places = places(models.len(), (N_STATES, 1));
             let parts = (&places[..], N_STATES);
             solve_explicit_split(&sample_major, &y0, grid, (method, options), parts)
+                .map(|own| with_steps(own, sample_major.steps.as_ref(), &places))
         }
     };
     match solved {
         Ok(own) => own.into_iter().map(Ok).collect(),
         Err(_) => models
             .iter()
-            .map(|m| solve(*m, &m.initial_state(), grid, method, options))
+            .map(|m| solve_alone(m, grid, (method, options), keep_steps))
             .collect(),
     }
+}
+
+/// The parts' solutions, each with the step points `log` kept (if it did) and its place.
+fn with_steps(outputs: Vec<Solution>, log: Option<&StepLog>, places: &[Place]) -> Vec<Solved> {
+    let points = log.map(|log| Rc::new(log.take()));
+    outputs
+        .into_iter()
+        .zip(places)
+        .map(|(outputs, &place)| Solved {
+            outputs,
+            steps: points.clone().map(|p| (p, place)),
+        })
+        .collect()
+}
+
+/// One model solved as a batch of one (any method: the batch supplies its Jacobian).
+fn solve_alone(
+    model: &Model,
+    grid: &[f64],
+    (method, options): (Method, &SolveOptions),
+    keep_steps: bool,
+) -> Result<Solved, SolveError> {
+    let system = SampleMajor::new(&[model], keep_steps);
+    let outputs = solve(&system, &model.initial_state(), grid, method, options)?;
+    let own = Place {
+        first: 0,
+        stride: 1,
+    };
+    let steps = system.steps.as_ref().map(|log| (Rc::new(log.take()), own));
+    Ok(Solved { outputs, steps })
+}
+
+/// `model` solved alone as a Monte Carlo sample is: its states at `t_out` and at its
+/// accepted steps, which its metrics are read from ([`crate::metrics::metrics_on_steps`]).
+pub fn solve_sample(
+    model: &Model,
+    t_out: &[f64],
+    method: Method,
+    options: &SolveOptions,
+) -> Result<(Solution, StepPoints), SolveError> {
+    let system = SampleMajor::new(&[model], true);
+    let outputs = solve(&system, &model.initial_state(), t_out, method, options)?;
+    let steps = system.steps.as_ref().map(StepLog::take).unwrap_or_default();
+    Ok((outputs, steps))
 }
 
 /// SplitMix64's output function (Steele, Lea & Flood 2014).
@@ -745,7 +861,6 @@ pub(crate) fn solve_samples(
     batching: Batching,
     on_sample: &(dyn Fn() + Sync),
 ) -> Vec<SampleResult> {
-    let grid = metric_grid(condition, SAMPLE_DT);
     let t = condition.output_times();
     let (start, n) = (samples.start, samples.len());
     (0..n.div_ceil(LANES))
@@ -756,7 +871,7 @@ pub(crate) fn solve_samples(
                 .map(|s| Model::new(&draw(s), condition, law).map_err(|e| e.to_string()))
                 .collect();
             let valid: Vec<&Model> = models.iter().filter_map(|m| m.as_ref().ok()).collect();
-            let mut solved = solve_batch(&valid, &grid, (method, options), batching).into_iter();
+            let mut solved = solve_batch(&valid, &t, (method, options), batching, true).into_iter();
             let results: Vec<SampleResult> = models
                 .iter()
                 .map(|m| {
@@ -765,10 +880,10 @@ pub(crate) fn solve_samples(
                         .next()
                         .ok_or("a sample without a solve")?
                         .map_err(|e| e.to_string())?;
-                    let readings = metrics_of(model, condition, &sol);
-                    let phi = sol.component(0);
+                    let (points, place) = sol.steps.ok_or("a sample without its steps")?;
+                    let readings = metrics_in_place(model, condition, &points, place);
                     Ok((
-                        resample(&grid, &phi, &t),
+                        sol.outputs.component(0),
                         std::array::from_fn(|i| readings[i].value),
                     ))
                 })
@@ -781,58 +896,4 @@ pub(crate) fn solve_samples(
             results.into_iter().take(keep)
         })
         .collect()
-}
-
-/// `values` on `grid` at the times `at` (all inside it), linearly between points (exact
-/// where they coincide). The interval of each time is found by walking on from the last
-/// one's (the times ascend; a time before the last is searched for afresh), the interval
-/// a search would find.
-fn resample(grid: &[f64], values: &[f64], at: &[f64]) -> Vec<f64> {
-    // p: the first grid point at or after t (the partition point of g < t)
-    let (mut p, mut last) = (0, f64::NEG_INFINITY);
-    at.iter()
-        .map(|&t| {
-            if t < last {
-                p = grid.partition_point(|&g| g < t);
-            } else {
-                while p < grid.len() && grid[p] < t {
-                    p += 1;
-                }
-            }
-            last = t;
-            let k = p.clamp(1, grid.len() - 1);
-            let w = (t - grid[k - 1]) / (grid[k] - grid[k - 1]);
-            values[k - 1] + w * (values[k] - values[k - 1])
-        })
-        .collect()
-}
-
-#[cfg(test)]
-mod tests {
-    use super::resample;
-
-    /// The walk finds the interval a binary search finds, for ascending times on and
-    /// between grid points and at its ends, and for times out of order.
-    #[test]
-    fn resampling_walks_to_the_intervals_a_search_finds() {
-        let grid: Vec<f64> = (0..=100).map(|k| 0.3 * k as f64 / 100.0).collect();
-        let values: Vec<f64> = grid.iter().map(|t| (40.0 * t).sin()).collect();
-        let searched = |at: &[f64]| -> Vec<f64> {
-            at.iter()
-                .map(|&t| {
-                    let k = grid.partition_point(|&g| g < t).clamp(1, grid.len() - 1);
-                    let w = (t - grid[k - 1]) / (grid[k] - grid[k - 1]);
-                    values[k - 1] + w * (values[k] - values[k - 1])
-                })
-                .collect()
-        };
-        let ascending: Vec<f64> = (0..=301).map(|k| 0.3 * k as f64 / 301.0).collect();
-        let on_grid = grid.clone();
-        let shuffled = [0.2, 0.01, 0.3, 0.0, 0.15, 0.15, 0.299];
-        for at in [&ascending[..], &on_grid[..], &shuffled[..]] {
-            let (walked, want) = (resample(&grid, &values, at), searched(at));
-            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-            assert_eq!(bits(&walked), bits(&want));
-        }
-    }
 }

@@ -506,8 +506,8 @@ mod propagation {
     /// index only, not on how many samples the run has (the last batch is filled).
     #[test]
     fn batched_samples_match_their_own_solves_and_depend_on_their_index_only() {
-        use hhra::review::{SAMPLE_DT, metric_grid, metrics_of};
-        use hhra::solver::{SolveOptions, solve};
+        use hhra::review::metrics_on_steps;
+        use hhra::solver::SolveOptions;
         let (m, c) = model(9);
         let r = review("5%", 13, 7);
         let options = SensitivityOptions::default();
@@ -529,19 +529,13 @@ mod propagation {
         let five = run(&five);
         assert_eq!(five.metrics[..], thirteen.metrics[..5]);
         assert_eq!(five.phi2[..], thirteen.phi2[..5]);
-        let grid = metric_grid(&c, SAMPLE_DT);
         for s in [0, 6, 12] {
             let p = monte_carlo::draw(&Params::paper(), &r.spread, s as u64);
             let alone = hhra::model::Model::new(&p, &c, m.law()).unwrap();
-            let sol = solve(
-                &alone,
-                &alone.initial_state(),
-                &grid,
-                options.method,
-                &solve_options,
-            )
-            .unwrap();
-            let own = metrics_of(&alone, &c, &sol);
+            let t = c.output_times();
+            let (_, steps) =
+                monte_carlo::solve_sample(&alone, &t, options.method, &solve_options).unwrap();
+            let own = metrics_on_steps(&alone, &c, &steps);
             for metric in Metric::ALL {
                 let (a, b) = (
                     own[metric.index()].value,
@@ -557,27 +551,40 @@ mod propagation {
         }
     }
 
+    /// The summary of each metric over `samples`, in [`Metric::ALL`]'s order.
+    fn metric_summaries(samples: &[[f64; Metric::COUNT]]) -> impl Iterator<Item = Summary> + '_ {
+        (0..Metric::COUNT).map(|i| Summary::of(samples.iter().map(|m| m[i])))
+    }
+
+    /// The largest move of `a`'s mean, σ, 1st and 99th percentile from `b`'s, in `b`'s σ
+    /// (none where `b` does not vary).
+    fn shift(a: &Summary, b: &Summary) -> f64 {
+        if b.sigma <= 0.0 || b.sigma.is_nan() {
+            return 0.0;
+        }
+        [
+            (a.mean, b.mean),
+            (a.sigma, b.sigma),
+            (a.p01, b.p01),
+            (a.p99, b.p99),
+        ]
+        .iter()
+        .map(|(x, y)| (x - y).abs() / b.sigma)
+        .fold(0.0, f64::max)
+    }
+
     /// The samples' default tolerance (`SAMPLE_RTOL`, 1e-7) against 1e-8 on the same 3000
     /// samples of the example file at condition 9: every Monte Carlo mean, σ and
-    /// percentile, of the metrics and of φ2(t), moves by at most 2e-5 of its σ (measured
-    /// 1.1e-5, φ2's percentiles in the first milliseconds, where σ is smallest; the metrics'
-    /// at most 1.1e-6), three orders below the Monte Carlo's own standard error (0.01 σ at
-    /// 10⁴ samples). And the metrics' grid: the minimum pressure read at 100 µs instead of
-    /// `SAMPLE_DT` = 50 µs moves the mean of 300 samples by more than 0.1 σ (measured
-    /// 0.34 σ): the troughs of the 2.6 kHz ringing fall between the points.
+    /// percentile, of the metrics and of φ2(t), moves by at most 5e-5 of its σ (measured
+    /// 2.4e-5, the minimum pressure's 99th percentile; φ2's at most 1.1e-5, in the first
+    /// milliseconds, where its σ is smallest), over two orders below the Monte Carlo's own
+    /// standard error (0.01 σ at 10⁴ samples).
     #[test]
-    fn sample_tolerance_and_grid_are_suited_to_the_statistics() {
-        use hhra::review::{SAMPLE_DT, metric_grid, metrics_of};
+    fn sample_tolerance_is_suited_to_the_statistics() {
         use hhra::sampling::SAMPLE_RTOL;
-        use hhra::solver::{Method, SolveOptions, solve};
+        use hhra::solver::{Method, SolveOptions};
         let (m, c) = model(9);
-        let text = std::fs::read_to_string(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/data/reviews/paper.toml"
-        ))
-        .unwrap();
-        let mut r = ReviewFile::from_toml_str(&text, &Params::paper()).unwrap();
-        r.spread.monte_carlo.samples = 3000;
+        let r = super::example_review(3000);
         let run = |rtol: f64| {
             let options = SolveOptions::with_rtol(rtol);
             monte_carlo::run(
@@ -591,55 +598,81 @@ mod propagation {
         };
         let (loose, tight) = (run(SAMPLE_RTOL), run(1e-8));
         let mut worst = 0.0_f64;
-        let mut compare = |a: Summary, b: Summary| {
-            if b.sigma > 0.0 {
-                for (x, y) in [
-                    (a.mean, b.mean),
-                    (a.sigma, b.sigma),
-                    (a.p01, b.p01),
-                    (a.p99, b.p99),
-                ] {
-                    worst = worst.max((x - y).abs() / b.sigma);
-                }
-            }
-        };
-        for i in 0..Metric::COUNT {
-            compare(
-                Summary::of(loose.metrics.iter().map(|m| m[i])),
-                Summary::of(tight.metrics.iter().map(|m| m[i])),
-            );
+        for (a, b) in metric_summaries(&loose.metrics).zip(metric_summaries(&tight.metrics)) {
+            worst = worst.max(shift(&a, &b));
         }
         for k in 0..tight.t.len() {
-            compare(
-                Summary::of(loose.phi2.iter().map(|p| p[k])),
-                Summary::of(tight.phi2.iter().map(|p| p[k])),
-            );
+            worst = worst.max(shift(
+                &Summary::of(loose.phi2.iter().map(|p| p[k])),
+                &Summary::of(tight.phi2.iter().map(|p| p[k])),
+            ));
         }
         eprintln!("rtol {SAMPLE_RTOL:e} against 1e-8: worst {worst:.2e} of sigma");
-        assert!(worst <= 2e-5, "{worst:e}");
+        assert!(worst <= 5e-5, "{worst:e}");
+    }
 
-        // the minimum pressure of the same 300 samples read off two grids
-        let min_pressure = |dt: f64| {
-            let grid = metric_grid(&c, dt);
-            let options = SolveOptions::with_rtol(SAMPLE_RTOL);
-            Summary::of((0..300).map(|s| {
-                let p = monte_carlo::draw(&Params::paper(), &r.spread, s);
-                let alone = hhra::model::Model::new(&p, &c, m.law()).unwrap();
-                let sol = solve(
-                    &alone,
-                    &alone.initial_state(),
-                    &grid,
-                    Method::Dop853,
-                    &options,
-                )
-                .unwrap();
-                metrics_of(&alone, &c, &sol)[Metric::MinPressure.index()].value
-            }))
+    /// The samples' metrics, read at their solves' own steps with every turn between two
+    /// steps found by its rates, against an independent reading of the same 300 samples of
+    /// the example file at condition 9: each solved alone at rtol 1e-10 on a 10 µs grid and
+    /// read at its points and about the largest (`read_metrics`, as the nominal is). Every
+    /// mean, σ and percentile agrees to 1e-4 of its σ (measured: at most 3e-5, the
+    /// minimum pressure). A fixed grid at the samples' tolerance does not: at 50 µs (the
+    /// samples' reading before) the minimum pressure's mean is off by more than 0.1 σ
+    /// (measured 0.6 σ, its 99th percentile 1.8 σ): the troughs of the 2.6 kHz ringing
+    /// fall between the points, and a point of another trough lies lower.
+    #[test]
+    fn sample_metrics_agree_with_a_fine_independent_reading() {
+        use hhra::review::{metric_grid, metrics_of, read_metrics};
+        use hhra::sampling::SAMPLE_RTOL;
+        use hhra::solver::{Method, SolveOptions, solve};
+        let (m, c) = model(9);
+        let r = super::example_review(300);
+        let options = SolveOptions::with_rtol(SAMPLE_RTOL);
+        let run = monte_carlo::run(
+            &Params::paper(),
+            &r.spread,
+            &c,
+            m.law(),
+            (Method::Dop853, &options),
+            &|| {},
+        );
+        assert!(run.failed.is_empty(), "{:?}", run.failed);
+        let alone = |s: usize| {
+            let p = monte_carlo::draw(&Params::paper(), &r.spread, s as u64);
+            Model::new(&p, &c, m.law()).unwrap()
         };
-        let (fine, coarse) = (min_pressure(SAMPLE_DT), min_pressure(1e-4));
-        let shift = (coarse.mean - fine.mean).abs() / fine.sigma;
-        eprintln!("minimum pressure at 100 us: mean moves {shift:.3} sigma");
-        assert!(shift > 0.1, "{shift}");
+        let fine_options = SolveOptions::with_rtol(1e-10);
+        let fine: Vec<[f64; Metric::COUNT]> = (0..300)
+            .map(|s| {
+                let v = read_metrics(&alone(s), &c, Method::Dop853, &fine_options).unwrap();
+                std::array::from_fn(|i| v[i].value)
+            })
+            .collect();
+        let mut worst = 0.0_f64;
+        for (a, b) in metric_summaries(&run.metrics).zip(metric_summaries(&fine)) {
+            worst = worst.max(shift(&a, &b));
+        }
+        eprintln!("samples against the fine reading: worst {worst:.2e} of sigma");
+        assert!(worst <= 1e-4, "{worst:e}");
+
+        // the same samples on a 50 µs grid, read at its points and about the largest
+        let grid = metric_grid(&c, 5e-5);
+        let min_pressure = Metric::MinPressure.index();
+        let coarse = Summary::of((0..300).map(|s| {
+            let model = alone(s);
+            let sol = solve(
+                &model,
+                &model.initial_state(),
+                &grid,
+                Method::Dop853,
+                &options,
+            );
+            metrics_of(&model, &c, &sol.unwrap())[min_pressure].value
+        }));
+        let truth = Summary::of(fine.iter().map(|v| v[min_pressure]));
+        let off = (coarse.mean - truth.mean).abs() / truth.sigma;
+        eprintln!("minimum pressure on a 50 us grid: mean off by {off:.3} sigma");
+        assert!(off > 0.1, "{off}");
     }
 
     /// Once the response has settled, the samples' steps are set by the hydraulic mode's
@@ -651,11 +684,10 @@ mod propagation {
     /// So no looser tolerance pays where most of a sample's steps are.
     #[test]
     fn settled_steps_are_set_by_stability_not_the_tolerance() {
-        use hhra::review::{SAMPLE_DT, metric_grid};
         use hhra::solver::{Method, SolveOptions, solve};
         let (m, c) = model(9);
         let r = super::example_review(8);
-        let grid = metric_grid(&c, SAMPLE_DT);
+        let grid = c.output_times();
         let split = grid.iter().position(|&t| t >= 0.02).unwrap();
         let attempts = |rtol: f64| {
             let options = SolveOptions::with_rtol(rtol);

@@ -359,9 +359,9 @@ impl Plant {
         let t = self.sample_times(freq_hz, periods);
         let refs: Vec<&Model> = models.iter().collect();
         let solver = (s.solve.method, &s.solve.solve);
-        let solved = crate::sampling::solve_batch(&refs, &t, solver, Batching::Lanes);
+        let solved = crate::sampling::solve_batch(&refs, &t, solver, Batching::Lanes, false);
         let measured = solved.into_iter().map(|sol| {
-            let phi = sol?.component(0);
+            let phi = sol?.outputs.component(0);
             // period `discard` of the `discard + 2` solved: always inside
             let window = &phi[..periods * n];
             measure_samples(

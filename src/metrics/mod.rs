@@ -4,7 +4,8 @@
 //! time when the initial value reaches 90% of the steady-state value". The metrics are
 //! defined and read once, here ([`read_metrics`], module `reading`: the state solved at
 //! [`METRIC_DT`], crossings and extrema refined on the quintic Hermite interpolant, the
-//! steady-state value φ2(T)), and differentiated here ([`metric_sensitivities`]).
+//! steady-state value φ2(T); the Monte Carlo samples' at their solves' own steps,
+//! [`metrics_on_steps`]), and differentiated here ([`metric_sensitivities`]).
 //! [`StepMetrics`] is the same reading in the units of `metrics.csv`, with each chamber's
 //! peak beside; `hhra simulate`, the study and the report read it, the review, the global
 //! indices and the frequency review read the readings themselves.
@@ -17,11 +18,11 @@ use crate::error::SolveError;
 use crate::model::Model;
 mod reading;
 
-pub(crate) use reading::chamber_peaks;
 pub use reading::{
-    Flag, METRIC_DT, Metric, MetricReading, Reading, SAMPLE_DT, metric_grid, metrics_of,
+    Flag, METRIC_DT, Metric, MetricReading, Reading, metric_grid, metrics_of, metrics_on_steps,
     read_metrics,
 };
+pub(crate) use reading::{chamber_peaks, metrics_in_place};
 
 use crate::params::ParamId;
 use crate::sensitivity::{Sensitivities, SensitivityOptions, first_order};

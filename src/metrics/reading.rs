@@ -11,6 +11,27 @@
 //! - final error |u(T) − φ2(T)| (degrees);
 //! - peak and minimum pressure: the largest and smallest of p1, p2 over [0, T] (MPa).
 //!
+//! An extremum is refined on the two intervals about the largest grid value. That needs
+//! a grid fine enough that the largest point lies next to the largest turn, which 10 µs is
+//! for the 2.6 kHz ringing (a period is 38 points) and 50 µs is not: at 50 µs a narrow
+//! trough falls between points that lie higher than another trough's lowest, and over
+//! 3000 samples of the example review at condition 9 the minimum pressure's mean was off
+//! by 0.6 σ, its 99th percentile by 1.8 σ.
+//!
+//! **At the steps** ([`metrics_on_steps`], the Monte Carlo samples and the worst cases,
+//! which need values only). The metrics are read at the solve's own step points
+//! (`solver::step_log`) with f known at each: the steps are set by the error estimate, so
+//! they lie close where the state turns fast (about 45 µs apart in the ringing at rtol
+//! 1e-7), and every turn between two points shows as a sign change of its rate. Each
+//! such interval's top is estimated on the cubic Hermite interpolant of values and rates,
+//! and the turns are refined on the quintic in the order of their estimates until the
+//! next falls short of the best by more than four times the largest miss of an estimate
+//! so far (`Trajectory::turns_above`); the crossings are refined as on a grid. Against a
+//! reading at 10 µs of the same 300 samples solved at rtol 1e-10, every mean, σ and
+//! percentile agrees to 3e-5 of its σ (tests/review.rs). No dense output is needed
+//! between the output times, and a step's three extra stages of DOP853's dense output are
+//! paid only where an output time falls inside it.
+//!
 //! **Under other commands** ([`Metric::applies_to`]): the rise, overshoot and settling
 //! are read against the value φ2 approaches, so they need a command that approaches one
 //! (a step or a ramp); the final error needs a command that holds its last value (a step,
@@ -39,22 +60,10 @@ use crate::command::Command;
 use crate::condition::Condition;
 use crate::error::SolveError;
 use crate::model::{Model, N_STATES};
-use crate::solver::{Method, Solution, SolveOptions, solve};
+use crate::solver::{Method, Place, Solution, SolveOptions, StepPoints, solve};
 
 /// Output spacing of the solve the metrics are read from (s).
 pub const METRIC_DT: f64 = 1e-5;
-
-/// Output spacing of the Monte Carlo samples' and the worst cases' solves (s), which need
-/// the metrics' values only: an error δt in a located time moves a value at an extremum by
-/// O(δt²) but the derivative there by O(δt). At 50 µs the values at condition 9 differ
-/// from 10 µs ones by at most 7e-7 relative (the minimum pressure), while the derivative of
-/// the minimum pressure would be off by up to 7.5e-4 against re-simulation (condition 5;
-/// so the nominal's stay at [`METRIC_DT`]); a sample cost half as much (1.3 against
-/// 2.6 ms, one sample a solve). Coarser is not enough: at 100 µs the mean minimum
-/// pressure of 300 samples of the example review at condition 9 moves by more than 0.1 of
-/// its σ (tests/review.rs; measured 0.34): the troughs of the 2.6 kHz ringing fall
-/// between the points.
-pub const SAMPLE_DT: f64 = 5e-5;
 
 /// The metrics a review judges; [`Metric::key`] names them in review files and tables.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -300,15 +309,20 @@ impl MetricReading {
     }
 }
 
-/// A state trajectory on a grid, for reading metrics between the points; the first and
-/// second time derivatives f(x) and J(x) f(x) are evaluated only at the few points whose
-/// intervals are refined (φ̇2 is itself a state).
+/// A state trajectory on a grid or at a solve's step points, for reading metrics between
+/// the points; the second time derivative J(x) f(x) is evaluated only at the few points
+/// whose intervals are refined, and so is f(x) where the points do not carry it (φ̇2 is
+/// itself a state).
 struct Trajectory<'a> {
     model: &'a Model,
     t: &'a [f64],
-    /// The solution's states, `dim` a time.
+    /// The states: component i at time k is `y[k·row + first + i·stride]`.
     y: &'a [f64],
-    dim: usize,
+    /// f at every point, laid out as `y`, where it is known (step points).
+    f: Option<&'a [f64]>,
+    row: usize,
+    first: usize,
+    stride: usize,
 }
 
 impl<'a> Trajectory<'a> {
@@ -318,14 +332,37 @@ impl<'a> Trajectory<'a> {
             model,
             t: &solution.t,
             y: &solution.y,
-            dim: solution.dim,
+            f: None,
+            row: solution.dim,
+            first: 0,
+            stride: 1,
         }
+    }
+
+    /// The trajectory of `model` at the step points of a solve of a system that holds it
+    /// at `place` (its state i at `place.first + i·place.stride` of each point).
+    fn on_steps(model: &'a Model, steps: &'a StepPoints, place: Place) -> Self {
+        Self {
+            model,
+            t: &steps.t,
+            y: &steps.y,
+            f: Some(&steps.f),
+            row: steps.dim,
+            first: place.first,
+            stride: place.stride,
+        }
+    }
+
+    /// Where component i at time k is.
+    #[inline]
+    fn at(&self, k: usize, i: usize) -> usize {
+        k * self.row + self.first + i * self.stride
     }
 
     /// Component i of the state at time k.
     #[inline]
     fn xi(&self, k: usize, i: usize) -> f64 {
-        self.y[k * self.dim + i]
+        self.y[self.at(k, i)]
     }
 
     /// The state at time k.
@@ -335,7 +372,10 @@ impl<'a> Trajectory<'a> {
 
     /// f(x_k) and J(x_k) f(x_k).
     fn derivatives(&self, k: usize) -> ([f64; N_STATES], [f64; N_STATES]) {
-        let f = self.model.rhs(self.t[k], &self.x(k));
+        let f = match self.f {
+            Some(f) => std::array::from_fn(|i| f[self.at(k, i)]),
+            None => self.model.rhs(self.t[k], &self.x(k)),
+        };
         let j = self.model.jacobian_x(&self.x(k));
         let g = std::array::from_fn(|r| (0..N_STATES).map(|c| j[r][c] * f[c]).sum());
         (f, g)
@@ -409,8 +449,12 @@ impl<'a> Trajectory<'a> {
 
     /// The largest s·x_i over [t_0, t_end] (s = ±1: maximum or minimum) for each (i, s) of
     /// `which`: value (as s·x_i) and time, refined on the two intervals about the largest
-    /// grid value.
+    /// grid value; where the rates are known at every point, on the turns between points
+    /// instead ([`Trajectory::turns_above`]).
     fn extrema<const M: usize>(&self, which: [(usize, f64); M]) -> [(f64, f64); M] {
+        if let Some(f) = self.f {
+            return self.turns_above(f, which);
+        }
         let n = self.t.len();
         let at = self.largest_on_grid(which);
         std::array::from_fn(|m| {
@@ -420,20 +464,100 @@ impl<'a> Trajectory<'a> {
                 .into_iter()
                 .flatten()
             {
-                let p = self.quintic(interval, i).map(|c| s * c);
-                let dp = derivative(&p);
-                if eval(&dp, 0.0).signum() * eval(&dp, 1.0).signum() < 0.0 {
-                    let th = bisect(|th| eval(&dp, th) * eval(&dp, 0.0).signum());
-                    let v = eval(&p, th);
-                    if v > best.0 {
-                        let h = self.t[interval + 1] - self.t[interval];
-                        best = (v, self.t[interval] + th * h);
+                if let Some(top) = self.top_on(interval, i, s)
+                    && top.0 > best.0
+                {
+                    best = top;
+                }
+            }
+            best
+        })
+    }
+
+    /// The largest s·x_i inside interval `k` and its time, on the quintic, if s·x_i turns
+    /// there (its rate goes from positive to negative).
+    fn top_on(&self, k: usize, i: usize, s: f64) -> Option<(f64, f64)> {
+        let p = self.quintic(k, i).map(|c| s * c);
+        let dp = derivative(&p);
+        if eval(&dp, 0.0).signum() * eval(&dp, 1.0).signum() >= 0.0 {
+            return None;
+        }
+        let th = bisect(|th| eval(&dp, th) * eval(&dp, 0.0).signum());
+        let h = self.t[k + 1] - self.t[k];
+        Some((eval(&p, th), self.t[k] + th * h))
+    }
+
+    /// The largest s·x_i for each (i, s) of `which` where the rates f are known at every
+    /// point: the largest point, or a larger turn of s·x_i between two points. Each interval
+    /// whose s·f_i goes from positive to not positive holds a turn, which the points on
+    /// either side can both miss (a narrow trough between points that lie higher than
+    /// another trough's lowest). Its top is estimated on the cubic Hermite interpolant of
+    /// the values and rates, and the turns are refined on the quintic in the order of their
+    /// estimates (the highest always) until the next estimate falls short of the best found
+    /// by more than four times the largest miss of an estimate so far. One scan of the
+    /// points finds the largest point (the last of equal values) and the turns of all.
+    fn turns_above<const M: usize>(&self, f: &[f64], which: [(usize, f64); M]) -> [(f64, f64); M] {
+        let n = self.t.len();
+        let scan = |(i, s): (usize, f64)| {
+            let value = |k: usize| (s * self.xi(k, i), s * f[self.at(k, i)]);
+            let mut turns: Vec<(f64, usize)> = Vec::new();
+            let (mut y0, mut r0) = value(0);
+            let mut best = (y0, self.t[0]);
+            for k in 0..n - 1 {
+                let (y1, r1) = value(k + 1);
+                if y1 >= best.0 {
+                    best = (y1, self.t[k + 1]);
+                }
+                if r0 > 0.0 && r1 <= 0.0 {
+                    let h = self.t[k + 1] - self.t[k];
+                    turns.push((cubic_top((y0, y1), (h * r0, h * r1)), k));
+                }
+                (y0, r0) = (y1, r1);
+            }
+            (best, turns)
+        };
+        let mut scanned = which.map(scan);
+        std::array::from_fn(|m| {
+            let (i, s) = which[m];
+            let (mut best, turns) = std::mem::take(&mut scanned[m]);
+            let mut turns = turns;
+            turns.sort_unstable_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+            let mut miss = 0.0_f64;
+            for (refined, &(estimate, k)) in turns.iter().enumerate() {
+                if refined >= 1 && estimate < best.0 - 4.0 * miss {
+                    break;
+                }
+                if let Some(top) = self.top_on(k, i, s) {
+                    miss = miss.max((top.0 - estimate).abs());
+                    if top.0 > best.0 {
+                        best = top;
                     }
                 }
             }
             best
         })
     }
+}
+
+/// The largest value on [0, 1] of the cubic Hermite interpolant of the values `(y0, y1)`
+/// and the rates `(d0, d1)` (scaled by the interval's length).
+fn cubic_top((y0, y1): (f64, f64), (d0, d1): (f64, f64)) -> f64 {
+    let dy = y1 - y0;
+    let (c1, c2, c3) = (d0, 3.0 * dy - 2.0 * d0 - d1, -2.0 * dy + d0 + d1);
+    let p = |th: f64| y0 + th * (c1 + th * (c2 + th * c3));
+    // p'(θ) = c1 + 2 c2 θ + 3 c3 θ²: its roots inside [0, 1], and the ends
+    let (a, b, c) = (3.0 * c3, 2.0 * c2, c1);
+    let disc = b * b - 4.0 * a * c;
+    let mut top = y0.max(y1);
+    if disc >= 0.0 {
+        let q = -0.5 * (b + b.signum() * disc.sqrt());
+        for th in [q / a, c / q] {
+            if (0.0..=1.0).contains(&th) {
+                top = top.max(p(th));
+            }
+        }
+    }
+    top
 }
 
 /// p(θ) = y0 + d0 θ + s0/2 θ² + a θ³ + b θ⁴ + c θ⁵ with p(1) = y1, p'(1) = d1, p''(1) = s1
@@ -483,7 +607,7 @@ pub(crate) fn chamber_peaks(model: &Model, solution: &Solution) -> [f64; 2] {
 }
 
 /// A fine grid for reading metrics under `condition`: [0, T] at about `dt` (the horizon
-/// included), e.g. [`METRIC_DT`] or [`SAMPLE_DT`].
+/// included), e.g. [`METRIC_DT`].
 pub fn metric_grid(condition: &Condition, dt: f64) -> Vec<f64> {
     let t_end = condition.horizon_s;
     let n = ((t_end / dt).round() as usize).max(1);
@@ -506,7 +630,36 @@ pub fn read_metrics(
 /// The metrics of a solution on a fine grid (e.g. [`metric_grid`]), in [`Metric::ALL`]'s
 /// order.
 pub fn metrics_of(model: &Model, condition: &Condition, solution: &Solution) -> Vec<MetricReading> {
-    let tr = Trajectory::new(model, solution);
+    read(&Trajectory::new(model, solution), condition)
+}
+
+/// The metrics read at the step points of a solve of `model` (the Monte Carlo samples' and
+/// the worst cases', [`crate::sampling::solve_sample`]), in [`Metric::ALL`]'s order: as
+/// [`metrics_of`] reads them, and every turn of φ2, p1 and p2 between two points found by
+/// its rates (module docs).
+pub fn metrics_on_steps(
+    model: &Model,
+    condition: &Condition,
+    steps: &StepPoints,
+) -> Vec<MetricReading> {
+    let own = Place {
+        first: 0,
+        stride: 1,
+    };
+    metrics_in_place(model, condition, steps, own)
+}
+
+/// [`metrics_on_steps`] of the model at `place` in the step points of a batch.
+pub(crate) fn metrics_in_place(
+    model: &Model,
+    condition: &Condition,
+    steps: &StepPoints,
+    place: Place,
+) -> Vec<MetricReading> {
+    read(&Trajectory::on_steps(model, steps, place), condition)
+}
+
+fn read(tr: &Trajectory, condition: &Condition) -> Vec<MetricReading> {
     let n = tr.t.len();
     let t_end = tr.t[n - 1];
     let f = tr.xi(n - 1, 0);
@@ -691,6 +844,54 @@ mod tests {
         // and the ties are where they should be: the last of a plateau, +0 above -0
         assert_eq!([alone[1], alone[2], alone[5]], [102, 102, 102]);
         assert_eq!([alone[7], alone[8]], [9, 7]);
+    }
+
+    /// At the step points, the screened turns give bitwise the extrema that refining every
+    /// turn gives: 20 samples of the example review at conditions 1, 5 and 9 (a screen that
+    /// stopped too early, on a too small multiple of the estimates' miss, fails it).
+    #[test]
+    fn screened_turns_find_the_extrema_every_turn_finds() {
+        use crate::prelude::{Condition, OrificeLaw, Params};
+        use crate::sampling::{SAMPLE_RTOL, draw, solve_sample};
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/data/reviews/paper.toml");
+        let review = crate::ReviewFile::load(path, &Params::paper()).unwrap();
+        let options = SolveOptions::with_rtol(SAMPLE_RTOL);
+        let mut turns = 0;
+        for n in [1, 5, 9] {
+            let condition = Condition::table2(n).unwrap();
+            for sample in 0..20 {
+                let p = draw(&Params::paper(), &review.spread, sample);
+                let model = Model::new(&p, &condition, OrificeLaw::SignedRoot).unwrap();
+                let t = [0.0, condition.horizon_s];
+                let (_, steps) = solve_sample(&model, &t, Method::Dop853, &options).unwrap();
+                let own = Place {
+                    first: 0,
+                    stride: 1,
+                };
+                let tr = Trajectory::on_steps(&model, &steps, own);
+                let sign = tr.xi(tr.t.len() - 1, 0).signum();
+                let which = [(0, sign), (4, 1.0), (5, 1.0), (4, -1.0), (5, -1.0)];
+                let screened = tr.extrema(which);
+                for (m, (i, s)) in which.into_iter().enumerate() {
+                    let points = (0..tr.t.len()).map(|k| (s * tr.xi(k, i), tr.t[k]));
+                    let tops = (0..tr.t.len() - 1).filter_map(|k| tr.top_on(k, i, s));
+                    turns += (0..tr.t.len() - 1)
+                        .filter(|&k| tr.top_on(k, i, s).is_some())
+                        .count();
+                    let every = points.chain(tops).fold((f64::NEG_INFINITY, 0.0), |a, b| {
+                        if b.0 > a.0 { b } else { a }
+                    });
+                    assert_eq!(
+                        screened[m].0.to_bits(),
+                        every.0.to_bits(),
+                        "condition {n}, sample {sample}, ({i}, {s}): {:?} against {every:?}",
+                        screened[m]
+                    );
+                }
+            }
+        }
+        // the screen had turns to choose from
+        assert!(turns > 1000, "{turns}");
     }
 
     /// The quintic reproduces a quintic polynomial exactly from its values and first two

@@ -24,14 +24,14 @@ use super::{
 use crate::calibrated::Block;
 use crate::condition::Condition;
 use crate::error::Error;
-use crate::metrics::{Flag, Metric, SAMPLE_DT, metric_grid, metrics_of};
+use crate::metrics::{Flag, Metric, metrics_on_steps};
 use crate::model::{Model, OrificeLaw};
 use crate::params::{ParamId, Params};
-use crate::sampling::{self as monte_carlo, Samples, Spread};
+use crate::sampling::{self as monte_carlo, Samples, Spread, solve_sample};
 use crate::sensitivity::SensitivityOptions;
 use crate::sensitivity::second_order::{SecondOrderOptions, second_order};
 use crate::shard::{Shard, fingerprint_of};
-use crate::solver::{Method, SolveOptions, solve};
+use crate::solver::{Method, SolveOptions};
 use crate::stats::Summary;
 use crate::verdict::{Judged, Limit, Local, SampleCounts, Verdict, judge, margin};
 
@@ -576,15 +576,10 @@ fn worst_case(
     }
     // the edges were checked physical when the review was read
     let model = Model::new(&vertex, condition, law)?;
-    let grid = metric_grid(condition, SAMPLE_DT);
-    let sol = solve(
-        &model,
-        &model.initial_state(),
-        &grid,
-        options.method,
-        &options.solve,
-    )?;
-    Ok(metrics_of(&model, condition, &sol)[metric.index()].value)
+    // read as the samples are: at the solve's own steps
+    let ends = [0.0, condition.horizon_s];
+    let (_, steps) = solve_sample(&model, &ends, options.method, &options.solve)?;
+    Ok(metrics_on_steps(&model, condition, &steps)[metric.index()].value)
 }
 
 fn trust(

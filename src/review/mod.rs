@@ -23,8 +23,8 @@ mod requirements;
 pub use crate::sampling as monte_carlo;
 
 pub use crate::metrics::{
-    Flag, METRIC_DT, Metric, MetricReading, MetricSensitivities, Reading, SAMPLE_DT, metric_grid,
-    metric_sensitivities, metrics_of, read_metrics,
+    Flag, METRIC_DT, Metric, MetricReading, MetricSensitivities, Reading, metric_grid,
+    metric_sensitivities, metrics_of, metrics_on_steps, read_metrics,
 };
 pub use crate::stats::{MAX_SAMPLES_TO_DECIDE, Summary, Z95, samples_to_decide, wilson};
 pub use crate::verdict::{Limit, SampleCounts, Verdict, YIELD_AT_RISK};

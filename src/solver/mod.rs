@@ -63,10 +63,13 @@ mod rk4;
 pub(crate) mod sdirk4;
 mod sparse_lu;
 mod stage_sum;
+mod step_log;
 
 pub use model_system::check_stroke;
 pub use sparse_lu::NewtonMatrix;
 pub(crate) use sparse_lu::csc_pattern;
+pub(crate) use step_log::StepLog;
+pub use step_log::StepPoints;
 
 use crate::error::SolveError;
 use crate::scalar::Scalar;
