@@ -551,6 +551,21 @@ mod propagation {
         }
     }
 
+    /// The Monte Carlo samples of `r` at condition 9, solved by DOP853 at `rtol`.
+    fn samples_at9(r: &ReviewFile, rtol: f64) -> monte_carlo::Samples {
+        let (m, c) = model(9);
+        let options = hhra::solver::SolveOptions::with_rtol(rtol);
+        let method = hhra::solver::Method::Dop853;
+        monte_carlo::run(
+            &Params::paper(),
+            &r.spread,
+            &c,
+            m.law(),
+            (method, &options),
+            &|| {},
+        )
+    }
+
     /// The summary of each metric over `samples`, in [`Metric::ALL`]'s order.
     fn metric_summaries(samples: &[[f64; Metric::COUNT]]) -> impl Iterator<Item = Summary> + '_ {
         (0..Metric::COUNT).map(|i| Summary::of(samples.iter().map(|m| m[i])))
@@ -582,21 +597,8 @@ mod propagation {
     #[test]
     fn sample_tolerance_is_suited_to_the_statistics() {
         use hhra::sampling::SAMPLE_RTOL;
-        use hhra::solver::{Method, SolveOptions};
-        let (m, c) = model(9);
         let r = super::example_review(3000);
-        let run = |rtol: f64| {
-            let options = SolveOptions::with_rtol(rtol);
-            monte_carlo::run(
-                &Params::paper(),
-                &r.spread,
-                &c,
-                m.law(),
-                (Method::Dop853, &options),
-                &|| {},
-            )
-        };
-        let (loose, tight) = (run(SAMPLE_RTOL), run(1e-8));
+        let (loose, tight) = (samples_at9(&r, SAMPLE_RTOL), samples_at9(&r, 1e-8));
         let mut worst = 0.0_f64;
         for (a, b) in metric_summaries(&loose.metrics).zip(metric_summaries(&tight.metrics)) {
             worst = worst.max(shift(&a, &b));
@@ -628,14 +630,7 @@ mod propagation {
         let (m, c) = model(9);
         let r = super::example_review(300);
         let options = SolveOptions::with_rtol(SAMPLE_RTOL);
-        let run = monte_carlo::run(
-            &Params::paper(),
-            &r.spread,
-            &c,
-            m.law(),
-            (Method::Dop853, &options),
-            &|| {},
-        );
+        let run = samples_at9(&r, SAMPLE_RTOL);
         assert!(run.failed.is_empty(), "{:?}", run.failed);
         let alone = |s: usize| {
             let p = monte_carlo::draw(&Params::paper(), &r.spread, s as u64);
