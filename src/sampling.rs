@@ -693,25 +693,29 @@ fn with_steps(outputs: Vec<Solution>, log: Option<&StepLog>, places: &[Place]) -
         .collect()
 }
 
-/// One model solved as a batch of one (any method: the batch supplies its Jacobian).
+/// One model solved alone: as a Monte Carlo sample ([`solve_sample`]) if `keep_steps`,
+/// else as itself.
 fn solve_alone(
     model: &Model,
     grid: &[f64],
     (method, options): (Method, &SolveOptions),
     keep_steps: bool,
 ) -> Result<Solved, SolveError> {
-    let system = SampleMajor::new(&[model], keep_steps);
-    let outputs = solve(&system, &model.initial_state(), grid, method, options)?;
-    let own = Place {
-        first: 0,
-        stride: 1,
-    };
-    let steps = system.steps.as_ref().map(|log| (Rc::new(log.take()), own));
+    if !keep_steps {
+        let outputs = solve(model, &model.initial_state(), grid, method, options)?;
+        return Ok(Solved {
+            outputs,
+            steps: None,
+        });
+    }
+    let (outputs, points) = solve_sample(model, grid, method, options)?;
+    let steps = Some((Rc::new(points), Place::WHOLE));
     Ok(Solved { outputs, steps })
 }
 
-/// `model` solved alone as a Monte Carlo sample is: its states at `t_out` and at its
-/// accepted steps, which its metrics are read from ([`crate::metrics::metrics_on_steps`]).
+/// `model` solved alone as a Monte Carlo sample is, a batch of one (any method: the batch
+/// supplies its Jacobian): its states at `t_out` and at its accepted steps, which its
+/// metrics are read from ([`crate::metrics::metrics_on_steps`]).
 pub fn solve_sample(
     model: &Model,
     t_out: &[f64],

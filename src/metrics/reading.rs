@@ -519,8 +519,7 @@ impl<'a> Trajectory<'a> {
         let mut scanned = which.map(scan);
         std::array::from_fn(|m| {
             let (i, s) = which[m];
-            let (mut best, turns) = std::mem::take(&mut scanned[m]);
-            let mut turns = turns;
+            let (mut best, mut turns) = std::mem::take(&mut scanned[m]);
             turns.sort_unstable_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
             let mut miss = 0.0_f64;
             for (refined, &(estimate, k)) in turns.iter().enumerate() {
@@ -642,11 +641,7 @@ pub fn metrics_on_steps(
     condition: &Condition,
     steps: &StepPoints,
 ) -> Vec<MetricReading> {
-    let own = Place {
-        first: 0,
-        stride: 1,
-    };
-    metrics_in_place(model, condition, steps, own)
+    metrics_in_place(model, condition, steps, Place::WHOLE)
 }
 
 /// [`metrics_on_steps`] of the model at `place` in the step points of a batch.
@@ -864,20 +859,16 @@ mod tests {
                 let model = Model::new(&p, &condition, OrificeLaw::SignedRoot).unwrap();
                 let t = [0.0, condition.horizon_s];
                 let (_, steps) = solve_sample(&model, &t, Method::Dop853, &options).unwrap();
-                let own = Place {
-                    first: 0,
-                    stride: 1,
-                };
-                let tr = Trajectory::on_steps(&model, &steps, own);
+                let tr = Trajectory::on_steps(&model, &steps, Place::WHOLE);
                 let sign = tr.xi(tr.t.len() - 1, 0).signum();
                 let which = [(0, sign), (4, 1.0), (5, 1.0), (4, -1.0), (5, -1.0)];
                 let screened = tr.extrema(which);
                 for (m, (i, s)) in which.into_iter().enumerate() {
                     let points = (0..tr.t.len()).map(|k| (s * tr.xi(k, i), tr.t[k]));
-                    let tops = (0..tr.t.len() - 1).filter_map(|k| tr.top_on(k, i, s));
-                    turns += (0..tr.t.len() - 1)
-                        .filter(|&k| tr.top_on(k, i, s).is_some())
-                        .count();
+                    let tops: Vec<_> = (0..tr.t.len() - 1)
+                        .filter_map(|k| tr.top_on(k, i, s))
+                        .collect();
+                    turns += tops.len();
                     let every = points.chain(tops).fold((f64::NEG_INFINITY, 0.0), |a, b| {
                         if b.0 > a.0 { b } else { a }
                     });

@@ -712,6 +712,14 @@ pub(crate) struct Place {
     pub(crate) stride: usize,
 }
 
+impl Place {
+    /// A system's whole state, in order.
+    pub(crate) const WHOLE: Place = Place {
+        first: 0,
+        stride: 1,
+    };
+}
+
 impl<T: Copy> Output<T> {
     pub(crate) fn new(dim: usize, n: usize) -> Self {
         Self {
