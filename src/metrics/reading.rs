@@ -15,8 +15,9 @@
 //! a grid fine enough that the largest point lies next to the largest turn, which 10 µs is
 //! for the 2.6 kHz ringing (a period is 38 points) and 50 µs is not: at 50 µs a narrow
 //! trough falls between points that lie higher than another trough's lowest, and over
-//! 3000 samples of the example review at condition 9 the minimum pressure's mean was off
-//! by 0.6 σ, its 99th percentile by 1.8 σ.
+//! 300 samples of the example review at condition 9 the minimum pressure's mean is off by
+//! 0.6 σ (tests/review.rs holds it above 0.1 σ; over 3000 samples its 99th percentile was
+//! off by 1.8 σ).
 //!
 //! **At the steps** ([`metrics_on_steps`], the Monte Carlo samples and the worst cases,
 //! which need values only). The metrics are read at the solve's own step points
