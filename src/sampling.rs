@@ -43,8 +43,10 @@
 //! compares them bit for bit. Each output time's states go straight into each sample's
 //! own solution (`solver::solve_explicit_split`), and the batch's step points are kept
 //! as one log (`solver::step_log`, a row of the 48 states and their rates a step), which
-//! each sample's metrics read in place ([`crate::metrics::metrics_on_steps`]): the samples
-//! are solved at the output times only, and read between them at their own steps.
+//! each sample's metrics and its φ2 on the output grid read in place
+//! ([`crate::metrics::metrics_on_steps`], [`crate::metrics::phi2_on_steps`]): the samples
+//! are solved from the first output time to the last with no output between, so no step
+//! pays DOP853's three dense-output stages.
 //!
 //! **Shards.** Because a sample depends on the seed, its index and its batch only, a run
 //! splits into [`Shard`]s of whole batches ([`Shard::batches`]) solved on different
@@ -61,7 +63,7 @@ pub use crate::shard::Shard;
 use crate::calibrated::{Block, Calibrated};
 use crate::condition::Condition;
 use crate::error::{Error, ReviewError, SolveError};
-use crate::metrics::{Metric, metrics_in_place};
+use crate::metrics::{Metric, metrics_in_place, phi2_in_place};
 use crate::model::{Coefficients, JACOBIAN_PATTERN, Model, N_STATES, OrificeLaw, state_scale};
 use crate::params::{N_PARAMS, ParamId, Params, closest_key};
 use crate::scalar::Lanes;
@@ -866,6 +868,9 @@ pub(crate) fn solve_samples(
     on_sample: &(dyn Fn() + Sync),
 ) -> Vec<SampleResult> {
     let t = condition.output_times();
+    // solved from the first output time to the last only: φ2 between them is read off the
+    // step points, so no step pays DOP853's three dense-output stages
+    let span = [t[0], t[t.len() - 1]];
     let (start, n) = (samples.start, samples.len());
     (0..n.div_ceil(LANES))
         .into_par_iter()
@@ -875,7 +880,8 @@ pub(crate) fn solve_samples(
                 .map(|s| Model::new(&draw(s), condition, law).map_err(|e| e.to_string()))
                 .collect();
             let valid: Vec<&Model> = models.iter().filter_map(|m| m.as_ref().ok()).collect();
-            let mut solved = solve_batch(&valid, &t, (method, options), batching, true).into_iter();
+            let mut solved =
+                solve_batch(&valid, &span, (method, options), batching, true).into_iter();
             let results: Vec<SampleResult> = models
                 .iter()
                 .map(|m| {
@@ -887,7 +893,7 @@ pub(crate) fn solve_samples(
                     let (points, place) = sol.steps.ok_or("a sample without its steps")?;
                     let readings = metrics_in_place(model, condition, &points, place);
                     Ok((
-                        sol.outputs.component(0),
+                        phi2_in_place(&points, place, &t),
                         std::array::from_fn(|i| readings[i].value),
                     ))
                 })

@@ -670,6 +670,62 @@ mod propagation {
         assert!(off > 0.1, "{off}");
     }
 
+    /// The samples' φ2 on the output grid, read off their step points on the quintic
+    /// Hermite interpolant (values, rates and ẋ2 at each point: `phi2_on_steps`), against
+    /// the same 100 samples of the example file solved alone at rtol 1e-11 on that grid
+    /// (DOP853's dense output), at conditions 1, 5 and 9: every mean, σ and percentile at
+    /// every output time agrees to 2e-5 of its σ (measured 1.2e-5, condition 1), and no
+    /// sample's φ2 is further from the fine one, in σ of its time, than the solver's own
+    /// dense output at the samples' tolerance, the reading it replaced (measured at most
+    /// 5.3e-5 against 4.3e-4, condition 1). An interpolant of lower order fails the first:
+    /// the cubic on values and rates alone puts the statistics 3.0e-4 σ off at condition 1.
+    #[test]
+    fn sample_phi2_agrees_with_a_fine_independent_solve() {
+        use hhra::sampling::SAMPLE_RTOL;
+        use hhra::solver::{Method, SolveOptions, solve};
+        let r = super::example_review(100);
+        let (options, fine_options) = (
+            SolveOptions::with_rtol(SAMPLE_RTOL),
+            SolveOptions::with_rtol(1e-11),
+        );
+        for n in [1, 5, 9] {
+            let c = Condition::table2(n).unwrap();
+            let law = OrificeLaw::SignedRoot;
+            let solver = (Method::Dop853, &options);
+            let run = monte_carlo::run(&Params::paper(), &r.spread, &c, law, solver, &|| {});
+            assert!(run.failed.is_empty(), "{:?}", run.failed);
+            let t = c.output_times();
+            let phi2 = |s: usize, options: &SolveOptions| {
+                let p = monte_carlo::draw(&Params::paper(), &r.spread, s as u64);
+                let alone = Model::new(&p, &c, law).unwrap();
+                let sol = solve(&alone, &alone.initial_state(), &t, Method::Dop853, options);
+                sol.unwrap().component(0)
+            };
+            let fine: Vec<Vec<f64>> = (0..100).map(|s| phi2(s, &fine_options)).collect();
+            let dense: Vec<Vec<f64>> = (0..100).map(|s| phi2(s, &options)).collect();
+            let (mut worst_stat, mut worst_read, mut worst_dense) = (0.0_f64, 0.0_f64, 0.0_f64);
+            for k in 1..t.len() {
+                let truth = Summary::of(fine.iter().map(|p| p[k]));
+                let read = Summary::of(run.phi2.iter().map(|p| p[k]));
+                worst_stat = worst_stat.max(shift(&read, &truth));
+                for s in 0..100 {
+                    let off = |p: &[f64]| (p[k] - fine[s][k]).abs() / truth.sigma;
+                    worst_read = worst_read.max(off(&run.phi2[s]));
+                    worst_dense = worst_dense.max(off(&dense[s]));
+                }
+            }
+            eprintln!(
+                "condition {n}: statistics {worst_stat:.2e} of sigma; a sample at most \
+                 {worst_read:.2e} (read off the steps), {worst_dense:.2e} (dense output)"
+            );
+            assert!(worst_stat <= 2e-5, "condition {n}: {worst_stat:e}");
+            assert!(
+                worst_read <= worst_dense,
+                "condition {n}: {worst_read:e} > {worst_dense:e}"
+            );
+        }
+    }
+
     /// Once the response has settled, the samples' steps are set by the hydraulic mode's
     /// stability, not by the tolerance (README, the throughput section): the first eight
     /// samples of the example file at condition 9, each solved alone on the samples' grid

@@ -20,9 +20,9 @@ mod reading;
 
 pub use reading::{
     Flag, METRIC_DT, Metric, MetricReading, Reading, metric_grid, metrics_of, metrics_on_steps,
-    read_metrics,
+    phi2_on_steps, read_metrics,
 };
-pub(crate) use reading::{chamber_peaks, metrics_in_place};
+pub(crate) use reading::{chamber_peaks, metrics_in_place, phi2_in_place};
 
 use crate::params::ParamId;
 use crate::sensitivity::{Sensitivities, SensitivityOptions, first_order};

@@ -29,9 +29,16 @@
 //! next falls short of the best by more than four times the largest miss of an estimate
 //! so far (`Trajectory::turns_above`); the crossings are refined as on a grid. Against a
 //! reading at 10 µs of the same 300 samples solved at rtol 1e-10, every mean, σ and
-//! percentile agrees to 3e-5 of its σ (tests/review.rs). No dense output is needed
-//! between the output times, and a step's three extra stages of DOP853's dense output are
-//! paid only where an output time falls inside it.
+//! percentile agrees to 3e-5 of its σ (tests/review.rs). φ2 on the output grid is read
+//! there too ([`phi2_on_steps`]), on its quintic Hermite interpolant, whose second
+//! derivatives are rates the points already hold (ẋ1 = x2 in eq. 19, so φ2'' = f_2): no
+//! Jacobian, and no dense output, so a sample is solved on [0, T] with no output between
+//! and no step pays DOP853's three dense-output stages (6% of a sample). On the 100
+//! samples of tests/review.rs at conditions 1, 5 and 9 its statistics agree with a solve
+//! at rtol 1e-11 to 1.2e-5 of their σ, and no sample is further off than DOP853's own
+//! dense output at the same tolerance (5.3e-5 σ against 4.3e-4 σ at most): in the
+//! settled part a step spans up to h·ω ≈ 5.5 of the hydraulic mode, where a seventh-order
+//! polynomial in the stages is no better than one on exact derivatives at both ends.
 //!
 //! **Under other commands** ([`Metric::applies_to`]): the rise, overshoot and settling
 //! are read against the value φ2 approaches, so they need a command that approaches one
@@ -653,6 +660,44 @@ pub(crate) fn metrics_in_place(
     place: Place,
 ) -> Vec<MetricReading> {
     read(&Trajectory::on_steps(model, steps, place), condition)
+}
+
+/// φ2 at the times `t` (inside the solve's span, increasing) from the step points of a
+/// solve: at a step point its value, between two on the quintic Hermite interpolant of its
+/// values, rates and second derivatives there (module docs, "At the steps"). The Monte
+/// Carlo samples' φ2 on the output grid, in place of the solver's dense output.
+pub fn phi2_on_steps(steps: &StepPoints, t: &[f64]) -> Vec<f64> {
+    phi2_in_place(steps, Place::WHOLE, t)
+}
+
+/// [`phi2_on_steps`] of the model at `place` in the step points of a batch.
+pub(crate) fn phi2_in_place(steps: &StepPoints, place: Place, t: &[f64]) -> Vec<f64> {
+    let (ts, y, f) = (&steps.t, &steps.y, &steps.f);
+    let at = |k: usize, i: usize| k * steps.dim + place.first + i * place.stride;
+    let last = ts.len() - 1;
+    let mut k = 0;
+    t.iter()
+        .map(|&to| {
+            // the interval (t_k, t_{k+1}] that holds `to`, or the first point itself
+            while k < last && ts[k + 1] < to {
+                k += 1;
+            }
+            if to == ts[k] || k == last {
+                return y[at(k, 0)];
+            }
+            if to == ts[k + 1] {
+                return y[at(k + 1, 0)];
+            }
+            // φ2's rate and second derivative are f_1 = x2 and f_2 = ẋ2 (eq. 19: ẋ1 = x2)
+            let h = ts[k + 1] - ts[k];
+            let p = quintic_coefficients(
+                (y[at(k, 0)], y[at(k + 1, 0)]),
+                (h * f[at(k, 0)], h * f[at(k + 1, 0)]),
+                (h * h * f[at(k, 1)], h * h * f[at(k + 1, 1)]),
+            );
+            eval(&p, (to - ts[k]) / h)
+        })
+        .collect()
 }
 
 fn read(tr: &Trajectory, condition: &Condition) -> Vec<MetricReading> {
