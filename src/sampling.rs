@@ -70,7 +70,7 @@ use crate::scalar::Lanes;
 use crate::section::{Lines, expect_number};
 use crate::solver::{
     ImplicitSystem, Method, OdeSystem, Place, Solution, SolveOptions, StepEnds, StepLog,
-    StepPoints, check_stroke, first_step, solve, solve_explicit_split,
+    StepPoints, check_stroke, first_step, recycle, solve, solve_explicit_split,
 };
 use crate::tolerance::Tolerances;
 use crate::verdict::YIELD_AT_RISK;
@@ -880,8 +880,12 @@ pub(crate) fn solve_samples(
                 .map(|s| Model::new(&draw(s), condition, law).map_err(|e| e.to_string()))
                 .collect();
             let valid: Vec<&Model> = models.iter().filter_map(|m| m.as_ref().ok()).collect();
-            let mut solved =
-                solve_batch(&valid, &span, (method, options), batching, true).into_iter();
+            let solved = solve_batch(&valid, &span, (method, options), batching, true);
+            // the batch's log, to hand its buffers on once every sample is read
+            let log = solved
+                .iter()
+                .find_map(|s| Some(Rc::clone(&s.as_ref().ok()?.steps.as_ref()?.0)));
+            let mut solved = solved.into_iter();
             let results: Vec<SampleResult> = models
                 .iter()
                 .map(|m| {
@@ -898,6 +902,9 @@ pub(crate) fn solve_samples(
                     ))
                 })
                 .collect();
+            if let Some(points) = log.and_then(Rc::into_inner) {
+                recycle(points);
+            }
             // the batch's samples past the last are dropped
             let keep = n.saturating_sub(b * LANES).min(LANES);
             for _ in 0..keep {

@@ -68,8 +68,8 @@ mod step_log;
 pub use model_system::check_stroke;
 pub use sparse_lu::NewtonMatrix;
 pub(crate) use sparse_lu::csc_pattern;
-pub(crate) use step_log::StepLog;
 pub use step_log::StepPoints;
+pub(crate) use step_log::{StepLog, recycle};
 
 use crate::error::SolveError;
 use crate::scalar::Scalar;

@@ -11,8 +11,14 @@
 //! (`metrics::reading`, which reads the metrics off these points). A system that holds
 //! several (a batch of samples) is logged whole, each point as one row, and each part is
 //! read in place.
+//!
+//! A batch's log is about 1.6 MB (1,400 steps of 48 states and rates). Allocated and
+//! freed batch after batch, the allocator hands that memory back to the system and every
+//! page faults in again on the next batch (220,000 page faults and 0.65 s of system time
+//! in `hhra review --condition 9` at 10⁴ samples), so a finished log's buffers are handed
+//! back ([`recycle`]) and the next log on the same thread reuses them.
 
-use std::cell::RefCell;
+use std::cell::{Cell, RefCell};
 
 use super::StepEnds;
 
@@ -38,15 +44,22 @@ pub(crate) struct StepLog {
 }
 
 impl StepLog {
-    /// A log of a system of `dim` states, with room for `steps` steps before it grows.
+    /// A log of a system of `dim` states, with room for `steps` steps before it grows (in
+    /// the buffers of the last log [`recycle`]d on this thread, if there is one).
     pub(crate) fn new(dim: usize, steps: usize) -> Self {
+        let mut points = SPARE.take().unwrap_or_default();
+        let StepPoints { t, y, f, .. } = &mut points;
+        for (v, len) in [
+            (t, steps + 1),
+            (y, (steps + 1) * dim),
+            (f, (steps + 1) * dim),
+        ] {
+            v.clear();
+            v.reserve(len);
+        }
+        points.dim = dim;
         Self {
-            points: RefCell::new(StepPoints {
-                t: Vec::with_capacity(steps + 1),
-                y: Vec::with_capacity((steps + 1) * dim),
-                f: Vec::with_capacity((steps + 1) * dim),
-                dim,
-            }),
+            points: RefCell::new(points),
         }
     }
 
@@ -75,4 +88,15 @@ impl StepLog {
             },
         )
     }
+}
+
+thread_local! {
+    /// The buffers of the last log handed back on this thread.
+    static SPARE: Cell<Option<StepPoints>> = const { Cell::new(None) };
+}
+
+/// Hands the buffers of `points`, whose reading is done, to the next [`StepLog`] on this
+/// thread.
+pub(crate) fn recycle(points: StepPoints) {
+    SPARE.set(Some(points));
 }
