@@ -897,7 +897,7 @@ pub(crate) fn solve_samples(
                     let (points, place) = sol.steps.ok_or("a sample without its steps")?;
                     let readings = metrics_in_place(model, condition, &points, place);
                     Ok((
-                        phi2_in_place(&points, place, &t),
+                        phi2_in_place(model, &points, place, &t),
                         std::array::from_fn(|i| readings[i].value),
                     ))
                 })

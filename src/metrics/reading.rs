@@ -400,6 +400,38 @@ impl<'a> Trajectory<'a> {
         quintic_coefficients((y0, y1), (d0, d1), (s0, s1))
     }
 
+    /// φ2 at the times `t` (inside the points' span, increasing), where the points carry
+    /// their rates: at a point its value, between two on its quintic Hermite interpolant,
+    /// whose rate and second derivative are f_1 = x2 and f_2 = ẋ2 (eq. 19: ẋ1 = x2), so no
+    /// Jacobian is needed as in [`Trajectory::quintic`].
+    fn phi2_at(&self, t: &[f64]) -> Vec<f64> {
+        let f = self.f.expect("φ2 off the points needs their rates");
+        let last = self.t.len() - 1;
+        let mut k = 0;
+        t.iter()
+            .map(|&to| {
+                // the interval (t_k, t_{k+1}] that holds `to`, or the first point itself
+                while k < last && self.t[k + 1] < to {
+                    k += 1;
+                }
+                if to == self.t[k] || k == last {
+                    return self.xi(k, 0);
+                }
+                if to == self.t[k + 1] {
+                    return self.xi(k + 1, 0);
+                }
+                let h = self.t[k + 1] - self.t[k];
+                let rate = |k: usize, i: usize| f[self.at(k, i)];
+                let p = quintic_coefficients(
+                    (self.xi(k, 0), self.xi(k + 1, 0)),
+                    (h * rate(k, 0), h * rate(k + 1, 0)),
+                    (h * h * rate(k, 1), h * h * rate(k + 1, 1)),
+                );
+                eval(&p, (to - self.t[k]) / h)
+            })
+            .collect()
+    }
+
     /// Root of `p − level` on interval `k` (a sign change at its ends), by bisection: the
     /// time and θ.
     fn crossing(&self, k: usize, i: usize, level: f64) -> f64 {
@@ -663,41 +695,22 @@ pub(crate) fn metrics_in_place(
 }
 
 /// φ2 at the times `t` (inside the solve's span, increasing) from the step points of a
-/// solve: at a step point its value, between two on the quintic Hermite interpolant of its
-/// values, rates and second derivatives there (module docs, "At the steps"). The Monte
-/// Carlo samples' φ2 on the output grid, in place of the solver's dense output.
-pub fn phi2_on_steps(steps: &StepPoints, t: &[f64]) -> Vec<f64> {
-    phi2_in_place(steps, Place::WHOLE, t)
+/// solve of `model`: at a step point its value, between two on the quintic Hermite
+/// interpolant of its values, rates and second derivatives there (module docs, "At the
+/// steps"). The Monte Carlo samples' φ2 on the output grid, in place of the solver's dense
+/// output.
+pub fn phi2_on_steps(model: &Model, steps: &StepPoints, t: &[f64]) -> Vec<f64> {
+    phi2_in_place(model, steps, Place::WHOLE, t)
 }
 
 /// [`phi2_on_steps`] of the model at `place` in the step points of a batch.
-pub(crate) fn phi2_in_place(steps: &StepPoints, place: Place, t: &[f64]) -> Vec<f64> {
-    let (ts, y, f) = (&steps.t, &steps.y, &steps.f);
-    let at = |k: usize, i: usize| k * steps.dim + place.first + i * place.stride;
-    let last = ts.len() - 1;
-    let mut k = 0;
-    t.iter()
-        .map(|&to| {
-            // the interval (t_k, t_{k+1}] that holds `to`, or the first point itself
-            while k < last && ts[k + 1] < to {
-                k += 1;
-            }
-            if to == ts[k] || k == last {
-                return y[at(k, 0)];
-            }
-            if to == ts[k + 1] {
-                return y[at(k + 1, 0)];
-            }
-            // φ2's rate and second derivative are f_1 = x2 and f_2 = ẋ2 (eq. 19: ẋ1 = x2)
-            let h = ts[k + 1] - ts[k];
-            let p = quintic_coefficients(
-                (y[at(k, 0)], y[at(k + 1, 0)]),
-                (h * f[at(k, 0)], h * f[at(k + 1, 0)]),
-                (h * h * f[at(k, 1)], h * h * f[at(k + 1, 1)]),
-            );
-            eval(&p, (to - ts[k]) / h)
-        })
-        .collect()
+pub(crate) fn phi2_in_place(
+    model: &Model,
+    steps: &StepPoints,
+    place: Place,
+    t: &[f64],
+) -> Vec<f64> {
+    Trajectory::on_steps(model, steps, place).phi2_at(t)
 }
 
 fn read(tr: &Trajectory, condition: &Condition) -> Vec<MetricReading> {
