@@ -378,34 +378,36 @@ impl<'a> Trajectory<'a> {
         std::array::from_fn(|i| self.xi(k, i))
     }
 
-    /// f(x_k) and J(x_k) f(x_k).
-    fn derivatives(&self, k: usize) -> ([f64; N_STATES], [f64; N_STATES]) {
+    /// Component i of f(x_k) and of the second time derivative J(x_k) f(x_k): for φ2
+    /// (i = 0) that is f_2 (eq. 19: ẋ1 = x2, so row 0 of J is e_2 and the product is f_2
+    /// exactly), with no Jacobian; for the others row i of J times f.
+    fn derivatives(&self, k: usize, i: usize) -> (f64, f64) {
         let f = match self.f {
-            Some(f) => std::array::from_fn(|i| f[self.at(k, i)]),
+            Some(f) => std::array::from_fn(|c| f[self.at(k, c)]),
             None => self.model.rhs(self.t[k], &self.x(k)),
         };
+        if i == 0 {
+            return (f[0], f[1]);
+        }
         let j = self.model.jacobian_x(&self.x(k));
-        let g = std::array::from_fn(|r| (0..N_STATES).map(|c| j[r][c] * f[c]).sum());
-        (f, g)
+        (f[i], (0..N_STATES).map(|c| j[i][c] * f[c]).sum())
     }
 
     /// The quintic Hermite interpolant of component `i` on interval `k` (t_k, t_{k+1}), as
     /// polynomial coefficients in θ ∈ [0, 1].
     fn quintic(&self, k: usize, i: usize) -> [f64; 6] {
         let h = self.t[k + 1] - self.t[k];
-        let ((f0, g0), (f1, g1)) = (self.derivatives(k), self.derivatives(k + 1));
+        let ((f0, g0), (f1, g1)) = (self.derivatives(k, i), self.derivatives(k + 1, i));
         let (y0, y1) = (self.xi(k, i), self.xi(k + 1, i));
-        let (d0, d1) = (h * f0[i], h * f1[i]);
-        let (s0, s1) = (h * h * g0[i], h * h * g1[i]);
-        quintic_coefficients((y0, y1), (d0, d1), (s0, s1))
+        quintic_coefficients((y0, y1), (h * f0, h * f1), (h * h * g0, h * h * g1))
     }
 
     /// φ2 at the times `t` (inside the points' span, increasing), where the points carry
-    /// their rates: at a point its value, between two on its quintic Hermite interpolant,
-    /// whose rate and second derivative are f_1 = x2 and f_2 = ẋ2 (eq. 19: ẋ1 = x2), so no
-    /// Jacobian is needed as in [`Trajectory::quintic`].
+    /// their rates: at a point its value, between two on its quintic Hermite interpolant
+    /// ([`Trajectory::quintic`]), whose rate and second derivative there are the points'
+    /// own f_1 = x2 and f_2 = ẋ2 (eq. 19: ẋ1 = x2), with no Jacobian.
     fn phi2_at(&self, t: &[f64]) -> Vec<f64> {
-        let f = self.f.expect("φ2 off the points needs their rates");
+        assert!(self.f.is_some(), "φ2 off the points needs their rates");
         let last = self.t.len() - 1;
         let mut k = 0;
         t.iter()
@@ -421,12 +423,7 @@ impl<'a> Trajectory<'a> {
                     return self.xi(k + 1, 0);
                 }
                 let h = self.t[k + 1] - self.t[k];
-                let rate = |k: usize, i: usize| f[self.at(k, i)];
-                let p = quintic_coefficients(
-                    (self.xi(k, 0), self.xi(k + 1, 0)),
-                    (h * rate(k, 0), h * rate(k + 1, 0)),
-                    (h * h * rate(k, 1), h * h * rate(k + 1, 1)),
-                );
+                let p = self.quintic(k, 0);
                 eval(&p, (to - self.t[k]) / h)
             })
             .collect()
