@@ -559,6 +559,15 @@ impl<'a> InLanes<'a> {
             steps: keep_steps.then(|| StepLog::new(N_STATES * LANES, STEPS_EXPECTED)),
         })
     }
+
+    /// The inputs at t where they change (a moving command or load), out of line: with the
+    /// call inlined, the right-hand side stored its six lanes to the stack at every
+    /// evaluation, also where the inputs are constant.
+    #[cold]
+    #[inline(never)]
+    fn inputs_at(&self, t: f64) -> crate::command::Inputs {
+        self.models[0].inputs(t)
+    }
 }
 
 impl OdeSystem for InLanes<'_> {
@@ -567,16 +576,24 @@ impl OdeSystem for InLanes<'_> {
     }
 
     fn rhs(&self, t: f64, y: &[f64], dy: &mut [f64]) {
-        let lanes = |i: usize| {
-            <[f64; LANES]>::try_from(&y[i * LANES..(i + 1) * LANES])
-                .map(Lanes)
-                .unwrap_or(Lanes::splat(f64::NAN))
+        // the state and its rate as arrays of the batch's size: the lanes are read and
+        // written in place, with no bounds to check and no copy through the stack
+        let (Some((y, _)), Some((dy, _))) = (
+            y.split_first_chunk::<{ N_STATES * LANES }>(),
+            dy.split_first_chunk_mut::<{ N_STATES * LANES }>(),
+        ) else {
+            dy.fill(f64::NAN);
+            return;
         };
-        let x: [Lanes<LANES>; N_STATES] = std::array::from_fn(lanes);
-        let inputs = self.inputs.unwrap_or_else(|| self.models[0].inputs(t));
+        let x: [Lanes<LANES>; N_STATES] =
+            std::array::from_fn(|i| Lanes(std::array::from_fn(|k| y[i * LANES + k])));
+        let inputs = match self.inputs {
+            Some(inputs) => inputs,
+            None => self.inputs_at(t),
+        };
         let f = self.coefficients.rhs(inputs, &x);
-        for (dy, f) in dy.chunks_exact_mut(LANES).zip(f) {
-            dy.copy_from_slice(&f.0);
+        for (i, f) in f.iter().enumerate() {
+            dy[i * LANES..(i + 1) * LANES].copy_from_slice(&f.0);
         }
     }
 
