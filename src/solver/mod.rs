@@ -823,15 +823,14 @@ impl Tolerances {
     /// The largest of the groups' weighted RMS norms ([`OdeSystem::error_groups`]).
     fn largest_group_norm<T: Scalar>(&self, e: &[T], y0: &[T], y1: &[T]) -> f64 {
         let len = self.atol.len() / self.groups;
-        (0..self.groups)
+        let largest_sum = (0..self.groups)
             .map(|g| {
                 let r = g * len..(g + 1) * len;
-                let sum: f64 = r
-                    .map(|i| self.weighted_square(&e[i], self.atol[i], &y0[i], &y1[i]))
-                    .sum();
-                (sum / len as f64).sqrt()
+                r.map(|i| self.weighted_square(&e[i], self.atol[i], &y0[i], &y1[i]))
+                    .sum::<f64>()
             })
-            .fold(0.0, largest)
+            .fold(0.0, largest);
+        (largest_sum / len as f64).sqrt()
     }
 
     /// [`Tolerances::largest_group_norm`] of interleaved groups: the groups' sums side by
@@ -873,10 +872,12 @@ impl Tolerances {
         (e.re() / self.weight(atol, y0, y1)).powi(2)
     }
 
-    /// The largest of the groups' RMS norms √(sum/len).
+    /// The largest of the groups' RMS norms √(sum/len): the root of the largest sum, since
+    /// a correctly rounded division by len > 0 and square root never reverse an order (one
+    /// root and one division where each group took its own, the same bits).
     fn largest_of_sums(&self, sums: &[f64]) -> f64 {
         let len = (self.atol.len() / sums.len()) as f64;
-        sums.iter().map(|sum| (sum / len).sqrt()).fold(0.0, largest)
+        (sums.iter().copied().fold(0.0, largest) / len).sqrt()
     }
 
     /// ‖a − b‖/‖c − d‖ in the tolerance-weighted norm at the states `y0`, `c` (real parts of
