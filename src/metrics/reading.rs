@@ -383,6 +383,7 @@ impl<'a> Trajectory<'a> {
     /// exactly), with no Jacobian; for the others row i of J times f.
     fn derivatives(&self, k: usize, i: usize) -> (f64, f64) {
         let f = match self.f {
+            Some(f) if i == 0 => return (f[self.at(k, 0)], f[self.at(k, 1)]),
             Some(f) => std::array::from_fn(|c| f[self.at(k, c)]),
             None => self.model.rhs(self.t[k], &self.x(k)),
         };
@@ -395,6 +396,7 @@ impl<'a> Trajectory<'a> {
 
     /// The quintic Hermite interpolant of component `i` on interval `k` (t_k, t_{k+1}), as
     /// polynomial coefficients in θ ∈ [0, 1].
+    #[inline]
     fn quintic(&self, k: usize, i: usize) -> [f64; 6] {
         let h = self.t[k + 1] - self.t[k];
         let ((f0, g0), (f1, g1)) = (self.derivatives(k, i), self.derivatives(k + 1, i));
